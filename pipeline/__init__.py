@@ -1,0 +1,1 @@
+"""Learn robot behaviours from recorded sensor logs."""

@@ -1,0 +1,151 @@
+"""Command line: ``python -m pipeline COMMAND``.
+
+Exit codes: 0 success; 1 a stage or command failed; 2 usage error; 3 accuracy regression
+against the baseline; 4 bad input (a malformed log or params file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from pipeline.graph import ROOT, Graph
+from pipeline.io import artifacts
+from pipeline.params import ParamsError
+
+EXIT_FAILED, EXIT_USAGE, EXIT_REGRESSION, EXIT_BAD_INPUT = 1, 2, 3, 4
+DEFAULT_PARAMS = ROOT / "params.toml"
+DEFAULT_METRICS = ROOT / "reports" / "metrics.json"
+DEFAULT_BASELINE = ROOT / "reports" / "baseline.json"
+
+log = logging.getLogger("pipeline")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    graph = Graph(args.params)
+    targets = [] if args.stages in ([], ["all"]) else args.stages
+    graph.run(targets, force=args.force)
+    return 0
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    graph = Graph(args.params)
+    for name in graph.order:
+        stage = graph.by_name[name]
+        print(f"{name}  [{graph.status(name)}]  {stage.description}")
+        for kind, names in (("in ", stage.inputs), ("out", stage.outputs)):
+            for artifact in names:
+                print(f"    {kind} {artifact:<20} {graph.paths[artifact]}")
+    return 0
+
+
+def _gate(args: argparse.Namespace):
+    from pipeline.evaluation import regression_gate as gate
+
+    if not Path(args.metrics).exists():
+        raise FileNotFoundError(f"{args.metrics}: no metrics yet; run `python -m pipeline run`")
+    metrics = artifacts.read_json(args.metrics)
+    return gate, metrics
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    gate, metrics = _gate(args)
+    if not Path(args.baseline).exists():
+        raise FileNotFoundError(f"{args.baseline}: no baseline; create it with "
+                                "`python -m pipeline baseline --update`")
+    baseline = artifacts.read_json(args.baseline)
+    tolerance = float(baseline.get("tolerance", gate.DEFAULT_TOLERANCE))
+    rows = gate.compare(metrics, baseline)
+    print(gate.format_rows(rows, tolerance, only_changes=not args.all))
+    bad = gate.failures(rows, tolerance)
+    print(f"{len(rows)} accuracies compared, {len(bad)} below baseline - {tolerance:.3f}")
+    return EXIT_REGRESSION if bad else 0
+
+
+def _cmd_baseline(args: argparse.Namespace) -> int:
+    gate, metrics = _gate(args)
+    if not args.update:
+        print("the baseline changes only on purpose: pass --update to overwrite "
+              f"{args.baseline} with the accuracies in {args.metrics}")
+        return EXIT_USAGE
+    artifacts.write_json(args.baseline, gate.make_baseline(metrics, args.tolerance))
+    log.info("wrote baseline %s from %s", args.baseline, args.metrics)
+    return 0
+
+
+def _cmd_uci_coarse_code(args: argparse.Namespace) -> int:
+    from pipeline.features.coarse_coding import UCI_ARCS, arc_minima
+    from pipeline.io.uci import SENSOR_COLUMNS, format_uci, read_uci, sensor_matrix
+
+    source = read_uci(args.log, n_sensors=24)
+    X, actions = sensor_matrix(source.table)
+    arcs = {name: UCI_ARCS[name] for name in SENSOR_COLUMNS[args.sensors]}
+    text = format_uci(arc_minima(X.to_numpy(), arcs), actions,
+                      line_ending="\r\n" if args.crlf else "\n",
+                      final_newline=not args.no_final_newline)
+    artifacts.write_text(args.output, text)
+    log.info("wrote %d rows of %d simplified distances to %s", len(actions), args.sensors,
+             args.output)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m pipeline",
+        description="Learn robot behaviours from recorded sensor logs.",
+        epilog="exit codes: 0 ok, 1 failed, 2 usage, 3 accuracy regression, 4 bad input",
+    )
+    parser.add_argument("--params", default=str(DEFAULT_PARAMS), help="params file (TOML)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run stages (and what they need) that are not up to date")
+    p.add_argument("stages", nargs="*", metavar="STAGE", help="stage names, or 'all' (default)")
+    p.add_argument("--force", action="store_true", help="re-run even if up to date")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("list", help="stages, their inputs/outputs and whether up to date")
+    p.set_defaults(func=_cmd_list)
+
+    for name, func, text in (("check", _cmd_check, "compare metrics with the baseline"),
+                             ("baseline", _cmd_baseline, "replace the baseline (with --update)")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("--metrics", default=str(DEFAULT_METRICS))
+        p.add_argument("--baseline", default=str(DEFAULT_BASELINE))
+        p.set_defaults(func=func)
+    sub.choices["check"].add_argument("--all", action="store_true", help="print unchanged rows")
+    sub.choices["baseline"].add_argument("--update", action="store_true")
+    sub.choices["baseline"].add_argument("--tolerance", type=float, default=0.005)
+
+    p = sub.add_parser("uci-coarse-code",
+                       help="24-sensor UCI log -> simplified distances in the UCI format")
+    p.add_argument("log", help="a sensor_readings_24.data file")
+    p.add_argument("--sensors", type=int, choices=(4, 2), default=4)
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--crlf", action="store_true", help="CRLF line ends (the published 4-sensor file)")
+    p.add_argument("--no-final-newline", action="store_true",
+                   help="no newline after the last row (as both published files)")
+    p.set_defaults(func=_cmd_uci_coarse_code)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(levelname)s %(message)s", stream=sys.stderr)
+    logging.getLogger("pgmpy").setLevel(logging.WARNING)  # its INFO lines are per-fit noise
+    from pipeline.io.uci import UciFormatError
+
+    try:
+        return args.func(args)
+    except (UciFormatError, ParamsError) as err:
+        log.error("%s", err)
+        return EXIT_BAD_INPUT
+    except KeyError as err:
+        log.error("%s", err.args[0] if err.args else err)
+        return EXIT_USAGE
+    except (FileNotFoundError, RuntimeError, ValueError) as err:
+        log.error("%s", err)
+        return EXIT_FAILED

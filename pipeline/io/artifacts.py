@@ -1,0 +1,141 @@
+"""Read and write pipeline artifacts: atomically, by file type, with content hashes.
+
+Every write goes to a temporary file in the destination folder and is renamed into place, so a
+stage that fails (or a machine that stops) never leaves a half-written artifact behind: readers
+see the old file or the new one, nothing in between.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+
+@contextmanager
+def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it over ``path`` only if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_text(path: str | Path, text: str) -> None:
+    write_bytes(path, text.encode("utf-8"))
+
+
+def _jsonable(obj: Any) -> Any:
+    """Turn numpy scalars/arrays into plain JSON values; NaN/inf become null (JSON has none)."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def to_json(obj: Any) -> str:
+    return json.dumps(_jsonable(obj), indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    write_text(path, to_json(obj))
+
+
+def read_json(path: str | Path) -> Any:
+    return json.loads(Path(path).read_text(encoding="utf-8"))
+
+
+def write_parquet(path: str | Path, table: pd.DataFrame) -> None:
+    with atomic_path(path, suffix=".parquet") as tmp:
+        table.to_parquet(tmp, engine="pyarrow", index=False)
+
+
+def read_parquet(path: str | Path) -> pd.DataFrame:
+    return pd.read_parquet(path, engine="pyarrow")
+
+
+def write_directory(path: str | Path, files: dict[str, bytes]) -> None:
+    """Replace the folder ``path`` by one holding ``files`` (name -> bytes), all or nothing."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        for name, data in files.items():
+            (tmp / name).write_bytes(data)
+        old = path.with_name(f".{path.name}.old")
+        if path.exists():
+            os.replace(path, old)
+        os.replace(tmp, path)
+        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def save(path: str | Path, value: Any) -> None:
+    """Write an artifact by the kind its path names: .parquet, .json, a folder, or text/bytes."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        write_parquet(path, value)
+    elif path.suffix == ".json":
+        write_json(path, value)
+    elif isinstance(value, dict):
+        write_directory(path, value)
+    elif isinstance(value, bytes):
+        write_bytes(path, value)
+    elif isinstance(value, str):
+        write_text(path, value)
+    else:
+        raise TypeError(f"cannot save {type(value).__name__} to {path}")
+
+
+def load(path: str | Path) -> Any:
+    """Read an artifact written by ``save``; raw logs and other files come back as their Path."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        return read_parquet(path)
+    if path.suffix == ".json":
+        return read_json(path)
+    return path
+
+
+def content_hash(path: str | Path) -> str:
+    """SHA-256 of a file's bytes, or of a folder's file names and bytes in sorted order."""
+    path = Path(path)
+    digest = hashlib.sha256()
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for file in files:
+        if path.is_dir():
+            digest.update(str(file.relative_to(path)).encode())
+        with file.open("rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()

@@ -1,0 +1,199 @@
+"""Stage report: reports/index.html with figures, and reports/metrics.json with every number."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pipeline.graph import Stage
+from pipeline.io.artifacts import read_json
+from pipeline.io.uci import ACTIONS
+from pipeline.viz import figures
+from pipeline.viz.report import figure, page, pct, table
+
+HEADLINE = "blocked_10fold"
+#: Models whose per-sample tables are shown in the original study's layout.
+STUDY_MODELS = ("bn_hill_climb_bic", "kth_set_knn")
+METRIC_KEYS = ("accuracy", "macro_f1", "per_class_recall", "per_class_precision", "n_test",
+               "fit_s", "predict_rows_per_s", "accuracy_std", "fold_accuracy",
+               "confusion_matrix", "labels")
+
+
+@dataclass(frozen=True)
+class Params:
+    title: str = "Robot behaviour models"
+
+
+def metrics_document(inputs: dict) -> dict:
+    validation = inputs["uci_validation"]
+    uci = {
+        config: {model: {protocol: {k: result[k] for k in METRIC_KEYS}
+                         for protocol, result in protocols.items()}
+                 for model, protocols in models.items()}
+        for config, models in validation["uci"].items()
+    }
+    return {
+        "uci": uci,
+        "models": {name: spec.get("label") or name for name, spec in validation["models"].items()},
+        "validation": {"seed": validation["seed"], "blocked_gap": validation["blocked_gap"]},
+        "ingest": inputs["uci_ingest_report"],
+        "coarse_coding": inputs["uci_coarse_check"],
+        "bayesnet_training_accuracy": {
+            config: {variant: m["training_accuracy"] for variant, m in variants.items()}
+            for config, variants in inputs["bayesnet_models"].items()
+        },
+    }
+
+
+def _summary(metrics: dict, labels: dict) -> str:
+    configs = list(metrics["uci"])
+    models = list(dict.fromkeys(m for c in configs for m in metrics["uci"][c]))
+    rows, css = [], []
+    for model in models:
+        row, row_css = [labels.get(model, model)], [""]
+        for config in configs:
+            result = metrics["uci"][config].get(model, {})
+            for protocol in ("stratified_10fold", HEADLINE):
+                value = result.get(protocol, {}).get("accuracy")
+                row.append(pct(value))
+                row_css.append("" if value is None or protocol != HEADLINE
+                               else "good" if value >= 0.97 else "bad" if value < 0.9 else "")
+        rows.append(row)
+        css.append(row_css)
+    header = ["model"] + [f"{c} sensors, {p}" for c in configs
+                          for p in ("shuffled 10-fold", "blocked 10-fold")]
+    return (
+        '<p class="note">Blocked 10-fold is the honest number: each test fold is a contiguous '
+        "stretch of the log, with 1 s of samples either side left out of training. Shuffled "
+        "folds put a test sample's near-identical 9 Hz neighbours into training, and flatter "
+        "memorising models (k-NN above all).</p>" + table(header, rows, classes=css)
+    )
+
+
+def _full_table(metrics: dict, labels: dict) -> str:
+    header = ["config", "model", "protocol", "n test", "accuracy", "± fold std", "macro-F1",
+              *[f"recall {a}" for a in ACTIONS], "fit s", "predict rows/s"]
+    rows = []
+    for config, models in metrics["uci"].items():
+        for model, protocols in models.items():
+            for protocol, r in protocols.items():
+                rows.append([config, labels.get(model, model), protocol, r["n_test"],
+                             pct(r["accuracy"]), pct(r["accuracy_std"]), r["macro_f1"],
+                             *[pct(r["per_class_recall"][a]) for a in ACTIONS],
+                             r["fit_s"], r["predict_rows_per_s"]])
+    return table(header, rows, left=3)
+
+
+def _study_tables(validation: dict, labels: dict) -> str:
+    parts = ['<p class="note">The original study tested on 5 samples per partition or fold '
+             "(15 in all) and reported 93.3 % for its Bayesian network. Each row: the evidence "
+             "(distances in metres), the action the robot took, the model's prediction and its "
+             "belief in it. The blocked 10-fold accuracy on the full log stands beside it.</p>"]
+    for config, models in validation["uci"].items():
+        for model in STUDY_MODELS:
+            if model not in models:
+                continue
+            blocked = models[model].get(HEADLINE, {}).get("accuracy")
+            for protocol in ("static", "dynamic"):
+                result = models[model].get(protocol)
+                if not result:
+                    continue
+                samples = result["samples"]
+                names = list(samples[0]["evidence"]) if samples else []
+                shown = names if len(names) <= 6 else names[:6]
+                rows = [[s["fold"] + 1, s["sample"], *[f"{s['evidence'][n]:.3f}" for n in shown],
+                         s["expected"], f"{s['predicted']} ({100 * s['belief']:.1f} %)",
+                         "✓" if s["expected"] == s["predicted"] else "✗"] for s in samples]
+                more = f" (first 6 of {len(names)} sensors shown)" if len(names) > 6 else ""
+                parts.append(
+                    f"<h3>{config} sensors — {labels.get(model, model)} — {protocol}: "
+                    f"{pct(result['accuracy'])} on {result['n_test']} samples; blocked 10-fold "
+                    f"on all {sum(sum(r) for r in models[model][HEADLINE]['confusion_matrix'])}"
+                    f": {pct(blocked)}</h3>{more}"
+                    + table(["partition" if protocol == "static" else "fold", "sample",
+                             *shown, "expected behaviour", "predicted behaviour (belief)", ""],
+                            rows, left=2))
+    return "\n".join(parts)
+
+
+def _networks(models: dict, files: dict) -> str:
+    parts = ['<p class="note">Final networks, learned on the whole log (the cut points too). '
+             "Node labels give the number of free CPT parameters. On 24 sensors the network "
+             "sees the four coarse-coded arcs.</p>"]
+    for config, variants in models.items():
+        for variant, entry in variants.items():
+            model = entry["model"]
+            name = f"network_{config}_{variant}.png"
+            files[name] = figures.network_graph(
+                model["edges"], [*model["feature_names"], model["params"]["target_name"]],
+                entry["cpt_sizes"], model["params"]["target_name"],
+                f"{config} sensors, {variant}: training accuracy "
+                f"{100 * entry['training_accuracy']:.1f} %")
+            cuts = entry["state_labels"]
+            parts.append(
+                f"<h3>{config} sensors — {variant}</h3>" + figure(f"figures/{name}", name)
+                + table(["variable", "states (metres)", "free CPT parameters"],
+                        [[v, ", ".join(cuts.get(v, ACTIONS)), entry["cpt_sizes"].get(v)]
+                         for v in [*model["feature_names"], model["params"]["target_name"]]])
+                + f"<p class='note'>Posterior table over {', '.join(model['relevant_evidence'])}"
+                f": {model['posterior_table']['shape']} cells.</p>")
+    return "\n".join(parts)
+
+
+def _knn(knn_dir) -> str:
+    meta = read_json(knn_dir / "models.json")
+    rows = [[config, ", ".join(c["model_features"]), c["n_training_samples"],
+             ", ".join(f"{k}: {v}" for k, v in c["class_counts"].items()),
+             pct(c["training_accuracy"])] for config, c in meta["configs"].items()]
+    return table(["config", "features", "training samples", "class counts",
+                  "training accuracy"], rows, left=4)
+
+
+def run(inputs: dict, params: Params) -> dict:
+    metrics = metrics_document(inputs)
+    labels = metrics["models"]
+    files: dict[str, bytes] = {}
+    protocols = list(next(iter(next(iter(metrics["uci"].values())).values())))
+    accuracy = {c: {m: {p: r["accuracy"] for p, r in ps.items()} for m, ps in ms.items()}
+                for c, ms in metrics["uci"].items()}
+    files["accuracy.png"] = figures.accuracy_bars(accuracy, protocols, labels)
+    confusion = []
+    for config, models in metrics["uci"].items():
+        name = f"confusion_{config}.png"
+        files[name] = figures.confusion_grid(
+            {m: r[HEADLINE]["confusion_matrix"] for m, r in models.items() if HEADLINE in r},
+            ACTIONS, labels, f"{config} sensors, blocked 10-fold (counts; colour = row share)")
+        confusion.append(figure(f"figures/{name}", name))
+    ingest = metrics["ingest"]
+    coarse = metrics["coarse_coding"]
+    intro = (
+        "<p class='note'>UCI Wall-Following Robot Navigation data (SCITOS G5, 24 sonars, 9 Hz, "
+        "4 laps clockwise; Freire, Barreto, Veloso, Varela 2009; CC BY 4.0). "
+        + "; ".join(f"{n}-sensor file: {r['rows']} rows, {r['skipped_rows']} skipped"
+                    for n, r in ingest.items())
+        + ". Coarse coding reproduces the published 4-sensor file in "
+        f"{coarse['published_4'].get('rows_identical', 0)} of {coarse['published_4']['rows']} "
+        f"rows and the 2-sensor file in {coarse['published_2'].get('rows_identical', 0)} of "
+        f"{coarse['published_2']['rows']}.</p>"
+    )
+    sections = {
+        "Headline: accuracy by configuration": _summary(metrics, labels)
+        + figure("figures/accuracy.png", "accuracy per model"),
+        "Confusion matrices (blocked 10-fold)": "".join(confusion),
+        "Every model × configuration × protocol": _full_table(metrics, labels),
+        "The original study's tables": _study_tables(inputs["uci_validation"], labels),
+        "Bayesian networks": _networks(inputs["bayesnet_models"], files),
+        "k-th-set k-NN models": _knn(inputs["knn_models"]),
+    }
+    return {"report_html": page(params.title, sections, intro), "report_figures": files,
+            "metrics": metrics}
+
+
+STAGE = Stage(
+    name="report",
+    run=run,
+    inputs=("uci_validation", "bayesnet_models", "knn_models", "uci_ingest_report",
+            "uci_coarse_check"),
+    outputs=("report_html", "report_figures", "metrics"),
+    params_type=Params,
+    description="HTML report with figures, and metrics.json",
+)

@@ -1,0 +1,94 @@
+"""Stage validate: every model x sensor configuration x protocol, on the real UCI logs.
+
+Each (configuration, model, protocol) is an independent job, run in parallel; results are the
+same whatever the number of jobs, because every job draws its randomness from the one seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import joblib
+import numpy as np
+from tqdm import tqdm
+
+from pipeline.evaluation.cross_validation import cross_validate
+from pipeline.evaluation.splits import PROTOCOLS, make_splits
+from pipeline.graph import Stage
+from pipeline.io.uci import ACTIONS, sensor_matrix
+from pipeline.models.zoo import build_model, validate_spec
+from pipeline.params import ParamsError
+
+CONFIGS = ("24", "4", "2")
+#: Protocols whose few test samples are listed one by one, as in the original study's tables.
+SAMPLE_TABLE_PROTOCOLS = ("static", "dynamic")
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    protocols: list[str] = field(default_factory=lambda: list(PROTOCOLS))
+    blocked_gap: int = 9  # samples (1 s) dropped from training on each side of a test block
+    n_jobs: int = 2
+    models: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = [p for p in self.protocols if p not in PROTOCOLS]
+        if unknown:
+            raise ParamsError(f"unknown protocols {unknown}; known: {', '.join(PROTOCOLS)}")
+        if not self.models:
+            raise ParamsError("no models to validate ([validate.models] is empty)")
+        for name, spec in self.models.items():
+            self.models[name] = validate_spec(name, spec, "models")
+
+
+def _job(config: str, model: str, protocol: str, table, spec: dict, arcs: dict,
+         params: Params) -> tuple[str, str, str, dict]:
+    X, y = sensor_matrix(table)
+    splits = make_splits(protocol, y, params.seed, params.blocked_gap)
+    result = cross_validate(
+        lambda: build_model(spec, X.shape[1], arcs, params.seed),
+        X, y, splits, ACTIONS,
+        keep_samples=protocol in SAMPLE_TABLE_PROTOCOLS,
+        sample_ids=table["sample"].to_numpy(),
+    )
+    return config, model, protocol, result
+
+
+def run(inputs: dict, params: Params) -> dict:
+    arcs = inputs["uci_coarse_check"]["arcs"]
+    jobs = [
+        (config, name, protocol, inputs[f"uci_readings_{config}"], spec, arcs, params)
+        for config in CONFIGS
+        for name, spec in params.models.items()
+        if config in spec["configs"]
+        for protocol in params.protocols
+    ]
+    # Slow jobs first so the last worker is not left alone with the longest one.
+    jobs.sort(key=lambda job: (job[4]["kind"] != "bayesnet", job[2] == "static"))
+    parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
+    results: dict = {}
+    progress = tqdm(parallel(joblib.delayed(_job)(*job) for job in jobs), total=len(jobs),
+                    desc="validate", unit="job", disable=None)
+    for config, model, protocol, result in progress:
+        results.setdefault(config, {}).setdefault(model, {})[protocol] = result
+    ordered = {
+        c: {m: {p: results[c][m][p] for p in params.protocols} for m in params.models
+            if m in results[c]}
+        for c in CONFIGS if c in results
+    }
+    models = {name: {k: (list(v) if isinstance(v, tuple) else v) for k, v in spec.items()}
+              for name, spec in params.models.items()}
+    return {"uci_validation": {"uci": ordered, "models": models, "seed": params.seed,
+                               "blocked_gap": params.blocked_gap}}
+
+
+STAGE = Stage(
+    name="validate",
+    run=run,
+    inputs=("uci_readings_24", "uci_readings_4", "uci_readings_2", "uci_coarse_check"),
+    outputs=("uci_validation",),
+    params_type=Params,
+    description="k-fold validation: static, dynamic, stratified and blocked protocols",
+)
