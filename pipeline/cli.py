@@ -32,9 +32,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     graph = Graph(args.params)
+    status: dict[str, str] = {}
     for name in graph.order:
         stage = graph.by_name[name]
-        print(f"{name}  [{graph.status(name)}]  {stage.description}")
+        stale = [graph.producer[a] for a in stage.inputs
+                 if a in graph.producer and status[graph.producer[a]] != "up to date"]
+        status[name] = f"after {', '.join(dict.fromkeys(stale))}" if stale else graph.status(name)
+        print(f"{name}  [{status[name]}]  {stage.description}")
         for kind, names in (("in ", stage.inputs), ("out", stage.outputs)):
             for artifact in names:
                 print(f"    {kind} {artifact:<20} {graph.paths[artifact]}")
@@ -65,11 +69,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_baseline(args: argparse.Namespace) -> int:
-    gate, metrics = _gate(args)
-    if not args.update:
+    if not args.update:  # a usage error whether or not the metrics exist yet
         print("the baseline changes only on purpose: pass --update to overwrite "
               f"{args.baseline} with the accuracies in {args.metrics}")
         return EXIT_USAGE
+    gate, metrics = _gate(args)
     artifacts.write_json(args.baseline, gate.make_baseline(metrics, args.tolerance))
     log.info("wrote baseline %s from %s", args.baseline, args.metrics)
     return 0
@@ -124,7 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", help="a sensor_readings_24.data file")
     p.add_argument("--sensors", type=int, choices=(4, 2), default=4)
     p.add_argument("-o", "--output", required=True)
-    p.add_argument("--crlf", action="store_true", help="CRLF line ends (the published 4-sensor file)")
+    p.add_argument("--crlf", action="store_true",
+                   help="CRLF line ends (the published 4-sensor file)")
     p.add_argument("--no-final-newline", action="store_true",
                    help="no newline after the last row (as both published files)")
     p.set_defaults(func=_cmd_uci_coarse_code)
@@ -146,6 +151,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyError as err:
         log.error("%s", err.args[0] if err.args else err)
         return EXIT_USAGE
-    except (FileNotFoundError, RuntimeError, ValueError) as err:
+    except (OSError, RuntimeError, ValueError) as err:  # OSError: also a directory, no access
         log.error("%s", err)
         return EXIT_FAILED

@@ -13,6 +13,7 @@ import hashlib
 import importlib
 import json
 import logging
+import os
 import pkgutil
 import time
 from collections.abc import Callable
@@ -81,7 +82,10 @@ class Graph:
         self.by_name = {s.name: s for s in self.stages}
         raw = read_toml(self.params_path)
         reject_unknown(raw, ["artifacts", *self.by_name], str(self.params_path))
-        self.paths: dict[str, str] = dict(raw.get("artifacts", {}))
+        paths = raw.get("artifacts", {})
+        if not isinstance(paths, dict):
+            raise ParamsError(f"{self.params_path}: [artifacts] must be a table, got {paths!r}")
+        self.paths: dict[str, str] = dict(paths)
         self.params = {
             s.name: build(s.params_type, raw.get(s.name, {}), f"{self.params_path} [{s.name}]")
             for s in self.stages
@@ -94,19 +98,35 @@ class Graph:
         for stage in self.stages:
             for name in stage.outputs:
                 if name in producer:
-                    raise ParamsError(f"artifact {name!r} is produced by {producer[name]} and {stage.name}")
+                    raise ParamsError(
+                        f"artifact {name!r} is produced by {producer[name]} and {stage.name}"
+                    )
                 producer[name] = stage.name
         for stage in self.stages:
             for name in (*stage.inputs, *stage.outputs):
                 if name not in self.paths:
                     raise ParamsError(
-                        f"{self.params_path} [artifacts]: stage {stage.name} needs a path for {name!r}"
+                        f"{self.params_path} [artifacts]: stage {stage.name} needs a path "
+                        f"for {name!r}"
                     )
         reject_unknown(
             self.paths,
             {n for s in self.stages for n in (*s.inputs, *s.outputs)},
             f"{self.params_path} [artifacts]",
         )
+        # Two names for one file would let one stage silently overwrite another's artifact.
+        seen: dict[str, str] = {}
+        for name, value in self.paths.items():
+            if not isinstance(value, str) or not value:
+                raise ParamsError(
+                    f"{self.params_path} [artifacts].{name}: expected a path, got {value!r}"
+                )
+            key = os.path.normpath(value)
+            if key in seen:
+                raise ParamsError(
+                    f"{self.params_path} [artifacts]: {seen[key]!r} and {name!r} are both {value!r}"
+                )
+            seen[key] = name
         return producer
 
     def _topological_order(self) -> list[str]:

@@ -86,7 +86,9 @@ def _check_type(value: Any, hint: Any, where: str) -> Any:
 
 
 def build(cls: type, data: Mapping[str, Any], where: str) -> Any:
-    """Instantiate dataclass ``cls`` from ``data``; unknown keys and wrong types raise ParamsError."""
+    """Instantiate dataclass ``cls`` from ``data``; unknown keys, wrong types raise ParamsError."""
+    if not isinstance(data, Mapping):
+        raise ParamsError(f"{where}: expected a table, got {data!r}")
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     reject_unknown(data, names, where)

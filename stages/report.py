@@ -24,16 +24,21 @@ class Params:
 
 
 def metrics_document(inputs: dict) -> dict:
+    """Every number of the report; dicts in the params file's order (for display), although
+    the JSON file itself is written with sorted keys."""
     validation = inputs["uci_validation"]
+    order = validation["order"]
     uci = {
-        config: {model: {protocol: {k: result[k] for k in METRIC_KEYS}
-                         for protocol, result in protocols.items()}
-                 for model, protocols in models.items()}
-        for config, models in validation["uci"].items()
+        config: {model: {protocol: {k: validation["uci"][config][model][protocol][k]
+                                    for k in METRIC_KEYS}
+                         for protocol in order["protocols"]}
+                 for model in order["models"] if model in validation["uci"][config]}
+        for config in order["configs"]
     }
     return {
         "uci": uci,
-        "models": {name: spec.get("label") or name for name, spec in validation["models"].items()},
+        "models": {name: validation["models"][name].get("label") or name
+                   for name in order["models"]},
         "validation": {"seed": validation["seed"], "blocked_gap": validation["blocked_gap"]},
         "ingest": inputs["uci_ingest_report"],
         "coarse_coding": inputs["uci_coarse_check"],
@@ -88,7 +93,8 @@ def _study_tables(validation: dict, labels: dict) -> str:
              "(15 in all) and reported 93.3 % for its Bayesian network. Each row: the evidence "
              "(distances in metres), the action the robot took, the model's prediction and its "
              "belief in it. The blocked 10-fold accuracy on the full log stands beside it.</p>"]
-    for config, models in validation["uci"].items():
+    for config in validation["order"]["configs"]:
+        models = validation["uci"][config]
         for model in STUDY_MODELS:
             if model not in models:
                 continue
@@ -152,10 +158,10 @@ def run(inputs: dict, params: Params) -> dict:
     metrics = metrics_document(inputs)
     labels = metrics["models"]
     files: dict[str, bytes] = {}
-    protocols = list(next(iter(next(iter(metrics["uci"].values())).values())))
     accuracy = {c: {m: {p: r["accuracy"] for p, r in ps.items()} for m, ps in ms.items()}
                 for c, ms in metrics["uci"].items()}
-    files["accuracy.png"] = figures.accuracy_bars(accuracy, protocols, labels)
+    files["accuracy.png"] = figures.accuracy_bars(accuracy, ["stratified_10fold", HEADLINE],
+                                                  labels)
     confusion = []
     for config, models in metrics["uci"].items():
         name = f"confusion_{config}.png"

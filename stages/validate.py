@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import joblib
-import numpy as np
 from tqdm import tqdm
 
 from pipeline.evaluation.cross_validation import cross_validate
@@ -80,8 +79,11 @@ def run(inputs: dict, params: Params) -> dict:
     }
     models = {name: {k: (list(v) if isinstance(v, tuple) else v) for k, v in spec.items()}
               for name, spec in params.models.items()}
+    # JSON artifacts are written with sorted keys; these lists keep the params file's order.
     return {"uci_validation": {"uci": ordered, "models": models, "seed": params.seed,
-                               "blocked_gap": params.blocked_gap}}
+                               "blocked_gap": params.blocked_gap,
+                               "order": {"configs": list(ordered), "models": list(params.models),
+                                         "protocols": list(params.protocols)}}}
 
 
 STAGE = Stage(

@@ -50,6 +50,9 @@ def blocked_kfold(n: int, n_folds: int = 10, gap: int = 0) -> Iterator[Split]:
     """Contiguous test blocks in time order; ``gap`` samples each side are left out of training."""
     if gap < 0:
         raise ValueError(f"gap must be >= 0, got {gap}")
+    if n_folds < 2 or n < n_folds:
+        # Fewer samples than folds would give empty test folds (and NaN fold accuracies).
+        raise ValueError(f"blocked k-fold needs 2 <= n_folds <= n, got n_folds={n_folds}, n={n}")
     bounds = np.linspace(0, n, n_folds + 1).astype(int)
     index = np.arange(n)
     for start, stop in zip(bounds[:-1], bounds[1:], strict=True):

@@ -30,7 +30,8 @@ def validate_arcs(arcs: Mapping[str, Sequence[int]], n_sensors: int) -> None:
     for name, sensors in arcs.items():
         if len(sensors) == 0:
             raise ValueError(f"arc {name!r} has no sensors")
-        bad = [s for s in sensors if not (isinstance(s, int | np.integer) and 1 <= s <= n_sensors)]
+        bad = [s for s in sensors if isinstance(s, bool | np.bool_)
+               or not (isinstance(s, int | np.integer) and 1 <= s <= n_sensors)]
         if bad:
             raise ValueError(
                 f"arc {name!r} names sensors {bad}; sensors are numbered 1..{n_sensors}"
@@ -54,8 +55,15 @@ class ArcCoarseCoder(TransformerMixin, BaseEstimator):
     def __init__(self, arcs: Mapping[str, Sequence[int]] | None = None):
         self.arcs = arcs
 
-    def fit(self, X, y=None) -> ArcCoarseCoder:
+    @staticmethod
+    def _as_matrix(X) -> np.ndarray:
         X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2:
+            raise ValueError(f"X must be 2-D (samples x sensors), got shape {X.shape}")
+        return X
+
+    def fit(self, X, y=None) -> ArcCoarseCoder:
+        X = self._as_matrix(X)
         arcs = dict(self.arcs) if self.arcs is not None else dict(UCI_ARCS)
         validate_arcs(arcs, X.shape[1])
         self.arcs_ = arcs
@@ -64,7 +72,7 @@ class ArcCoarseCoder(TransformerMixin, BaseEstimator):
 
     def transform(self, X) -> np.ndarray:
         check_is_fitted(self, "arcs_")
-        X = np.asarray(X, dtype=np.float64)
+        X = self._as_matrix(X)
         if X.shape[1] != self.n_features_in_:
             raise ValueError(f"expected {self.n_features_in_} sensor columns, got {X.shape[1]}")
         return arc_minima(X, self.arcs_)

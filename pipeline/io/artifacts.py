@@ -21,17 +21,25 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+# mkstemp/mkdtemp create private (0600/0700) entries; artifacts get the usual umask-based modes.
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+FILE_MODE = 0o666 & ~_UMASK
+DIR_MODE = 0o777 & ~_UMASK
+
 
 @contextmanager
 def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it over ``path`` only if the block succeeds."""
+    """Yield a temporary path beside ``path``; rename it over ``path`` if the block succeeds."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp", dir=path.parent)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f"{suffix}.tmp",
+                                    dir=path.parent)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -87,14 +95,27 @@ def write_directory(path: str | Path, files: dict[str, bytes]) -> None:
     """Replace the folder ``path`` by one holding ``files`` (name -> bytes), all or nothing."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    old = path.with_name(f".{path.name}.old")
     try:
+        os.chmod(tmp, DIR_MODE)
         for name, data in files.items():
-            (tmp / name).write_bytes(data)
-        old = path.with_name(f".{path.name}.old")
+            file = tmp / name
+            file.parent.mkdir(parents=True, exist_ok=True)
+            file.write_bytes(data)
+        # A write that stopped between the two renames below left ``old`` behind (and maybe no
+        # ``path``): renaming onto a non-empty folder fails, so restore or clear it first.
+        if old.exists() and not path.exists():
+            os.replace(old, path)
+        shutil.rmtree(old, ignore_errors=True)
         if path.exists():
             os.replace(path, old)
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except BaseException:
+            if old.exists() and not path.exists():
+                os.replace(old, path)  # put the previous folder back
+            raise
         shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -134,7 +155,9 @@ def content_hash(path: str | Path) -> str:
     files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
     for file in files:
         if path.is_dir():
-            digest.update(str(file.relative_to(path)).encode())
+            # Name and size delimit each file, so {"a": b"bc"} and {"ab": b"c"} differ.
+            digest.update(str(file.relative_to(path)).encode() + b"\0")
+            digest.update(file.stat().st_size.to_bytes(8, "little"))
         with file.open("rb") as handle:
             for block in iter(lambda: handle.read(1 << 20), b""):
                 digest.update(block)

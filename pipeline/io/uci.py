@@ -69,12 +69,21 @@ def _parse_row(fields: list[str], n_sensors: int) -> tuple[list[float], str]:
     return readings, action
 
 
-def _looks_like_header(fields: list[str]) -> bool:
+def _is_number(text: str) -> bool:
     try:
-        float(fields[0])
+        float(text)
     except ValueError:
-        return True
-    return False
+        return False
+    return True
+
+
+def _looks_like_header(fields: list[str]) -> bool:
+    """A header names columns: no field is a number and the last is no action.
+
+    (Only the first field failing to parse is not enough: a corrupted first data row would then
+    be dropped silently as a "header".)
+    """
+    return not any(_is_number(f) for f in fields) and fields[-1].strip() not in ACTIONS
 
 
 def read_uci(
@@ -89,12 +98,15 @@ def read_uci(
     (a gap in ``sample`` shows where rows were dropped).
     """
     path = Path(path)
+    if n_sensors is not None and n_sensors not in SENSOR_COLUMNS:
+        raise ValueError(f"n_sensors must be one of {sorted(SENSOR_COLUMNS)}, got {n_sensors}")
     raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise UciFormatError(f"{path}: not UTF-8 text at byte offset {err.start}") from None
-    lines = text.split("\n")
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]  # a UTF-8 byte order mark, as some editors write
+    raw_lines = raw.split(b"\n")
+    # Blank lines are allowed only after the last row (and before the first): inside the data a
+    # blank line is a bad row, since skipping it silently would shift the sample numbers.
+    last_nonblank = max((i for i, b in enumerate(raw_lines, start=1) if b.strip()), default=0)
 
     had_header = False
     rows: list[list[float]] = []
@@ -102,27 +114,39 @@ def read_uci(
     line_numbers: list[int] = []
     skipped: list[str] = []
     first_data_line: int | None = None
-    for number, line in enumerate(lines, start=1):
-        line = line.rstrip("\r").strip()
-        if not line:
-            continue  # trailing blank lines, or the empty string after a final newline
-        fields = line.split(",")
-        if not rows and not had_header and not skipped and _looks_like_header(fields):
+    for number, raw_line in enumerate(raw_lines, start=1):
+        problem: str | None = None
+        try:
+            line = raw_line.decode("utf-8").strip()
+        except UnicodeDecodeError as err:
+            line = None
+            problem = (f"not UTF-8 text: byte 0x{raw_line[err.start]:02x} at column "
+                       f"{err.start + 1}")
+        if line == "":
+            if first_data_line is None or number > last_nonblank:
+                continue  # leading/trailing blank lines, or the empty string after a final newline
+            problem = "blank line inside the data"
+        fields = line.split(",") if line else []
+        if (problem is None and first_data_line is None and not had_header
+                and _looks_like_header(fields)):
             had_header = True
             continue
         if first_data_line is None:
             first_data_line = number
-        if n_sensors is None:
+        if problem is None and n_sensors is None:
             n_sensors = len(fields) - 1
             if n_sensors not in SENSOR_COLUMNS:
                 raise UciFormatError(
                     f"{path}:{number}: {len(fields)} fields; a UCI log has 25, 5 or 3 "
                     "(24, 4 or 2 readings + action)"
                 )
-        try:
-            readings, action = _parse_row(fields, n_sensors)
-        except ValueError as err:
-            message = f"{path}:{number}: {err}"
+        if problem is None:
+            try:
+                readings, action = _parse_row(fields, n_sensors)
+            except ValueError as err:
+                problem = str(err)
+        if problem is not None:
+            message = f"{path}:{number}: {problem}"
             if not skip_bad_rows:
                 raise UciFormatError(message) from None
             skipped.append(message)
@@ -132,7 +156,11 @@ def read_uci(
         line_numbers.append(number)
 
     if not rows:
-        raise UciFormatError(f"{path}: no data rows")
+        if not raw.strip():
+            raise UciFormatError(f"{path}: empty file, no data rows")
+        if skipped:
+            raise UciFormatError(f"{path}: no valid data rows ({len(skipped)} bad rows skipped)")
+        raise UciFormatError(f"{path}: no data rows after the header")
     assert n_sensors is not None and first_data_line is not None
     sample = np.asarray(line_numbers, dtype=np.int64) - first_data_line
     table = pd.DataFrame(np.asarray(rows, dtype=np.float64), columns=SENSOR_COLUMNS[n_sensors])

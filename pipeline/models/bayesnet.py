@@ -8,7 +8,8 @@ robot and the cross-validation loops need thousands of rows per second. A table 
 numpy ``ravel_multi_index`` and is exact, not an approximation.
 
 R is the evidence minus the variables that are d-separated from the class given the rest, so the
-table stays small (e.g. the back sensor drops out when the class does not depend on it).
+table stays small: on the 4-sensor log, hill climbing usually puts only the front and left
+sensors in the class's Markov blanket (the true rule), and the table is then 6 x 6 x 4.
 """
 
 from __future__ import annotations
@@ -113,48 +114,49 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         self.target_name = target_name
         self.max_table_cells = max_table_cells
 
-    # ------------------------------------------------------------------ validation
     def _codes(self, X: Any, fitting: bool) -> np.ndarray:
-        """Integer (n, p) codes in feature order; checks dtype, NaN, shape and range."""
-        if isinstance(X, pd.DataFrame):
-            names = [str(c) for c in X.columns]
-            if not fitting:  # select by name, so column order may differ from fit
-                missing = [n for n in self.feature_names_in_ if n not in names]
-                if missing:
-                    raise ValueError(f"X is missing feature columns {missing}")
-                X = X.iloc[:, [names.index(n) for n in self.feature_names_in_]]
-            nan_rows = np.flatnonzero(X.isna().to_numpy().any(axis=1))
-            arr = X.to_numpy()
-        else:
-            arr = np.asarray(X)
-            names = [f"x{j}" for j in range(arr.shape[1])] if arr.ndim == 2 else []
-            nan_rows = np.flatnonzero(pd.isna(arr).any(axis=1)) if arr.ndim == 2 else []
+        """Integer (n, p) codes in feature order; checks dtype, NaN, shape and range.
+        Integer input takes a copy-free fast path: predict runs on every control tick."""
+        names = [str(c) for c in X.columns] if isinstance(X, pd.DataFrame) else None
+        arr = X.to_numpy() if names is not None else np.asarray(X)
         if arr.ndim != 2 or 0 in arr.shape:
             raise ValueError(f"X must be a non-empty 2-D array of state codes, shape {arr.shape}")
-        if len(nan_rows):
-            raise ValueError(f"X contains NaN in rows {nan_rows[:5].tolist()}; codes must be ints")
         if fitting:
+            names = names or [f"x{j}" for j in range(arr.shape[1])]
             self.feature_names_in_ = np.asarray(names, dtype=object)
             self.n_features_in_ = arr.shape[1]
+        elif names is not None and names != list(self.feature_names_in_):
+            missing = [n for n in self.feature_names_in_ if n not in names]
+            if missing:
+                raise ValueError(f"X is missing feature columns {missing}")
+            arr = arr[:, [names.index(n) for n in self.feature_names_in_]]  # select by name
         elif arr.shape[1] != self.n_features_in_:
             raise ValueError(f"X has {arr.shape[1]} features, the model has {self.n_features_in_}")
-        try:
-            values = arr.astype(float)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"X must hold integer state codes, got dtype {arr.dtype}") from err
-        fractional = np.unique(values[values != np.round(values)])
-        if fractional.size:
-            raise ValueError(f"X must hold integer state codes, found {fractional[:5].tolist()}")
-        codes = values.astype(np.int64)
+        if arr.dtype.kind in "iu":
+            codes = arr.astype(np.int64, copy=False)
+        else:
+            nan_rows = np.flatnonzero(pd.isna(arr).any(axis=1))
+            if nan_rows.size:
+                raise ValueError(f"X contains NaN in rows {nan_rows[:5].tolist()}; need int codes")
+            try:
+                values = arr.astype(float)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"X must hold integer state codes, got dtype {arr.dtype}") from err
+            fractional = np.unique(values[values != np.round(values)])
+            if fractional.size:
+                raise ValueError(f"X must hold integer state codes, found {fractional[:5]}")
+            codes = values.astype(np.int64)
         if fitting:
             self.n_states_ = self._n_states_for(codes)
-        for j, (name, card) in enumerate(zip(self.feature_names_in_, self.n_states_, strict=True)):
-            bad = np.unique(codes[(codes[:, j] < 0) | (codes[:, j] >= card), j])
-            if bad.size:
-                raise ValueError(
-                    f"feature {name!r} has codes {bad[:5].tolist()} outside 0..{card - 1} "
-                    f"(n_states={card})"
-                )
+        cards = np.asarray(self.n_states_)
+        if ((codes < 0) | (codes >= cards)).any():
+            for j, (name, card) in enumerate(zip(self.feature_names_in_, cards, strict=True)):
+                bad = np.unique(codes[(codes[:, j] < 0) | (codes[:, j] >= card), j])
+                if bad.size:
+                    raise ValueError(
+                        f"feature {name!r} has codes {bad[:5].tolist()} outside 0..{card - 1} "
+                        f"(n_states={card})"
+                    )
         return codes
 
     def _n_states_for(self, codes: np.ndarray) -> list[int]:
@@ -169,7 +171,6 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}={getattr(self, name)!r}; expected one of {allowed}")
 
-    # ------------------------------------------------------------------ fitting
     def fit(self, X: Any, y: Any) -> BayesNetClassifier:
         """Learn structure and CPTs, then compile P(class | relevant evidence) into a table."""
         self._check_params()
@@ -199,14 +200,14 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         model = DiscreteBayesianNetwork()
         model.add_nodes_from([self.target_name, *names])
         model.add_edges_from(self._structure_edges(data, codes, y_codes, states))
-        if self.cpt_estimator == "mle":
-            estimator = DiscreteMLE(state_names=states)
-        else:
-            estimator = DiscreteBayesianEstimator(
-                state_names=states,
-                prior_type="BDeu",
-                equivalent_sample_size=self.equivalent_sample_size,
+        ess = self.equivalent_sample_size
+        estimator = (
+            DiscreteMLE(state_names=states)
+            if self.cpt_estimator == "mle"
+            else DiscreteBayesianEstimator(
+                state_names=states, prior_type="BDeu", equivalent_sample_size=ess
             )
+        )
         with _quiet_pgmpy():
             model.fit(data, estimator=estimator)
         self.model_ = model
@@ -223,7 +224,9 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         self._compile(states)
         return self
 
-    def _structure_edges(self, data, codes, y_codes, states) -> list[tuple[str, str]]:
+    def _structure_edges(
+        self, data: pd.DataFrame, codes: np.ndarray, y_codes: np.ndarray, states: dict
+    ) -> list[tuple[str, str]]:
         names = list(data.columns[:-1])
         target = self.target_name
         if self.structure == "naive_bayes":
@@ -231,9 +234,10 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         if self.structure == "tan":
             tree = tan_feature_edges(codes, y_codes, self.n_states_, len(self.classes_))
             return [(target, n) for n in names] + [(names[i], names[j]) for i, j in tree]
-        # Hill climbing iterates over a set of node pairs and keeps the first best operation,
-        # so with str names exact score ties depend on PYTHONHASHSEED. Positional int names
-        # hash deterministically, which makes the learned structure reproducible.
+        # pgmpy's hill climbing iterates over a *set* of node pairs and keeps the first best
+        # move, so with str names ties depend on PYTHONHASHSEED (the 24-sensor graph differed
+        # between seeds 0 and 1). Positional int names hash deterministically. Score objects
+        # rather than the "bic-d"/"bdeu" strings, to pass the declared states and the ESS.
         columns = list(data.columns)
         positional = data.set_axis(range(len(columns)), axis=1)
         pos_states = {i: states[c] for i, c in enumerate(columns)}
@@ -243,9 +247,7 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
             ess = self.equivalent_sample_size
             score = BDeu(positional, equivalent_sample_size=ess, state_names=pos_states)
         search = HillClimbSearch(
-            scoring_method=score,
-            max_indegree=self.max_indegree,
-            return_type="dag",
+            scoring_method=score, max_indegree=self.max_indegree, return_type="dag",
             show_progress=False,
         )
         with _quiet_pgmpy():
@@ -275,8 +277,13 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         p_r = joint.sum(axis=-1, keepdims=True)
         # P(r) = 0 is possible with MLE CPTs (a state never seen with any class): no posterior
         # exists there, so answer with the class prior and record the cell.
-        self.impossible_ = p_r[..., 0] <= 0.0
-        self.posterior_table_ = np.where(p_r > 0, joint / np.where(p_r > 0, p_r, 1.0), prior)
+        impossible = p_r[..., 0] <= 0.0
+        self._set_table(np.where(p_r > 0, joint / np.where(p_r > 0, p_r, 1.0), prior), impossible)
+
+    def _set_table(self, table: np.ndarray, impossible: np.ndarray) -> None:
+        self.posterior_table_, self.impossible_ = table, impossible
+        # argmax per cell, precomputed so that predict is a single lookup
+        self._cell_argmax = np.argmax(table.reshape(-1, table.shape[-1]), axis=1)
 
     @staticmethod
     def _ordered(factor: Any, variables: list[str], states: dict[str, list[str]]) -> np.ndarray:
@@ -287,20 +294,24 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
             values = np.take(values, order, axis=axis)
         return values.transpose([list(factor.variables).index(v) for v in variables])
 
-    # ------------------------------------------------------------------ prediction
-    def predict_proba(self, X: Any) -> np.ndarray:
-        """P(class | relevant evidence) per row, columns in ``classes_`` order (table lookup)."""
+    def _cells(self, X: Any) -> np.ndarray:
+        """Flat index into the posterior table per row of X."""
         check_is_fitted(self, "posterior_table_")
         codes = self._codes(X, fitting=False)
-        names = [str(n) for n in self.feature_names_in_]
+        names = list(self.feature_names_in_)
         cols = tuple(codes[:, names.index(r)] for r in self.relevant_evidence_)
-        shape = self.posterior_table_.shape
-        flat_index = np.ravel_multi_index(cols, shape[:-1]) if cols else np.zeros(len(codes), int)
-        return self.posterior_table_.reshape(-1, shape[-1])[flat_index]
+        if not cols:
+            return np.zeros(len(codes), dtype=np.intp)
+        return np.ravel_multi_index(cols, self.posterior_table_.shape[:-1])
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        """P(class | relevant evidence) per row, columns in ``classes_`` order (table lookup)."""
+        table = self.posterior_table_
+        return table.reshape(-1, table.shape[-1])[self._cells(X)]
 
     def predict(self, X: Any) -> np.ndarray:
         """Most probable class per row; ties go to the first class in ``classes_`` order."""
-        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+        return self.classes_[self._cell_argmax[self._cells(X)]]
 
     def predict_with_belief(self, X: Any) -> list[str]:
         """Human-readable predictions such as ``"Slight-Right-Turn (80.2 %)"``."""
@@ -310,35 +321,38 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         return [f"{c} ({100 * b:.1f} %)" for c, b in zip(self.classes_[best], belief, strict=True)]
 
     def pgmpy_predict(self, X: Any) -> np.ndarray:
-        """Reference predictions computed by pgmpy itself (slow; for benchmarks and tests).
+        """Reference predictions by pgmpy itself (slow; for benchmarks and tests).
 
-        pgmpy's ``predict`` takes the joint MAP of *all* unobserved nodes, so it answers the
-        same question only when every feature is observed; then it is called on the
-        relevant-evidence columns. Otherwise a per-unique-row ``VariableElimination.map_query``
-        over the class alone is used."""
+        pgmpy's ``predict`` returns the joint MAP of all nodes missing from its input. Given the
+        R columns, its class part is the class MAP if the other features are d-separated from the
+        class given R (always true when every feature is evidence). Otherwise (e.g. the back
+        sensor is not evidence but is a parent of the class) it answers a different question,
+        so one ``VariableElimination.map_query`` over the class is run per unique row instead."""
         check_is_fitted(self, "posterior_table_")
         codes = self._codes(X, fitting=False)
-        names = [str(n) for n in self.feature_names_in_]
-        rel = self.relevant_evidence_
+        names, rel, target = list(self.feature_names_in_), self.relevant_evidence_, self.target_name
         frame = pd.DataFrame({r: codes[:, names.index(r)].astype(str) for r in rel})
-        target = self.target_name
-        if not rel:
-            return np.full(codes.shape[0], self.predict(codes[:1])[0], dtype=object)
+        factorises = not any(
+            self.model_.is_dconnected(target, f, observed=rel) for f in names if f not in rel
+        )
         with _quiet_pgmpy():
-            if set(self.model_.nodes()) - set(rel) == {target}:
-                # pgmpy's predict draws a tqdm bar that ignores show_progress.
+            if rel and factorises:
+                # pgmpy's predict draws a tqdm bar that ignores show_progress; n_jobs=1 is
+                # faster than its default thread pool here.
                 with contextlib.redirect_stderr(io.StringIO()):
-                    predicted = self.model_.predict(frame, n_jobs=1)
-                return np.asarray(predicted[target].to_numpy(dtype=str), dtype=object)
+                    predicted = self.model_.predict(frame, n_jobs=1)[target]
+                return np.asarray(predicted.to_numpy(dtype=str))
             inference = VariableElimination(self.model_)
-            unique, inverse = np.unique(frame.to_numpy(dtype=str), axis=0, return_inverse=True)
+            if rel:
+                unique, inverse = np.unique(frame.to_numpy(dtype=str), axis=0, return_inverse=True)
+            else:  # no relevant evidence: a single MAP query (the mode of the class prior)
+                unique, inverse = [()], np.zeros(len(codes), dtype=int)
             answers = [
                 inference.map_query([target], dict(zip(rel, row, strict=True)), show_progress=False)
                 for row in unique
             ]
-        return np.asarray([answers[i][target] for i in inverse.ravel()], dtype=object)
+        return np.asarray([answers[i][target] for i in inverse.ravel()], dtype=str)
 
-    # ------------------------------------------------------------------ introspection / IO
     def cpt_sizes(self) -> dict[str, int]:
         """Free parameters per node: (card - 1) * product of the parents' cardinalities."""
         check_is_fitted(self, "cpds_")
@@ -402,7 +416,7 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         clf.cpds_ = d["cpds"]
         clf.relevant_evidence_ = list(d["relevant_evidence"])
         shape = tuple(d["posterior_table"]["shape"])
-        clf.posterior_table_ = np.reshape(np.asarray(d["posterior_table"]["values"], float), shape)
-        clf.impossible_ = np.asarray(d["impossible"], dtype=bool).reshape(shape[:-1])
+        table = np.reshape(np.asarray(d["posterior_table"]["values"], dtype=float), shape)
+        clf._set_table(table, np.reshape(np.asarray(d["impossible"], dtype=bool), shape[:-1]))
         clf.model_ = clf.to_pgmpy()
         return clf

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import textwrap
 from collections.abc import Mapping, Sequence
 
 import matplotlib
@@ -28,23 +29,25 @@ def accuracy_bars(
 ) -> bytes:
     """One panel per configuration: accuracy per model, a bar per protocol."""
     configs = list(accuracy)
-    fig, axes = plt.subplots(1, len(configs), figsize=(5.2 * len(configs), 4.8), sharey=True)
+    models = list(dict.fromkeys(m for c in configs for m in accuracy[c]))
+    fig, axes = plt.subplots(1, len(configs), figsize=(4.6 * len(configs) + 2, 0.45 * len(models)
+                                                       + 1.5), sharey=True)
     axes = np.atleast_1d(axes)
     width = 0.8 / len(protocols)
+    y = np.arange(len(models))
     for ax, config in zip(axes, configs, strict=True):
-        models = list(accuracy[config])
-        y = np.arange(len(models))
         for k, protocol in enumerate(protocols):
-            values = [accuracy[config][m].get(protocol, np.nan) for m in models]
+            values = [accuracy[config].get(m, {}).get(protocol, np.nan) for m in models]
             ax.barh(y + k * width, values, height=width, label=protocol)
-        ax.set_yticks(y + width * (len(protocols) - 1) / 2, [labels.get(m, m) for m in models],
-                      fontsize=7)
-        ax.invert_yaxis()
         ax.set_xlim(0, 1)
-        ax.axvline(1.0, color="grey", lw=0.5)
+        ax.grid(axis="x", lw=0.4, alpha=0.6)
         ax.set_title(f"{config} sensors")
         ax.set_xlabel("accuracy")
-    axes[0].legend(fontsize=7, loc="lower left")
+    axes[0].set_yticks(y + width * (len(protocols) - 1) / 2, [labels.get(m, m) for m in models],
+                       fontsize=8)
+    axes[0].invert_yaxis()
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper center", ncol=len(protocols),
+               fontsize=8, bbox_to_anchor=(0.5, 1.04))
     return _png(fig)
 
 
@@ -56,7 +59,8 @@ def confusion_grid(
     names = list(matrices)
     cols = 4
     rows = int(np.ceil(len(names) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 3.3 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.9 * rows), squeeze=False)
+    fig.subplots_adjust(hspace=0.75, wspace=0.45)
     short = [c.replace("-Turn", "").replace("Move-", "") for c in class_names]
     for ax in axes.flat[len(names):]:
         ax.axis("off")
@@ -70,7 +74,9 @@ def confusion_grid(
                         color="white" if share[i, j] > 0.5 else "black")
         ax.set_xticks(range(len(short)), short, rotation=45, fontsize=7)
         ax.set_yticks(range(len(short)), short, fontsize=7)
-        ax.set_title(labels.get(name, name), fontsize=8)
+        ax.set_title(textwrap.fill(labels.get(name, name), 32), fontsize=8)
+        ax.set_ylabel("truth", fontsize=7)
+        ax.set_xlabel("predicted", fontsize=7)
     fig.suptitle(title)
     return _png(fig)
 
@@ -81,13 +87,17 @@ def network_graph(edges: Sequence[Sequence[str]], nodes: Sequence[str],
     graph = nx.DiGraph()
     graph.add_nodes_from(nodes)
     graph.add_edges_from(tuple(e) for e in edges)
-    position = nx.shell_layout(graph, [[target], [n for n in nodes if n != target]]) \
-        if len(nodes) > 1 else {target: (0, 0)}
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    # A circle keeps every edge a visible chord between two nodes (a centred target hid edges
+    # that passed behind it); curved edges keep opposite directions apart.
+    position = nx.circular_layout(graph)
+    fig, ax = plt.subplots(figsize=(5.5, 4.8))
     colours = ["#f4a261" if n == target else "#a8dadc" for n in graph.nodes]
-    nx.draw_networkx(graph, position, ax=ax, node_color=colours, node_size=2200, arrowsize=18,
-                     labels={n: f"{n}\n({cpt_sizes.get(n, 0)} params)" for n in graph.nodes},
-                     font_size=7)
+    nx.draw_networkx_nodes(graph, position, ax=ax, node_color=colours, node_size=2400)
+    nx.draw_networkx_labels(graph, position, ax=ax, font_size=7,
+                            labels={n: f"{n}\n({cpt_sizes.get(n, 0)} params)" for n in graph.nodes})
+    nx.draw_networkx_edges(graph, position, ax=ax, node_size=2400, arrowsize=16,
+                           connectionstyle="arc3,rad=0.12")
+    ax.margins(0.18)
     ax.set_title(title, fontsize=9)
     ax.axis("off")
     return _png(fig)

@@ -12,6 +12,7 @@ import os
 import re
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,10 @@ from sklearn.base import clone
 from sklearn.model_selection import KFold
 from sklearn.tree import DecisionTreeClassifier
 
-from pipeline.models.bayesnet import BayesNetClassifier, relevant_evidence
+# VariableElimination via bayesnet, which imports pgmpy.inference with its import-time
+# FutureWarning (deprecated pgmpy.estimators) silenced.
+from pipeline.models.bayesnet import BayesNetClassifier, VariableElimination, relevant_evidence
 from pipeline.models.tan_structure import conditional_mutual_information, maximum_spanning_tree
-
-from pgmpy.inference import VariableElimination  # noqa: I001  (after bayesnet: it silences pgmpy)
 
 DATA = Path(__file__).resolve().parents[2] / "logs" / "uci"
 SENSORS = ["SD_front", "SD_left", "SD_right", "SD_back"]
@@ -66,7 +67,7 @@ def ve_posterior(ve: VariableElimination, classes: np.ndarray, evidence: dict) -
 
 
 @pytest.mark.parametrize("cpt_estimator", ["bdeu", "mle"])
-@pytest.mark.parametrize("evidence", [None, ["SD_front", "SD_left", "SD_right"]], ids=["all", "no_back"])
+@pytest.mark.parametrize("evidence", [None, SENSORS[:3]], ids=["all", "no_back"])
 @pytest.mark.parametrize("structure", ["hill_climb", "naive_bayes", "tan"])
 def test_table_equals_variable_elimination_for_every_evidence_combination(
     sensors4, structure, evidence, cpt_estimator
@@ -88,7 +89,8 @@ def test_table_equals_variable_elimination_for_every_evidence_combination(
     for combo, p, skip in zip(combos, proba, impossible, strict=True):
         if skip:  # P(evidence) = 0: pgmpy's posterior is undefined (0/0) there
             continue
-        expected = ve_posterior(ve, clf.classes_, {n: str(s) for n, s in zip(names, combo, strict=True)})
+        state = {n: str(s) for n, s in zip(names, combo, strict=True)}
+        expected = ve_posterior(ve, clf.classes_, state)
         worst = max(worst, float(np.abs(expected - p).max()))
         checked += 1
     assert checked > 0 and worst < 1e-9, worst
@@ -107,12 +109,15 @@ def test_table_equals_variable_elimination_for_every_evidence_combination(
     assert np.allclose(proba[impossible], prior)
 
 
-def test_relevant_evidence_without_back_sensor_is_recorded(sensors4):
+def test_real_data_markov_blanket_prunes_right_and_back(sensors4):
+    # Trained outside the time block 1000..2999, hill climbing finds the true rule's inputs as
+    # the class's Markov blanket, so the right and back sensors are d-separated and dropped.
     X, y = sensors4
-    clf = BayesNetClassifier(evidence=["SD_front", "SD_left", "SD_right"], n_states=N_STATES)
-    clf.fit(X, y)
-    assert "SD_back" not in clf.relevant_evidence_
-    assert clf.posterior_table_.shape == (*[6] * len(clf.relevant_evidence_), 4)
+    train = np.r_[0:1000, 3000:len(X)]
+    clf = BayesNetClassifier(n_states=N_STATES).fit(X.iloc[train], y[train])
+    assert clf.relevant_evidence_ == ["SD_front", "SD_left"]
+    assert clf.posterior_table_.shape == (6, 6, 4)
+    assert np.mean(clf.predict(X.iloc[1000:3000]) == y[1000:3000]) == 1.0
 
 
 def test_naive_bayes_front_left_training_accuracy(sensors4):
@@ -138,12 +143,28 @@ def test_hill_climb_bdeu_blocked_kfold_accuracy(sensors4):
     assert min(accuracies) >= 0.9
 
 
-def test_pgmpy_predict_agrees_with_table(sensors4):
+@pytest.mark.parametrize(
+    "evidence", [None, SENSORS[:3], ["SD_left", "SD_right"]], ids=["all", "no_back", "left_right"]
+)
+def test_pgmpy_predict_agrees_with_table(sensors4, evidence):
     X, y = sensors4
+    clf = BayesNetClassifier(evidence=evidence, n_states=N_STATES).fit(X.iloc[:4900], y[:4900])
     test = X.iloc[4900:]
-    for evidence in (None, ["SD_front", "SD_left", "SD_right"]):
-        clf = BayesNetClassifier(evidence=evidence, n_states=N_STATES).fit(X.iloc[:4900], y[:4900])
-        np.testing.assert_array_equal(clf.pgmpy_predict(test), clf.predict(test))
+    np.testing.assert_array_equal(clf.pgmpy_predict(test), clf.predict(test))
+
+
+def test_pgmpy_predict_on_a_feature_subset_is_a_joint_map(sensors4):
+    # Why pgmpy_predict falls back to per-row map_query when the unobserved sensors are not
+    # d-separated from the class: pgmpy's predict maximises over them jointly with the class.
+    X, y = sensors4
+    clf = BayesNetClassifier(evidence=["SD_left", "SD_right"], n_states=N_STATES).fit(X, y)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", module="pgmpy")
+        raw = clf.model_.predict(X[["SD_left", "SD_right"]].astype(str), n_jobs=1)
+    assert {"SD_front", "SD_back", "action"} <= set(raw.columns)
+    differ = int(np.sum(raw["action"].to_numpy(dtype=str) != clf.predict(X)))
+    assert differ > 100  # measured: 625 of 5456 rows
+    np.testing.assert_array_equal(clf.pgmpy_predict(X), clf.predict(X))
 
 
 def test_json_round_trip_gives_identical_predict_proba(sensors4):
@@ -246,6 +267,20 @@ def test_independent_noise_sensor_is_dropped(sensors4):
     assert all("noise" not in edge for edge in clf.edges_)
 
 
+def test_class_disconnected_from_all_evidence_gives_the_prior(sensors4):
+    X, y = sensors4
+    noise = np.random.default_rng(0).integers(0, 3, (len(X), 1))
+    clf = BayesNetClassifier(structure="hill_climb").fit(noise, y)
+    assert clf.relevant_evidence_ == [] and clf.posterior_table_.shape == (4,)
+    counts = pd.Series(y).value_counts().reindex(clf.classes_).to_numpy()
+    prior = (counts + 10 / 4) / (len(y) + 10)  # BDeu prior, equivalent sample size 10
+    np.testing.assert_allclose(clf.predict_proba(noise[:3]), np.tile(prior, (3, 1)))
+    assert set(clf.predict(noise)) == {"Move-Forward"}
+    np.testing.assert_array_equal(clf.pgmpy_predict(noise[:20]), clf.predict(noise[:20]))
+    round_trip = BayesNetClassifier.from_dict(json.loads(json.dumps(clf.to_dict())))
+    np.testing.assert_array_equal(round_trip.predict_proba(noise), clf.predict_proba(noise))
+
+
 def test_refuses_too_large_table(sensors4):
     X, y = sensors4
     with pytest.raises(ValueError, match=r"5,184 cells \(> max_table_cells=1,000\)"):
@@ -287,24 +322,19 @@ def test_cmi_and_spanning_tree_helpers():
 
 
 def test_hill_climb_structure_is_independent_of_hash_seed():
-    # pgmpy iterates over a set of node pairs; with str node names the learned 24-sensor graph
-    # differed between PYTHONHASHSEED values. The classifier must not.
-    script = (
-        "import sys, json; sys.path.insert(0, sys.argv[1]);"
-        "from tests_loader import edges; print(json.dumps(edges()))"
-    )
-    loader = Path(__file__).with_name("_bayesnet_seed_probe.py")
-    del script, loader  # helper files are not allowed; run the probe inline instead
+    # pgmpy iterates over a set of node pairs; with str node names the graph learned on the
+    # first 12 of the 24 sensors differed between PYTHONHASHSEED 0 and 1 (measured; verified
+    # that this test fails with str names). The classifier must not.
+    paths = [str(Path(__file__).resolve().parents[2]), str(Path(__file__).resolve().parent)]
     code = (
-        "import sys, json, numpy as np, pandas as pd\n"
-        f"sys.path[:0] = [{str(Path(__file__).resolve().parents[2])!r}, {str(Path(__file__).parent)!r}]\n"
+        f"import json, sys\nsys.path[:0] = {paths!r}\n"
         "from test_bayesnet import load\n"
         "from pipeline.models.bayesnet import BayesNetClassifier\n"
         "X, y = load('sensor_readings_24.data')\n"
-        "print(json.dumps(BayesNetClassifier().fit(X, y).edges_))\n"
+        "print(json.dumps(BayesNetClassifier().fit(X.iloc[:, :12], y).edges_))\n"
     )
     results = []
-    for seed in ("0", "2"):
+    for seed in ("0", "1"):
         env = {**os.environ, "PYTHONHASHSEED": seed}
         out = subprocess.run(
             [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True

@@ -1,0 +1,26 @@
+"""Shared fixtures: the real UCI logs, ingested once per test session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pipeline.graph import Graph
+from stages import coarse_code, ingest_uci
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def repo_graph() -> Graph:
+    return Graph(ROOT / "params.toml")
+
+
+@pytest.fixture(scope="session")
+def uci_inputs(repo_graph: Graph) -> dict:
+    """What the validate stage reads: the ingested tables and the coarse-coding check."""
+    logs = {name: repo_graph.path(name) for name in ingest_uci.STAGE.inputs}
+    tables = ingest_uci.run(logs, repo_graph.params["ingest_uci"])
+    coarse = coarse_code.run(tables, repo_graph.params["coarse_code"])
+    return {**tables, **coarse}
