@@ -95,6 +95,41 @@ def _cmd_uci_coarse_code(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_import(args: argparse.Namespace) -> int:
+    from pipeline.io.convert import import_log
+
+    report = import_log(args.source, args.output, compression=args.compression)
+    counts = ", ".join(f"{t}: {i['count']}" for t, i in report.get("topics", {}).items())
+    log.info("wrote %s (%s)", args.output, counts)
+    for topic, info in report.get("skipped", {}).items():
+        log.warning("skipped %s: %s", topic, info)
+    return 0
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from pipeline.inspection import format_summary, inspect_log
+
+    summary = inspect_log(args.log)
+    print(artifacts.to_json(summary) if args.json else format_summary(summary), end="")
+    if not args.json:
+        print()
+    return 0
+
+
+def _cmd_ingest(args: argparse.Namespace) -> int:
+    from pipeline.io.mcap_reader import ingest_scans
+
+    report = ingest_scans(args.log, args.output, scan_topic=args.scan_topic,
+                          cmd_topic=args.cmd_topic, odom_topic=args.odom_topic,
+                          pair_tolerance_s=args.pair_tolerance)
+    log.info("wrote %d scans of %s beams to %s (%d paired with cmd_vel, %d with odometry)",
+             report["n_scans"], report["n_beams"], args.output, report["n_paired_cmd_vel"],
+             report["n_paired_odom"])
+    if report.get("truncated"):
+        log.warning("%s is truncated: %s", args.log, report["truncated"])
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m pipeline",
@@ -133,6 +168,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-final-newline", action="store_true",
                    help="no newline after the last row (as both published files)")
     p.set_defaults(func=_cmd_uci_coarse_code)
+
+    p = sub.add_parser("import", help="convert a ROS 1 .bag, ROS 2 .db3/bag folder or CARMEN "
+                                      ".clf(.bz2) log to ROS 2 MCAP")
+    p.add_argument("source")
+    p.add_argument("-o", "--output", required=True, help="the .mcap file to write")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    p.set_defaults(func=_cmd_import)
+
+    p = sub.add_parser("inspect", help="topics, rates, scan geometry, invalid readings, "
+                                       "pairing and danger states of any supported log")
+    p.add_argument("log")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("ingest", help="one MCAP log -> a scan table (Parquet)")
+    p.add_argument("log")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--scan-topic")
+    p.add_argument("--cmd-topic")
+    p.add_argument("--odom-topic")
+    p.add_argument("--pair-tolerance", type=float, default=0.25, help="seconds")
+    p.set_defaults(func=_cmd_ingest)
     return parser
 
 
@@ -141,11 +198,16 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(levelname)s %(message)s", stream=sys.stderr)
     logging.getLogger("pgmpy").setLevel(logging.WARNING)  # its INFO lines are per-fit noise
+    logging.captureWarnings(True)  # library warnings (e.g. about a log's records) as log lines
+    from pipeline.io.carmen import CarmenFormatError
+    from pipeline.io.laserscan_cdr import CdrError
+    from pipeline.io.mcap_stream import McapLogError
     from pipeline.io.uci import UciFormatError
 
+    bad_input = (UciFormatError, ParamsError, CarmenFormatError, CdrError, McapLogError)
     try:
         return args.func(args)
-    except (UciFormatError, ParamsError) as err:
+    except bad_input as err:
         log.error("%s", err)
         return EXIT_BAD_INPUT
     except KeyError as err:

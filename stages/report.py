@@ -12,7 +12,7 @@ from pipeline.viz.report import figure, page, pct, table
 
 HEADLINE = "blocked_10fold"
 #: Models whose per-sample tables are shown in the original study's layout.
-STUDY_MODELS = ("bn_hill_climb_bic", "kth_set_knn")
+STUDY_MODELS = ("bn_hill_climb_bic", "kth_set_knn_discretised", "kth_set_knn")
 METRIC_KEYS = ("accuracy", "macro_f1", "per_class_recall", "per_class_precision", "n_test",
                "fit_s", "predict_rows_per_s", "accuracy_std", "fold_accuracy",
                "confusion_matrix", "labels")
@@ -125,8 +125,8 @@ def _networks(models: dict, files: dict) -> str:
     parts = ['<p class="note">Final networks, learned on the whole log (the cut points too). '
              "Node labels give the number of free CPT parameters. On 24 sensors the network "
              "sees the four coarse-coded arcs.</p>"]
-    for config, variants in models.items():
-        for variant, entry in variants.items():
+    for config in sorted(models, key=lambda c: -int(c)):  # 24, 4, 2 as everywhere else
+        for variant, entry in models[config].items():
             model = entry["model"]
             name = f"network_{config}_{variant}.png"
             files[name] = figures.network_graph(
@@ -154,8 +154,45 @@ def _knn(knn_dir) -> str:
                   "training accuracy"], rows, left=4)
 
 
+def _danger(validation: dict, summary: dict) -> str:
+    names = list(summary["state_names"])
+    freq_rows = [[log, info["n_scans"], *[info["state"][n]["count"] for n in names]]
+                 for log, info in summary["logs"].items()]
+    freq_rows.append(["all logs", sum(r[1] for r in freq_rows),
+                      *[summary["all"][n]["count"] for n in names]])
+    parts = [
+        "<p class='note'>Five states per scan from the front 180° of the laser (inner 45° and "
+        "outer 45° per side; thresholds in params.toml). Rare states make accuracy "
+        "meaningless — a model that always says 'safe' scores high and never warns — so the "
+        "headline is per-class recall, on blocked folds in time within every log "
+        f"({validation['n_folds']} folds, {validation['gap_scans']} scans left out of training "
+        "either side of a test block).</p>",
+        "<h3>Label frequencies (scans)</h3>",
+        table(["log", "scans", *names], freq_rows),
+    ]
+    rows, css = [], []
+    for variant, models in validation["variants"].items():
+        for model, r in models.items():
+            recalls = [r["per_class_recall"][n] for n in names]
+            rows.append([variant, validation["labels"].get(model, model), r["n_test"],
+                         pct(r["accuracy"]), pct(r["min_recall_present"]),
+                         *[pct(v) for v in recalls],
+                         *[pct(r["per_class_precision"][n]) for n in names]])
+            ok = r["min_recall_present"] >= 0.95
+            css.append(["", "", "", "", "good" if ok else "bad", *[""] * (2 * len(names))])
+    parts.append("<h3>Per-class recall and precision</h3>" + table(
+        ["variant", "model", "n", "accuracy", "min recall (present states)",
+         *[f"recall {n}" for n in names], *[f"precision {n}" for n in names]],
+        rows, left=2, classes=css))
+    parts.append(f"<p class='note'>early_warning predicts the state {validation['horizon_s']} s "
+                 "ahead from the current and recent scans.</p>")
+    return "\n".join(parts)
+
+
 def run(inputs: dict, params: Params) -> dict:
     metrics = metrics_document(inputs)
+    metrics["danger"] = {"validation": inputs["danger_validation"],
+                         "frequencies": inputs["danger_summary"]}
     labels = metrics["models"]
     files: dict[str, bytes] = {}
     accuracy = {c: {m: {p: r["accuracy"] for p, r in ps.items()} for m, ps in ms.items()}
@@ -189,6 +226,8 @@ def run(inputs: dict, params: Params) -> dict:
         "The original study's tables": _study_tables(inputs["uci_validation"], labels),
         "Bayesian networks": _networks(inputs["bayesnet_models"], files),
         "k-th-set k-NN models": _knn(inputs["knn_models"]),
+        "Danger states (real laser logs)": _danger(inputs["danger_validation"],
+                                                   inputs["danger_summary"]),
     }
     return {"report_html": page(params.title, sections, intro), "report_figures": files,
             "metrics": metrics}
@@ -198,7 +237,7 @@ STAGE = Stage(
     name="report",
     run=run,
     inputs=("uci_validation", "bayesnet_models", "knn_models", "uci_ingest_report",
-            "uci_coarse_check"),
+            "uci_coarse_check", "danger_validation", "danger_summary"),
     outputs=("report_html", "report_figures", "metrics"),
     params_type=Params,
     description="HTML report with figures, and metrics.json",

@@ -74,3 +74,30 @@ def make_splits(protocol: str, y: np.ndarray, seed: int, blocked_gap: int = 0) -
     if protocol == "blocked_10fold":
         return list(blocked_kfold(n, gap=blocked_gap))
     raise ValueError(f"unknown protocol {protocol!r}; known: {', '.join(PROTOCOLS)}")
+
+
+def blocked_kfold_per_log(logs: np.ndarray, times: np.ndarray, n_folds: int = 5,
+                          gap: int = 0) -> list[Split]:
+    """Blocked k-fold over several logs: fold k tests the k-th contiguous stretch (in time) of
+    *every* log, so each fold sees each robot and place; training leaves out the ``gap`` scans
+    of the same log on either side of a test block (near-copies of test scans). The gap is
+    counted in scans, not seconds, because some real logs carry meaningless time stamps."""
+    logs = np.asarray(logs)
+    times = np.asarray(times, dtype=np.float64)
+    if n_folds < 2:
+        raise ValueError(f"n_folds must be >= 2, got {n_folds}")
+    if gap < 0:
+        raise ValueError(f"gap must be >= 0, got {gap}")
+    fold = np.empty(len(logs), dtype=np.int64)
+    excluded = np.zeros((n_folds, len(logs)), dtype=bool)
+    for name in np.unique(logs):
+        rows = np.flatnonzero(logs == name)
+        if len(rows) < n_folds:
+            raise ValueError(f"log {name!r} has {len(rows)} samples, fewer than {n_folds} folds")
+        rows = rows[np.argsort(times[rows], kind="stable")]
+        position = np.arange(len(rows))
+        fold[rows] = position * n_folds // len(rows)
+        for k in range(n_folds):
+            block = position[fold[rows] == k]
+            excluded[k, rows] = (position >= block.min() - gap) & (position <= block.max() + gap)
+    return [(np.flatnonzero(~excluded[k]), np.flatnonzero(fold == k)) for k in range(n_folds)]

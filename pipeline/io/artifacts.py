@@ -91,8 +91,11 @@ def read_parquet(path: str | Path) -> pd.DataFrame:
     return pd.read_parquet(path, engine="pyarrow")
 
 
-def write_directory(path: str | Path, files: dict[str, bytes]) -> None:
-    """Replace the folder ``path`` by one holding ``files`` (name -> bytes), all or nothing."""
+def write_directory(path: str | Path, files: dict[str, bytes | Path]) -> None:
+    """Replace the folder ``path`` by one holding ``files``, all or nothing.
+
+    A value is the file's bytes, or the Path of a finished file to move in (for artifacts
+    written by streaming, too large to hold in memory)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
@@ -102,7 +105,11 @@ def write_directory(path: str | Path, files: dict[str, bytes]) -> None:
         for name, data in files.items():
             file = tmp / name
             file.parent.mkdir(parents=True, exist_ok=True)
-            file.write_bytes(data)
+            if isinstance(data, Path):
+                shutil.move(data, file)
+                os.chmod(file, FILE_MODE)
+            else:
+                file.write_bytes(data)
         # A write that stopped between the two renames below left ``old`` behind (and maybe no
         # ``path``): renaming onto a non-empty folder fails, so restore or clear it first.
         if old.exists() and not path.exists():

@@ -12,6 +12,7 @@ from typing import Any
 
 from sklearn.base import BaseEstimator
 from sklearn.dummy import DummyClassifier
+from sklearn.ensemble import RandomForestClassifier
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.tree import DecisionTreeClassifier
 
@@ -43,7 +44,9 @@ KINDS: dict[str, dict[str, Any]] = {
     "kth_set_knn": {**DISCRETISER, "n_sets": 1, "tie_step": 1, "balance": False,
                     "scale": False},
     "knn": {"n_neighbors": 5, "scale": False, "weights": "uniform"},
-    "decision_tree": {"max_depth": None, "min_samples_leaf": 1},
+    "decision_tree": {"max_depth": None, "min_samples_leaf": 1, "class_weight": None},
+    "random_forest": {"n_estimators": 100, "max_depth": None, "min_samples_leaf": 1,
+                      "class_weight": None},
     "majority": {},
 }
 
@@ -95,7 +98,14 @@ def _classifier(spec: Mapping[str, Any], seed: int) -> BaseEstimator:
     if kind == "decision_tree":
         return DecisionTreeClassifier(max_depth=spec["max_depth"],
                                       min_samples_leaf=spec["min_samples_leaf"],
-                                      random_state=seed)
+                                      class_weight=spec["class_weight"], random_state=seed)
+    if kind == "random_forest":
+        # n_jobs=1: the stages already run one job per core.
+        return RandomForestClassifier(n_estimators=spec["n_estimators"],
+                                      max_depth=spec["max_depth"],
+                                      min_samples_leaf=spec["min_samples_leaf"],
+                                      class_weight=spec["class_weight"], random_state=seed,
+                                      n_jobs=1)
     return DummyClassifier(strategy="most_frequent")
 
 

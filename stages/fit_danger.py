@@ -1,0 +1,163 @@
+"""Stage fit_danger: danger-state classifiers, validated on blocked folds over every log.
+
+Danger states are rare (a robot is mostly safe), so accuracy says little: a model that always
+answers "safe" scores high and never warns. The headline is per-class recall; folds are blocked
+in time per log (neighbouring scans are near-copies), and models are trained with class
+balancing where they support it. Variants:
+
+- ``fused``: one model per side on that side's features, scan state = the more dangerous side;
+- ``stacked``: the same side models, fused by a meta-classifier on their probabilities;
+- ``joint``: one model on every feature (both sides and the laser sectors);
+- ``early_warning``: the state ``horizon_s`` ahead, from the current and recent scans.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import joblib
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.evaluation.metrics import classification_metrics
+from pipeline.evaluation.splits import blocked_kfold_per_log
+from pipeline.features.danger import STATE_NAMES
+from pipeline.graph import Stage
+from pipeline.models.danger_fusion import SideFusionClassifier, label_states, state_labels
+from pipeline.models.zoo import build_model, validate_spec
+from pipeline.params import ParamsError
+
+log = logging.getLogger("pipeline")
+VARIANTS = ("fused", "stacked", "joint", "early_warning")
+PART_FEATURES = ("nearest", "p10", "n_close")
+NAMES = np.asarray(list(STATE_NAMES.values()))
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    n_folds: int = 5
+    gap_scans: int = 10  # left out of training either side of a test block (1 s at 10 Hz)
+    horizon_s: float = 0.5
+    history_s: list[float] = field(default_factory=lambda: [0.2, 0.5])
+    n_jobs: int = 2
+    models: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # variant -> the models it is run with
+    variants: dict[str, list[str]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, spec in self.models.items():
+            self.models[name] = validate_spec(name, spec, "fit_danger.models")
+        for variant, names in self.variants.items():
+            if variant not in VARIANTS:
+                raise ParamsError(f"fit_danger.variants: unknown {variant!r}; "
+                                  f"known: {', '.join(VARIANTS)}")
+            unknown = [n for n in names if n not in self.models]
+            if unknown:
+                raise ParamsError(f"fit_danger.variants.{variant}: unknown models {unknown}")
+
+
+def side_features(side: str) -> list[str]:
+    return [f"{side}_{part}_{f}" for part in ("inner", "outer") for f in PART_FEATURES]
+
+
+def sector_columns(table: pd.DataFrame) -> list[str]:
+    return [c for c in table.columns if c.startswith("sector_")]
+
+
+def early_warning_table(table: pd.DataFrame, features: list[str], horizon_s: float,
+                        history_s: list[float]) -> tuple[pd.DataFrame, list[str]]:
+    """Per log: features now and ``history_s`` seconds ago (and their change), and the state
+    ``horizon_s`` ahead (the first scan at or after t + horizon; rows without one dropped)."""
+    parts = []
+    for _, one in table.groupby("log", sort=True):
+        one = one.sort_values("t").reset_index(drop=True)
+        t = one["t"].to_numpy()
+        ahead = np.searchsorted(t, t + horizon_s, side="left")
+        valid = ahead < len(t)
+        valid[valid] &= (t[ahead[valid]] - t[valid]) <= horizon_s + 0.5  # no gap in the log
+        out = one[["log", "t", *features]].copy()
+        for lag in history_s:
+            back = np.clip(np.searchsorted(t, t - lag, side="right") - 1, 0, None)
+            for f in features:
+                lagged = one[f].to_numpy()[back]
+                out[f"{f}_lag{lag:g}"] = lagged
+                out[f"{f}_delta{lag:g}"] = one[f].to_numpy() - lagged
+        out["target"] = np.where(valid, one["state"].to_numpy()[np.minimum(ahead, len(t) - 1)], -1)
+        parts.append(out[valid])
+    result = pd.concat(parts, ignore_index=True)
+    columns = [c for c in result.columns if c not in ("log", "t", "target")]
+    return result, columns
+
+
+def _evaluate(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
+              params: Params) -> tuple[str, str, dict]:
+    if variant == "early_warning":
+        frame, columns = early_warning_table(
+            data, [*side_features("left"), *side_features("right")], params.horizon_s,
+            params.history_s)
+        y_true = frame["target"].to_numpy()
+    else:
+        frame = data
+        columns = [*side_features("left"), *side_features("right"), *sector_columns(data)]
+        y_true = data["state"].to_numpy()
+    splits = blocked_kfold_per_log(frame["log"].to_numpy(), frame["t"].to_numpy(),
+                                   params.n_folds, params.gap_scans)
+    predicted = np.empty(len(frame), dtype=int)
+    for train, test in splits:
+        model = build_model(spec, 0, {}, params.seed)
+        if variant in ("fused", "stacked"):
+            fusion = "max" if variant == "fused" else "stacked"
+            model = SideFusionClassifier(model, side_features("left"), side_features("right"),
+                                         fusion=fusion, random_state=params.seed)
+            Y = data[["left_state", "right_state", "state"]].to_numpy()
+            model.fit(frame.iloc[train], Y[train])
+            predicted[test] = model.predict(frame.iloc[test])
+        else:
+            model.fit(frame[columns].iloc[train], state_labels(y_true[train]))
+            predicted[test] = label_states(model.predict(frame[columns].iloc[test]))
+    result = classification_metrics(NAMES[y_true], NAMES[predicted], list(NAMES))
+    present = [n for n in NAMES if result["per_class_recall"][n] is not None]
+    result["min_recall_present"] = min(result["per_class_recall"][n] for n in present)
+    result["n_features"] = len(columns) if variant not in ("fused", "stacked") else \
+        len(side_features("left"))
+    return variant, model_name, result
+
+
+def run(inputs: dict, params: Params) -> dict:
+    folder = Path(inputs["danger_tables"])
+    data = pd.concat([pd.read_parquet(p) for p in sorted(folder.glob("*.parquet"))],
+                     ignore_index=True)
+    jobs = [(variant, name, params.models[name], data, params)
+            for variant, names in params.variants.items() for name in names]
+    parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
+    results: dict = {}
+    for variant, name, result in tqdm(parallel(joblib.delayed(_evaluate)(*job) for job in jobs),
+                                      total=len(jobs), desc="fit_danger", disable=None):
+        results.setdefault(variant, {})[name] = result
+        log.info("fit_danger: %s / %s: min recall over present states %.3f, accuracy %.4f",
+                 variant, name, result["min_recall_present"], result["accuracy"])
+    ordered = {v: {n: results[v][n] for n in names} for v, names in params.variants.items()}
+    counts = data["state"].value_counts()
+    return {"danger_validation": {
+        "variants": ordered,
+        "order": {"variants": list(params.variants), "models": list(params.models)},
+        "labels": {n: (params.models[n].get("label") or n) for n in params.models},
+        "state_counts": {NAMES[k]: int(counts.get(k, 0)) for k in range(len(NAMES))},
+        "n_scans": len(data), "logs": sorted(data["log"].unique().tolist()),
+        "n_folds": params.n_folds, "gap_scans": params.gap_scans, "horizon_s": params.horizon_s,
+    }}
+
+
+STAGE = Stage(
+    name="fit_danger",
+    run=run,
+    inputs=("danger_tables",),
+    outputs=("danger_validation",),
+    params_type=Params,
+    description="danger classifiers: per side fused, stacked, joint, early warning",
+)

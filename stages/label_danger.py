@@ -1,0 +1,102 @@
+"""Stage label_danger: per scan, the five danger states (per side and overall) and the
+features a classifier learns them from (per-part distances and coarse-coded laser sectors)."""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline.features.danger import (
+    STATE_NAMES,
+    DangerParams,
+    danger_features,
+    danger_labels,
+    label_frequencies,
+)
+from pipeline.features.laser_sectors import SectorCoder
+from pipeline.graph import Stage
+from pipeline.io.mcap_reader import read_scan_table
+
+log = logging.getLogger("pipeline")
+KEEP = ("t", "log_time_ns", "v", "omega", "cmd_source", "x", "y", "theta")
+
+
+@dataclass(frozen=True)
+class Params:
+    danger: DangerParams = field(default_factory=DangerParams)
+    sectors: SectorCoder = field(default_factory=SectorCoder)
+    # Scanner mounting yaw (degrees, anticlockwise) per log name; 0 if not listed.
+    yaw_offset_deg: dict[str, float] = field(default_factory=dict)
+
+
+def _geometry(scalars: pd.DataFrame, name: str) -> tuple[float, float, float, float]:
+    columns = ["angle_min", "angle_increment", "range_min", "range_max"]
+    distinct = scalars[columns].drop_duplicates()
+    if len(distinct) != 1:
+        raise ValueError(f"{name}: scan geometry changes within the log:\n{distinct}")
+    return tuple(float(v) for v in distinct.iloc[0])
+
+
+def label_log(name: str, scalars: pd.DataFrame, ranges, params: Params) -> pd.DataFrame:
+    geometry = _geometry(scalars, name)
+    yaw = math.radians(params.yaw_offset_deg.get(name, 0.0))
+    labels = danger_labels(ranges, *geometry, params.danger, yaw_offset=yaw)
+    features = danger_features(ranges, *geometry, params.danger, yaw_offset=yaw)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sectors = params.sectors.transform(ranges, *geometry, yaw_offset=yaw)
+    for warning in caught:
+        log.warning("label_danger: %s: %s", name, warning.message)
+    sector_frame = pd.DataFrame(sectors, columns=params.sectors.names)
+    table = pd.concat([scalars[list(KEEP)].reset_index(drop=True), labels, features,
+                       sector_frame], axis=1)
+    table.insert(0, "log", name)
+    return table
+
+
+def run(inputs: dict, params: Params) -> dict:
+    folder = Path(inputs["scan_tables"])
+    files: dict = {}
+    summary: dict = {"state_names": list(STATE_NAMES.values()), "logs": {}}
+    all_states = []
+    for path in sorted(folder.glob("*.parquet")):
+        name = path.stem
+        scalars, ranges = read_scan_table(path)
+        if len(scalars) == 0:
+            log.warning("label_danger: %s has no scans; skipped", name)
+            continue
+        table = label_log(name, scalars, ranges, params)
+        files[f"{name}.parquet"] = _parquet_bytes(table)
+        summary["logs"][name] = {
+            "n_scans": len(table),
+            **{key: label_frequencies(table[key]) for key in ("state", "left_state",
+                                                               "right_state")},
+        }
+        all_states.append(table["state"])
+        log.info("label_danger: %s: %s", name, {k: v["count"] for k, v in
+                                                  summary["logs"][name]["state"].items()})
+    summary["all"] = label_frequencies(pd.concat(all_states)) if all_states else {}
+    return {"danger_tables": files, "danger_summary": summary}
+
+
+def _parquet_bytes(table: pd.DataFrame) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    table.to_parquet(buffer, engine="pyarrow", index=False)
+    return buffer.getvalue()
+
+
+STAGE = Stage(
+    name="label_danger",
+    run=run,
+    inputs=("scan_tables",),
+    outputs=("danger_tables", "danger_summary"),
+    params_type=Params,
+    description="danger states per scan and side, with distance and sector features",
+)
