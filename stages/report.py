@@ -191,8 +191,7 @@ def _danger(validation: dict, summary: dict) -> str:
 
 def run(inputs: dict, params: Params) -> dict:
     metrics = metrics_document(inputs)
-    metrics["danger"] = {"validation": inputs["danger_validation"],
-                         "frequencies": inputs["danger_summary"]}
+    metrics["danger"] = {**inputs["danger_validation"], "frequencies": inputs["danger_summary"]}
     labels = metrics["models"]
     files: dict[str, bytes] = {}
     accuracy = {c: {m: {p: r["accuracy"] for p, r in ps.items()} for m, ps in ms.items()}

@@ -24,3 +24,20 @@ def uci_inputs(repo_graph: Graph) -> dict:
     tables = ingest_uci.run(logs, repo_graph.params["ingest_uci"])
     coarse = coarse_code.run(tables, repo_graph.params["coarse_code"])
     return {**tables, **coarse}
+
+
+@pytest.fixture(scope="session")
+def danger_graph(tmp_path_factory) -> Graph:
+    """The real graph with build/ and reports/ under a temporary folder (logs stay the repo's),
+    with the danger stages run: import_logs -> ingest_mcap -> label_danger -> fit_danger."""
+    root = tmp_path_factory.mktemp("danger_project")
+    text = (ROOT / "params.toml").read_text()
+    for old, new in (('"logs/', f'"{ROOT.as_posix()}/logs/'),
+                     ('"build/', f'"{root.as_posix()}/build/'),
+                     ('"reports/', f'"{root.as_posix()}/reports/')):
+        text = text.replace(old, new)
+    params = root / "params.toml"
+    params.write_text(text)
+    graph = Graph(params, root=root)
+    graph.run(["fit_danger"])
+    return graph

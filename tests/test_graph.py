@@ -21,7 +21,9 @@ REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "params.toml"
 CHEAP = ["ingest_uci", "coarse_code", "discretise"]
 ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_knn", "validate",
-              "report"]
+              "import_logs", "ingest_mcap", "label_danger", "fit_danger", "report"]
+#: Inputs no stage produces: the bundled logs.
+RAW_LOGS = ("uci_log_24", "uci_log_4", "uci_log_2", "ros_bags", "carmen_logs", "mcap_logs")
 
 
 class Project:
@@ -318,7 +320,7 @@ def test_real_graph_order(real_graph):
             if artifact in real_graph.producer:
                 assert order.index(real_graph.producer[artifact]) < order.index(name)
             else:
-                assert artifact.startswith("uci_log_"), artifact  # only raw logs are external
+                assert artifact in RAW_LOGS, artifact  # only raw logs are external
 
 
 def test_real_params_paths_are_relative(real_graph):

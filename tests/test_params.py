@@ -148,20 +148,22 @@ def test_model_spec_typo_has_hint(tmp_path):
 
 def test_model_option_of_another_kind_rejected(tmp_path):
     # n_neighbors belongs to "knn", not to "majority".
-    message = error(tmp_path, 'label = "majority class (reference)"',
-                    'label = "majority class (reference)"\nn_neighbors = 3')
+    message = error(tmp_path, '[validate.models.majority]\nkind = "majority"',
+                    '[validate.models.majority]\nkind = "majority"\nn_neighbors = 3')
     assert "majority" in message and "unknown key 'n_neighbors'" in message
 
 
 def test_unknown_model_kind_rejected(tmp_path):
-    message = error(tmp_path, 'kind = "decision_tree"', 'kind = "decision_forest"')
+    message = error(tmp_path, '[validate.models.decision_tree]\nkind = "decision_tree"',
+                    '[validate.models.decision_tree]\nkind = "decision_forest"')
     assert "decision_tree" in message  # the model's name, and the kinds it could be
     assert "kind must be one of" in message
     assert "'decision_forest'" in message
 
 
 def test_model_without_kind_rejected(tmp_path):
-    message = error(tmp_path, 'kind = "majority"\n', "")
+    message = error(tmp_path, '[validate.models.majority]\nkind = "majority"\n',
+                    "[validate.models.majority]\n")
     assert "models.majority: kind must be one of" in message
 
 

@@ -169,9 +169,13 @@ class _ScanTable:
     def add(self, log_time: int, sequence: int, scan: LaserScan, paired: tuple) -> None:
         if self.first is None:
             self.first, self.t0, self.n_beams = scan, log_time, len(scan.ranges)
-            # Dictionary-encoding the ranges would cost more than the rest of the ingest.
-            self.writer = pq.ParquetWriter(self.path, scan_table_schema(self.n_beams),
-                                           use_dictionary=["frame_id", "cmd_source"])
+            # Dictionary-encoding the ranges would cost more than the rest of the ingest, and
+            # their min/max statistics are of no use; snappy shrinks real scans ~4x (runs of inf).
+            schema = scan_table_schema(self.n_beams)
+            self.writer = pq.ParquetWriter(self.path, schema,
+                                           use_dictionary=["frame_id", "cmd_source"],
+                                           write_statistics=[n for n in schema.names
+                                                             if n != "ranges"])
         if not self._rows:
             self._ranges = np.empty((self.row_group_size, self.n_beams), np.float32)
         self._ranges[len(self._rows)] = scan.ranges
@@ -280,29 +284,28 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
 
 def _consume(mlog: McapLog, topics: _Topics, select, pairer: CommandPairer, table: _ScanTable,
              skipped: list[dict], bar: tqdm, make_decoder) -> None:
-    decoders: dict[int, Callable[[bytes], Any]] = {}
-    role_of = topics.role_of
+    decoders: dict[int, tuple[str, Callable[[bytes], Any]]] = {}
+    add, pair, geometry_problem = table.add, pairer.pair, laserscan_geometry_problem
     for i, (channel, schema, message) in enumerate(mlog.iter_messages(select)):
         if not i & 1023 and mlog.position > bar.n:
             bar.update(mlog.position - bar.n)
-        role = role_of.get(channel.id)
+        role, decode = decoders.get(channel.id) or (None, None)
         if role is None:
-            continue
-        decode = decoders.get(channel.id)
-        if decode is None:
-            decode = decoders[channel.id] = make_decoder(role, schema)
+            role = topics.role_of.get(channel.id)
+            if role is None:
+                continue  # an ignored topic (inspect counts its messages)
+            role, decode = decoders[channel.id] = role, make_decoder(role, schema)
         try:
             value = decode(message.data)
         except Exception as err:  # a malformed message: the log's other messages still count
             value, problem = None, f"undecodable: {type(err).__name__}: {err}"
         if role == "scan":
             if value is not None:
-                problem = laserscan_geometry_problem(value)
+                problem = geometry_problem(value)
                 if problem is None and table.n_beams not in (None, len(value.ranges)):
                     problem = f"{len(value.ranges)} beams; the log's first scan has {table.n_beams}"
             if problem is None:
-                table.add(message.log_time, message.sequence, value,
-                          pairer.pair(message.log_time))
+                add(message.log_time, message.sequence, value, pair(message.log_time))
                 continue
             if len(skipped) < MAX_LISTED_SKIPS:
                 log.warning("%s: topic %s: skipped scan sequence %d (log time %d ns): %s",

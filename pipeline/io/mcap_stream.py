@@ -41,6 +41,7 @@ MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")  # opcode, length
 _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
+_NEVER = 1 << 64  # after every uint64 log time
 
 log = logging.getLogger(__name__)
 
@@ -92,9 +93,11 @@ class McapLog:
     """An open MCAP file: header, summary (if usable) and a log-time ordered message stream.
 
     While ``iter_messages`` runs it fills ``channels``/``schemas`` (from the summary, or as the
-    records appear), ``counts`` and first/last log time per channel id, ``truncated``
-    (``{"at_byte", "error"}`` once a cut-off tail is reached) and ``n_out_of_order`` (messages a
-    linear scan could only yield late, because a chunk started earlier than one before it).
+    records appear), ``counts`` and first/last log time per channel id, ``truncated`` (once a
+    cut-off tail is reached: ``at_byte`` where the loss starts, ``error``, ``data_complete``
+    when only the summary is lost, ``messages_recovered_from_cut_chunk``) and
+    ``n_out_of_order`` (messages a linear scan could only yield late, because a chunk started
+    earlier than one before it). Iterate once per ``McapLog``.
     """
 
     def __init__(self, path: Path, raw: BinaryIO, size: int):
@@ -193,13 +196,6 @@ class McapLog:
                 return f"chunk index names channels {sorted(missing)} the summary lacks"
         return None
 
-    def _note(self, channel_id: int, log_time: int) -> None:
-        self.counts[channel_id] += 1
-        if log_time < self.first_time.get(channel_id, log_time + 1):
-            self.first_time[channel_id] = log_time
-        if log_time > self.last_time.get(channel_id, -1):
-            self.last_time[channel_id] = log_time
-
     def iter_messages(self, select: Select) -> Iterator[MessageTuple]:
         """(channel, schema, message) of the selected channels, in log-time order."""
         wanted: set[int] = set()
@@ -228,26 +224,51 @@ class McapLog:
     def _merge(self, groups: Iterator[tuple[int, int, list[MessageTuple]]]
                ) -> Iterator[MessageTuple]:
         """Messages of (start time, byte offset, messages) groups in (log time, offset, index)
-        order, the order ``mcap``'s own readers use; holds only groups that overlap in time."""
+        order, the order ``mcap``'s own readers use; holds only groups that overlap in time.
+
+        The common case, a group already in log-time order that ends before the next begins,
+        bypasses the heap.
+        """
         heap: list = []
+        held: list[MessageTuple] = []  # an ordered group, kept off the (then empty) heap
+        held_at = held_end = 0
         last = -1
         pop, push = heapq.heappop, heapq.heappush
         for start_time, position, items in groups:
+            if held and start_time <= held_end:  # overlaps what comes next: merge after all
+                for i, item in enumerate(held):
+                    push(heap, (item[2].log_time, held_at, i, item))
+                held = []
+            for item in held:
+                if item[2].log_time < last:
+                    self.n_out_of_order += 1
+                last = max(last, item[2].log_time)
+                yield item
+            held = []
             # Later groups hold nothing earlier than start_time: what is earlier can go out.
             while heap and heap[0][0] < start_time:
-                item = pop(heap)
-                if item[0] < last:
+                t, _, _, item = pop(heap)
+                if t < last:
                     self.n_out_of_order += 1
-                last = max(last, item[0])
-                yield item[3]
-            for i, item in enumerate(items):
-                push(heap, (item[2].log_time, position, i, item))
-        while heap:
-            item = pop(heap)
-            if item[0] < last:
+                last = max(last, t)
+                yield item
+            times = [item[2].log_time for item in items]
+            if not heap and times == sorted(times):
+                held, held_at, held_end = items, position, times[-1]
+            else:
+                for i, item in enumerate(items):
+                    push(heap, (times[i], position, i, item))
+        for item in held:  # (held and heap are never both non-empty)
+            if item[2].log_time < last:
                 self.n_out_of_order += 1
-            last = max(last, item[0])
-            yield item[3]
+            last = max(last, item[2].log_time)
+            yield item
+        while heap:
+            t, _, _, item = pop(heap)
+            if t < last:
+                self.n_out_of_order += 1
+            last = max(last, t)
+            yield item
 
     def _indexed_groups(self, on_channel: Callable[[Channel, int], None],
                         wanted: set[int]) -> Iterator[tuple[int, int, list[MessageTuple]]]:
@@ -349,7 +370,8 @@ class McapLog:
         ``framed=False`` the body of one Message record); ``strict=False`` stops quietly at a
         cut-off record (the tail of a truncated chunk)."""
         items: list[MessageTuple] = []
-        channels, schemas, note = self.channels, self.schemas, self._note
+        channels, schemas, counts = self.channels, self.schemas, self.counts
+        first, last = self.first_time, self.last_time
         o, n = 0, len(data)
         while o < n:
             if framed:
@@ -371,11 +393,14 @@ class McapLog:
                 if channel is None:
                     raise McapLogError(f"{self.path}: record at byte {pos}: a message on channel "
                                        f"{channel_id}, which no Channel record before it defines")
-                note(channel_id, log_time)
-                if channel_id in wanted:
-                    message = Message(channel_id=channel_id, log_time=log_time,
-                                      data=data[body_start + 22:end], publish_time=publish_time,
-                                      sequence=sequence)
+                counts[channel_id] += 1
+                if log_time > last.get(channel_id, -1):
+                    last[channel_id] = log_time
+                if log_time < first.get(channel_id, _NEVER):
+                    first[channel_id] = log_time
+                if channel_id in wanted:  # (positional: twice as fast as keywords)
+                    message = Message(channel_id, log_time, data[body_start + 22:end],
+                                      publish_time, sequence)
                     items.append((channel, schemas.get(channel.schema_id), message))
             elif opcode == Opcode.CHANNEL:
                 on_channel(_parse(Channel, data[body_start:end]), pos)
