@@ -154,7 +154,7 @@ def _knn(knn_dir) -> str:
                   "training accuracy"], rows, left=4)
 
 
-def _danger(validation: dict, summary: dict) -> str:
+def _danger(validation: dict, summary: dict, files: dict) -> str:
     names = list(summary["state_names"])
     freq_rows = [[log, info["n_scans"], *[info["state"][n]["count"] for n in names]]
                  for log, info in summary["logs"].items()]
@@ -186,6 +186,12 @@ def _danger(validation: dict, summary: dict) -> str:
         rows, left=2, classes=css))
     parts.append(f"<p class='note'>early_warning predicts the state {validation['horizon_s']} s "
                  "ahead from the current and recent scans.</p>")
+    for variant, models in validation["variants"].items():
+        name = f"danger_confusion_{variant}.png"
+        files[name] = figures.confusion_grid(
+            {m: r["confusion_matrix"] for m, r in models.items()}, names,
+            validation["labels"], f"danger states, {variant} (counts; colour = row share)")
+        parts.append(figure(f"figures/{name}", name))
     return "\n".join(parts)
 
 
@@ -226,7 +232,7 @@ def run(inputs: dict, params: Params) -> dict:
         "Bayesian networks": _networks(inputs["bayesnet_models"], files),
         "k-th-set k-NN models": _knn(inputs["knn_models"]),
         "Danger states (real laser logs)": _danger(inputs["danger_validation"],
-                                                   inputs["danger_summary"]),
+                                                   inputs["danger_summary"], files),
     }
     return {"report_html": page(params.title, sections, intro), "report_figures": files,
             "metrics": metrics}

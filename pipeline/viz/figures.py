@@ -59,9 +59,9 @@ def confusion_grid(
     names = list(matrices)
     cols = 4
     rows = int(np.ceil(len(names) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.9 * rows), squeeze=False)
-    fig.subplots_adjust(hspace=0.75, wspace=0.45)
-    short = [c.replace("-Turn", "").replace("Move-", "") for c in class_names]
+    fig, axes = plt.subplots(rows, cols, figsize=(3.9 * cols, 3.9 * rows), squeeze=False)
+    fig.subplots_adjust(hspace=0.75, wspace=0.7)
+    short = [c.replace("-Turn", "").replace("Move-", "").replace("_", " ") for c in class_names]
     for ax in axes.flat[len(names):]:
         ax.axis("off")
     for ax, name in zip(axes.flat, names, strict=False):

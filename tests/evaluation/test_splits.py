@@ -183,3 +183,26 @@ def test_make_splits_shapes(y):
 def test_make_splits_rejects_unknown_protocol(y):
     with pytest.raises(ValueError, match="unknown protocol 'blocked_5fold'; known: static"):
         make_splits("blocked_5fold", y, seed=0)
+
+
+def test_blocked_kfold_per_log_blocks_every_log_and_keeps_the_gap():
+    from pipeline.evaluation.splits import blocked_kfold_per_log
+
+    logs = np.array(["a"] * 100 + ["b"] * 50)
+    times = np.concatenate([np.arange(100) * 0.1, np.arange(50) * 0.2])
+    order = np.random.default_rng(0).permutation(150)  # rows need not be in time order
+    splits = blocked_kfold_per_log(logs[order], times[order], n_folds=5, gap=3)
+    tested = np.concatenate([test for _, test in splits])
+    assert sorted(tested) == list(range(150))
+    for train, test in splits:
+        assert not set(train) & set(test)
+        for name, n in (("a", 100), ("b", 50)):
+            rows = np.flatnonzero(logs[order] == name)
+            position = np.argsort(np.argsort(times[order][rows]))  # rank in time
+            in_test = np.isin(rows, test)
+            block = position[in_test]
+            assert block.max() - block.min() + 1 == len(block) == n // 5  # contiguous
+            left_out = position[~in_test & ~np.isin(rows, train)]
+            expected = {p for p in range(block.min() - 3, block.max() + 4)
+                        if 0 <= p < n and not (block.min() <= p <= block.max())}
+            assert set(left_out) == expected
