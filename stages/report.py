@@ -70,7 +70,10 @@ def _summary(metrics: dict, labels: dict) -> str:
         '<p class="note">Blocked 10-fold is the honest number: each test fold is a contiguous '
         "stretch of the log, with 1 s of samples either side left out of training. Shuffled "
         "folds put a test sample's near-identical 9 Hz neighbours into training, and flatter "
-        "memorising models (k-NN above all).</p>" + table(header, rows, classes=css)
+        "memorising models (k-NN above all). On 24 sensors the Bayesian networks (and the "
+        "coarse-coded k-NN) see the four arcs of the simplified distances, computed from the 24 "
+        "readings; green: blocked accuracy ≥ 97 %, red: below 90 %.</p>"
+        + table(header, rows, classes=css)
     )
 
 
