@@ -1,0 +1,67 @@
+"""Fitted models rebuilt from their stored form (JSON / NPZ), ready to ``predict``.
+
+The fit stages store every model without pickle; replay stages (and users) load them back here.
+Each loaded model takes a DataFrame of raw readings named as in training and returns actions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.features.coarse_coding import arc_minima
+from pipeline.features.discretise import Discretiser
+from pipeline.models.bayesnet import BayesNetClassifier
+from pipeline.models.kth_set_knn import KthSetKNN
+
+
+class StoredBayesNet:
+    """A network from the fit_bayesnet stage: cut points, then the compiled posterior table."""
+
+    def __init__(self, entry: Mapping[str, Any]):
+        self.discretiser = Discretiser.from_dict(entry["discretiser"])
+        self.network = BayesNetClassifier.from_dict(entry["model"])
+        self.feature_names = [str(n) for n in self.network.feature_names_in_]
+
+    def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
+        codes = self.discretiser.transform(X[self.feature_names])
+        return self.network.predict_proba(pd.DataFrame(codes, columns=self.feature_names))
+
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
+        proba = self.predict_proba(X)
+        return np.asarray(self.network.classes_)[np.argmax(proba, axis=1)]
+
+
+class StoredKnn:
+    """A k-th-set k-NN from the fit_knn stage, with its coarse coding, scaler and cut points."""
+
+    def __init__(self, meta: Mapping[str, Any], npz: str | Path):
+        self.features_in = list(meta["features_in"])
+        self.model_features = list(meta["model_features"])
+        self.arcs = meta.get("coarse_arcs")
+        scaler = meta.get("scaler")
+        self.mean = np.asarray(scaler["mean"]) if scaler else None
+        self.scale = np.asarray(scaler["scale"]) if scaler else None
+        self.discretiser = Discretiser.from_dict(meta["discretiser"]) \
+            if meta.get("discretiser") else None
+        self.knn = KthSetKNN.from_npz(npz)
+
+    def _inputs(self, X: pd.DataFrame) -> pd.DataFrame:
+        values = X[self.features_in].to_numpy(dtype=np.float64)
+        if self.arcs:
+            values = arc_minima(values, self.arcs)
+        if self.mean is not None:
+            values = (values - self.mean) / self.scale
+        if self.discretiser is not None:
+            values = self.discretiser.transform(values).astype(np.float64)
+        return pd.DataFrame(values, columns=self.model_features)
+
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
+        return self.knn.predict(self._inputs(X))
+
+    def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
+        return self.knn.predict_proba(self._inputs(X))

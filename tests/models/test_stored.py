@@ -1,0 +1,33 @@
+"""Models stored by the fit stages load back and predict exactly as when fitted."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from pipeline.features.coarse_coding import UCI_ARCS, arc_minima
+from pipeline.io.uci import sensor_matrix
+from pipeline.models.stored import StoredBayesNet, StoredKnn
+from stages import discretise, fit_bayesnet, fit_knn
+
+
+def test_stored_bayesnet_and_knn_predict_like_the_fitted_models(repo_graph, uci_inputs, tmp_path):
+    states = discretise.run(uci_inputs, repo_graph.params["discretise"])
+    networks = fit_bayesnet.run(states, repo_graph.params["fit_bayesnet"])["bayesnet_models"]
+    networks = json.loads(json.dumps(networks))  # exactly what the JSON artifact holds
+    knn_files = fit_knn.run(uci_inputs, repo_graph.params["fit_knn"])["knn_models"]
+    for name, data in knn_files.items():
+        (tmp_path / name).write_bytes(data)
+    meta = json.loads((tmp_path / "models.json").read_text())
+    for config in ("24", "4", "2"):
+        X, y = sensor_matrix(uci_inputs[f"uci_readings_{config}"])
+        arcs = pd.DataFrame(arc_minima(X.to_numpy(), UCI_ARCS), columns=list(UCI_ARCS)) \
+            if config == "24" else X
+        for variant, entry in networks[config].items():
+            predicted = StoredBayesNet(entry).predict(arcs)
+            assert np.mean(predicted == y) == entry["training_accuracy"], (config, variant)
+        knn = StoredKnn(meta["configs"][config], tmp_path / f"knn_{config}.npz")
+        assert np.mean(knn.predict(X) == y) == meta["configs"][config]["training_accuracy"]
+        assert meta["configs"][config]["training_accuracy"] > 0.99
