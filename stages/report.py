@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from html import escape
 
 from pipeline.graph import Stage
 from pipeline.io.artifacts import read_json
@@ -198,9 +199,70 @@ def _danger(validation: dict, summary: dict, files: dict) -> str:
     return "\n".join(parts)
 
 
+def _closed_loop(closed: dict) -> str:
+    order = closed["order"]
+    parts = [
+        "<p class='note'>Each controller drives 50 simulated SCITOS-like robots (24-sonar ring, "
+        f"9 Hz, {closed['n_steps']} steps) from random start poses, the same poses for every "
+        f"controller. Success = at least {closed['min_laps']} clockwise laps with no collision. "
+        "uci_room is built like the room of the UCI log; second_room is another shape with "
+        "people walking — a place the controllers were not trained for. MCAP recordings of one "
+        "run each are in <code>recordings/</code>.</p>"]
+    rows = []
+    for scenario in order["scenarios"]:
+        for name in order["controllers"]:
+            entry = closed["results"].get(name, {}).get(scenario)
+            if entry is None:
+                continue
+            s, m = entry["summary"], entry["summary"]["metrics"]
+
+            def med(key: str, m=m) -> str:
+                q = m.get(key) or {}
+                if q.get("median") is None:
+                    return "–"
+                return f"{q['median']:.2f} [{q['q1']:.2f}, {q['q3']:.2f}]"
+
+            rows.append([scenario, name, f"{s['n_success']}/{s['n_runs']}",
+                         f"{100 * s['success_rate']:.0f} % ({100 * s['success_ci'][0]:.0f}–"
+                         f"{100 * s['success_ci'][1]:.0f} %)", med("laps"), med("collisions"),
+                         med("contact_time_s"), med("wall_distance_mean"),
+                         med("wall_in_band_fraction"), med("distance_m"), med("fitness")])
+    parts.append(table(["scenario", "controller", "successes", "success rate (95 % CI)",
+                        "laps", "collisions", "time in contact (s)", "left wall distance (m)",
+                        "time in band", "distance (m)", "fitness F"], rows, left=2))
+    parts.append("<p class='note'>Medians [quartiles] over the runs.</p>")
+    for scenario in order["scenarios"]:
+        parts.append("<div>" + "".join(
+            figure(f"closed_loop/{name}_{scenario}.png", f"{name} in {scenario}")
+            .replace("<img ", '<img style="max-width:48%" ')
+            for name in order["controllers"]) + "</div>")
+    return "\n".join(parts)
+
+
+def _open_loop(open_loop: dict) -> str:
+    rows = []
+    for name, logs in open_loop["results"].items():
+        for log_name, r in logs.items():
+            worst = r["longest_disagreements"][:3]
+            rows.append([name, log_name, r["n"], pct(r["agreement"]),
+                         r["n_disagreement_stretches"],
+                         "; ".join(f"{w['start_s']:.1f} s for {w['samples']} samples: logged "
+                                   f"{w['logged']}, model {w['predicted']}" for w in worst)])
+    return ("<p class='note'>The stored models replayed on recorded logs: the real UCI log, and "
+            f"a simulated demonstration ({escape(open_loop['recording'])}) read back through the "
+            "MCAP ingest. Agreement is the share of samples where the model's action equals "
+            "the logged one.</p>"
+            + table(["model", "log", "samples", "agreement", "disagreement stretches",
+                     "longest disagreements"], rows, left=2)
+            + figure("open_loop/agreement_uci.png", "agreement over time"))
+
+
 def run(inputs: dict, params: Params) -> dict:
     metrics = metrics_document(inputs)
     metrics["danger"] = {**inputs["danger_validation"], "frequencies": inputs["danger_summary"]}
+    metrics["closed_loop"] = {
+        name: {scenario: entry["summary"] for scenario, entry in scenarios.items()}
+        for name, scenarios in inputs["closed_loop"]["results"].items()}
     labels = metrics["models"]
     files: dict[str, bytes] = {}
     accuracy = {c: {m: {p: r["accuracy"] for p, r in ps.items()} for m, ps in ms.items()}
@@ -236,6 +298,9 @@ def run(inputs: dict, params: Params) -> dict:
         "k-th-set k-NN models": _knn(inputs["knn_models"]),
         "Danger states (real laser logs)": _danger(inputs["danger_validation"],
                                                    inputs["danger_summary"], files),
+        "Closed loop: the controllers drive simulated robots": _closed_loop(
+            inputs["closed_loop"]),
+        "Open loop: models replayed on recorded logs": _open_loop(inputs["open_loop"]),
     }
     return {"report_html": page(params.title, sections, intro), "report_figures": files,
             "metrics": metrics}
@@ -245,7 +310,8 @@ STAGE = Stage(
     name="report",
     run=run,
     inputs=("uci_validation", "bayesnet_models", "knn_models", "uci_ingest_report",
-            "uci_coarse_check", "danger_validation", "danger_summary"),
+            "uci_coarse_check", "danger_validation", "danger_summary", "closed_loop",
+            "open_loop"),
     outputs=("report_html", "report_figures", "metrics"),
     params_type=Params,
     description="HTML report with figures, and metrics.json",

@@ -19,6 +19,29 @@ from pipeline.models.bayesnet import BayesNetClassifier
 from pipeline.models.kth_set_knn import KthSetKNN
 
 
+class _CodeMemo:
+    """Predictions memoised by discrete state: a controller asks about the same few states over
+    and over (at most the product of the bin counts), so each is computed once."""
+
+    def __init__(self, predict_codes):
+        self.predict_codes = predict_codes
+        self.cache: dict[bytes, str] = {}
+
+    def __call__(self, codes: np.ndarray) -> np.ndarray:
+        unique, inverse = np.unique(codes, axis=0, return_inverse=True)
+        keys = [row.tobytes() for row in unique]
+        missing = [i for i, key in enumerate(keys) if key not in self.cache]
+        if missing:
+            for i, action in zip(missing, self.predict_codes(unique[missing]), strict=True):
+                self.cache[keys[i]] = str(action)
+        return np.asarray([self.cache[key] for key in keys], dtype=object)[inverse.ravel()]
+
+
+def _check_columns(columns, expected) -> None:
+    if list(columns) != list(expected):
+        raise ValueError(f"columns {list(columns)} differ from the model's {list(expected)}")
+
+
 class StoredBayesNet:
     """A network from the fit_bayesnet stage: cut points, then the compiled posterior table."""
 
@@ -26,6 +49,16 @@ class StoredBayesNet:
         self.discretiser = Discretiser.from_dict(entry["discretiser"])
         self.network = BayesNetClassifier.from_dict(entry["model"])
         self.feature_names = [str(n) for n in self.network.feature_names_in_]
+        self._memo = _CodeMemo(lambda codes: self.network.predict(
+            pd.DataFrame(codes, columns=self.feature_names)))
+
+    def predict_array(self, values: np.ndarray, columns) -> np.ndarray:
+        """Fast path for controllers: raw readings (n, p) in ``columns`` order."""
+        _check_columns(columns, self.feature_names)
+        cuts = self.discretiser.cut_points_
+        codes = np.column_stack([np.searchsorted(c, values[:, j], side="right")
+                                 for j, c in enumerate(cuts)])
+        return self._memo(codes)
 
     def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
         codes = self.discretiser.transform(X[self.feature_names])
@@ -49,6 +82,21 @@ class StoredKnn:
         self.discretiser = Discretiser.from_dict(meta["discretiser"]) \
             if meta.get("discretiser") else None
         self.knn = KthSetKNN.from_npz(npz)
+        self._memo = _CodeMemo(lambda codes: self.knn.predict(
+            pd.DataFrame(codes.astype(np.float64), columns=self.model_features)))
+
+    def predict_array(self, values: np.ndarray, columns) -> np.ndarray:
+        """Fast path for controllers: raw readings (n, p) in ``columns`` order."""
+        _check_columns(columns, self.features_in)
+        if self.arcs:
+            values = arc_minima(values, self.arcs)
+        if self.mean is not None:
+            values = (values - self.mean) / self.scale
+        if self.discretiser is None:
+            return self.knn.predict(pd.DataFrame(values, columns=self.model_features))
+        codes = np.column_stack([np.searchsorted(c, values[:, j], side="right")
+                                 for j, c in enumerate(self.discretiser.cut_points_)])
+        return self._memo(codes)
 
     def _inputs(self, X: pd.DataFrame) -> pd.DataFrame:
         values = X[self.features_in].to_numpy(dtype=np.float64)

@@ -343,7 +343,9 @@ class ModelController:
 
     def actions(self, readings: Any) -> np.ndarray:
         X = self.feature_frame(readings)
-        predicted = np.asarray(self.model.predict(X), dtype=object).astype(str).ravel()
+        fast = getattr(self.model, "predict_array", None)  # skips DataFrame checks per step
+        raw = fast(X.to_numpy(), list(X.columns)) if fast is not None else self.model.predict(X)
+        predicted = np.asarray(raw, dtype=object).astype(str).ravel()
         if len(predicted) != len(X):
             raise ValueError(f"model predicted {len(predicted)} actions for {len(X)} robots")
         return predicted

@@ -101,3 +101,38 @@ def network_graph(edges: Sequence[Sequence[str]], nodes: Sequence[str],
     ax.set_title(title, fontsize=9)
     ax.axis("off")
     return _png(fig)
+
+
+def trajectories(segments: np.ndarray, circles: np.ndarray, paths: Sequence[np.ndarray],
+                 success: Sequence[bool], title: str) -> bytes:
+    """Every run's path over the map: green for successful runs, red for failed ones."""
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    for ax_, ay, bx, by in np.asarray(segments).reshape(-1, 4):
+        ax.plot([ax_, bx], [ay, by], color="black", lw=1.5)
+    for cx, cy, r in np.asarray(circles).reshape(-1, 3):
+        ax.add_patch(plt.Circle((cx, cy), r, color="grey", alpha=0.6))
+    for path, ok in zip(paths, success, strict=False):
+        ax.plot(path[:, 0], path[:, 1], lw=0.5, alpha=0.45, color="tab:green" if ok else "tab:red")
+        ax.plot(path[0, 0], path[0, 1], "o", ms=2.5, color="tab:blue")
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return _png(fig)
+
+
+def agreement_over_time(series: Mapping[str, tuple[np.ndarray, np.ndarray]], window_s: float,
+                        title: str) -> bytes:
+    """Rolling share of samples where a model's action equals the logged one, per model."""
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    for name, (t, agree) in series.items():
+        dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+        width = max(1, int(round(window_s / dt)))
+        rolling = np.convolve(agree.astype(float), np.ones(width) / width, mode="same")
+        ax.plot(t, rolling, lw=0.8, label=f"{name} ({100 * agree.mean():.1f} % overall)")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("time in log (s)")
+    ax.set_ylabel(f"agreement ({window_s:g} s window)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
+    return _png(fig)

@@ -31,3 +31,19 @@ def test_stored_bayesnet_and_knn_predict_like_the_fitted_models(repo_graph, uci_
         knn = StoredKnn(meta["configs"][config], tmp_path / f"knn_{config}.npz")
         assert np.mean(knn.predict(X) == y) == meta["configs"][config]["training_accuracy"]
         assert meta["configs"][config]["training_accuracy"] > 0.99
+
+
+def test_fast_array_path_equals_predict(repo_graph, uci_inputs, tmp_path):
+    states = discretise.run(uci_inputs, repo_graph.params["discretise"])
+    networks = fit_bayesnet.run(states, repo_graph.params["fit_bayesnet"])["bayesnet_models"]
+    for name, data in fit_knn.run(uci_inputs, repo_graph.params["fit_knn"])["knn_models"].items():
+        (tmp_path / name).write_bytes(data)
+    meta = json.loads((tmp_path / "models.json").read_text())
+    X, _ = sensor_matrix(uci_inputs["uci_readings_4"])
+    bn = StoredBayesNet(json.loads(json.dumps(networks["4"]["hill_climb"])))
+    knn = StoredKnn(meta["configs"]["4"], tmp_path / "knn_4.npz")
+    for model in (bn, knn):
+        expected = model.predict(X)
+        for chunk in np.array_split(np.arange(len(X)), 7):  # the memo fills up chunk by chunk
+            got = model.predict_array(X.to_numpy()[chunk], list(X.columns))
+            np.testing.assert_array_equal(got.astype(str), np.asarray(expected)[chunk])

@@ -1,0 +1,81 @@
+"""Closed-loop replay: a controller drives a batch of simulated robots; per-run metrics.
+
+Accuracy on held-out rows says little about whether a controller keeps a robot off the walls,
+so every controller is also judged by what it does when its own decisions move the robot.
+A sweep is a list of ``ReplayJob``; each runs ``n_runs`` robots at once (independent worlds,
+random start poses from the scenario) and is a pure function of the job and its seed, so the
+local and Dask executors give identical results.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline.evaluation.closed_loop import run_metrics, summarise_runs
+from pipeline.sim import BatchSim, SonarRing
+from pipeline.sim.controllers import ModelController, UciWallFollower
+
+#: Sonar ring arcs (1-based) that give the followed-wall distance (left) and wheel speeds.
+LEFT_ARC = (18, 19, 20)
+
+
+@dataclass(frozen=True)
+class ReplayJob:
+    controller: str
+    scenario: str
+    seed: int
+    n_runs: int
+    n_steps: int
+    dt: float
+    mapping: Mapping[str, tuple[float, float]]
+    # How to build the controller in the worker: ("scripted", {}) or ("model", {...}).
+    build: tuple[str, dict[str, Any]] = ("scripted", {})
+    band: tuple[float, float] = (0.4, 1.0)
+    min_laps: int = 3
+    keep_paths: int = 50  # trajectories kept for the plot (all 50 by default)
+    record_runs: int = 1  # runs whose full log is returned for an MCAP recording
+    extra: dict = field(default_factory=dict)
+
+
+def make_controller(job: ReplayJob, load_model: Callable[[dict], Any] | None) -> Callable:
+    kind, options = job.build
+    mapping = {k: tuple(v) for k, v in job.mapping.items()}
+    if kind == "scripted":
+        return UciWallFollower(mapping=mapping)
+    if load_model is None:
+        raise ValueError(f"controller {job.controller!r} needs a model loader")
+    return ModelController(load_model(options), features=options["features"], mapping=mapping)
+
+
+def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> dict:
+    """Run one (controller, scenario) job; returns per-run metrics, a summary, some paths."""
+    sensor = SonarRing()
+    sim = BatchSim(job.scenario, job.n_runs, sensor, rng=np.random.default_rng(job.seed),
+                   dt=job.dt)
+    controller = make_controller(job, load_model)
+    log = sim.run(controller, job.n_steps, record=True, record_readings=True)
+    readings = log.readings[..., :sensor.n_beams]
+    left = readings[..., [s - 1 for s in LEFT_ARC]].min(axis=2)  # (T, N)
+    proximity = 1.0 - np.clip(readings / sensor.max_range, 0.0, 1.0)
+    runs = []
+    for i in range(job.n_runs):
+        metrics = run_metrics(log.t, log.poses[:, i], log.commands[:, i], log.contact[:, i],
+                              wall_distance=left[:, i], proximity=proximity[:, i],
+                              lap_centre=log.lap_centre, wheel_base=sim.robot.wheel_base,
+                              v_max=max(abs(v) for v, _ in job.mapping.values()),
+                              band=job.band, min_laps=job.min_laps)
+        metrics["start_pose"] = log.poses[0, i].tolist()
+        runs.append(metrics)
+    recorded = [{"t": log.t, "poses": log.poses[:, i], "commands": log.commands[:, i],
+                 "ranges": readings[:, i], "scan": log.scan}
+                for i in range(min(job.record_runs, job.n_runs))]
+    return {
+        "controller": job.controller, "scenario": job.scenario, "seed": job.seed,
+        "summary": summarise_runs(runs), "runs": runs,
+        "paths": [log.poses[:, i, :2] for i in range(min(job.keep_paths, job.n_runs))],
+        "recorded": recorded,
+    }
