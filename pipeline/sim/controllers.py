@@ -28,6 +28,7 @@ import pandas as pd
 
 from pipeline.features.coarse_coding import UCI_ARCS, arc_minima
 from pipeline.io.uci import ACTIONS, SENSOR_COLUMNS
+from pipeline.sim.geometry import COLOUR_IDS
 
 MOVE_FORWARD, SLIGHT_RIGHT, SHARP_RIGHT, SLIGHT_LEFT = ACTIONS
 
@@ -271,11 +272,11 @@ class ColourTurner:
     """Colour-dependent turning: the nearest coloured object within ``trigger_distance`` and
     +-``fov_half_angle`` decides: ``red`` -> turn left (+omega_turn), ``green`` -> turn right,
     at ``v_turn``; nothing coloured in view -> straight ahead at ``v_forward``. Colour ids are
-    per ray (0 or any other id: plain wall)."""
+    per ray, as the simulator reports them (``COLOUR_IDS``); any other id is a plain wall."""
 
     angles: tuple[float, ...]
-    red: int = 1
-    green: int = 2
+    red: int = COLOUR_IDS["red"]
+    green: int = COLOUR_IDS["green"]
     trigger_distance: float = 0.6
     fov_half_angle: float = math.pi / 4
     v_forward: float = 0.2

@@ -24,6 +24,7 @@ from pipeline.sim.controllers import (
     uci_ring_angles,
     uci_wall_following_rule,
 )
+from pipeline.sim.geometry import COLOUR_IDS
 
 LOGS = Path(__file__).resolve().parents[2] / "logs" / "uci"
 FORWARD, SLIGHT_RIGHT, SHARP_RIGHT, SLIGHT_LEFT = ACTIONS
@@ -211,8 +212,9 @@ def test_colour_turner():
                        [2.0, 0.5, 0.3, 2.0, 2.0],   # both: the nearer (red) wins
                        [2.0, 2.0, 1.5, 2.0, 2.0],   # red but too far: straight on
                        [0.3, 2.0, 2.0, 2.0, 2.0]])  # green outside the field of view
-    colours = np.array([[0, 0, 1, 0, 0], [0, 2, 0, 0, 0], [0, 2, 1, 0, 0], [0, 0, 1, 0, 0],
-                        [2, 0, 0, 0, 0]])
+    r, g, w = COLOUR_IDS["red"], COLOUR_IDS["green"], COLOUR_IDS["white"]
+    colours = np.array([[w, w, r, w, w], [w, g, w, w, w], [w, g, r, w, w], [w, w, r, w, w],
+                        [g, w, w, w, w]])
     cmd = ctrl(ranges, colours)
     assert cmd[:, 1].tolist() == [1.0, -1.0, 1.0, 0.0, 0.0]
     assert cmd[:, 0].tolist() == [0.05, 0.05, 0.05, 0.2, 0.2]
