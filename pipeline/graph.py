@@ -66,7 +66,9 @@ def discover_stages() -> list[Stage]:
 def _code_hash(stage: Stage) -> str:
     """Hash of the stage module and the whole library it may call (conservative, and cheap)."""
     digest = hashlib.sha256()
-    files = [Path(stage.module), *sorted((ROOT / "pipeline").rglob("*.py"))]
+    # Scenario files (*.toml) are code too: a changed world must re-run the replays.
+    library = [*(ROOT / "pipeline").rglob("*.py"), *(ROOT / "pipeline").rglob("*.toml")]
+    files = [Path(stage.module), *sorted(library)]
     for file in files:
         digest.update(file.read_bytes())
     return digest.hexdigest()
