@@ -257,6 +257,18 @@ def _open_loop(open_loop: dict) -> str:
             + figure("open_loop/agreement_uci.png", "agreement over time"))
 
 
+def _demos(folder) -> str:
+    demos = read_json(folder / "demos.json")
+    rows = [[name, d["controller"], d["scenario"], d["sensor"], d.get("robot", "scitos_g5"),
+             d["n_steps"], d["distance_m"], d["collisions"], d["contact_time_s"]]
+            for name, d in demos.items()]
+    return ("<p class='note'>Scripted demonstrators (\"the programmer driving\") in simulated "
+            "scenarios where no real log exists, each written as a ROS 2 MCAP log in "
+            "<code>build/demos/</code> that the ingest reads like any real log.</p>"
+            + table(["demo", "controller", "scenario", "sensor", "robot", "steps", "distance (m)",
+                     "collisions", "time in contact (s)"], rows, left=5))
+
+
 def run(inputs: dict, params: Params) -> dict:
     metrics = metrics_document(inputs)
     metrics["danger"] = {**inputs["danger_validation"], "frequencies": inputs["danger_summary"]}
@@ -301,6 +313,7 @@ def run(inputs: dict, params: Params) -> dict:
         "Closed loop: the controllers drive simulated robots": _closed_loop(
             inputs["closed_loop"]),
         "Open loop: models replayed on recorded logs": _open_loop(inputs["open_loop"]),
+        "Simulated demonstrations": _demos(inputs["demo_logs"]),
     }
     return {"report_html": page(params.title, sections, intro), "report_figures": files,
             "metrics": metrics}
@@ -311,7 +324,7 @@ STAGE = Stage(
     run=run,
     inputs=("uci_validation", "bayesnet_models", "knn_models", "uci_ingest_report",
             "uci_coarse_check", "danger_validation", "danger_summary", "closed_loop",
-            "open_loop"),
+            "open_loop", "demo_logs"),
     outputs=("report_html", "report_figures", "metrics"),
     params_type=Params,
     description="HTML report with figures, and metrics.json",

@@ -6,6 +6,8 @@ of the message bytes (``np.frombuffer``), so a scan costs a few microseconds and
 never copied until they land in their output row. Both CDR byte orders are supported; anything
 that does not parse is a ``CdrError`` that says which field failed at which byte of the message,
 because a silently mis-aligned decode would turn every later beam into plausible-looking garbage.
+``decode_laserscans`` decodes many scans of one layout at once (the scans of an MCAP chunk),
+column-wise, with the same checks; anything it cannot take whole is left to ``decode_laserscan``.
 
 CDR layout (XCDR1, as rosbag2 writes it): a 4-byte encapsulation header (byte 1: 0 = big-endian,
 1 = little-endian), then the body, whose alignment is relative to the body start (byte 4).
@@ -18,6 +20,7 @@ import struct
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import as_strided
 
 HEADER_SIZE = 4  # CDR encapsulation header; alignment is relative to the end of it
 
@@ -150,6 +153,124 @@ def decode_laserscan(data: bytes | memoryview) -> LaserScan:
         ranges, intensities = ranges.copy(), intensities.copy()
     return LaserScan(sec, nanosec, frame_id, a_min, a_max, a_inc, t_inc, scan_time, r_min,
                      r_max, ranges, intensities)
+
+
+@dataclass(slots=True)
+class LaserScanBatch:
+    """Scans decoded together (``decode_laserscans``): one frame_id and beam count; the
+    fields are arrays with one entry per scan, ``ranges`` is (n_scans, n_beams) float32
+    (a view of a copy of the message bytes, possibly unaligned or byte-swapped)."""
+
+    stamp_sec: np.ndarray  # int32
+    stamp_nanosec: np.ndarray  # uint32
+    frame_id: str
+    angle_min: np.ndarray  # float32, as the other five
+    angle_max: np.ndarray
+    angle_increment: np.ndarray
+    time_increment: np.ndarray
+    scan_time: np.ndarray
+    range_min: np.ndarray
+    range_max: np.ndarray
+    ranges: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.stamp_sec)
+
+    @property
+    def stamp_ns(self) -> np.ndarray:
+        return self.stamp_sec.astype(np.int64) * 1_000_000_000 + self.stamp_nanosec
+
+    def scan(self, i: int) -> LaserScan:
+        """Scan ``i`` as ``decode_laserscan`` gives it (ranges copied; no intensities)."""
+        return LaserScan(int(self.stamp_sec[i]), int(self.stamp_nanosec[i]), self.frame_id,
+                         *(float(getattr(self, name)[i]) for name in _FLOAT_FIELDS),
+                         np.array(self.ranges[i], np.float32), np.zeros(0, np.float32))
+
+
+_FLOAT_FIELDS = ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time",
+                 "range_min", "range_max")
+
+
+def _struct_dtype(order: str, fields: list[tuple[str, str]]) -> np.dtype:
+    return np.dtype([(name, order + code) for name, code in fields])  # packed
+
+
+_BATCH_DTYPES = {order: (_struct_dtype(order, [("sec", "i4"), ("nanosec", "u4"),
+                                               ("frame_length", "u4")]),
+                         _struct_dtype(order, [(name, "f4") for name in _FLOAT_FIELDS]
+                                       + [("count", "u4")]))
+                 for order in "<>"}
+
+
+def decode_laserscans(data: bytes, starts: np.ndarray, ends: np.ndarray) -> LaserScanBatch | None:
+    """Decode the LaserScans ``data[starts[i]:ends[i]]`` (say, those of one MCAP chunk) at once.
+
+    Only for the common case: every message the same length, byte order, frame_id and beam
+    count, and every one decoding (the same checks as ``decode_laserscan``); otherwise None,
+    and each must go through ``decode_laserscan`` (which says what is wrong with which).
+    The messages are copied out as the rows of one array and the fields read as columns, so a
+    scan costs a fraction of a microsecond instead of a Python call.
+    """
+    k = len(starts)
+    if k == 0:
+        return None
+    size = int(ends[0] - starts[0])
+    if size < 16 + 32 + 4 or len(data) < size or (ends - starts != size).any():
+        return None
+    u8 = np.frombuffer(data, np.uint8)
+    rows = as_strided(u8, (len(u8) - size + 1, size), (1, 1), writeable=False)[starts]
+    if rows[0, 1] > 1 or (rows[:, 0] != 0).any() or (rows[:, 1] != rows[0, 1]).any():
+        return None
+    order = _LAYOUTS[int(rows[0, 1])].order
+    head_dtype, fields_dtype = _BATCH_DTYPES[order]
+
+    def column(offset: int, dtype: np.dtype, shape: tuple[int, ...] = (),
+               strides: tuple[int, ...] = ()) -> np.ndarray:
+        return np.ndarray((k, *shape), dtype, rows, offset, (size, *strides))
+
+    head = column(4, head_dtype)
+    frame_length = int(head["frame_length"][0])
+    offset = 16 + frame_length
+    if offset > size or (head["frame_length"] != frame_length).any():
+        return None
+    frame = rows[:, 16:offset - 1]
+    if frame_length > 1 and (frame != frame[0]).any():
+        return None
+    try:
+        frame_id = bytes(frame[0]).decode("utf-8") if frame_length > 1 else ""
+    except UnicodeDecodeError:
+        return None
+    offset = (offset + 3) & ~3
+    if offset + 32 > size:
+        return None
+    fields = column(offset, fields_dtype)
+    n_beams = int(fields["count"][0])
+    offset += 32
+    if offset + 4 * n_beams + 4 > size or (fields["count"] != n_beams).any():
+        return None
+    ranges = column(offset, np.dtype(order + "f4"), (n_beams,), (4,))
+    offset += 4 * n_beams
+    n_intensities = column(offset, np.dtype(order + "u4")).astype(np.int64)
+    if (offset + 4 + 4 * n_intensities > size).any():
+        return None
+    return LaserScanBatch(head["sec"].astype(np.int32), head["nanosec"].astype(np.uint32),
+                          frame_id, *(fields[name].astype(np.float32) for name in _FLOAT_FIELDS),
+                          ranges)
+
+
+def laserscan_geometry_ok(scans: LaserScanBatch) -> np.ndarray:
+    """Per scan: does ``laserscan_geometry_problem`` find nothing wrong? (The same test in
+    float64, so the same answer.)"""
+    n = scans.ranges.shape[1]
+    if n == 0:
+        return np.zeros(len(scans), bool)
+    a_min, a_max, inc = (getattr(scans, name).astype(np.float64)
+                         for name in ("angle_min", "angle_max", "angle_increment"))
+    with np.errstate(all="ignore"):
+        usable = np.isfinite(a_min) & np.isfinite(a_max) & np.isfinite(inc) & (inc != 0)
+        steps = (a_max - a_min) / inc
+    slack = 1e-3 + 1e-5 * n
+    return usable & (n - 1 - slack <= steps) & (steps <= n + slack)
 
 
 def encode_laserscan(scan: LaserScan, big_endian: bool = False) -> bytes:

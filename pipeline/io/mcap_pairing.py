@@ -7,8 +7,9 @@ or, when the twist is all zero (drivers that never fill it, like the CARMEN logs
 derived from the last two poses. Only what came *before* the scan is used, so a pairing never
 looks into the future. Everything is keyed on MCAP log time, the one clock all topics share.
 
-Also here: direct CDR decoders for the three small message types (a few ``struct`` calls each)
-and adapters from ``mcap_ros2``'s generic decoded objects, so both decoders feed the same pairer.
+Also here: direct CDR decoders for the three small message types (a few ``struct`` calls each;
+Twists also many at once) and adapters from ``mcap_ros2``'s generic decoded objects, so both
+decoders feed the same pairer, which pairs one scan (``pair``) or many (``pair_many``) alike.
 """
 
 from __future__ import annotations
@@ -18,9 +19,17 @@ import struct
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.lib.stride_tricks import as_strided
+
 from pipeline.io.laserscan_cdr import HEADER_SIZE, align, cdr_byte_order, need, read_string
 
 NAN = math.nan
+#: ``CommandPairer.pair_many``'s source codes.
+SOURCES = ("cmd_vel", "odom", "none")
+#: ``pair_many``'s log time of "no message yet": before any scan's tolerance window (log times
+#: are >= 0 and the tolerance is under 2**63 ns).
+_NO_TIME = -(2**63)
 
 
 @dataclass(slots=True)
@@ -53,6 +62,22 @@ def decode_twist(data: bytes | memoryview) -> tuple[float, float]:
     """(linear.x, angular.z) of a CDR ``geometry_msgs/msg/Twist``."""
     values = _doubles(data, HEADER_SIZE, 6, cdr_byte_order(data), "Twist (6 float64)")
     return values[0], values[5]
+
+
+def decode_twists(data: bytes, starts: np.ndarray, ends: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(linear.x, angular.z) arrays of the Twists ``data[starts[i]:ends[i]]``, read at once;
+    None unless every one decodes and all share a byte order (then use ``decode_twist``)."""
+    if not len(starts) or (ends - starts < HEADER_SIZE + 48).any():
+        return None
+    u8 = np.frombuffer(data, np.uint8)
+    rows = as_strided(u8, (len(u8) - 51, 52), (1, 1), writeable=False)[starts]
+    if rows[0, 1] > 1 or (rows[:, 0] != 0).any() or (rows[:, 1] != rows[0, 1]).any():
+        return None
+    f8 = np.dtype((">", "<")[rows[0, 1]] + "f8")
+    k = len(starts)
+    return (np.ndarray((k,), f8, rows, 4, (52,)).astype(np.float64),
+            np.ndarray((k,), f8, rows, 44, (52,)).astype(np.float64))
 
 
 def _skip_header(data, order: str) -> tuple[int, int]:
@@ -118,6 +143,55 @@ class CommandPairer:
         else:
             velocity = _pose_velocity(prev, prev_time, odom, log_time)
         self._odom_time, self._odom, self._odom_velocity = log_time, odom, velocity
+
+    def pair_many(self, log_time: np.ndarray, commands: np.ndarray, odometry: np.ndarray
+                  ) -> dict[str, np.ndarray]:
+        """``pair`` for many scans at once, each given the state it would see.
+
+        ``log_time``: the scans' log times (int64); ``commands``/``odometry``: for each scan,
+        the row of the ``command_states``/``odometry_states`` table in force when it comes
+        (row 0: this pairer's state before them). Returns the columns v, omega, x, y, theta
+        (float64) and source (uint8 codes into ``SOURCES``).
+        """
+        cmd_time, cmd_v, cmd_w = (c[commands] for c in self._cmd_table)
+        odom_time, x, y, theta, odom_v, odom_w = (c[odometry] for c in self._odom_table)
+        earliest = log_time - self.tolerance_ns
+        odom_fresh = (earliest <= odom_time) & (odom_time <= log_time)  # (none: _NO_TIME)
+        use_cmd = (earliest <= cmd_time) & (cmd_time <= log_time)
+        use_odom = ~use_cmd & odom_fresh & ~np.isnan(odom_v)
+        out = {name: np.where(odom_fresh, value, NAN) for name, value in
+               (("x", x), ("y", y), ("theta", theta))}
+        out["v"] = np.where(use_cmd, cmd_v, np.where(use_odom, odom_v, NAN))
+        out["omega"] = np.where(use_cmd, cmd_w, np.where(use_odom, odom_w, NAN))
+        out["source"] = np.where(use_cmd, 0, np.where(use_odom, 1, 2)).astype(np.uint8)
+        return out
+
+    def command_states(self, log_time: np.ndarray, v: np.ndarray, omega: np.ndarray) -> None:
+        """Start a batch: the command states are this pairer's, then after each of these
+        commands in turn (``pair_many`` row i + 1); the pairer keeps the last."""
+        now = _NO_TIME if self._cmd_time is None else self._cmd_time
+        self._cmd_table = (np.concatenate([[now], log_time]).astype(np.int64),
+                           np.concatenate([[self._cmd[0]], v]),
+                           np.concatenate([[self._cmd[1]], omega]))
+        if len(log_time):
+            self.add_command(int(log_time[-1]), float(v[-1]), float(omega[-1]))
+
+    def odometry_states(self, messages: list[tuple[int, Odometry]]) -> None:
+        """Start a batch: the odometry states are this pairer's, then after adding each of
+        these (log time, odometry) in turn (``pair_many`` row i + 1)."""
+        rows = [self._odometry_state()]
+        for log_time, odom in messages:
+            self.add_odometry(log_time, odom)
+            rows.append(self._odometry_state())
+        table = list(zip(*rows, strict=True))
+        self._odom_table = (np.array(table[0], np.int64),
+                            *(np.array(c, np.float64) for c in table[1:]))
+
+    def _odometry_state(self) -> tuple[int, float, float, float, float, float]:
+        odom = self._odom
+        if self._odom_time is None:  # never fresh, so the rest is never used
+            return _NO_TIME, NAN, NAN, NAN, NAN, NAN
+        return (self._odom_time, odom.x, odom.y, odom.theta, *self._odom_velocity)
 
     def pair(self, log_time: int) -> tuple[float, float, str, float, float, float]:
         """(v, omega, cmd_source, x, y, theta) for a scan logged at ``log_time``."""

@@ -3,10 +3,19 @@
 A log can be far larger than memory, so ``ingest_scans`` streams it: messages come in log-time
 order from ``mcap_stream`` (index or linear scan), each scan is decoded straight from its CDR
 bytes (``laserscan_cdr``), paired with the latest command/odometry (``mcap_pairing``), and
-written row group by row group; at most one row group and the latest command and odometry are
-held. The table goes through ``atomic_path``, so a failed ingest leaves no file (and keeps a
-previous one). Invalid readings are counted per scan as REP 117 defines them (+inf no return,
--inf too close, NaN invalid, finite but outside [range_min, range_max]) and left in the ranges.
+written row group by row group; at most one row group, the chunks being merged and the latest
+command and odometry are held. The table goes through ``atomic_path``, so a failed ingest
+leaves no file (and keeps a previous one).
+
+The fast decoder handles a chunk's messages at once where it can (the normal case: every scan
+of the chunk has one layout and fits its angles, every command decodes): the scans are
+decoded column-wise with numpy, the pairing is looked up for all of them together, and whole
+arrays go into the row-group buffers, with no Python object per message. Any other chunk goes
+message by message, which gives the same table (and the same warnings and report), as does
+``decoder="generic"`` (``mcap_ros2``: the reference) for every chunk.
+
+Invalid readings are counted per scan as REP 117 defines them (+inf no return, -inf too
+close, NaN invalid, finite but outside [range_min, range_max]) and left in the ranges.
 
 Scans are skipped, with a warning naming file, topic and sequence, and listed in the report,
 when they do not decode, when their ranges do not fit their angles, and when their beam count
@@ -32,16 +41,31 @@ from mcap.records import Channel, Schema
 from tqdm import tqdm
 
 from pipeline.io.artifacts import atomic_path
-from pipeline.io.laserscan_cdr import LaserScan, decode_laserscan, laserscan_geometry_problem
+from pipeline.io.laserscan_cdr import (
+    LaserScan,
+    LaserScanBatch,
+    decode_laserscan,
+    decode_laserscans,
+    laserscan_geometry_ok,
+    laserscan_geometry_problem,
+)
 from pipeline.io.mcap_pairing import (
+    SOURCES,
     CommandPairer,
     command_from_ros,
     decode_odometry,
     decode_twist,
     decode_twist_stamped,
+    decode_twists,
     odometry_from_ros,
 )
-from pipeline.io.mcap_stream import McapLog, McapLogError, open_mcap
+from pipeline.io.mcap_stream import (
+    McapLog,
+    McapLogError,
+    MessageBatch,
+    channel_ids,
+    open_mcap,
+)
 
 __all__ = ["McapLogError", "ingest_scans", "inspect_mcap", "open_mcap", "read_scan_table"]
 
@@ -151,7 +175,14 @@ def _make_decoder(role: str, schema: Schema, mode: str, factory: Any) -> Callabl
 
 
 class _ScanTable:
-    """Buffers one row group of scans and writes it to a ``ParquetWriter``."""
+    """Buffers one row group of scans, column by column, and writes it to a ``ParquetWriter``.
+
+    Scans come one at a time (``add``) or as a decoded chunk (``add_batch``) into numpy
+    columns allocated once (frame_id and cmd_source as codes); a full row group becomes Arrow
+    arrays without per-row Python objects (the ranges zero-copy from the (rows, beams) buffer).
+    The REP 117 counts are computed over all the rows added since the last count, each time a
+    chunk's scans are added (while they are in the CPU cache) and before writing.
+    """
 
     def __init__(self, path: Path, row_group_size: int):
         self.path, self.row_group_size = path, row_group_size
@@ -163,55 +194,111 @@ class _ScanTable:
         self.n_rows = self.n_row_groups = 0
         self.totals = dict.fromkeys(_COUNTS, 0)
         self.sources: Counter[str] = Counter()
-        self._rows: list[tuple] = []
-        self._ranges = np.empty((0, 0), np.float32)
+        self.frame_ids: dict[str, int] = {}  # frame_id -> code in the frame_id column
+        self._k = 0  # rows buffered
+        self._counted = 0  # rows whose REP 117 counts are in the buffers
+        self._columns: dict[str, np.ndarray] = {}
+
+    def _start(self, log_time: int, scan: LaserScan) -> None:
+        self.first, self.t0, self.n_beams = scan, log_time, len(scan.ranges)
+        # Dictionary-encoding the ranges would cost more than the rest of the ingest, and
+        # their min/max statistics are of no use. Writing them is half the ingest; snappy
+        # shrinks real scans ~4x (runs of inf) and is as fast as lz4, zstd 1 or zstd 1 with
+        # BYTE_STREAM_SPLIT (measured end to end; zstd is ~20% smaller on the leg_tracker log,
+        # not faster); no compression saves ~2 us a scan but makes real tables ~4x larger.
+        schema = scan_table_schema(self.n_beams)
+        self.writer = pq.ParquetWriter(self.path, schema,
+                                       use_dictionary=["frame_id", "cmd_source"],
+                                       write_statistics=[n for n in schema.names
+                                                         if n != "ranges"])
+
+    def _buffers(self) -> dict[str, np.ndarray]:
+        if not self._columns:
+            size = self.row_group_size
+            self._columns = {name: np.empty(size, dtype) for name, dtype in _BUFFERS.items()}
+            self._columns["ranges"] = np.empty((size, self.n_beams), np.float32)
+            self._columns |= {name: np.empty(size, np.int32) for name in _COUNTS}
+        return self._columns
+
+    def _frame_code(self, frame_id: str) -> int:
+        code = self.frame_ids.get(frame_id)
+        if code is None:
+            code = self.frame_ids[frame_id] = len(self.frame_ids)
+        return code
 
     def add(self, log_time: int, sequence: int, scan: LaserScan, paired: tuple) -> None:
         if self.first is None:
-            self.first, self.t0, self.n_beams = scan, log_time, len(scan.ranges)
-            # Dictionary-encoding the ranges would cost more than the rest of the ingest, and
-            # their min/max statistics are of no use; snappy shrinks real scans ~4x (runs of inf).
-            schema = scan_table_schema(self.n_beams)
-            self.writer = pq.ParquetWriter(self.path, schema,
-                                           use_dictionary=["frame_id", "cmd_source"],
-                                           write_statistics=[n for n in schema.names
-                                                             if n != "ranges"])
-        if not self._rows:
-            self._ranges = np.empty((self.row_group_size, self.n_beams), np.float32)
-        self._ranges[len(self._rows)] = scan.ranges
-        self._rows.append((log_time, scan.stamp_ns, sequence, scan.frame_id, scan.angle_min,
-                           scan.angle_max, scan.angle_increment, scan.range_min, scan.range_max,
-                           *paired))
+            self._start(log_time, scan)
+        c, k = self._buffers(), self._k
+        c["ranges"][k] = scan.ranges
+        for name, value in zip(_ROW_FIELDS, (
+                log_time, scan.stamp_ns, sequence, self._frame_code(scan.frame_id),
+                scan.angle_min, scan.angle_max, scan.angle_increment, scan.range_min,
+                scan.range_max, paired[0], paired[1], SOURCES.index(paired[2]), *paired[3:]),
+                strict=True):
+            c[name][k] = value
         self.last_time = log_time
-        if len(self._rows) == self.row_group_size:
+        self._k = k + 1
+        if self._k == self.row_group_size:
             self.flush()
 
+    def add_batch(self, log_time: np.ndarray, sequence: np.ndarray, scans: LaserScanBatch,
+                  paired: dict[str, np.ndarray]) -> None:
+        """Scans in order: arrays of their log times (int64) and sequences, the decoded
+        scans, and their pairing (``CommandPairer.pair_many``)."""
+        if self.first is None:
+            self._start(int(log_time[0]), scans.scan(0))
+        values = {"log_time_ns": log_time, "stamp_ns": scans.stamp_ns, "sequence": sequence,
+                  "frame_id": self._frame_code(scans.frame_id), "ranges": scans.ranges,
+                  "cmd_source": paired["source"],
+                  **{name: getattr(scans, name) for name in _SCAN_FIELDS},
+                  **{name: paired[name] for name in ("v", "omega", "x", "y", "theta")}}
+        done, n = 0, len(log_time)
+        while done < n:
+            c, k = self._buffers(), self._k
+            m = min(n - done, self.row_group_size - k)
+            for name, value in values.items():
+                c[name][k:k + m] = value if np.ndim(value) == 0 else value[done:done + m]
+            self._k, done = k + m, done + m
+            self._count()  # (while the new ranges are in the cache)
+            if self._k == self.row_group_size:
+                self.flush()
+        self.last_time = int(log_time[-1])
+
     def flush(self) -> None:
-        if not self._rows:
+        k = self._k
+        if not k:
             return
-        k = len(self._rows)
-        values = dict(zip((name for name, _ in _SCALARS), zip(*self._rows, strict=True),
-                          strict=True))
-        columns = {name: pa.array(values[name], type_) for name, type_ in _SCALARS}
-        self.sources.update(values["cmd_source"])
-        ranges = self._ranges[:k]
-        r_min = columns["range_min"].to_numpy()[:, None]
-        r_max = columns["range_max"].to_numpy()[:, None]
-        counts = {"n_pos_inf": np.isposinf(ranges), "n_neg_inf": np.isneginf(ranges),
-                  "n_nan": np.isnan(ranges),
-                  "n_out_of_range": np.isfinite(ranges) & ((ranges < r_min) | (ranges > r_max))}
-        for name, mask in counts.items():
-            per_scan = mask.sum(axis=1, dtype=np.int32)
-            self.totals[name] += int(per_scan.sum())
-            columns[name] = pa.array(per_scan)
+        self._count()
+        c = {name: column[:k] for name, column in self._buffers().items()}
+        columns = {name: pa.array(c[name]) for name in _NUMERIC}
+        columns["log_time_ns"] = pa.array(c["log_time_ns"]).cast(_I64)  # (raises if >= 2**63)
+        columns["frame_id"] = pa.array(list(self.frame_ids), pa.string()).take(c["frame_id"])
+        columns["cmd_source"] = pa.array(SOURCES, pa.string()).take(c["cmd_source"])
+        sources = np.bincount(c["cmd_source"], minlength=len(SOURCES))
+        self.sources.update({s: int(count) for s, count in zip(SOURCES, sources, strict=True)
+                             if count})
+        for name in _COUNTS:
+            self.totals[name] += int(c[name].sum())
+            columns[name] = pa.array(c[name])
         columns["t"] = pa.array((columns["log_time_ns"].to_numpy() - self.t0) / 1e9)
-        columns["ranges"] = pa.FixedSizeListArray.from_arrays(pa.array(ranges.ravel()),
+        columns["ranges"] = pa.FixedSizeListArray.from_arrays(pa.array(c["ranges"].ravel()),
                                                               self.n_beams)
         table = pa.table([columns[name] for name in _ORDER], schema=self.writer.schema)
         self.writer.write_table(table, row_group_size=k)
         self.n_rows += k
         self.n_row_groups += 1
-        self._rows = []
+        self._k = self._counted = 0  # (the buffers are reused: nothing refers to them now)
+
+    def _count(self) -> None:
+        """The REP 117 counts of the buffered rows not counted yet."""
+        a, b = self._counted, self._k
+        if a < b:
+            c = self._columns
+            for name, per_scan in zip(_COUNTS, rep117_counts(
+                    c["ranges"][a:b], c["range_min"][a:b], c["range_max"][a:b]), strict=True):
+                c[name][a:b] = per_scan
+            self._counted = b
 
     def finish(self) -> None:
         self.flush()
@@ -223,6 +310,43 @@ class _ScanTable:
     def abort(self) -> None:
         if self.writer is not None:
             self.writer.close()
+
+
+_SCAN_FIELDS = ("angle_min", "angle_max", "angle_increment", "range_min", "range_max")
+#: The row-group buffers of ``_ScanTable`` (frame_id and cmd_source as codes) ...
+_BUFFERS = {"log_time_ns": np.uint64, "stamp_ns": np.int64, "sequence": np.int64,
+            "frame_id": np.int32, **dict.fromkeys(_SCAN_FIELDS, np.float32),
+            "v": np.float64, "omega": np.float64, "cmd_source": np.uint8, "x": np.float64,
+            "y": np.float64, "theta": np.float64}
+#: ... in the order ``add`` fills them, and those whose buffer is already the column's type.
+_ROW_FIELDS = tuple(_BUFFERS)
+_NUMERIC = [name for name in _ROW_FIELDS if name not in ("log_time_ns", "frame_id", "cmd_source")]
+
+
+def rep117_counts(ranges: np.ndarray, range_min: np.ndarray, range_max: np.ndarray
+                  ) -> list[np.ndarray]:
+    """Per scan (row): +inf, -inf, NaN, and finite readings outside [range_min, range_max]
+    (int32 each), with one pass per comparison over the (rows, beams) float32 array.
+
+    A comparison with +-inf is true only for the infinities: ``r > range_max`` holds for every
+    +inf reading unless range_max is +inf or NaN, ``r < range_min`` for every -inf one unless
+    range_min is -inf or NaN, and NaN compares false; so the infinities are subtracted from the
+    out-of-range count instead of testing every reading for finiteness.
+    """
+    bits = ranges.view(np.uint32)
+    # (A scalar bound, the usual case, compares faster than a column broadcast.)
+    r_min = range_min[0] if (range_min == range_min[0]).all() else range_min[:, None]
+    r_max = range_max[0] if (range_max == range_max[0]).all() else range_max[:, None]
+
+    def count(mask: np.ndarray) -> np.ndarray:  # (uint8 sums: 8x less to add than int64)
+        return mask.view(np.uint8).sum(axis=1, dtype=np.int32)
+
+    pos_inf = count(bits == 0x7F800000)
+    neg_inf = count(bits == 0xFF800000)
+    nan = count(np.isnan(ranges))
+    outside = count((ranges < r_min) | (ranges > r_max))
+    outside -= pos_inf * (range_max < np.inf) + neg_inf * (range_min > -np.inf)
+    return [pos_inf, neg_inf, nan, outside]
 
 
 def ingest_scans(path: str | Path, out_parquet: str | Path, *, scan_topic: str | None = None,
@@ -264,8 +388,9 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
                    disable=None if progress else True) as bar):
             table = _ScanTable(tmp, row_group_size)
             try:
-                _consume(mlog, topics, select, pairer, table, skipped, bar,
-                         lambda role, schema: _make_decoder(role, schema, decoder, factory))
+                _Consumer(mlog, topics, pairer, table, skipped,
+                          lambda role, schema: _make_decoder(role, schema, decoder, factory),
+                          vectorise=decoder == "fast").run(select, bar)
                 topics.check(require_scan=not inspect)
                 table.finish()
             except BaseException:
@@ -282,43 +407,126 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
         return _report(mlog, topics, table, skipped, out, decoder, tolerance_s)
 
 
-def _consume(mlog: McapLog, topics: _Topics, select, pairer: CommandPairer, table: _ScanTable,
-             skipped: list[dict], bar: tqdm, make_decoder) -> None:
-    decoders: dict[int, tuple[str, Callable[[bytes], Any]]] = {}
-    add, pair, geometry_problem = table.add, pairer.pair, laserscan_geometry_problem
-    for i, (channel, schema, message) in enumerate(mlog.iter_messages(select)):
-        if not i & 1023 and mlog.position > bar.n:
-            bar.update(mlog.position - bar.n)
-        role, decode = decoders.get(channel.id) or (None, None)
+class _Consumer:
+    """Feeds the merged messages to the pairer and the table, a batch (chunk) at a time.
+
+    With the fast decoder a batch in the common case is handled at once (``batch``): every
+    scan decodes with one layout and fits its angles, every command/odometry message decodes;
+    then nothing is logged or skipped, and the result is the one message-by-message handling
+    (``message``) gives, which any other batch goes through.
+    """
+
+    def __init__(self, mlog: McapLog, topics: _Topics, pairer: CommandPairer,
+                 table: _ScanTable, skipped: list[dict], make_decoder, vectorise: bool):
+        self.mlog, self.topics, self.pairer, self.table = mlog, topics, pairer, table
+        self.skipped, self.make_decoder, self.vectorise = skipped, make_decoder, vectorise
+        self.decoders: dict[int, tuple[str, Callable[[bytes], Any]]] = {}
+
+    def run(self, select, bar: tqdm) -> None:
+        mlog = self.mlog
+        for batch in mlog.iter_batches(select):
+            if mlog.position > bar.n:
+                bar.update(mlog.position - bar.n)
+            if not (self.vectorise and self.batch(batch)):
+                data, message = batch.data, self.message
+                for channel_id, sequence, log_time, start, end in zip(
+                        batch.channel_id.tolist(), batch.sequence.tolist(),
+                        batch.log_time.tolist(), batch.start.tolist(), batch.end.tolist(),
+                        strict=True):
+                    message(channel_id, sequence, log_time, data[start:end])
+
+    def _decoder(self, channel_id: int) -> tuple[str | None, Callable[[bytes], Any] | None]:
+        known = self.decoders.get(channel_id)
+        if known is not None:
+            return known
+        role = self.topics.role_of.get(channel_id)
         if role is None:
-            role = topics.role_of.get(channel.id)
-            if role is None:
-                continue  # an ignored topic (inspect counts its messages)
-            role, decode = decoders[channel.id] = role, make_decoder(role, schema)
+            return None, None  # an ignored topic (inspect counts its messages)
+        channel = self.mlog.channels[channel_id]
+        decode = self.make_decoder(role, self.mlog.schemas.get(channel.schema_id))
+        self.decoders[channel_id] = role, decode
+        return role, decode
+
+    def message(self, channel_id: int, sequence: int, log_time: int, data: bytes) -> None:
+        role, decode = self._decoder(channel_id)
+        if role is None:
+            return
         try:
-            value = decode(message.data)
+            value = decode(data)
         except Exception as err:  # a malformed message: the log's other messages still count
             value, problem = None, f"undecodable: {type(err).__name__}: {err}"
+        table, topic = self.table, self.mlog.channels[channel_id].topic
         if role == "scan":
             if value is not None:
-                problem = geometry_problem(value)
+                problem = laserscan_geometry_problem(value)
                 if problem is None and table.n_beams not in (None, len(value.ranges)):
                     problem = f"{len(value.ranges)} beams; the log's first scan has {table.n_beams}"
             if problem is None:
-                add(message.log_time, message.sequence, value, pair(message.log_time))
-                continue
-            if len(skipped) < MAX_LISTED_SKIPS:
+                table.add(log_time, sequence, value, self.pairer.pair(log_time))
+                return
+            if len(self.skipped) < MAX_LISTED_SKIPS:
                 log.warning("%s: topic %s: skipped scan sequence %d (log time %d ns): %s",
-                            mlog.path, channel.topic, message.sequence, message.log_time, problem)
-            skipped.append({"sequence": message.sequence, "log_time_ns": message.log_time,
-                            "reason": problem})
+                            self.mlog.path, topic, sequence, log_time, problem)
+            self.skipped.append({"sequence": sequence, "log_time_ns": log_time,
+                                 "reason": problem})
         elif value is None:
             log.warning("%s: topic %s: ignored message sequence %d (log time %d ns): %s",
-                        mlog.path, channel.topic, message.sequence, message.log_time, problem)
+                        self.mlog.path, topic, sequence, log_time, problem)
         elif role == "cmd":
-            pairer.add_command(message.log_time, *value)
+            self.pairer.add_command(log_time, *value)
         else:
-            pairer.add_odometry(message.log_time, value)
+            self.pairer.add_odometry(log_time, value)
+
+    def batch(self, batch: MessageBatch) -> bool:
+        """Handle ``batch`` at once if it is the common case (True); else change nothing."""
+        pairer, table = self.pairer, self.table
+        if int(batch.log_time.max()) >= 1 << 62 or pairer.tolerance_ns >= 1 << 62:
+            return False  # (the int64 time arithmetic below could overflow)
+        parts: dict[str, list[np.ndarray]] = {"scan": [], "cmd": [], "odom": []}
+        twists = True  # every command a Twist (not TwistStamped)?
+        ids = channel_ids(batch.channel_id)
+        for channel_id in ids:
+            role, decode = self._decoder(channel_id)
+            if role is not None:
+                parts[role].append(np.flatnonzero(batch.channel_id == channel_id)
+                                   if len(ids) > 1 else np.arange(len(batch)))
+                twists &= role != "cmd" or decode is decode_twist
+        # Each role's positions in the batch (the merged order, which the pairing follows).
+        at = {role: np.sort(np.concatenate(p)) if p else np.zeros(0, np.int64)
+              for role, p in parts.items()}
+        data, starts, ends = batch.data, batch.start, batch.end
+        scans = None
+        if len(at["scan"]):
+            scans = decode_laserscans(data, starts[at["scan"]], ends[at["scan"]])
+            if (scans is None or table.n_beams not in (None, scans.ranges.shape[1])
+                    or not laserscan_geometry_ok(scans).all()):
+                return False
+        commands = (np.zeros(0), np.zeros(0))
+        try:
+            if twists and len(at["cmd"]):
+                commands = decode_twists(data, starts[at["cmd"]], ends[at["cmd"]])
+                if commands is None:
+                    return False
+            elif len(at["cmd"]):
+                values = [self._decoder(c)[1](data[a:b]) for c, a, b in zip(
+                    batch.channel_id[at["cmd"]].tolist(), starts[at["cmd"]].tolist(),
+                    ends[at["cmd"]].tolist(), strict=True)]
+                commands = tuple(np.array(c, np.float64) for c in zip(*values, strict=True))
+            odometry = [(t, decode_odometry(data[a:b])) for t, a, b in zip(
+                batch.log_time[at["odom"]].tolist(), starts[at["odom"]].tolist(),
+                ends[at["odom"]].tolist(), strict=True)]
+        except Exception:  # a malformed message: go one by one, which says which
+            return False
+        pairer.odometry_states(odometry)
+        pairer.command_states(batch.log_time[at["cmd"]].astype(np.int64), *commands)
+        if scans is not None:
+            scan_at = at["scan"]
+            log_time = batch.log_time[scan_at].astype(np.int64)
+            # The pairing state a scan sees: after the commands / odometry before it.
+            paired = pairer.pair_many(log_time, np.searchsorted(at["cmd"], scan_at),
+                                      np.searchsorted(at["odom"], scan_at))
+            table.add_batch(log_time, batch.sequence[scan_at].astype(np.int64), scans, paired)
+        return True
 
 
 def _topic_report(mlog: McapLog) -> dict[str, dict]:

@@ -19,7 +19,9 @@ from pipeline.io.laserscan_cdr import (
     CdrError,
     LaserScan,
     decode_laserscan,
+    decode_laserscans,
     encode_laserscan,
+    laserscan_geometry_ok,
     laserscan_geometry_problem,
 )
 
@@ -173,3 +175,80 @@ def test_geometry_catches_a_real_mismatch():
     assert "unusable" in laserscan_geometry_problem(_scan(10, 0.0, 1.0, 0.0))
     assert "unusable" in laserscan_geometry_problem(_scan(10, math.nan, 1.0, 0.1))
     assert laserscan_geometry_problem(_scan(10, 1.0, 0.0, 0.1)) is not None  # reversed span
+
+
+# ---- many scans at once -----------------------------------------------------------------
+
+def _pack(messages: list[bytes], gap: bytes = b"\x05" * 31) -> tuple[bytes, np.ndarray,
+                                                                    np.ndarray]:
+    """The messages in one buffer, each after ``gap`` (as in an MCAP chunk): (data, starts,
+    ends)."""
+    data = b"".join(gap + m for m in messages)
+    ends = np.cumsum([len(gap) + len(m) for m in messages])
+    return data, ends - np.array([len(m) for m in messages]), ends
+
+
+def _assert_batch_is(batch, scans: list[LaserScan]) -> None:
+    assert len(batch) == len(scans) and batch.frame_id == scans[0].frame_id
+    np.testing.assert_array_equal(batch.stamp_ns, [s.stamp_ns for s in scans])
+    for name in SCALARS:
+        np.testing.assert_array_equal(bits(getattr(batch, name)),
+                                      bits([getattr(s, name) for s in scans]), err_msg=name)
+    np.testing.assert_array_equal(bits(batch.ranges), bits([s.ranges for s in scans]))
+    first = batch.scan(0)
+    assert (first.stamp_ns, first.frame_id, first.angle_min) == (
+        scans[0].stamp_ns, scans[0].frame_id, scans[0].angle_min)
+
+
+@pytest.mark.parametrize("gap", [31, 32, 33], ids=["odd", "aligned", "unaligned"])
+def test_the_real_scans_decoded_at_once_equal_decoded_one_by_one(real_messages, gap):
+    messages = [data for data, _ in real_messages]
+    data, starts, ends = _pack(messages, b"\x05" * gap)
+    batch = decode_laserscans(data, starts, ends)
+    _assert_batch_is(batch, [decode_laserscan(m) for m in messages])
+    assert laserscan_geometry_ok(batch).all()
+
+
+@pytest.mark.parametrize("little_endian", [False, True], ids=["big-endian", "little-endian"])
+def test_scans_decoded_at_once_in_both_byte_orders(little_endian):
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    msg = _rosbags_scan(typestore)
+    messages = []
+    for k in range(5):
+        msg.header.stamp.sec, msg.ranges[0] = 1_700_000_000 + k, float(k)
+        messages.append(bytes(typestore.serialize_cdr(msg, "sensor_msgs/msg/LaserScan",
+                                                      little_endian=little_endian)))
+    data, starts, ends = _pack(messages)
+    _assert_batch_is(decode_laserscans(data, starts, ends),
+                     [decode_laserscan(m) for m in messages])
+
+
+def test_scans_that_differ_or_do_not_decode_are_left_to_decode_laserscan(real_messages):
+    good = [data for data, _ in real_messages[:6]]
+    other_frame = decode_laserscan(good[0])
+    other_frame.frame_id = "lazer"
+    fewer = decode_laserscan(good[0])
+    fewer.ranges, fewer.intensities = fewer.ranges[:-1], np.ones(1, np.float32)  # same size
+    corrupt = bytearray(good[0])
+    corrupt[-4:] = (10**6).to_bytes(4, "little")  # the intensities count
+    with pytest.raises(CdrError, match="intensities"):
+        decode_laserscan(bytes(corrupt))
+    for odd in (encode_laserscan(other_frame), encode_laserscan(fewer), bytes(corrupt),
+                b"\x00\x00" + good[0][2:], b"\x00\x03" + good[0][2:], good[0][:-4]):
+        data, starts, ends = _pack(good[:3] + [odd] + good[3:])
+        assert decode_laserscans(data, starts, ends) is None
+    assert decode_laserscans(*_pack([])) is None
+
+
+def test_geometry_at_once_agrees_with_laserscan_geometry_problem():
+    f = np.float32
+    geometries = [(512, f(-1.5707964), f(1.5646604), f(0.0061359233)),
+                  (512, -math.pi / 2, math.pi / 2, math.pi / 719), (512, 0.0, 1.0, 0.0),
+                  (512, math.nan, 1.0, 0.1), (512, 1.0, 0.0, 0.1), (512, -math.inf, 1.0, 0.1),
+                  (512, -math.pi, math.pi, 2 * math.pi / 512), (512, 0.0, 51.2, 0.1),
+                  (512, 0.0, 51.3, 0.1), (512, 0.0, 51.0, 0.1), (512, 0.0, 51.1, 0.1)]
+    messages = [encode_laserscan(_scan(n, a, b, inc)) for n, a, b, inc in geometries]
+    batch = decode_laserscans(*_pack(messages))
+    expected = [laserscan_geometry_problem(decode_laserscan(m)) is None for m in messages]
+    assert laserscan_geometry_ok(batch).tolist() == expected
+    assert True in expected and False in expected

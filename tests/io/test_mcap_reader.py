@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import logging
 import math
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -20,10 +21,12 @@ from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer
 from rosbags.typesys import Stores, get_typestore
 
+from pipeline.io.laserscan_cdr import LaserScan, encode_laserscan
 from pipeline.io.mcap_pairing import (
     command_from_ros,
     decode_odometry,
     decode_twist,
+    decode_twists,
     odometry_from_ros,
 )
 from pipeline.io.mcap_reader import (
@@ -32,6 +35,7 @@ from pipeline.io.mcap_reader import (
     inspect_mcap,
     open_mcap,
     read_scan_table,
+    rep117_counts,
 )
 
 REAL = Path(__file__).resolve().parents[2] / "logs" / "mcap" / "leg_tracker_demo_stationary.mcap"
@@ -372,6 +376,185 @@ def test_row_groups_bound_memory(mixed_log):
     metadata = pq.ParquetFile(out).metadata
     assert metadata.num_row_groups == report["row_groups"] == 5  # 4 x 64 + 44
     assert [metadata.row_group(i).num_rows for i in range(5)] == [64, 64, 64, 64, 44]
+
+
+# ---- decoding a chunk at once: the same as one message at a time --------------------------
+
+def _laserscan(n: int = 40, frame: str = "laser", big_endian: bool = False,
+               stretch: float = 1.0, stamp: int = 0, seed: int = 0) -> bytes:
+    """A LaserScan's CDR bytes; ``stretch`` != 1 makes angle_max disagree with the beams."""
+    rng = np.random.default_rng(seed)
+    ranges = rng.uniform(0.05, 12.0, n).astype(np.float32)
+    ranges[rng.random(n) < 0.2] = np.inf
+    ranges[rng.random(n) < 0.05] = np.nan
+    ranges[rng.random(n) < 0.05] = -np.inf
+    inc = 2.0 / (n - 1)
+    return encode_laserscan(LaserScan(stamp // 10**9, stamp % 10**9, frame, -1.0,
+                                      -1.0 + stretch * (n - 1) * inc, inc, 0.0, 0.1, 0.5, 9.0,
+                                      ranges, np.zeros(0, np.float32)), big_endian=big_endian)
+
+
+def _twist_cdr(v: float, w: float, big_endian: bool = False) -> bytes:
+    order = ">" if big_endian else "<"
+    return bytes([0, 0 if big_endian else 1, 0, 0]) + struct.pack(order + "6d", v, 0, 0, 0, 0, w)
+
+
+def write_raw_log(path: Path, messages: list[tuple[str, int, bytes]], **options) -> Path:
+    """(topic, log time, CDR bytes) messages written as they are (``mcap.writer``)."""
+    schemas = {"/scan": SCAN, "/cmd_vel": TWIST, "/odom": ODOM}
+    with path.open("wb") as f:
+        w = McapWriter(f, **options)
+        w.start(profile="ros2", library="test")
+        channels = {}
+        for i, (topic, log_time, data) in enumerate(messages):
+            if topic not in channels:
+                text, _ = TYPESTORE.generate_msgdef(schemas[topic], ros_version=2)
+                channels[topic] = w.register_channel(topic, "cdr", w.register_schema(
+                    schemas[topic], "ros2msg", text.encode()))
+            w.add_message(channels[topic], log_time=log_time, publish_time=log_time, data=data,
+                          sequence=i)
+        w.finish()
+    return path
+
+
+@pytest.fixture
+def irregular_log(tmp_path: Path) -> Path:
+    """3000 scans with, inside chunks: scans of another beam count, of a wrong geometry,
+    truncated, with a bad encapsulation, another frame_id, big-endian; an undecodable and
+    big-endian commands; odometry instead of commands for a while; equal log times."""
+    messages = []
+    for i in range(3000):
+        t = T0 + i * 10**7
+        if i % 4 == 0 and not 2500 <= i < 2700:  # (then the odometry stands in)
+            messages.append(("/cmd_vel", t - 5, _twist_cdr(0.01 * i, -0.02 * i,
+                                                           big_endian=2100 <= i < 2200)))
+        if i == 2000:
+            messages.append(("/cmd_vel", t, b"\x00\x01\x00\x00abc"))
+        if i == 2575:  # exactly the tolerance before the scan 25 later (log time t - 5)
+            messages.append(("/cmd_vel", t - 5, _twist_cdr(9.0, 9.0)))
+        if 2500 <= i < 2700 and i % 2:
+            odometry = _cdr(ODOM, odom(0.01 * i, 0.001 * i, 0.0, 0.1,
+                                       v=0.0 if i % 3 else 0.2)[3], True)
+            # (twice at once: no time passed, no velocity from the poses, so no pairing)
+            messages += [("/odom", t, odometry)] * (2 if i == 2651 else 1)
+        scan_bytes = {700: _laserscan(60), 900: _laserscan(stretch=2.0),
+                      1100: _laserscan()[:40], 1500: _laserscan(frame="lazer"),
+                      1600: b"\x00\x07" + _laserscan()[2:]}.get(i)
+        if scan_bytes is None:
+            scan_bytes = _laserscan(frame="laser2" if 1200 <= i < 1300 else "laser",
+                                    big_endian=1300 <= i < 1400, stamp=t - 10**6, seed=i)
+        messages.append(("/scan", t if i % 5 else t - 5, scan_bytes))
+    return write_raw_log(tmp_path / "irregular.mcap", messages, chunk_size=16384,
+                         compression=CompressionType.ZSTD)
+
+
+def one_by_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Turn the chunk-at-once paths off: records parsed and messages handled one by one."""
+    from pipeline.io import mcap_reader, mcap_stream
+
+    def records(self, data, pos, on_channel, wanted, *, strict, framed=True):
+        return self._records_one_by_one(data, pos, on_channel, wanted, strict, framed)
+
+    monkeypatch.setattr(mcap_stream.McapLog, "_records", records)
+    monkeypatch.setattr(mcap_reader._Consumer, "batch", lambda self, batch: False)
+
+
+@pytest.mark.parametrize("options", [{}, dict(row_group_size=100), dict(pair_tolerance_s=0.003)])
+def test_decoding_chunks_at_once_changes_nothing(irregular_log, tmp_path, caplog, monkeypatch,
+                                                 options):
+    from pipeline.io import mcap_reader
+
+    at_once = []
+    batch = mcap_reader._Consumer.batch
+    monkeypatch.setattr(mcap_reader._Consumer, "batch",
+                        lambda self, b: at_once.append(batch(self, b)) or at_once[-1])
+    with caplog.at_level(logging.WARNING):
+        report, out = ingest(irregular_log, tmp_path / "at_once.parquet", **options)
+    warnings = [r.getMessage() for r in caplog.records]
+    assert sum(at_once) > len(at_once) / 2 and not all(at_once)  # both paths were taken
+    one_by_one(monkeypatch)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        reference, reference_out = ingest(irregular_log, tmp_path / "one_by_one.parquet",
+                                          **options)
+    assert_same_table(reference_out, out)
+    assert [r.getMessage() for r in caplog.records] == warnings
+    assert {k: v for k, v in report.items() if k != "output"} == \
+        {k: v for k, v in reference.items() if k != "output"}
+    assert report["n_scans"] == 2996
+    reasons = [s["reason"] for s in report["skipped_scans"]]
+    assert len(reasons) == 4 and "60 beams" in reasons[0] and "the angles span" in reasons[1]
+    assert all(r.startswith("undecodable: CdrError") for r in reasons[2:])
+    assert sum("ignored message" in w for w in warnings) == 1  # the bad command
+    df, _ = read_scan_table(out)
+    assert set(df["frame_id"]) == {"laser", "laser2", "lazer"}
+    assert report["n_paired_cmd_vel"] > 0 and report["n_paired_odom"] > 0
+    at = (df["log_time_ns"] - T0 + 10**6) // 10**7  # (the scan index)
+    sources = dict(zip(at, df["cmd_source"], strict=True))
+    tolerance = options.get("pair_tolerance_s", 0.25)
+    assert sources[2600] == ("cmd_vel" if tolerance == 0.25 else "none")  # (odometry: 10 ms)
+    assert sources[2651] == "none" and sources[2653] == "odom"
+
+
+@pytest.mark.parametrize("layout", ["jitter", "swapped-halves"])
+def test_decoding_chunks_at_once_keeps_the_merge_order(tmp_path, layout):
+    """Overlapping chunks merged by log time (pairing depends on the order) come out the same
+    whether or not chunks are decoded at once."""
+    rng = np.random.default_rng(4)
+    times = np.sort(rng.uniform(0, 20, 3000))
+    if layout == "jitter":
+        times = times + rng.uniform(-0.3, 0.3, 3000)
+    else:
+        times = np.concatenate([times[1500:], times[:1500]])
+    messages = [("/cmd_vel", T0 + round(t * 1e9), _twist_cdr(t, -t)) if i % 3 == 0 else
+                ("/scan", T0 + round(t * 1e9), _laserscan(24, seed=i))
+                for i, t in enumerate(times)]
+    for options in (dict(chunk_size=4096), dict(chunk_size=4096, **NO_SUMMARY)):
+        log = write_raw_log(tmp_path / "overlap.mcap", messages,
+                            compression=CompressionType.NONE, **options)
+        report, out = ingest(log, tmp_path / "at_once.parquet", pair_tolerance_s=0.02)
+        with pytest.MonkeyPatch.context() as mp:
+            one_by_one(mp)
+            reference, reference_out = ingest(log, tmp_path / "one_by_one.parquet",
+                                              pair_tolerance_s=0.02)
+        assert_same_table(reference_out, out)
+        assert report["n_out_of_order"] == reference["n_out_of_order"]
+        assert report["n_paired_cmd_vel"] == reference["n_paired_cmd_vel"] > 0
+        assert (report["n_out_of_order"] > 0) == ("index_types" in options
+                                                  and layout == "swapped-halves")
+
+
+@pytest.mark.parametrize("big_endian", [False, True], ids=["little-endian", "big-endian"])
+def test_twists_decoded_at_once_match_decode_twist(big_endian):
+    values = [(0.25 * i, -1.5 * i) for i in range(7)] + [(math.nan, math.inf)]
+    parts = [_twist_cdr(v, w, big_endian) for v, w in values]
+    data = b"".join(b"junk" + p for p in parts)
+    ends = np.cumsum([4 + len(p) for p in parts])
+    starts = ends - np.array([len(p) for p in parts])
+    v, w = decode_twists(data, starts, ends)
+    expected = np.array([decode_twist(p) for p in parts])
+    np.testing.assert_array_equal(v.view(np.uint64), expected[:, 0].view(np.uint64))
+    np.testing.assert_array_equal(w.view(np.uint64), expected[:, 1].view(np.uint64))
+    mixed = b"".join([_twist_cdr(1.0, 2.0, big_endian), _twist_cdr(1.0, 2.0, not big_endian)])
+    assert decode_twists(mixed, np.array([0, 52]), np.array([52, 104])) is None
+    assert decode_twists(data[:40], np.array([4]), np.array([40])) is None  # too short
+
+
+def test_rep117_counts_over_a_row_group_match_the_definition():
+    rng = np.random.default_rng(2)
+    ranges = rng.uniform(-1.0, 12.0, (300, 64)).astype(np.float32)
+    for value, share in ((np.inf, 0.2), (-np.inf, 0.05), (np.nan, 0.05)):
+        ranges[rng.random(ranges.shape) < share] = value
+    ranges[5] = np.float32(np.frombuffer(b"\x01\x00\xc0\xff", np.float32)[0])  # a -NaN
+    r_min = rng.choice(np.array([0.1, 0.0, -np.inf, np.nan, 2.0], np.float32), 300)
+    r_max = rng.choice(np.array([10.0, np.inf, np.nan, 1.0], np.float32), 300)
+    for lo, hi in ((r_min, r_max), (np.full(300, np.float32(0.1)), np.full(300, np.float32(10)))):
+        counts = rep117_counts(ranges, lo, hi)
+        expected = [np.isposinf(ranges), np.isneginf(ranges), np.isnan(ranges),
+                    np.isfinite(ranges) & ((ranges < lo[:, None]) | (ranges > hi[:, None]))]
+        for got, mask in zip(counts, expected, strict=True):
+            assert got.dtype == np.int32
+            np.testing.assert_array_equal(got, mask.sum(axis=1))
 
 
 # ---- damaged and wrong inputs ---------------------------------------------------------------
