@@ -336,13 +336,14 @@ def test_features_determine_the_labels():
 
 # --- the real log --------------------------------------------------------------------------------
 
-MCAP = Path("/work/shared/data/ros/leg_tracker_demo_stationary.mcap")
+MCAP = (Path(__file__).resolve().parents[2] / "logs" / "mcap"
+    / "leg_tracker_demo_stationary.mcap")
 
 
 @pytest.fixture(scope="module")
 def real_scans():
     if not MCAP.exists():
-        pytest.skip(f"{MCAP} not present")
+        raise FileNotFoundError(f"{MCAP}: the bundled log is missing")
     reader = pytest.importorskip("mcap.reader")
     decoder = pytest.importorskip("mcap_ros2.decoder")
     rows, meta = [], None

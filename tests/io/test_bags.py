@@ -21,7 +21,8 @@ from pipeline.io.convert import import_log
 ROOT = Path(__file__).resolve().parents[2]
 STATIONARY = ROOT / "logs/ros/leg_tracker_demo_stationary.bag"
 EXTRACTED = ROOT / "logs/ros/leg_tracker_positive_1_extracted.bag"
-CURATED = Path("/work/shared/data/ros/leg_tracker_demo_stationary.mcap")
+CURATED = (Path(__file__).resolve().parents[2] / "logs" / "mcap"
+    / "leg_tracker_demo_stationary.mcap")
 SCAN_FIELDS = ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time",
                "range_min", "range_max")
 

@@ -20,7 +20,8 @@ from pipeline.io.ros_messages import (
     ros2_typestore,
 )
 
-SHARED_MCAP = Path("/work/shared/data/ros/leg_tracker_demo_stationary.mcap")
+SHARED_MCAP = (Path(__file__).resolve().parents[2] / "logs" / "mcap"
+    / "leg_tracker_demo_stationary.mcap")
 
 
 def decoded(path: Path) -> list[tuple]:
