@@ -26,6 +26,7 @@ from pipeline.sim import load_scenario
 from pipeline.sim.controllers import ACTION_COMMANDS
 from pipeline.sim.recording import write_run_mcap
 from pipeline.viz import figures
+from pipeline.viz import rrd as rrd_files
 
 log = logging.getLogger("pipeline")
 KINDS = ("scripted", "bayesnet", "knn")
@@ -108,6 +109,11 @@ def run(inputs: dict, params: Params) -> dict:
         figure_files[f"{name}_{scenario}.png"] = figures.trajectories(
             world.segments, world.circles, result["paths"], [r["success"] for r in result["runs"]],
             f"{name} in {scenario}: {s['n_success']}/{s['n_runs']} successful")
+        rrd = scratch / f"{name}_{scenario}.rrd"
+        rrd_files.write_runs_rrd(rrd, f"{name}_{scenario}", world.segments, result["t"],
+                                 result["paths"], [r["success"] for r in result["runs"]],
+                                 radius=0.29)
+        recordings[rrd.name] = rrd
         for i, run_log in enumerate(result["recorded"]):
             path = scratch / f"{name}_{scenario}_run{i}.mcap"
             write_run_mcap(path, run_log["t"], run_log["poses"], run_log["commands"],

@@ -76,6 +76,7 @@ def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> d
     return {
         "controller": job.controller, "scenario": job.scenario, "seed": job.seed,
         "summary": summarise_runs(runs), "runs": runs,
+        "t": log.t,
         "paths": [log.poses[:, i, :2] for i in range(min(job.keep_paths, job.n_runs))],
         "recorded": recorded,
     }
