@@ -7,6 +7,7 @@ see the old file or the new one, nothing in between.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -108,6 +109,8 @@ def write_directory(path: str | Path, files: dict[str, bytes | Path]) -> None:
             if isinstance(data, Path):
                 shutil.move(data, file)
                 os.chmod(file, FILE_MODE)
+                with contextlib.suppress(OSError):  # the writer's scratch folder, once empty
+                    data.parent.rmdir()
             else:
                 file.write_bytes(data)
         # A write that stopped between the two renames below left ``old`` behind (and maybe no

@@ -264,3 +264,13 @@ def test_content_hash_of_folder_separates_names_and_bytes(tmp_path):
     artifacts.write_directory(one, {"a": b"b", "c": b""})
     artifacts.write_directory(two, {"a": b"", "bc": b""})
     assert artifacts.content_hash(one) != artifacts.content_hash(two)
+
+
+def test_folder_from_finished_files_moves_them_and_removes_the_empty_scratch(tmp_path):
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    (scratch / "a.bin").write_bytes(b"streamed")
+    artifacts.write_directory(tmp_path / "out", {"a.bin": scratch / "a.bin", "b.txt": b"x"})
+    assert (tmp_path / "out" / "a.bin").read_bytes() == b"streamed"
+    assert (tmp_path / "out" / "b.txt").read_bytes() == b"x"
+    assert not scratch.exists()
