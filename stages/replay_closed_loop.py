@@ -121,7 +121,8 @@ def run(inputs: dict, params: Params) -> dict:
             recordings[path.name] = path
     return {"closed_loop": {"results": summary, "order": {
                 "controllers": list(params.controllers), "scenarios": list(params.scenarios)},
-                "n_steps": params.n_steps, "dt": params.dt, "min_laps": params.min_laps},
+                "n_steps": params.n_steps, "dt": params.dt, "min_laps": params.min_laps,
+                "actions": {a: list(c) for a, c in params.actions.items()}},
             "closed_loop_figures": figure_files,
             "closed_loop_recordings": recordings}
 

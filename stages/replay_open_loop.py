@@ -66,9 +66,8 @@ def _sonar_frame(ranges: np.ndarray) -> pd.DataFrame:
 
 
 def run(inputs: dict, params: Params) -> dict:
-    from stages.replay_closed_loop import Params as ClosedLoopParams
-
-    mapping = {a: tuple(c) for a, c in ClosedLoopParams().actions.items()}
+    # The action -> (v, omega) mapping the recording was driven with.
+    mapping = {a: tuple(c) for a, c in inputs["closed_loop"]["actions"].items()}
     readings, actions = sensor_matrix(inputs["uci_readings_24"])
     t_uci = inputs["uci_readings_24"]["t"].to_numpy()
     recording = Path(inputs["closed_loop_recordings"]) / params.recording
@@ -97,7 +96,8 @@ def run(inputs: dict, params: Params) -> dict:
 STAGE = Stage(
     name="replay_open_loop",
     run=run,
-    inputs=("uci_readings_24", "bayesnet_models", "knn_models", "closed_loop_recordings"),
+    inputs=("uci_readings_24", "bayesnet_models", "knn_models", "closed_loop",
+            "closed_loop_recordings"),
     outputs=("open_loop", "open_loop_figures"),
     params_type=Params,
     description="models replayed on recorded logs: agreement with the logged commands",

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
 from pipeline.graph import Graph
 from stages import coarse_code, ingest_uci
@@ -41,3 +44,17 @@ def danger_graph(tmp_path_factory) -> Graph:
     graph = Graph(params, root=root)
     graph.run(["fit_danger"])
     return graph
+
+
+@pytest.fixture(scope="session")
+def real_scans() -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The bundled leg_tracker log's scans (1265 x 512), decoded by mcap_ros2 (the reference
+    decoder, not the project's), and (angle_min, angle_increment, range_min, range_max)."""
+    path = ROOT / "logs" / "mcap" / "leg_tracker_demo_stationary.mcap"
+    rows, meta = [], None
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _schema, _channel, _message, msg in reader.iter_decoded_messages(topics=["/scan"]):
+            rows.append(np.asarray(msg.ranges, dtype=np.float32))
+            meta = (msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max)
+    return np.stack(rows), meta

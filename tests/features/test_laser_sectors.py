@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -281,25 +280,6 @@ def test_bad_shapes_raise():
 
 
 # --- the real log -------------------------------------------------------------------------------
-
-MCAP = (Path(__file__).resolve().parents[2] / "logs" / "mcap"
-    / "leg_tracker_demo_stationary.mcap")
-
-
-@pytest.fixture(scope="module")
-def real_scans():
-    if not MCAP.exists():
-        raise FileNotFoundError(f"{MCAP}: the bundled log is missing")
-    reader = pytest.importorskip("mcap.reader")
-    decoder = pytest.importorskip("mcap_ros2.decoder")
-    rows, meta = [], None
-    with MCAP.open("rb") as f:
-        r = reader.make_reader(f, decoder_factories=[decoder.DecoderFactory()])
-        for _schema, _channel, _message, msg in r.iter_decoded_messages(topics=["/scan"]):
-            rows.append(np.asarray(msg.ranges, dtype=np.float32))
-            meta = (msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max)
-    return np.stack(rows), meta
-
 
 def test_real_log_sectors(real_scans):
     scans, (a0, inc, rmin, rmax) = real_scans
