@@ -11,16 +11,32 @@ import logging
 import sys
 from pathlib import Path
 
+from pipeline.build_lock import BuildLockedError
 from pipeline.graph import ROOT, Graph
 from pipeline.io import artifacts
-from pipeline.params import ParamsError
 
 EXIT_FAILED, EXIT_USAGE, EXIT_REGRESSION, EXIT_BAD_INPUT = 1, 2, 3, 4
+#: Errors that mean "this input is malformed" (exit 4), by module and class. They are looked up
+#: only among modules already imported: an error cannot come from a module never loaded, and
+#: a command that has nothing to do need not import the log readers.
+BAD_INPUT_ERRORS = (("pipeline.io.uci", "UciFormatError"), ("pipeline.params", "ParamsError"),
+                    ("pipeline.io.carmen", "CarmenFormatError"),
+                    ("pipeline.io.laserscan_cdr", "CdrError"),
+                    ("pipeline.io.mcap_stream", "McapLogError"))
 DEFAULT_PARAMS = ROOT / "params.toml"
 DEFAULT_METRICS = ROOT / "reports" / "metrics.json"
 DEFAULT_BASELINE = ROOT / "reports" / "baseline.json"
 
 log = logging.getLogger("pipeline")
+
+
+def _is_bad_input(err: BaseException) -> bool:
+    for module_name, class_name in BAD_INPUT_ERRORS:
+        module = sys.modules.get(module_name)
+        cls = getattr(module, class_name, None) if module is not None else None
+        if cls is not None and isinstance(err, cls):
+            return True
+    return False
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -37,8 +53,15 @@ def _cmd_list(args: argparse.Namespace) -> int:
         stage = graph.by_name[name]
         stale = [graph.producer[a] for a in stage.inputs
                  if a in graph.producer and status[graph.producer[a]] != "up to date"]
-        status[name] = f"after {', '.join(dict.fromkeys(stale))}" if stale else graph.status(name)
-        print(f"{name}  [{status[name]}]  {stage.description}")
+        own = graph.status(name)
+        status[name] = own
+        if own == "up to date" and stale:
+            status[name] = f"after {', '.join(dict.fromkeys(stale))}"
+            own = f"up to date; re-runs if {', '.join(dict.fromkeys(stale))} changes its outputs"
+        print(f"{name}  [{own}]  {stage.description}")
+        if own.startswith("code changed"):
+            for file in graph.code_changes(name):
+                print(f"    changed {file}")
         for kind, names in (("in ", stage.inputs), ("out", stage.outputs)):
             for artifact in names:
                 print(f"    {kind} {artifact:<20} {graph.paths[artifact]}")
@@ -59,23 +82,44 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if not Path(args.baseline).exists():
         raise FileNotFoundError(f"{args.baseline}: no baseline; create it with "
                                 "`python -m pipeline baseline --update`")
-    baseline = artifacts.read_json(args.baseline)
-    tolerance = float(baseline.get("tolerance", gate.DEFAULT_TOLERANCE))
-    rows = gate.compare(metrics, baseline)
-    print(gate.format_rows(rows, tolerance, only_changes=not args.all))
-    bad = gate.failures(rows, tolerance)
-    print(f"{len(rows)} accuracies compared, {len(bad)} below baseline - {tolerance:.3f}")
+    from pipeline.params import read_toml
+
+    known = gate.known_failures_from(read_toml(args.params))
+    rows = gate.compare(metrics, artifacts.read_json(args.baseline), known)
+    # Known failures stay out of the default listing (the report lists them with reasons).
+    shown = rows if args.all else [r for r in gate.changed(rows) if r.status != "known failure"]
+    bad = gate.failures(rows)
+    unused = gate.unused_known_failures(rows, known)
+    if args.json:
+        print(artifacts.to_json({"rows": [r.as_dict() for r in shown], "compared": len(rows),
+                                 "failed": [r.name for r in bad],
+                                 "unused_known_failures": unused}), end="")
+    else:
+        if shown:
+            print(gate.format_rows(shown))
+        counts = {s: sum(r.status == s for r in rows) for s in gate.STATUS_TEXT}
+        print(f"{len(rows)} numbers compared with {args.baseline}: "
+              + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
+        for status in dict.fromkeys(r.status for r in bad):
+            print(f"  {status}: {gate.STATUS_TEXT[status]}")
+    for pattern in unused:
+        log.warning("[gate.known_failures] %r matches no failing row: remove it", pattern)
     return EXIT_REGRESSION if bad else 0
 
 
 def _cmd_baseline(args: argparse.Namespace) -> int:
     if not args.update:  # a usage error whether or not the metrics exist yet
         print("the baseline changes only on purpose: pass --update to overwrite "
-              f"{args.baseline} with the accuracies in {args.metrics}")
+              f"{args.baseline} with the numbers in {args.metrics}")
         return EXIT_USAGE
     gate, metrics = _gate(args)
-    artifacts.write_json(args.baseline, gate.make_baseline(metrics, args.tolerance))
-    log.info("wrote baseline %s from %s", args.baseline, args.metrics)
+    floor = args.tolerance
+    if floor is None and Path(args.baseline).exists():
+        floor = artifacts.read_json(args.baseline).get("tolerance_floor")
+    baseline = gate.make_baseline(metrics, gate.DEFAULT_FLOOR if floor is None else floor)
+    artifacts.write_json(args.baseline, baseline)
+    log.info("wrote baseline %s (%d rows, tolerance floor %.3f) from %s", args.baseline,
+             len(baseline["rows"]), baseline["tolerance_floor"], args.metrics)
     return 0
 
 
@@ -148,15 +192,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("list", help="stages, their inputs/outputs and whether up to date")
     p.set_defaults(func=_cmd_list)
 
-    for name, func, text in (("check", _cmd_check, "compare metrics with the baseline"),
+    for name, func, text in (("check", _cmd_check, "metrics against the baseline, both ways"),
                              ("baseline", _cmd_baseline, "replace the baseline (with --update)")):
         p = sub.add_parser(name, help=text)
         p.add_argument("--metrics", default=str(DEFAULT_METRICS))
         p.add_argument("--baseline", default=str(DEFAULT_BASELINE))
         p.set_defaults(func=func)
     sub.choices["check"].add_argument("--all", action="store_true", help="print unchanged rows")
+    sub.choices["check"].add_argument("--json", action="store_true",
+                                      help="machine-readable rows (old, new, delta, status)")
     sub.choices["baseline"].add_argument("--update", action="store_true")
-    sub.choices["baseline"].add_argument("--tolerance", type=float, default=0.005)
+    sub.choices["baseline"].add_argument(
+        "--tolerance", type=float, default=None,
+        help="floor of every row's tolerance (default: keep the baseline's, else 0.005); the "
+             "tolerance itself is two standard errors of the row's proportion")
 
     p = sub.add_parser("uci-coarse-code",
                        help="24-sensor UCI log -> simplified distances in the UCI format")
@@ -199,20 +248,19 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(message)s", stream=sys.stderr)
     logging.getLogger("pgmpy").setLevel(logging.WARNING)  # its INFO lines are per-fit noise
     logging.captureWarnings(True)  # library warnings (e.g. about a log's records) as log lines
-    from pipeline.io.carmen import CarmenFormatError
-    from pipeline.io.laserscan_cdr import CdrError
-    from pipeline.io.mcap_stream import McapLogError
-    from pipeline.io.uci import UciFormatError
-
-    bad_input = (UciFormatError, ParamsError, CarmenFormatError, CdrError, McapLogError)
     try:
         return args.func(args)
-    except bad_input as err:
-        log.error("%s", err)
-        return EXIT_BAD_INPUT
-    except KeyError as err:
-        log.error("%s", err.args[0] if err.args else err)
-        return EXIT_USAGE
-    except (OSError, RuntimeError, ValueError) as err:  # OSError: also a directory, no access
-        log.error("%s", err)
-        return EXIT_FAILED
+    except Exception as err:
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        if _is_bad_input(err):
+            code = EXIT_BAD_INPUT
+        elif isinstance(err, BuildLockedError):
+            code = EXIT_FAILED
+        elif isinstance(err, KeyError):
+            code = EXIT_USAGE
+        elif isinstance(err, OSError | RuntimeError | ValueError):  # OSError: a folder, no access
+            code = EXIT_FAILED
+        else:
+            raise
+        log.error("%s", message)
+        return code

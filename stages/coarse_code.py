@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.features.coarse_coding import UCI_ARCS, arc_minima, validate_arcs
-from pipeline.graph import Stage
 from pipeline.io.uci import sensor_matrix
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

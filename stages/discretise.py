@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pipeline.features.discretise import METHODS, Discretiser
-from pipeline.graph import Stage
 from pipeline.io.uci import sensor_matrix
 from pipeline.params import ParamsError
+from pipeline.stage import Stage
 
 #: Configuration -> the input artifact whose sensor columns it discretises.
 SOURCES = {"24": "uci_coarse", "4": "uci_readings_4", "2": "uci_readings_2"}

@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.graph import Stage
 from pipeline.io.uci import sensor_matrix
 from pipeline.models.bayesnet import BayesNetClassifier
 from pipeline.params import ParamsError
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 CONFIGS = ("24", "4", "2")

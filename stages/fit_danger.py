@@ -26,10 +26,10 @@ from tqdm import tqdm
 from pipeline.evaluation.metrics import classification_metrics
 from pipeline.evaluation.splits import blocked_kfold_per_log
 from pipeline.features.danger import STATE_NAMES
-from pipeline.graph import Stage
 from pipeline.models.danger_fusion import SideFusionClassifier, label_states, state_labels
 from pipeline.models.zoo import build_model, validate_spec
 from pipeline.params import ParamsError
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 VARIANTS = ("fused", "stacked", "joint", "early_warning")

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
 from pipeline.io.uci import sensor_matrix
 from pipeline.models.zoo import build_model, validate_spec
 from pipeline.params import ParamsError
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 CONFIGS = ("24", "4", "2")

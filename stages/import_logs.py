@@ -14,9 +14,9 @@ from pathlib import Path
 
 import joblib
 
-from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
 from pipeline.io.convert import import_log, log_kind
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import joblib
 
-from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
 from pipeline.io.mcap_reader import ingest_scans
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

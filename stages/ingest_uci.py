@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.graph import Stage
 from pipeline.io.uci import ACTIONS, read_uci
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 SENSOR_COUNTS = (24, 4, 2)

@@ -19,8 +19,8 @@ from pipeline.features.danger import (
     label_frequencies,
 )
 from pipeline.features.laser_sectors import SectorCoder
-from pipeline.graph import Stage
 from pipeline.io.mcap_reader import read_scan_table
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 KEEP = ("t", "log_time_ns", "v", "omega", "cmd_source", "x", "y", "theta")

@@ -18,13 +18,13 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.evaluation.replay import ReplayJob, replay
-from pipeline.graph import Stage
 from pipeline.models.stored import StoredBayesNet, StoredKnn
 from pipeline.parallel import get_executor
 from pipeline.params import ParamsError
 from pipeline.sim import load_scenario
 from pipeline.sim.controllers import ACTION_COMMANDS
 from pipeline.sim.recording import write_run_mcap
+from pipeline.stage import Stage
 from pipeline.viz import figures
 from pipeline.viz import rrd as rrd_files
 

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.graph import Stage
 from pipeline.io.mcap_reader import ingest_scans, read_scan_table
 from pipeline.io.uci import SENSOR_COLUMNS, sensor_matrix
 from pipeline.sim.controllers import ModelController
+from pipeline.stage import Stage
 from pipeline.viz import figures
 from stages.replay_closed_loop import controller_options, load_stored_model
 

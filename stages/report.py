@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from html import escape
 
-from pipeline.graph import Stage
 from pipeline.io.artifacts import read_json
 from pipeline.io.uci import ACTIONS
+from pipeline.stage import Stage
 from pipeline.viz import figures
 from pipeline.viz.report import figure, page, pct, table
 

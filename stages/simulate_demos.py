@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 
 from pipeline.evaluation.closed_loop import run_metrics
-from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
 from pipeline.params import ParamsError
 from pipeline.sim import BatchSim, SonarRing, hokuyo_240, lds_360, load_scenario
@@ -26,6 +25,7 @@ from pipeline.sim.controllers import (
 )
 from pipeline.sim.recording import write_run_mcap
 from pipeline.sim.robot import FOOTBOT, SCITOS_G5
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 SENSORS = {"sonar": SonarRing, "hokuyo_240": lambda: hokuyo_240(no_return="inf"),

@@ -14,10 +14,10 @@ from tqdm import tqdm
 
 from pipeline.evaluation.cross_validation import cross_validate
 from pipeline.evaluation.splits import PROTOCOLS, make_splits
-from pipeline.graph import Stage
 from pipeline.io.uci import ACTIONS, sensor_matrix
 from pipeline.models.zoo import build_model, validate_spec
 from pipeline.params import ParamsError
+from pipeline.stage import Stage
 
 CONFIGS = ("24", "4", "2")
 #: Protocols whose few test samples are listed one by one, as in the original study's tables.

@@ -103,13 +103,17 @@ def test_misspelt_params_key_is_bad_input_with_a_hint(tmp_path):
 
 
 def metrics_doc(accuracy: float) -> dict:
-    return {"uci": {"24": {"knn": {"static": {"accuracy": accuracy, "seconds": 1.5}},
-                           "majority": {"static": {"accuracy": 0.404}}}}}
+    return {"uci": {"24": {"knn": {"blocked_10fold": {"accuracy": accuracy, "n_test": 5456,
+                                                      "seconds": 1.5}},
+                           "majority": {"blocked_10fold": {"accuracy": 0.404,
+                                                           "n_test": 5456}}}}}
 
 
-def baseline_doc(accuracy: float, tolerance: float = 0.005) -> dict:
-    return {"tolerance": tolerance, "uci": {"24": {"knn": {"static": accuracy},
-                                                   "majority": {"static": 0.404}}}}
+def baseline_doc(accuracy: float, floor: float = 0.005) -> dict:
+    return {"tolerance_floor": floor, "rows": [
+        {"group": "24", "model": "knn", "key": "blocked_10fold", "value": accuracy, "n": 5456},
+        {"group": "24", "model": "majority", "key": "blocked_10fold", "value": 0.404,
+         "n": 5456}]}
 
 
 def write_json(path: Path, doc: dict) -> Path:
@@ -135,33 +139,32 @@ def test_baseline_without_update_is_a_usage_error_and_writes_nothing(tmp_path):
     assert baseline.read_bytes() == before
 
 
-def test_baseline_with_update_writes_the_accuracies(tmp_path):
+def test_baseline_with_update_writes_the_numbers(tmp_path):
     metrics = write_json(tmp_path / "metrics.json", metrics_doc(0.91234567))
     baseline = tmp_path / "baseline.json"
     result = cli("baseline", "--update", "--metrics", metrics, "--baseline", baseline)
     assert result.returncode == 0, result.stderr
-    assert json.loads(baseline.read_text()) == {
-        "tolerance": 0.005, "uci": {"24": {"knn": {"static": 0.912346},
-                                           "majority": {"static": 0.404}}}}
+    expected = baseline_doc(0.912346)
+    assert json.loads(baseline.read_text()) == expected
 
 
 @pytest.mark.parametrize(
     "current, code, status",
-    [(0.894, 3, "DROP"), (0.896, 0, None), (0.95, 0, "better")],
-    ids=["drop", "within-tolerance", "better"],
+    [(0.87, 3, "DROP"), (0.895, 0, None), (0.93, 3, "ROSE")],
+    ids=["drop", "within-tolerance", "rise"],
 )
-def test_check_gates_on_the_tolerance(tmp_path, current, code, status):
+def test_check_gates_both_ways(tmp_path, current, code, status):
     metrics = write_json(tmp_path / "metrics.json", metrics_doc(current))
-    baseline = write_json(tmp_path / "baseline.json", baseline_doc(0.9, tolerance=0.005))
+    baseline = write_json(tmp_path / "baseline.json", baseline_doc(0.9))
     result = cli("check", "--metrics", metrics, "--baseline", baseline)
-    assert result.returncode == code, result.stdout + result.stderr
-    knn_rows = [line for line in result.stdout.splitlines() if " knn " in line]
+    knn_rows = [line for line in result.stdout.splitlines() if "/knn/" in line]
     if status is None:
+        assert result.returncode == 0, result.stdout + result.stderr
         assert knn_rows == []  # unchanged rows are not printed without --all
     else:
+        assert result.returncode == code, result.stdout + result.stderr
         assert len(knn_rows) == 1 and knn_rows[0].rstrip().endswith(status)
-    assert ("DROP" in result.stdout) is (status == "DROP")
-    assert f"2 accuracies compared, {1 if code else 0} below baseline" in result.stdout
+    assert "2 numbers compared" in result.stdout
 
 
 def test_check_without_a_baseline_fails(tmp_path):

@@ -24,6 +24,8 @@ ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_kn
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
               "replay_open_loop", "simulate_demos", "report"]
 #: Inputs no stage produces: the bundled logs.
+#: The runner's caches in build/.state: they may change on any run, and hold no artifact.
+CACHES = ("files.json", "stages.json")
 RAW_LOGS = ("uci_log_24", "uci_log_4", "uci_log_2", "ros_bags", "carmen_logs", "mcap_logs")
 
 
@@ -61,10 +63,11 @@ class Project:
         return self.graph().path(artifact)
 
     def build_files(self) -> dict[str, bytes]:
-        """Every file under build/ (artifacts and state), by relative path."""
+        """Every file under build/ (artifacts and stage state, not the runner's caches of
+        file hashes and stage declarations), by relative path."""
         build = self.root / "build"
         return {str(p.relative_to(build)): p.read_bytes()
-                for p in sorted(build.rglob("*")) if p.is_file()}
+                for p in sorted(build.rglob("*")) if p.is_file() and p.name not in CACHES}
 
     def leftovers(self) -> list[Path]:
         return [*self.root.rglob(".*.tmp"), *self.root.rglob(".*.old")]
@@ -268,8 +271,7 @@ def test_failure_on_first_run_creates_no_output(project):
     graph = project.graph()
     with pytest.raises(UciFormatError, match="Move-Sideways"):
         graph.run(["discretise"])
-    build = project.root / "build"
-    assert [p for p in build.rglob("*") if p.is_file()] == []
+    assert project.build_files() == {}
     assert project.leftovers() == []
     assert graph.status("ingest_uci") == "never run"
 

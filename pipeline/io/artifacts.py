@@ -17,10 +17,10 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-import pandas as pd
+if TYPE_CHECKING:  # numpy and pandas load on first use: deciding what to re-run needs neither
+    import pandas as pd
 
 # mkstemp/mkdtemp create private (0600/0700) entries; artifacts get the usual umask-based modes.
 _UMASK = os.umask(0o022)
@@ -62,6 +62,10 @@ def _jsonable(obj: Any) -> Any:
         return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
         return [_jsonable(v) for v in obj]
+    if type(obj).__module__ != "numpy":
+        return None if isinstance(obj, float) and not math.isfinite(obj) else obj
+    import numpy as np
+
     if isinstance(obj, np.ndarray):
         return _jsonable(obj.tolist())
     if isinstance(obj, np.generic):
@@ -89,6 +93,8 @@ def write_parquet(path: str | Path, table: pd.DataFrame) -> None:
 
 
 def read_parquet(path: str | Path) -> pd.DataFrame:
+    import pandas as pd
+
     return pd.read_parquet(path, engine="pyarrow")
 
 
@@ -158,17 +164,36 @@ def load(path: str | Path) -> Any:
     return path
 
 
-def content_hash(path: str | Path) -> str:
-    """SHA-256 of a file's bytes, or of a folder's file names and bytes in sorted order."""
-    path = Path(path)
+def file_hash(path: str | Path) -> str:
+    """SHA-256 of one file's bytes."""
     digest = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-    for file in files:
-        if path.is_dir():
-            # Name and size delimit each file, so {"a": b"bc"} and {"ab": b"c"} differ.
-            digest.update(str(file.relative_to(path)).encode() + b"\0")
-            digest.update(file.stat().st_size.to_bytes(8, "little"))
-        with file.open("rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
     return digest.hexdigest()
+
+
+def tree_hash(entries: list[tuple[str, str]]) -> str:
+    """Hash of a folder from its (relative name, file hash) pairs in sorted order; the name and
+    a separator delimit each entry, so {"a": b"bc"} and {"ab": b"c"} differ."""
+    digest = hashlib.sha256()
+    for name, file_digest in sorted(entries):
+        digest.update(name.encode() + b"\0" + file_digest.encode() + b"\n")
+    return digest.hexdigest()
+
+
+def folder_files(path: str | Path) -> list[Path]:
+    """Every file under a folder, sorted (hidden scratch entries of atomic writes included)."""
+    return sorted(p for p in Path(path).rglob("*") if p.is_file())
+
+
+def content_hash(path: str | Path, hasher: Any = file_hash) -> str:
+    """SHA-256 of a file's bytes, or a folder's hash over its file names and file hashes.
+
+    ``hasher`` maps a file to its hash (the runner passes one that reuses earlier hashes of
+    files whose size and modification time have not changed)."""
+    path = Path(path)
+    if not path.is_dir():
+        return hasher(path)
+    return tree_hash([(file.relative_to(path).as_posix(), hasher(file))
+                      for file in folder_files(path)])

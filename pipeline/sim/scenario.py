@@ -51,6 +51,8 @@ from pipeline.sim.geometry import (
 from pipeline.sim.movers import Mover, PathMover, RandomWalker
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+#: The scenario files are code: a changed world re-runs the stages that load it.
+DATA_FILES = ("scenarios/*.toml",)
 FOLLOWED_WALLS = ("left", "right", "none")
 
 

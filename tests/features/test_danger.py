@@ -228,6 +228,15 @@ def test_obstacles_are_found_whatever_the_yaw(name, yaw_deg):
     ang = robot_deg(n, a0, inc, yaw)
     targets = [(a, d, p, s) for a, d, p, s in CASES
                if np.any(np.abs((ang - a + 180) % 360 - 180) <= 0.5)]
+    if (name, yaw_deg) == ("180_sick", 180.0):
+        # Facing backwards, a 180° scanner sees none of the cases (all within ±90° of ahead):
+        # labelling must say the parts are uncovered, never answer "not in view".
+        assert targets == []
+        with pytest.raises(UncoveredPartError, match="yaw offset"):
+            labels(np.ones((1, n)), scanner, yaw=yaw)
+        return
+    # Every other mount sees several cases (a rear-facing 240° scanner: those beyond ±60°).
+    assert len(targets) >= 3, targets
     for angle, dist, part, state in targets:
         df = labels(make_scan(scanner, [(angle, dist)], yaw=yaw, halfwidth=0.5), scanner,
                     params=DangerParams(allow_uncovered=True), yaw=yaw)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -168,15 +167,12 @@ def test_mdl_cap_prefers_the_split_that_explains_more_samples() -> None:
         np.testing.assert_allclose(cuts, expected, rtol=0, atol=1e-12)
 
 
-def test_mdl_fit_on_24_sensors_is_fast(twenty_four: pd.DataFrame) -> None:
+def test_mdl_fits_all_24_sensors(twenty_four: pd.DataFrame) -> None:
+    # Its speed is measured by `make bench` (bench/bench_discretise.py), not here.
     X, y = twenty_four.iloc[:, :24], twenty_four["label"]
-    best = math.inf
-    for _ in range(3):
-        start = time.perf_counter()
-        disc = Discretiser(method="mdl").fit(X, y)
-        best = min(best, time.perf_counter() - start)
+    disc = Discretiser(method="mdl").fit(X, y)
     assert disc.n_features_in_ == 24
-    assert best < 1.0, f"mdl fit took {best:.3f} s"
+    assert all(c.size >= 1 for c in disc.cut_points_)  # every sonar says something of the action
 
 
 # -- tree, quantile, fixed -------------------------------------------------------------------

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.sim import BatchSim, SonarRing, load_scenario
-from pipeline.sim.batch_numpy import clearance
+from pipeline.sim.batch_numpy import clearance, point_clearance_numpy
 from pipeline.sim.movers import RandomWalker
 from pipeline.sim.scenario import ScenarioError, in_solid, list_scenarios
 from pipeline.sim.world import along_wall_heading
@@ -72,7 +72,7 @@ def test_the_shipped_scenarios_are_all_there():
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_scenario_has_collision_free_random_starts(name):
     scenario = load_scenario(name)
-    n = 25
+    n = max(25, 10 * len(scenario.start.regions))  # enough robots that every region gets some
     sim = BatchSim(scenario, n, SonarRing(), rng=np.random.default_rng(4))
     m = sim.movers
     gap, _ = clearance(sim.poses[:, :2], np.arange(n), sim.poses, sim.world_of, scenario.scene,
@@ -82,9 +82,14 @@ def test_every_shipped_scenario_has_collision_free_random_starts(name):
     for x0, y0, x1, y1 in [tuple(r) for r in scenario.start.regions]:
         inside = ((sim.poses[:, 0] >= x0) & (sim.poses[:, 0] <= x1) & (sim.poses[:, 1] >= y0)
                   & (sim.poses[:, 1] <= y1))
-        assert inside.any() or len(scenario.start.regions) > 3  # each region gets used
+        assert inside.any(), (x0, y0, x1, y1)  # each region gets used
     sim.step(np.zeros((n, 2)))
-    assert not sim.contact.any() or name in ("corridor_people", "second_room")
+    # Standing still never touches a wall or an obstacle; only a person walking into the
+    # robot can make contact (movers do not avoid robots), and only where there are people.
+    wall_gap, _ = point_clearance_numpy(sim.poses[:, :2], scenario.scene)
+    assert wall_gap.min() > sim.robot.radius
+    if np.size(sim.movers.positions) == 0:
+        assert not sim.contact.any()
     readings = sim.sense()
     assert readings.shape == (n, 24) and np.all((readings >= 0.0) & (readings <= 5.0))
 
