@@ -74,3 +74,20 @@ def test_every_known_failure_still_fails(repo_graph, uci_result, danger_graph, k
     rows = gate.compare({**uci_result, "danger": validation}, read_json(BASELINE),
                         known_failures, groups=(*UCI_GROUPS, "danger/"))
     assert gate.unused_known_failures(rows, known_failures) == []
+
+
+def test_check_command_on_real_numbers(uci_result, danger_graph, tmp_path):
+    """`python -m pipeline check` on a metrics.json of real recomputed numbers: passes against
+    the committed baseline, and names the row when one of them is moved."""
+    from pipeline import cli
+    from pipeline.io.artifacts import write_json
+
+    validation = read_json(danger_graph.path("danger_validation"))
+    metrics = {"uci": uci_result["uci"], "danger": validation}
+    path = tmp_path / "metrics.json"
+    write_json(path, metrics)
+    args = ["check", "--metrics", str(path), "--baseline", str(BASELINE), "--json"]
+    assert cli.main(args) == 0
+    validation["variants"]["fused"]["decision_tree"]["per_class_recall"]["dangerous"] -= 0.2
+    write_json(path, metrics)
+    assert cli.main(args) == cli.EXIT_REGRESSION
