@@ -3,11 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
+# Independent stages run side by side (2 cores: the reference machine).
+JOBS   ?= 2
 
 .PHONY: all test bench lint list check clean
 
 all: $(STAMP)
-	$(BIN)/python -m pipeline run all
+	$(BIN)/python -m pipeline run all --jobs $(JOBS)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

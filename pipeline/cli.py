@@ -42,7 +42,7 @@ def _is_bad_input(err: BaseException) -> bool:
 def _cmd_run(args: argparse.Namespace) -> int:
     graph = Graph(args.params)
     targets = [] if args.stages in ([], ["all"]) else args.stages
-    graph.run(targets, force=args.force)
+    graph.run(targets, force=args.force, jobs=args.jobs)
     return 0
 
 
@@ -187,6 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run stages (and what they need) that are not up to date")
     p.add_argument("stages", nargs="*", metavar="STAGE", help="stage names, or 'all' (default)")
     p.add_argument("--force", action="store_true", help="re-run even if up to date")
+    p.add_argument("-j", "--jobs", type=int, default=1,
+                   help="stages run side by side when their inputs allow (default 1)")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("list", help="stages, their inputs/outputs and whether up to date")

@@ -402,22 +402,30 @@ class Graph:
         self.files.save()
         log.info("%s: done in %.1f s", name, time.perf_counter() - started)
 
-    def run(self, targets: list[str] | None = None, force: bool = False) -> int:
+    def run(self, targets: list[str] | None = None, force: bool = False, jobs: int = 1) -> int:
         """Run the targets (all stages if none) and what they need; return how many ran.
 
-        Holds the project's build lock throughout: a second run started meanwhile stops with
-        the holder's pid instead of racing on the same files."""
+        ``jobs`` > 1 runs independent stages side by side in worker processes
+        (``pipeline/scheduler.py``). Holds the project's build lock throughout: a second run
+        started meanwhile stops with the holder's pid instead of racing on the same files."""
         names = self.upstream(list(targets)) if targets else list(self.order)
+        if jobs < 1:
+            raise ValueError(f"jobs must be at least 1, got {jobs}")
         ran = 0
         with build_lock(self.root / LOCK_FILE, command=f"run {' '.join(names)}"):
-            for name in names:
-                reason = "forced" if force else self.status(name)
-                if reason == "up to date":
-                    log.info("%s: up to date, skipped", name)
-                    continue
-                log.info("%s: running (%s)", name, reason)
-                self.run_stage(name)
-                ran += 1
+            if jobs > 1:
+                from pipeline.scheduler import run_parallel
+
+                ran = run_parallel(self, names, force, jobs)
+            else:
+                for name in names:
+                    reason = "forced" if force else self.status(name)
+                    if reason == "up to date":
+                        log.info("%s: up to date, skipped", name)
+                        continue
+                    log.info("%s: running (%s)", name, reason)
+                    self.run_stage(name)
+                    ran += 1
         if ran == 0:
             log.info("nothing to do: every stage is up to date")
         return ran

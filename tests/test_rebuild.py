@@ -248,3 +248,35 @@ def test_graph_run_holds_the_lock(built_project, caplog):
         sleeper.kill()
         sleeper.wait()
     assert built_project.graph().run(["discretise"], force=True) == len(CHEAP)
+
+
+# --- independent stages side by side -----------------------------------------------------------
+
+
+def test_parallel_run_gives_the_sequential_outputs(tmp_path, caplog):
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    sequential, parallel = Project(tmp_path / "a"), Project(tmp_path / "b")
+    assert sequential.graph().run(["discretise", "fit_knn"]) == 4
+    with caplog.at_level(logging.INFO, logger="pipeline"):
+        assert parallel.graph().run(["discretise", "fit_knn"], jobs=2) == 4
+    assert "discretise: running (never run)" in caplog.text
+    names = [a for s in (*CHEAP, "fit_knn") for a in parallel.graph().by_name[s].outputs]
+    for artifact in names:
+        a, b = sequential.path(artifact), parallel.path(artifact)
+        if a.is_dir():
+            assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
+        else:
+            assert a.read_bytes() == b.read_bytes(), artifact
+    assert parallel.graph().run(["discretise", "fit_knn"], jobs=2) == 0
+
+
+def test_parallel_run_raises_the_stage_error_and_writes_nothing(project):
+    from pipeline.io.uci import UciFormatError
+
+    log = project.logs / "sensor_readings_2.data"
+    log.write_bytes(log.read_bytes().replace(b"Move-Forward", b"Move-Sideways", 1))
+    with pytest.raises(UciFormatError, match="Move-Sideways"):
+        project.graph().run(["discretise"], jobs=2)
+    assert project.build_files() == {}
+    assert project.leftovers() == []

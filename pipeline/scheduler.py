@@ -1,0 +1,92 @@
+"""Run independent stages side by side: ``python -m pipeline run --jobs 2``.
+
+Stages whose inputs do not depend on each other (the UCI chain, the laser-log chain, the
+simulated demonstrations, each model family's sweep) can run at the same time. The runner
+decides, in dependency order, which stages are out of date once everything upstream of them
+has finished, and hands each to a worker process that runs it exactly as ``run_stage`` does
+in-process (load inputs, run, write outputs atomically, record state). The first failure stops
+new work; stages already running finish; the failure is raised as the stage raised it.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import pickle
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pipeline.graph import Graph
+
+log = logging.getLogger("pipeline")
+
+
+def _init_worker(level: int) -> None:
+    logging.basicConfig(level=level, format="%(levelname)s %(message)s")
+    logging.getLogger("pgmpy").setLevel(logging.WARNING)
+    logging.captureWarnings(True)
+
+
+def _portable(err: BaseException) -> BaseException:
+    """The exception itself if it survives the trip to the parent process, else its text."""
+    try:
+        pickle.loads(pickle.dumps(err))  # process-to-process only: never stored
+        return err
+    except Exception:
+        return RuntimeError(f"{type(err).__name__}: {err}")
+
+
+def _run_in_worker(params_path: str, root: str, name: str) -> BaseException | None:
+    from pipeline.graph import Graph
+
+    try:
+        Graph(params_path, root=root).run_stage(name)
+    except BaseException as err:  # reported to the parent, which raises it
+        return _portable(err)
+    return None
+
+
+def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
+    """Run the out-of-date stages among ``names`` (in run order) on ``jobs`` workers."""
+    needed = set(names)
+    upstream = {name: {graph.producer[a] for a in graph.by_name[name].inputs
+                       if graph.producer.get(a) in needed} for name in names}
+    pending, finished = list(names), set()
+    running: dict[Future, str] = {}
+    failure: BaseException | None = None
+    ran = 0
+    context = multiprocessing.get_context("spawn")  # no fork of a process holding threads
+    with ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker,
+                             initargs=(log.getEffectiveLevel(),)) as pool:
+        while pending or running:
+            progress = failure is None
+            while progress:
+                progress = False
+                for name in [n for n in pending if upstream[n] <= finished]:
+                    pending.remove(name)
+                    reason = "forced" if force else graph.status(name)
+                    if reason == "up to date":
+                        log.info("%s: up to date, skipped", name)
+                        finished.add(name)
+                        progress = True
+                        continue
+                    log.info("%s: running (%s)", name, reason)
+                    running[pool.submit(_run_in_worker, str(graph.params_path),
+                                        str(Path(graph.root)), name)] = name
+            if not running:
+                break
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                name = running.pop(future)
+                error = future.result()
+                if error is None:
+                    finished.add(name)
+                    ran += 1
+                elif failure is None:
+                    failure = error
+                    log.error("%s failed; waiting for the stages still running", name)
+    if failure is not None:
+        raise failure
+    return ran
