@@ -10,6 +10,7 @@ new work; stages already running finish; the failure is raised as the stage rais
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import pickle
@@ -57,9 +58,18 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
     running: dict[Future, str] = {}
     failure: BaseException | None = None
     ran = 0
-    context = multiprocessing.get_context("spawn")  # no fork of a process holding threads
-    with ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker,
-                             initargs=(log.getEffectiveLevel(),)) as pool:
+    pool: ProcessPoolExecutor | None = None  # started only when a stage has to run
+
+    def submit(name: str) -> Future:
+        nonlocal pool
+        if pool is None:
+            context = multiprocessing.get_context("spawn")  # no fork of a threaded process
+            pool = stack.enter_context(ProcessPoolExecutor(
+                jobs, mp_context=context, initializer=_init_worker,
+                initargs=(log.getEffectiveLevel(),)))
+        return pool.submit(_run_in_worker, str(graph.params_path), str(Path(graph.root)), name)
+
+    with contextlib.ExitStack() as stack:
         while pending or running:
             progress = failure is None
             while progress:
@@ -73,8 +83,7 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
                         progress = True
                         continue
                     log.info("%s: running (%s)", name, reason)
-                    running[pool.submit(_run_in_worker, str(graph.params_path),
-                                        str(Path(graph.root)), name)] = name
+                    running[submit(name)] = name
             if not running:
                 break
             done, _ = wait(running, return_when=FIRST_COMPLETED)
