@@ -3,34 +3,24 @@ against scikit-learn fitting one 8-leaf decision tree per sonar (the "tree" cut 
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 from sklearn.tree import DecisionTreeClassifier
 
+from bench.bench_bayesnet import _best_time
 from pipeline.features.discretise import Discretiser
 
 DATA = Path(__file__).resolve().parents[1] / "logs" / "uci" / "sensor_readings_24.data"
-
-
-def _best(fn, repeats: int = 3) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def run() -> list[dict]:
     raw = pd.read_csv(DATA, header=None)
     X = raw.iloc[:, :24].to_numpy(dtype=float)
     y = raw[24].to_numpy(dtype=str)
-    ours = _best(lambda: Discretiser(method="mdl").fit(X, y))
-    reference = _best(lambda: [DecisionTreeClassifier(max_leaf_nodes=8, random_state=0)
-                               .fit(X[:, [j]], y) for j in range(X.shape[1])])
+    ours = _best_time(lambda: Discretiser(method="mdl").fit(X, y), repeats=3)
+    reference = _best_time(lambda: [DecisionTreeClassifier(max_leaf_nodes=8, random_state=0)
+                                    .fit(X[:, [j]], y) for j in range(X.shape[1])], repeats=3)
     return [{"name": "mdl_fit_24", "what": "MDL cut points, 24 sonars x 5,456 rows (was a "
              "timed unit test: under 1 s)", "ours": ours, "reference": reference, "unit": "s",
              "ratio": reference / ours}]
