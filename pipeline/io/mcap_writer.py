@@ -111,6 +111,34 @@ def encode_odometry(*, stamp_ns: int, frame_id: str, child_frame_id: str, x: flo
     return _CDR_LE + bytes(body)
 
 
+def _yaw_quaternion(theta: float) -> tuple[float, float, float, float]:
+    half = 0.5 * theta
+    return 0.0, 0.0, math.sin(half), math.cos(half)
+
+
+def encode_pose_stamped(stamp_ns: int, frame_id: str, x: float, y: float,
+                        theta: float) -> bytes:
+    """geometry_msgs/msg/PoseStamped of a planar pose (z = 0, a yaw quaternion)."""
+    body = _header(stamp_ns, frame_id)
+    _pad(body, 8)
+    body += struct.pack("<7d", x, y, 0.0, *_yaw_quaternion(theta))
+    return _CDR_LE + bytes(body)
+
+
+def encode_tf_message(stamp_ns: int, transforms: Sequence[tuple[str, str, float, float, float]]
+                      ) -> bytes:
+    """tf2_msgs/msg/TFMessage of planar transforms (parent, child, x, y, yaw), one stamp."""
+    body = bytearray(struct.pack("<I", len(transforms)))
+    for parent, child, x, y, yaw in transforms:
+        _pad(body, 4)
+        body += _header(stamp_ns, parent)
+        _pad(body, 4)
+        body += _cdr_string(child)
+        _pad(body, 8)
+        body += struct.pack("<7d", x, y, 0.0, *_yaw_quaternion(yaw))
+    return _CDR_LE + bytes(body)
+
+
 class RosMcapWriter:
     """A ROS 2 MCAP file being written; use as a context manager.
 
@@ -226,6 +254,20 @@ class RosMcapWriter:
             self.write_raw(topic, "geometry_msgs/msg/TwistStamped", log_time_ns, data)
         else:
             self.write_raw(topic, "geometry_msgs/msg/Twist", log_time_ns, encode_twist(v, omega))
+
+    def write_pose(self, topic: str, log_time_ns: int, *, stamp_ns: int, frame_id: str,
+                   x: float, y: float, theta: float) -> None:
+        """A geometry_msgs/msg/PoseStamped of a planar pose."""
+        self.write_raw(topic, "geometry_msgs/msg/PoseStamped", log_time_ns,
+                       encode_pose_stamped(stamp_ns, frame_id, x, y, theta))
+
+    def write_static_transforms(self, topic: str, log_time_ns: int,
+                                transforms: Sequence[tuple[str, str, float, float, float]]
+                                ) -> None:
+        """One tf2_msgs/msg/TFMessage of planar (parent, child, x, y, yaw) transforms, stamped
+        at the log time (``/tf_static`` is latched: one message holds them all)."""
+        self.write_raw(topic, "tf2_msgs/msg/TFMessage", log_time_ns,
+                       encode_tf_message(log_time_ns, transforms))
 
     def write_odometry(self, topic: str, log_time_ns: int, *, stamp_ns: int, frame_id: str,
                        child_frame_id: str, x: float, y: float, theta: float, v: float,

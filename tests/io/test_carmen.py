@@ -64,8 +64,8 @@ def synthetic_lines() -> list[str]:
         if i < len(SCANS):
             lines.append(flaser(SCANS[i], x, y, theta, ts + 0.25))
         if i == 4:
-            lines.append("RLASER 2 1.0 1.0 0 0 0 0 0 0 105.5 nohost 5.5")
-            lines.append("TRUEPOS 0 0 0 0 0 0 105.6 nohost 5.6")
+            lines.append("GLOBALPOS 0 0 0 0 0 0 105.5 nohost 5.5")
+            lines.append("SYNC tag 105.6 nohost 5.6")
     return lines
 
 
@@ -90,7 +90,7 @@ def test_iter_carmen_parses_and_counts_what_it_skips(tmp_path: Path, name: str) 
     path = write_log(tmp_path / name, synthetic_lines())
     skipped: Counter[str] = Counter()
     records = list(iter_carmen(path, skipped=skipped))
-    assert skipped == {"#": 2, "PARAM": 1, "blank": 1, "RLASER": 1, "TRUEPOS": 1}
+    assert skipped == {"#": 2, "PARAM": 1, "blank": 1, "GLOBALPOS": 1, "SYNC": 1}
     odoms = [r for r in records if isinstance(r, OdomRecord)]
     lasers = [r for r in records if isinstance(r, LaserRecord)]
     assert len(odoms) == len(PATH) and len(lasers) == len(SCANS)
@@ -115,7 +115,9 @@ def test_conversion_round_trips_through_the_generic_decoder(tmp_path: Path) -> N
     report = import_log(src, dst, no_return=50.0, progress=False)
     assert report["topics"]["/scan"]["count"] == 3 and report["topics"]["/odom"]["count"] == 8
     assert (report["no_return"], report["no_return_readings"], report["range_max"]) == (50, 3, 50)
-    assert report["skipped"] == {"#": 2, "PARAM": 1, "blank": 1, "RLASER": 1, "TRUEPOS": 1}
+    assert {k: v["count"] for k, v in report["skipped"].items()} == {
+        "#": 2, "PARAM": 1, "blank": 1, "GLOBALPOS": 1, "SYNC": 1}
+    assert report["skipped"]["GLOBALPOS"]["reason"] == "a localiser's estimate, not a measurement"
     messages = decoded(dst)
     scans = [(t, m) for topic, t, m in messages if topic == "/scan"]
     for (t, m), ranges, row in zip(scans, SCANS, PATH, strict=False):
@@ -238,7 +240,15 @@ def test_real_logs_convert_completely(real: dict, name: str, scans: int, odoms: 
     print(f"\n{name}: {report['seconds']:.2f} s, {report['bytes'] / 1e6:.2f} MB; "
           f"|v| {report['v']}; |omega| {report['omega']}")
     assert report["topics"] == {"/scan": {"type": "sensor_msgs/msg/LaserScan", "count": scans},
-                                "/odom": {"type": "nav_msgs/msg/Odometry", "count": odoms}}
+                                "/odom": {"type": "nav_msgs/msg/Odometry", "count": odoms},
+                                "/tf_static": {"type": "tf2_msgs/msg/TFMessage", "count": 1}}
+    # FLASER's laser pose equals its odometry pose on every line of both logs: a zero mounting.
+    assert report["laser_poses"] == {"laser": {
+        "x": 0.0, "y": 0.0, "yaw": 0.0, "lines": scans, "max_deviation_m": 0.0,
+        "max_deviation_rad": 0.0}}
+    assert report["odometry_from"] == "ODOM" and report["velocity_source"] == "poses"
+    assert {k: v["count"] for k, v in report["skipped"].items()} == {
+        k: n for k, n in report["lines"].items() if k in ("#", "PARAM")}
     assert report["beams"] == {180: scans} and report["readings"] == 180 * scans
     assert (report["no_return"], report["no_return_readings"]) == (no_return, no_returns)
     assert report["logged_velocity_nonzero"] == 0  # hence the pose-derived velocities
@@ -246,7 +256,7 @@ def test_real_logs_convert_completely(real: dict, name: str, scans: int, odoms: 
         summary = make_reader(f).get_summary()
     counts = {summary.channels[i].topic: n
               for i, n in summary.statistics.channel_message_counts.items()}
-    assert counts == {"/scan": scans, "/odom": odoms}
+    assert counts == {"/scan": scans, "/odom": odoms, "/tf_static": 1}
     # Derived speeds are a real robot's (Pioneer-class: well under 2 m/s), not timing noise.
     assert report["v"]["share_below_2"] == 1.0
     assert report["v"]["abs_p99"] < 1.0 and report["v"]["abs_max"] < 2.0
@@ -258,7 +268,9 @@ def test_real_log_messages_match_the_text(real: dict) -> None:
     with open(real["aces.clf.bz2"]["dst"], "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         out = [(c.topic, m.log_time, msg) for _, c, m, msg in
-               islice(reader.iter_decoded_messages(log_time_order=False), 400)]
+               islice(reader.iter_decoded_messages(log_time_order=False), 401)]
+    assert out[0][0] == "/tf_static" and out[0][1] == out[1][1]  # at the first record's time
+    out = out[1:]
     records = list(islice(iter_carmen(ACES), 400))
     for (topic, t, msg), rec in zip(out, records, strict=True):
         assert t == rec.ts_ns
