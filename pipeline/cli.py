@@ -101,8 +101,9 @@ def _cmd_import(args: argparse.Namespace) -> int:
     report = import_log(args.source, args.output, compression=args.compression)
     counts = ", ".join(f"{t}: {i['count']}" for t, i in report.get("topics", {}).items())
     log.info("wrote %s (%s)", args.output, counts)
-    for topic, info in report.get("skipped", {}).items():
-        log.warning("skipped %s: %s", topic, info)
+    unit = "lines" if report.get("kind") == "carmen" else "messages"
+    for name, info in report.get("skipped", {}).items():
+        log.info("skipped %d %s %s: %s", info["count"], name, unit, info["reason"])
     return 0
 
 
@@ -170,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_uci_coarse_code)
 
     p = sub.add_parser("import", help="convert a ROS 1 .bag, ROS 2 .db3/bag folder or CARMEN "
-                                      ".clf(.bz2) log to ROS 2 MCAP")
+                                      ".clf/.log (.bz2, .gz) log to ROS 2 MCAP")
     p.add_argument("source")
     p.add_argument("-o", "--output", required=True, help="the .mcap file to write")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
@@ -200,11 +201,13 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("pgmpy").setLevel(logging.WARNING)  # its INFO lines are per-fit noise
     logging.captureWarnings(True)  # library warnings (e.g. about a log's records) as log lines
     from pipeline.io.carmen import CarmenFormatError
+    from pipeline.io.errors import BadLogError
     from pipeline.io.laserscan_cdr import CdrError
     from pipeline.io.mcap_stream import McapLogError
     from pipeline.io.uci import UciFormatError
 
-    bad_input = (UciFormatError, ParamsError, CarmenFormatError, CdrError, McapLogError)
+    bad_input = (UciFormatError, ParamsError, CarmenFormatError, CdrError, McapLogError,
+                 BadLogError)
     try:
         return args.func(args)
     except bad_input as err:

@@ -7,6 +7,14 @@ Humble type of the same name (ROS 1's ``Header.seq`` dropped; fields a ROS 2 typ
 ``visualization_msgs/Marker``'s texture fields, zeroed). A type ROS 2 does not know is registered
 from the bag's definition; one that cannot be expressed is skipped with a warning and counted in
 the report, so a bag with one odd topic still converts. Log times are the bag's record times.
+
+A file rosbags cannot read is bad input (``BagReadError``): the message names the file, the
+exception's type and text, and where reading stopped (opening: header and index; else after how
+many messages, at which log time). Before rosbags sees a ``.bag``, its first line is checked:
+rosbags reads only the ``#ROSBAG V2.0`` format, so an old ``#ROSRECORD V1.2`` bag, or a file of
+another format named ``.bag``, gets a message saying what it is and what to do. A bag without a
+LaserScan topic still converts (``import`` is a general converter), with a warning; one that
+would give no message at all is an ``EmptyImportError`` and leaves no output.
 """
 
 from __future__ import annotations
@@ -15,11 +23,12 @@ import time
 import warnings
 from contextlib import closing
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from rosbags.highlevel import AnyReader
 from tqdm import tqdm
 
+from pipeline.io.errors import BadLogError, EmptyImportError
 from pipeline.io.mcap_writer import RosMcapWriter
 from pipeline.io.ros_messages import (
     UnsupportedTypeError,
@@ -33,6 +42,52 @@ from pipeline.io.ros_messages import (
 RENAMED_TYPES = {"tf/msg/tfMessage": "tf2_msgs/msg/TFMessage"}
 
 
+class BagReadError(BadLogError):
+    """A bag that cannot be read; the message names the file and where reading stopped."""
+
+
+_ROS1_FIX = ("convert it in a ROS 1 install: `rosbag fix OLD.bag NEW.bag` (or `rosbag filter "
+             "OLD.bag NEW.bag True`) rewrites it as V2.0; an unindexed V2.0 bag (recording cut "
+             "off) needs `rosbag reindex FILE.bag`")
+#: First bytes of formats mistaken for ROS 1 bags, and what they are.
+_MAGIC = ((b"\x89MCAP", "an MCAP file (ingest or inspect it directly; rename it .mcap)"),
+          (b"SQLite format 3\x00", "an SQLite database (a ROS 2 bag? name it .db3)"),
+          (b"BZh", "a bzip2-compressed file (decompress it first)"),
+          (b"\x1f\x8b", "a gzip-compressed file (decompress it first)"),
+          (b"PK\x03\x04", "a zip archive (extract it first)"))
+
+
+def check_ros1_magic(path: Path) -> None:
+    """Raise ``BagReadError`` unless ``path`` starts like a ``#ROSBAG V2.0`` bag."""
+    with open(path, "rb") as f:
+        start = f.read(64)
+    first = start.split(b"\n", 1)[0]
+    if first == b"#ROSBAG V2.0":
+        return
+    if not start:
+        raise BagReadError(f"{path}: empty file (0 bytes), not a ROS bag")
+    shown = first[:32].decode("latin-1")
+    if first.startswith((b"#ROSRECORD", b"#ROSBAG")):
+        raise BagReadError(f"{path}: a ROS 1 bag in the {shown!r} format; rosbags reads only "
+                           f"'#ROSBAG V2.0' bags: {_ROS1_FIX}")
+    for magic, what in _MAGIC:
+        if start.startswith(magic):
+            raise BagReadError(f"{path}: not a ROS 1 bag but {what} (first bytes {start[:8]!r})")
+    raise BagReadError(f"{path}: not a ROS 1 bag: the first line is {start[:32]!r}, where a bag "
+                       "rosbags reads starts with '#ROSBAG V2.0'")
+
+
+def _reason(err: BaseException) -> str:
+    """The exception's type and text, with its causes (rosbags wraps the original error)."""
+    parts, seen = [], set()
+    while err is not None and id(err) not in seen:
+        seen.add(id(err))
+        text = str(err)
+        parts.append(f"{type(err).__name__}: {text}" if text else type(err).__name__)
+        err = err.__cause__ or err.__context__
+    return " <- ".join(parts)
+
+
 def bag_kind(path: str | Path) -> str | None:
     """'ros1' for a ``.bag`` file, 'ros2' for a ``.db3`` file or a rosbag2 folder, else None."""
     path = Path(path)
@@ -42,18 +97,22 @@ def bag_kind(path: str | Path) -> str | None:
 
 
 def convert_bag(src: str | Path, dst: str | Path, *, compression: str = "zstd",
-                progress: bool = True) -> dict[str, Any]:
+                progress: bool = True, on_empty: Literal["raise", "report"] = "raise"
+                ) -> dict[str, Any]:
     """Convert a ROS 1 ``.bag``, a ROS 2 ``.db3`` or a rosbag2 folder to a ROS 2 MCAP at ``dst``.
 
     Returns a report: ``src``, ``dst``, ``kind``, ``topics`` {topic: {type, count, source_type,
     migrated}}, ``skipped`` {topic: {type, count, reason}}, ``messages``, ``start_ns``,
-    ``end_ns``, ``duration_s`` (log time span written), ``bytes`` and ``seconds``.
+    ``end_ns``, ``duration_s`` (log time span written), ``problem``, ``bytes`` and ``seconds``.
+    ``on_empty="report"`` (``inspect``): a bag with nothing to write is reported, not raised.
     """
     src, dst = Path(src), Path(dst)
     kind = bag_kind(src)
     if kind is None:
         raise ValueError(f"{src}: not a ROS bag (expected a .bag or .db3 file, or a rosbag2 "
                          "folder with metadata.yaml)")
+    if kind == "ros1":
+        check_ros1_magic(src)
     started = time.perf_counter()
     topics: dict[str, dict[str, Any]] = {}
     skipped: dict[str, dict[str, Any]] = {}
@@ -61,7 +120,9 @@ def convert_bag(src: str | Path, dst: str | Path, *, compression: str = "zstd",
         reader = AnyReader([src], default_typestore=ros2_typestore())
         reader.open()
     except Exception as err:  # rosbags raises its own error types per bag version
-        raise ValueError(f"{src}: cannot read {kind} bag: {err}") from err
+        hint = f"; {_ROS1_FIX}" if kind == "ros1" and "index" in str(err).lower() else ""
+        raise BagReadError(f"{src}: cannot read {kind} bag: {_reason(err)} (stopped while opening "
+                           f"it: reading its header, connections and index){hint}") from err
     with closing(reader), RosMcapWriter(dst, compression=compression) as writer:
         store = new_ros2_typestore()  # extended with the bag's own types, if any
         plans: dict[tuple[int, int], tuple[str, str, Any, str]] = {}
@@ -84,21 +145,51 @@ def convert_bag(src: str | Path, dst: str | Path, *, compression: str = "zstd",
         selected = [c for c in reader.connections if (c.id, id(c.owner)) in plans]
         total = sum(c.msgcount for c in selected)
         messages = reader.messages(connections=selected) if selected else iter(())
-        for conn, timestamp, raw in tqdm(messages, total=total, unit="msg", disable=not progress,
-                                         desc=f"convert {src.name}"):
-            topic, dst_type, convert, definition = plans[(conn.id, id(conn.owner))]
-            try:
-                data = convert(raw)
-            except Exception as err:
-                raise ValueError(f"{src}: topic {topic} message at {timestamp} ns cannot be "
-                                 f"re-encoded as {dst_type}: {err}") from err
-            writer.write_raw(topic, dst_type, timestamp, data, definition=definition)
-            topics[topic]["count"] += 1
+        n_read, last = 0, None
+        try:
+            for conn, timestamp, raw in tqdm(messages, total=total, unit="msg",
+                                             disable=not progress, desc=f"convert {src.name}"):
+                n_read, last = n_read + 1, (conn.topic, timestamp)
+                topic, dst_type, convert, definition = plans[(conn.id, id(conn.owner))]
+                try:
+                    data = convert(raw)
+                except Exception as err:
+                    raise BagReadError(f"{src}: topic {topic} message at {timestamp} ns cannot "
+                                       f"be re-encoded as {dst_type}: {_reason(err)}") from err
+                writer.write_raw(topic, dst_type, timestamp, data, definition=definition)
+                topics[topic]["count"] += 1
+        except BagReadError:
+            raise
+        except Exception as err:  # a damaged chunk or record part-way through the bag
+            where = (f"after message {n_read} of {total} (topic {last[0]}, log time {last[1]} "
+                     "ns)" if last else f"before its first message ({total} indexed)")
+            raise BagReadError(f"{src}: cannot read {kind} bag: {_reason(err)} (stopped "
+                               f"{where})") from err
+        problem = _problem(src, topics, skipped)
+        if problem and on_empty == "raise":
+            raise EmptyImportError(problem)  # (inside the writer: no output file is left)
+    if not problem and not any(t["type"] == "sensor_msgs/msg/LaserScan" for t in topics.values()):
+        converted = ", ".join(f"{t} ({i['type']})" for t, i in topics.items())
+        warnings.warn(f"{src}: no sensor_msgs/msg/LaserScan topic: converted {converted}, which "
+                      "`ingest` cannot make a scan table of", stacklevel=2)
     start, end = writer.start_ns, writer.end_ns
     return {
         "src": str(src), "dst": str(dst), "kind": kind, "topics": topics, "skipped": skipped,
-        "messages": sum(t["count"] for t in topics.values()),
+        "messages": sum(t["count"] for t in topics.values()), "problem": problem,
         "start_ns": start, "end_ns": end,
         "duration_s": (end - start) / 1e9 if start is not None and end is not None else 0.0,
         "bytes": dst.stat().st_size, "seconds": time.perf_counter() - started,
     }
+
+
+def _problem(src: Path, topics: dict[str, dict[str, Any]], skipped: dict[str, dict[str, Any]]
+             ) -> str | None:
+    if any(t["count"] for t in topics.values()):
+        return None
+    lost = "; ".join(f"{t} ({i['type']}, {i['count']} messages): {i['reason']}"
+                     for t, i in skipped.items())
+    empty = ", ".join(f"{t} ({i['type']})" for t, i in topics.items())
+    return (f"{src}: nothing to import: no message written"
+            + (f"; skipped topics: {lost}" if lost else "")
+            + (f"; topics without messages: {empty}" if empty else "")
+            + ("" if lost or empty else "; the bag has no topics"))

@@ -66,6 +66,7 @@ from pipeline.io.mcap_stream import (
     channel_ids,
     open_mcap,
 )
+from pipeline.io.mcap_tf import TF_STATIC_TOPIC, read_static_transforms
 
 __all__ = ["McapLogError", "ingest_scans", "inspect_mcap", "open_mcap", "read_scan_table"]
 
@@ -83,11 +84,13 @@ _SCALARS = [("log_time_ns", _I64), ("stamp_ns", _I64), ("sequence", _I64),
             ("frame_id", pa.string()), ("angle_min", _F32), ("angle_max", _F32),
             ("angle_increment", _F32), ("range_min", _F32), ("range_max", _F32), ("v", _F64),
             ("omega", _F64), ("cmd_source", pa.string()), ("x", _F64), ("y", _F64),
-            ("theta", _F64)]
+            ("theta", _F64), ("laser_x", _F64), ("laser_y", _F64), ("laser_yaw", _F64)]
 _COUNTS = ["n_pos_inf", "n_neg_inf", "n_nan", "n_out_of_range"]
 _ORDER = ["log_time_ns", "stamp_ns", "t", "sequence", "frame_id", "angle_min", "angle_max",
           "angle_increment", "range_min", "range_max", "ranges", *_COUNTS, "v", "omega",
-          "cmd_source", "x", "y", "theta"]
+          "cmd_source", "x", "y", "theta", "laser_x", "laser_y", "laser_yaw"]
+#: The scanner's pose in the robot frame (from ``/tf_static``; NaN where the log has none).
+LASER_POSE = ("laser_x", "laser_y", "laser_yaw")
 
 
 def scan_table_schema(n_beams: int) -> pa.Schema:
@@ -184,8 +187,10 @@ class _ScanTable:
     chunk's scans are added (while they are in the CPU cache) and before writing.
     """
 
-    def __init__(self, path: Path, row_group_size: int):
+    def __init__(self, path: Path, row_group_size: int,
+                 laser_poses: dict[str, dict[str, Any]] | None = None):
         self.path, self.row_group_size = path, row_group_size
+        self.laser_poses = laser_poses or {}
         self.writer: pq.ParquetWriter | None = None
         self.n_beams: int | None = None
         self.first: LaserScan | None = None
@@ -275,6 +280,12 @@ class _ScanTable:
         columns["log_time_ns"] = pa.array(c["log_time_ns"]).cast(_I64)  # (raises if >= 2**63)
         columns["frame_id"] = pa.array(list(self.frame_ids), pa.string()).take(c["frame_id"])
         columns["cmd_source"] = pa.array(SOURCES, pa.string()).take(c["cmd_source"])
+        # The pose per frame code (constant per frame: a static transform), NaN if unknown.
+        nan = {"x": math.nan, "y": math.nan, "yaw": math.nan}
+        poses = [self.laser_poses.get(f, nan) for f in self.frame_ids]
+        for name in LASER_POSE:
+            key = name.removeprefix("laser_")
+            columns[name] = pa.array(np.array([p[key] for p in poses], np.float64)[c["frame_id"]])
         sources = np.bincount(c["cmd_source"], minlength=len(SOURCES))
         self.sources.update({s: int(count) for s, count in zip(SOURCES, sources, strict=True)
                              if count})
@@ -376,6 +387,7 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
 
     factory = DecoderFactory()
     with open_mcap(path) as mlog:
+        transforms = read_static_transforms(path)
         topics = _Topics(mlog, requested)
         if mlog.summary is not None and mlog.channels:  # the summary lists every channel
             for channel in mlog.channels.values():
@@ -386,12 +398,14 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
         with (atomic_path(out, suffix=".parquet") as tmp,
               tqdm(total=mlog.size, unit="B", unit_scale=True, desc=path.name, leave=False,
                    disable=None if progress else True) as bar):
-            table = _ScanTable(tmp, row_group_size)
+            table = _ScanTable(tmp, row_group_size, transforms)
             try:
                 _Consumer(mlog, topics, pairer, table, skipped,
                           lambda role, schema: _make_decoder(role, schema, decoder, factory),
                           vectorise=decoder == "fast").run(select, bar)
                 topics.check(require_scan=not inspect)
+                if table.first is None and not inspect:  # an empty table would look like data
+                    raise McapLogError(_no_scans(mlog, topics, skipped))
                 table.finish()
             except BaseException:
                 table.abort()
@@ -404,7 +418,27 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
         if len(skipped) > MAX_LISTED_SKIPS:
             log.warning("%s: skipped %d scans in all (first %d listed in the report)", path,
                         len(skipped), MAX_LISTED_SKIPS)
-        return _report(mlog, topics, table, skipped, out, decoder, tolerance_s)
+        for frame in table.frame_ids:
+            if frame not in transforms:
+                log.info("%s: no %s transform of scan frame %r: laser pose columns are NaN",
+                         path, TF_STATIC_TOPIC, frame)
+            elif transforms[frame]["tilted"]:
+                log.warning("%s: the %s transform of scan frame %r has roll or pitch; only its "
+                            "planar part is used", path, TF_STATIC_TOPIC, frame)
+        report = _report(mlog, topics, table, skipped, out, decoder, tolerance_s)
+        report["laser_poses"] = {f: transforms[f] for f in table.frame_ids if f in transforms}
+        return report
+
+
+def _no_scans(mlog: McapLog, topics: _Topics, skipped: list[dict]) -> str:
+    topic = topics.topic.get("scan")
+    ids = [cid for cid, c in mlog.channels.items() if c.topic == topic]
+    count = sum(mlog.counts.get(cid, 0) for cid in ids)
+    why = Counter(s["reason"].split(":")[0] for s in skipped)
+    reasons = "; ".join(f"{n} {r}" for r, n in why.most_common(3))
+    return (f"{mlog.path}: no scans to ingest: topic {topic} has {count} messages"
+            + (f", all {len(skipped)} skipped ({reasons})" if skipped else "")
+            + "; nothing written")
 
 
 class _Consumer:
