@@ -1,7 +1,10 @@
 """`python -m pipeline inspect LOG`: what a user checks first in any supported log.
 
 MCAP logs are inspected directly; bags and CARMEN logs are first converted (to a temporary
-MCAP, exactly as `import` would) so the numbers are those the pipeline will see; UCI logs get
+MCAP, exactly as `import` would) so the numbers are those the pipeline will see, and the
+summary's ``import`` section states what the import read and skipped (lines or messages per
+kind, with the reason) and the ``problem`` that would make `import` fail. A log that can be read
+is inspected (exit 0) even then; nothing is written outside a temporary folder. UCI logs get
 their own summary.
 """
 
@@ -40,15 +43,24 @@ def inspect_log(path: str | Path, danger: DangerParams | None = None) -> dict[st
         if path.suffix != ".mcap":
             if log_kind(path) is None:
                 raise ValueError(f"{path}: not a log the pipeline reads (MCAP, ROS 1 .bag, "
-                                 "ROS 2 .db3, CARMEN .clf/.clf.bz2, UCI .data)")
+                                 "ROS 2 .db3, CARMEN .clf/.log (.bz2, .gz), UCI .data)")
             mcap = Path(tmp) / "converted.mcap"
-            converted = import_log(path, mcap, progress=False)
+            converted = import_log(path, mcap, progress=False, on_empty="report")
         summary = inspect_mcap(mcap)
         summary["file"] = str(path)
         if converted is not None:
             summary["converted_from"] = converted.get("kind", log_kind(path))
-        summary["danger_states"] = _danger_frequencies(mcap, Path(tmp), danger or DangerParams())
+            summary["import"] = {k: converted[k] for k in IMPORT_FACTS if k in converted}
+        summary["danger_states"] = (
+            _danger_frequencies(mcap, Path(tmp), danger or DangerParams())
+            if summary["scan"]["n_scans"] else "no scans")
     return summary
+
+
+#: What an import report says that a user checks before importing.
+IMPORT_FACTS = ("problem", "lines", "skipped", "topics", "messages", "laser_topics",
+                "laser_poses", "odometry_from", "velocity_source", "configs", "no_return",
+                "range_max")
 
 
 def _danger_frequencies(mcap: Path, tmp: Path, params: DangerParams) -> dict | str:

@@ -16,6 +16,7 @@ import joblib
 
 from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
+from pipeline.io.carmen_lines import CARMEN_SUFFIXES
 from pipeline.io.convert import import_log, log_kind
 
 log = logging.getLogger("pipeline")
@@ -31,7 +32,7 @@ class Params:
 
 def _stem(path: Path) -> str:
     name = path.name
-    for suffix in (".clf.bz2", ".clf", ".bag", ".db3"):
+    for suffix in (*CARMEN_SUFFIXES, ".bag", ".db3"):
         if name.lower().endswith(suffix):
             return name[: -len(suffix)]
     return name
@@ -66,7 +67,12 @@ def run(inputs: dict, params: Params) -> dict:
                                                     if k not in ("src", "dst", "seconds")}}
         for message in report["warnings"]:
             log.warning("import_logs: %s", message)
-        log.info("import_logs: %s -> %s", src.name, dst.name)
+        counts = ", ".join(f"{t}: {i['count']}" for t, i in report["topics"].items())
+        log.info("import_logs: %s -> %s (%s)", src.name, dst.name, counts)
+        unit = "lines" if report["kind"] == "carmen" else "messages"
+        for name, info in report["skipped"].items():
+            log.info("import_logs: %s: skipped %d %s %s: %s", src.name, info["count"], name,
+                     unit, info["reason"])
     files["import_report.json"] = to_json(summary).encode()
     return {"imported_logs": files}
 

@@ -79,6 +79,7 @@ ROLE_SCHEMAS: dict[str, tuple[str, ...]] = {
     "odom": ("nav_msgs/msg/Odometry",),
 }
 MAX_LISTED_SKIPS = 50
+PREFERRED_SCAN = "/scan"
 _F32, _F64, _I32, _I64 = pa.float32(), pa.float64(), pa.int32(), pa.int64()
 _SCALARS = [("log_time_ns", _I64), ("stamp_ns", _I64), ("sequence", _I64),
             ("frame_id", pa.string()), ("angle_min", _F32), ("angle_max", _F32),
@@ -106,6 +107,7 @@ class _Topics:
         self.mlog, self.requested = mlog, requested
         self.topic: dict[str, str] = {}  # role -> topic
         self.role_of: dict[int, str] = {}  # channel id -> role
+        self.upfront = False  # selecting from the summary, before any message is read
 
     def select(self, channel: Channel, schema: Schema | None) -> bool:
         schema_name = schema.name if schema is not None else ""
@@ -121,9 +123,12 @@ class _Topics:
                                    f"{schema_name or '(none)'}; {role}_topic needs "
                                    f"{' or '.join(names)}")
             if self.topic.get(role, channel.topic) != channel.topic:
-                raise McapLogError(f"{self.mlog.path}: several {' / '.join(names)} topics "
-                                   f"({self.topic[role]}, {channel.topic}); choose one with "
-                                   f"{role}_topic=")
+                if wanted or not self._prefer(role, channel):
+                    raise McapLogError(f"{self.mlog.path}: several {' / '.join(names)} topics "
+                                       f"({self.topic[role]}, {channel.topic}); choose one "
+                                       f"with {role}_topic=")
+                if role in self.topic:
+                    return False  # (the other is kept)
             if channel.message_encoding != "cdr":
                 raise McapLogError(f"{self.mlog.path}: topic {channel.topic} is encoded as "
                                    f"{channel.message_encoding!r}; only ROS 2 'cdr' is read")
@@ -131,6 +136,23 @@ class _Topics:
             self.role_of[channel.id] = role
             return True
         return False
+
+    def _prefer(self, role: str, channel: Channel) -> bool:
+        """Of several scan topics, ``/scan`` (the conventional name; CARMEN's front laser):
+        True if it settles the choice. It can replace another only before messages are read."""
+        have = self.topic[role]
+        if role != "scan" or PREFERRED_SCAN not in (have, channel.topic):
+            return False
+        if channel.topic == PREFERRED_SCAN:
+            if not self.upfront:
+                return False
+            self.role_of = {c: r for c, r in self.role_of.items()
+                            if not (r == role and self.mlog.channels[c].topic == have)}
+            del self.topic[role]  # (the caller selects this channel)
+        log.info("%s: several LaserScan topics; using %s (ignoring %s; choose another with "
+                 "scan_topic=)", self.mlog.path, PREFERRED_SCAN,
+                 channel.topic if channel.topic != PREFERRED_SCAN else have)
+        return True
 
     def available(self) -> str:
         topics = {c.topic: _schema_name(self.mlog, c) for c in self.mlog.channels.values()}
@@ -390,8 +412,10 @@ def _ingest(path: Path, out: Path, requested: dict[str, str | None], tolerance_s
         transforms = read_static_transforms(path)
         topics = _Topics(mlog, requested)
         if mlog.summary is not None and mlog.channels:  # the summary lists every channel
+            topics.upfront = True
             for channel in mlog.channels.values():
                 topics.select(channel, mlog.schemas.get(channel.schema_id))
+            topics.upfront = False
             topics.check(require_scan=not inspect)
         select = (lambda c, s: topics.select(c, s) or True) if inspect else topics.select
         skipped: list[dict] = []

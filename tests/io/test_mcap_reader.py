@@ -648,12 +648,30 @@ def test_a_named_missing_topic_lists_the_topics_there_are(mixed_log, tmp_path, s
 
 
 def test_two_scan_topics_need_a_choice(tmp_path):
-    events = [scan(0.0, [1.0] * 5), (0.05, "/scan_rear", *scan(0.05, [2.0] * 5)[2:])]
+    events = [(0.0, "/scan_front", *scan(0.0, [1.0] * 5)[2:]),
+              (0.05, "/scan_rear", *scan(0.05, [2.0] * 5)[2:])]
     log = write_log(tmp_path / "two.mcap", events)
     with pytest.raises(McapLogError, match=r"several sensor_msgs/msg/LaserScan topics.*scan_topic"):
         ingest(log)
     report, out = ingest(log, scan_topic="/scan_rear")
-    assert report["ignored_topics"] == ["/scan"] and read_scan_table(out)[1][0, 0] == 2.0
+    assert report["ignored_topics"] == ["/scan_front"] and read_scan_table(out)[1][0, 0] == 2.0
+
+
+@pytest.mark.parametrize("summary", [True, False], ids=["indexed", "no summary"])
+@pytest.mark.parametrize("rear_first", [True, False])
+def test_of_several_scan_topics_slash_scan_is_the_default(tmp_path, summary, rear_first):
+    """A CARMEN log with a rear laser has /scan and /rear_scan: the front one is ingested."""
+    events = [scan(0.1, [1.0] * 5), (0.05, "/rear_scan", *scan(0.05, [2.0] * 5)[2:])]
+    log = write_log(tmp_path / "two.mcap", events[::-1] if rear_first else events)
+    if not summary:
+        log = rewrite(log, tmp_path / "bare.mcap", **NO_SUMMARY)
+    if not summary and rear_first:  # read /rear_scan before /scan appeared: no silent switch
+        with pytest.raises(McapLogError, match=r"several .* topics \(/rear_scan, /scan\)"):
+            ingest(log)
+        return
+    report, out = ingest(log)
+    assert report["scan_topic"] == "/scan" and report["ignored_topics"] == ["/rear_scan"]
+    assert read_scan_table(out)[1][:, 0].tolist() == [1.0]
 
 
 def test_scans_whose_ranges_do_not_fit_their_angles_are_skipped(tmp_path, caplog):
