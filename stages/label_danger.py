@@ -20,7 +20,7 @@ from pipeline.features.danger import (
 )
 from pipeline.features.laser_sectors import SectorCoder
 from pipeline.graph import Stage
-from pipeline.io.mcap_reader import read_scan_table
+from pipeline.io.mcap_reader import LASER_POSE, read_scan_table
 
 log = logging.getLogger("pipeline")
 KEEP = ("t", "log_time_ns", "v", "omega", "cmd_source", "x", "y", "theta")
@@ -30,7 +30,8 @@ KEEP = ("t", "log_time_ns", "v", "omega", "cmd_source", "x", "y", "theta")
 class Params:
     danger: DangerParams = field(default_factory=DangerParams)
     sectors: SectorCoder = field(default_factory=SectorCoder)
-    # Scanner mounting yaw (degrees, anticlockwise) per log name; 0 if not listed.
+    # Scanner mounting yaw (degrees, anticlockwise) per log name. A log not listed uses the
+    # laser pose of its scan table (from the log's /tf_static), else 0.
     yaw_offset_deg: dict[str, float] = field(default_factory=dict)
 
 
@@ -42,14 +43,29 @@ def _geometry(scalars: pd.DataFrame, name: str) -> tuple[float, float, float, fl
     return tuple(float(v) for v in distinct.iloc[0])
 
 
+def laser_pose(scalars: pd.DataFrame, name: str, params: Params
+               ) -> tuple[float, tuple[float, float]]:
+    """(yaw, (x, y)) of the scanner in the robot frame: the table's laser pose columns (one
+    static pose; NaN: unknown, taken as the robot's centre), the yaw overridden by params."""
+    pose = [0.0, 0.0, 0.0]
+    if set(LASER_POSE) <= set(scalars.columns):
+        distinct = scalars[list(LASER_POSE)].drop_duplicates()
+        if len(distinct) != 1:
+            raise ValueError(f"{name}: the laser pose changes within the log:\n{distinct}")
+        pose = [0.0 if math.isnan(v) else float(v) for v in distinct.iloc[0]]
+    if name in params.yaw_offset_deg:
+        pose[2] = math.radians(params.yaw_offset_deg[name])
+    return pose[2], (pose[0], pose[1])
+
+
 def label_log(name: str, scalars: pd.DataFrame, ranges, params: Params) -> pd.DataFrame:
     geometry = _geometry(scalars, name)
-    yaw = math.radians(params.yaw_offset_deg.get(name, 0.0))
-    labels = danger_labels(ranges, *geometry, params.danger, yaw_offset=yaw)
-    features = danger_features(ranges, *geometry, params.danger, yaw_offset=yaw)
+    yaw, xy = laser_pose(scalars, name, params)
+    labels = danger_labels(ranges, *geometry, params.danger, yaw_offset=yaw, laser_xy=xy)
+    features = danger_features(ranges, *geometry, params.danger, yaw_offset=yaw, laser_xy=xy)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sectors = params.sectors.transform(ranges, *geometry, yaw_offset=yaw)
+        sectors = params.sectors.transform(ranges, *geometry, yaw_offset=yaw, laser_xy=xy)
     for warning in caught:
         log.warning("label_danger: %s: %s", name, warning.message)
     sector_frame = pd.DataFrame(sectors, columns=params.sectors.names)

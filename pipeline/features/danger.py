@@ -61,6 +61,7 @@ from pipeline.features.laser_sectors import (
     as_scans,
     beam_angles,
     rep117_distances,
+    robot_frame_readings,
     scanner_span,
 )
 
@@ -155,12 +156,22 @@ def _part_distances(
     range_max: float,
     params: DangerParams,
     yaw_offset: float,
+    laser_xy: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[dict[str, np.ndarray], np.dtype]:
-    """Per part, the (n_scans, n_part_beams) REP 117 distances; also the readings' dtype."""
+    """Per part, the (n_scans, n_part_beams) REP 117 distances; also the readings' dtype.
+
+    A scanner off the robot's centre (``laser_xy``): distances and bearings from the centre
+    (:func:`~pipeline.features.laser_sectors.robot_frame_readings`); a part then gets every
+    beam, NaN (ignored) where the reading's bearing lies outside it. Coverage is judged on the
+    beam angles either way.
+    """
     R = as_scans(ranges)
     n_beams = R.shape[1]
     angles = beam_angles(n_beams, angle_min, angle_increment, yaw_offset)
     D = rep117_distances(R, range_min, range_max, invalid="ignore")
+    shifted = tuple(laser_xy) != (0.0, 0.0)
+    if shifted:
+        D, bearing = robot_frame_readings(D, angles, laser_xy)
     out: dict[str, np.ndarray] = {}
     uncovered: list[str] = []
     for part, (lo, hi) in params.part_bounds().items():
@@ -169,6 +180,10 @@ def _part_distances(
         if not strictly_inside.any():
             uncovered.append(f"{part} ({math.degrees(lo):.1f}°..{math.degrees(hi):.1f}°)")
             member[:] = False
+        if shifted and member.any():
+            inside = (bearing >= lo - ANGLE_TOL) & (bearing <= hi + ANGLE_TOL)
+            out[part] = np.where(inside, D, np.nan)
+            continue
         out[part] = D[:, member]
     if uncovered:
         msg = (
@@ -197,6 +212,7 @@ def danger_labels(
     range_max: float,
     params: DangerParams = DangerParams(),
     yaw_offset: float = 0.0,
+    laser_xy: tuple[float, float] = (0.0, 0.0),
 ) -> pd.DataFrame:
     """Per scan: each part's nearest valid reading (``*_d``, +inf if none) and state, each
     side's state and the scan's ``state`` (all states int8, see :data:`STATE_NAMES`).
@@ -205,7 +221,7 @@ def danger_labels(
     reproduces ``df.left_inner_state`` exactly.
     """
     parts, dtype = _part_distances(
-        ranges, angle_min, angle_increment, range_min, range_max, params, yaw_offset
+        ranges, angle_min, angle_increment, range_min, range_max, params, yaw_offset, laser_xy
     )
     cols: dict[str, np.ndarray] = {}
     for part, Dp in parts.items():
@@ -256,6 +272,7 @@ def danger_features(
     range_max: float,
     params: DangerParams = DangerParams(),
     yaw_offset: float = 0.0,
+    laser_xy: tuple[float, float] = (0.0, 0.0),
 ) -> pd.DataFrame:
     """Sensor features to learn the danger states from, per part, in the readings' dtype:
 
@@ -265,7 +282,7 @@ def danger_features(
     No state is included; the states are a deterministic function of the ``*_nearest`` columns.
     """
     parts, dtype = _part_distances(
-        ranges, angle_min, angle_increment, range_min, range_max, params, yaw_offset
+        ranges, angle_min, angle_increment, range_min, range_max, params, yaw_offset, laser_xy
     )
     view = params.view_limit_m
     cols: dict[str, np.ndarray] = {}

@@ -13,6 +13,14 @@ Conventions (shared with :mod:`pipeline.features.danger`, which imports them fro
   ``i`` at robot-frame angle ``angle_min + i * angle_increment + yaw_offset``. Robot-frame angles
   are wrapped to (-π, π], so "the front 180°" is [-90°, +90°] whether a 360° scanner reports
   0..2π or -π..π, and whatever the sign of the increment.
+* Laser position. A scanner mounted away from the robot's centre (``laser_xy``, metres, robot
+  frame: x forward, y left; from the log's ``/tf_static``, see the scan table's ``laser_x`` /
+  ``laser_y``) sees a reading r of beam angle a (robot frame) at the point
+  ``laser_xy + r (cos a, sin a)``; its distance from the robot's centre and its bearing from
+  there are what the sectors (and danger parts) use (:func:`robot_frame_readings`), so a sector
+  is "how near is the nearest thing in this direction from the robot", whatever the mounting.
+  With ``laser_xy = (0, 0)`` (the default) readings and beam angles are used as they are. A
+  no-return reading keeps its beam's angle.
 * Readings, after ROS REP 117 (:func:`rep117_distances`):
   ``+inf`` = no return (nothing within range_max); ``-inf`` = too close to measure (nearer than
   range_min) and is taken as an obstacle at distance :data:`TOO_CLOSE_DISTANCE` = 0.0, the most
@@ -128,6 +136,24 @@ def rep117_distances(
     return D
 
 
+def robot_frame_readings(
+    D: np.ndarray, angles: np.ndarray, laser_xy: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(distance from the robot's centre, bearing) of every reading, both (n_scans, n_beams).
+
+    ``D``: REP 117 distances (:func:`rep117_distances`), ``angles``: robot-frame beam angles;
+    +inf and NaN readings keep their value and their beam's angle.
+    """
+    lx, ly = (float(v) for v in laser_xy)
+    if not (math.isfinite(lx) and math.isfinite(ly)):
+        raise ValueError(f"laser_xy must be finite, got {laser_xy!r}")
+    A = np.broadcast_to(np.asarray(angles, dtype=np.float64), D.shape)
+    finite = np.isfinite(D)
+    r = np.where(finite, D, 0.0)
+    px, py = lx + r * np.cos(A), ly + r * np.sin(A)
+    return np.where(finite, np.hypot(px, py), D), np.where(finite, np.arctan2(py, px), A)
+
+
 def sector_names(n_sectors: int) -> list[str]:
     """Column names, rightmost sector first: sector_00 (right) ... sector_{n-1} (left)."""
     if int(n_sectors) != n_sectors or n_sectors < 1:
@@ -199,8 +225,10 @@ class SectorCoder:
         range_min: float,
         range_max: float,
         yaw_offset: float = 0.0,
+        laser_xy: tuple[float, float] = (0.0, 0.0),
     ) -> np.ndarray:
-        """(n_scans, n_sectors) float64 sector values; NaN columns for uncovered sectors."""
+        """(n_scans, n_sectors) float64 sector values; NaN columns for uncovered sectors.
+        ``yaw_offset`` and ``laser_xy``: the scanner's pose in the robot frame."""
         R = as_scans(ranges)
         n_scans, n_beams = R.shape
         n = self.n_sectors
@@ -214,6 +242,8 @@ class SectorCoder:
         if self.no_return == "ignore":
             V[np.isposinf(D)] = np.nan
         valid = ~np.isnan(V)
+        if tuple(laser_xy) != (0.0, 0.0):
+            return self._reduce_per_reading(D, angles, laser_xy, covered)
         sector = sector_index(angles, n, self.fov_deg)
         member = (sector[:, np.newaxis] == np.arange(n)) & covered  # (n_beams, n_sectors)
 
@@ -228,6 +258,33 @@ class SectorCoder:
             out = np.full((n_scans, n), self.clip)
             for k in np.flatnonzero(member.any(axis=0)):
                 out[:, k] = filled[:, member[:, k]].min(axis=1)
+        out[:, ~covered] = np.nan
+        return out
+
+    def _reduce_per_reading(
+        self, D: np.ndarray, angles: np.ndarray, laser_xy: tuple[float, float],
+        covered: np.ndarray,
+    ) -> np.ndarray:
+        """As ``transform``, for a scanner off the robot's centre: a reading's sector depends
+        on its distance too, so readings are grouped one by one (``np.bincount``)."""
+        n_scans, n = D.shape[0], self.n_sectors
+        dist, bearing = robot_frame_readings(D, angles, laser_xy)
+        V = np.minimum(dist, self.clip)
+        if self.no_return == "ignore":
+            V[np.isposinf(dist)] = np.nan
+        sector = sector_index(bearing, n, self.fov_deg)
+        keep = (sector >= 0) & ~np.isnan(V) & covered[np.maximum(sector, 0)]
+        cell = (np.arange(n_scans)[:, np.newaxis] * n + sector)[keep]
+        size = n_scans * n
+        if self.reduce == "mean":
+            sums = np.bincount(cell, weights=V[keep], minlength=size).reshape(n_scans, n)
+            counts = np.bincount(cell, minlength=size).reshape(n_scans, n)
+            out = np.full((n_scans, n), self.clip)
+            np.divide(sums, counts, out=out, where=counts > 0)
+        else:
+            flat = np.full(size, self.clip)
+            np.minimum.at(flat, cell, V[keep])
+            out = flat.reshape(n_scans, n)
         out[:, ~covered] = np.nan
         return out
 
@@ -266,6 +323,7 @@ def sector_features(
     reduce: Reduce = "mean",
     clip: float = 1.5,
     yaw_offset: float = 0.0,
+    laser_xy: tuple[float, float] = (0.0, 0.0),
     no_return: NoReturn = "clip",
     invalid: Invalid = "ignore",
     uncovered: Uncovered = "warn",
@@ -279,7 +337,8 @@ def sector_features(
     (or ValueError with ``uncovered="raise"``). Names: :func:`sector_names`.
     """
     coder = SectorCoder(n_sectors, fov_deg, reduce, clip, no_return, invalid, uncovered)
-    return coder.transform(ranges, angle_min, angle_increment, range_min, range_max, yaw_offset)
+    return coder.transform(ranges, angle_min, angle_increment, range_min, range_max, yaw_offset,
+                           laser_xy)
 
 
 __all__ = [
@@ -291,6 +350,7 @@ __all__ = [
     "beam_angles",
     "covered_sectors",
     "rep117_distances",
+    "robot_frame_readings",
     "scanner_span",
     "sector_edges",
     "sector_features",
