@@ -154,7 +154,7 @@ class Survey:
 
     lines: Counter[str] = field(default_factory=Counter)
     ranges: dict[str, RangeStats] = field(default_factory=dict)
-    offsets: dict[str, np.ndarray] = field(default_factory=dict)  # frame -> (n, 3) x, y, yaw
+    offsets: dict[str, np.ndarray] = field(default_factory=dict)  # kind -> (n, 3) x, y, yaw
     logged_velocity: Counter[str] = field(default_factory=Counter)  # kind -> non-zero tv/rv
     first_ns: int | None = None
 
@@ -183,7 +183,6 @@ def survey(path: str | Path, *, progress: bool = False) -> Survey:
     hists: dict[str, _Histogram] = {}
     offsets: dict[str, list[tuple[float, float, float]]] = {}
     skipped: Counter[str] = Counter()
-    frames = {kind: frame for kinds, _, frame in LASER_GROUPS for kind in kinds}
     for rec in iter_carmen(path, skipped=skipped, progress=progress):
         kind = rec.kind if isinstance(rec, LaserRecord) else (
             "ODOM" if isinstance(rec, OdomRecord) else "TRUEPOS")
@@ -194,13 +193,13 @@ def survey(path: str | Path, *, progress: bool = False) -> Survey:
             if kind in OLD_LASERS:
                 hists.setdefault(kind, _Histogram()).add(rec.ranges)
             if rec.has_poses:
-                offsets.setdefault(frames[kind], []).append(_offset(rec))
+                offsets.setdefault(kind, []).append(_offset(rec))
         if not isinstance(rec, TruePosRecord) and (rec.tv != 0 or rec.rv != 0) and not (
                 math.isnan(rec.tv) and math.isnan(rec.rv)):
             result.logged_velocity[kind] += 1
     result.lines.update(skipped)
     result.ranges = {kind: h.stats() for kind, h in hists.items()}
-    result.offsets = {frame: np.array(v) for frame, v in offsets.items()}
+    result.offsets = {kind: np.array(v) for kind, v in offsets.items()}
     return result
 
 
@@ -262,13 +261,19 @@ def _distribution(values: list[float]) -> dict[str, float]:
             "abs_max": float(a.max())}
 
 
-def _laser_poses(offsets: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+def _laser_poses(offsets: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
+    """frame -> the median mounting over the lines of the frame's first kind with poses (the
+    kind whose topic is the frame's main one), its largest deviation, and that kind."""
     poses = {}
-    for frame, values in sorted(offsets.items()):
+    for kinds, _, frame in LASER_GROUPS:
+        kind = next((k for k in kinds if k in offsets), None)
+        if kind is None:
+            continue
+        values = offsets[kind]
         median = np.median(values, axis=0)
         deviation = np.abs(values - median)
         poses[frame] = {"x": float(median[0]), "y": float(median[1]), "yaw": float(median[2]),
-                        "lines": len(values),
+                        "from": kind, "lines": len(values),
                         "max_deviation_m": float(np.hypot(deviation[:, 0], deviation[:, 1]).max()),
                         "max_deviation_rad": float(deviation[:, 2].max())}
     return poses
@@ -344,44 +349,17 @@ def convert_carmen(src: str | Path, dst: str | Path, *,
                                   frame_id=MAP_FRAME, x=rec.x, y=rec.y, theta=rec.theta)
                 continue
             if isinstance(rec, LaserRecord):
-                n = len(rec.ranges)
-                beams[n] += 1
-                ranges = rec.ranges.astype(np.float32)
-                intensities: np.ndarray | tuple = ()
-                if rec.kind in OLD_LASERS:
-                    start, step = ANGLE_MIN, angle_increment(n)
-                    cutoff, top = cutoffs[rec.kind], range_max[rec.kind]
-                else:
-                    start, step = rec.start_angle, rec.angular_resolution
-                    cutoff = top = rec.maximum_range
-                    config = {"laser_type": rec.laser_type, "start_angle": start,
-                              "fov": rec.fov, "angular_resolution": step,
-                              "maximum_range": top, "accuracy": rec.accuracy,
-                              "remission_mode": rec.remission_mode}
-                    config_changes[rec.kind] += configs.setdefault(rec.kind, config) != config
-                    if len(rec.remissions) == n:
-                        intensities = rec.remissions.astype(np.float32)
-                if cutoff is not None:
-                    far = rec.ranges >= cutoff
-                    ranges[far] = np.inf
-                    no_returns += int(far.sum())
-                topic, frame = plan[rec.kind]
-                writer.write_scan(topic, rec.ts_ns, stamp_ns=rec.ts_ns, frame_id=frame,
-                                  angle_min=start, angle_max=start + (n - 1) * step,
-                                  angle_increment=step, time_increment=0.0, scan_time=0.0,
-                                  range_min=0.0, range_max=top, ranges=ranges,
-                                  intensities=intensities)
-                if rec.kind != odometry_from:
-                    continue
-                rec = _as_odom(rec)
-            elif odometry_from != "ODOM":
+                if rec.kind == odometry_from:  # (first: the scan pairs with its own pose)
+                    odom = _as_odom(rec)
+                    v, omega = (odom.tv, odom.rv) if logged else velocity.update(odom)
+                    _write_odometry(writer, odom, v, omega, vs, omegas)
+                no_returns += _write_scan(writer, rec, plan[rec.kind], cutoffs, range_max,
+                                          beams, configs, config_changes)
+                continue
+            if odometry_from != "ODOM":
                 continue
             v, omega = (rec.tv, rec.rv) if logged else velocity.update(rec)
-            vs.append(v)
-            omegas.append(omega)
-            writer.write_odometry(ODOM_TOPIC, rec.ts_ns, stamp_ns=rec.ts_ns,
-                                  frame_id=ODOM_FRAME, child_frame_id=BASE_FRAME, x=rec.x,
-                                  y=rec.y, theta=rec.theta, v=v, omega=omega)
+            _write_odometry(writer, rec, v, omega, vs, omegas)
         scan_topics = {t for t, _ in plan.values()}
         n_scans = sum(writer.counts.get(t, 0) for t in scan_topics)
         problem = _problem(src, found.lines, writer.counts, n_scans)
@@ -414,6 +392,49 @@ def convert_carmen(src: str | Path, dst: str | Path, *,
         "duration_s": (end_ns - start_ns) / 1e9 if start_ns is not None else 0.0,
         "bytes": dst.stat().st_size, "seconds": time.perf_counter() - started,
     }
+
+
+def _write_odometry(writer: RosMcapWriter, rec: OdomRecord, v: float, omega: float,
+                    vs: list[float], omegas: list[float]) -> None:
+    vs.append(v)
+    omegas.append(omega)
+    writer.write_odometry(ODOM_TOPIC, rec.ts_ns, stamp_ns=rec.ts_ns, frame_id=ODOM_FRAME,
+                          child_frame_id=BASE_FRAME, x=rec.x, y=rec.y, theta=rec.theta, v=v,
+                          omega=omega)
+
+
+def _write_scan(writer: RosMcapWriter, rec: LaserRecord, where: tuple[str, str],
+                cutoffs: dict[str, float | None], range_max: dict[str, float],
+                beams: Counter[int], configs: dict[str, dict], config_changes: Counter[str]
+                ) -> int:
+    """Write one laser line as a LaserScan; returns its number of no-return readings."""
+    n = len(rec.ranges)
+    beams[n] += 1
+    ranges = rec.ranges.astype(np.float32)
+    intensities: np.ndarray | tuple = ()
+    if rec.kind in OLD_LASERS:
+        start, step = ANGLE_MIN, angle_increment(n)
+        cutoff, top = cutoffs[rec.kind], range_max[rec.kind]
+    else:
+        start, step = rec.start_angle, rec.angular_resolution
+        cutoff = top = rec.maximum_range
+        config = {"laser_type": rec.laser_type, "start_angle": start, "fov": rec.fov,
+                  "angular_resolution": step, "maximum_range": top, "accuracy": rec.accuracy,
+                  "remission_mode": rec.remission_mode}
+        config_changes[rec.kind] += configs.setdefault(rec.kind, config) != config
+        if len(rec.remissions) == n:
+            intensities = rec.remissions.astype(np.float32)
+    far = 0
+    if cutoff is not None:
+        beyond = rec.ranges >= cutoff
+        ranges[beyond] = np.inf
+        far = int(beyond.sum())
+    topic, frame = where
+    writer.write_scan(topic, rec.ts_ns, stamp_ns=rec.ts_ns, frame_id=frame, angle_min=start,
+                      angle_max=start + (n - 1) * step, angle_increment=step,
+                      time_increment=0.0, scan_time=0.0, range_min=0.0, range_max=top,
+                      ranges=ranges, intensities=intensities)
+    return far
 
 
 def _types(plan: dict[str, tuple[str, str]]) -> dict[str, str]:

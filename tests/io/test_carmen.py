@@ -244,7 +244,7 @@ def test_real_logs_convert_completely(real: dict, name: str, scans: int, odoms: 
                                 "/tf_static": {"type": "tf2_msgs/msg/TFMessage", "count": 1}}
     # FLASER's laser pose equals its odometry pose on every line of both logs: a zero mounting.
     assert report["laser_poses"] == {"laser": {
-        "x": 0.0, "y": 0.0, "yaw": 0.0, "lines": scans, "max_deviation_m": 0.0,
+        "x": 0.0, "y": 0.0, "yaw": 0.0, "from": "FLASER", "lines": scans, "max_deviation_m": 0.0,
         "max_deviation_rad": 0.0}}
     assert report["odometry_from"] == "ODOM" and report["velocity_source"] == "poses"
     assert {k: v["count"] for k, v in report["skipped"].items()} == {
