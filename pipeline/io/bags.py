@@ -73,7 +73,7 @@ def check_ros1_magic(path: Path) -> None:
     for magic, what in _MAGIC:
         if start.startswith(magic):
             raise BagReadError(f"{path}: not a ROS 1 bag but {what} (first bytes {start[:8]!r})")
-    raise BagReadError(f"{path}: not a ROS 1 bag: the first line is {start[:32]!r}, where a bag "
+    raise BagReadError(f"{path}: not a ROS 1 bag: the first line is {first[:40]!r}, where a bag "
                        "rosbags reads starts with '#ROSBAG V2.0'")
 
 

@@ -15,8 +15,9 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from pipeline.io.bags import bag_kind, convert_bag
+from pipeline.io.bags import BagReadError, bag_kind, convert_bag
 from pipeline.io.convert import import_log
+from pipeline.io.errors import EmptyImportError
 
 ROOT = Path(__file__).resolve().parents[2]
 STATIONARY = ROOT / "logs/ros/leg_tracker_demo_stationary.bag"
@@ -181,7 +182,8 @@ def test_ros1_custom_type_is_registered_from_the_bags_definition(tmp_path: Path)
                 0.5 * i, np.array([0.25, 0.75], np.float32), ["a", "b"],
                 t["builtin_interfaces/msg/Duration"](1, 2))
             writer.write(conn, 5_000 + i, store.serialize_ros1(msg, "leg_pkg/msg/Leg"))
-    report = convert_bag(path, tmp_path / "custom.mcap", progress=False)
+    with pytest.warns(UserWarning, match="no sensor_msgs/msg/LaserScan topic"):
+        report = convert_bag(path, tmp_path / "custom.mcap", progress=False)
     assert report["topics"]["/legs"] == {"type": "leg_pkg/msg/Leg", "count": 3,
                                          "source_type": "leg_pkg/msg/Leg", "migrated": False}
     out = decoded(tmp_path / "custom.mcap")
@@ -206,3 +208,82 @@ def test_unreadable_and_unknown_sources(tmp_path: Path) -> None:
         import_log(other, tmp_path / "x.mcap")
     with pytest.raises(FileNotFoundError, match="missing.bag"):
         import_log(tmp_path / "missing.bag", tmp_path / "x.mcap")
+
+
+# --- bags that cannot be read, or would import nothing ------------------------------------------
+
+def _rejected(src: Path, dst: Path, match: str) -> BagReadError:
+    with pytest.raises(BagReadError, match=match) as info:
+        import_log(src, dst, progress=False)
+    assert not dst.exists() and not list(dst.parent.glob(f".{dst.name}*"))
+    return info.value
+
+
+def test_an_old_rosrecord_bag_is_named_with_what_to_do(tmp_path: Path) -> None:
+    old = tmp_path / "old.bag"
+    old.write_bytes(b"#ROSRECORD V1.2\n" + bytes(200))
+    err = _rejected(old, tmp_path / "x.mcap", r"old.bag: a ROS 1 bag in the '#ROSRECORD V1.2' "
+                                              r"format; rosbags reads only '#ROSBAG V2.0'")
+    assert "rosbag fix" in str(err) and "rosbag reindex" in str(err)
+
+
+@pytest.mark.parametrize(("start", "what"), [
+    (b"\x89MCAP0\r\n", "an MCAP file"), (b"SQLite format 3\x00", "an SQLite database"),
+    (b"BZh91AY&SY", "a bzip2-compressed file"), (b"", "empty file"),
+    (b"hello world\n", r"not a ROS 1 bag: the first line is b'hello world', where"),
+])
+def test_other_formats_named_bag_are_recognised_by_their_magic(tmp_path: Path, start: bytes,
+                                                               what: str) -> None:
+    path = tmp_path / "odd.bag"
+    path.write_bytes(start + (bytes(64) if start else b""))
+    _rejected(path, tmp_path / "x.mcap", f"odd.bag: .*{what}")
+
+
+def test_a_damaged_bag_names_the_exception_and_where_reading_stopped(tmp_path: Path) -> None:
+    data = EXTRACTED.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    _rejected(cut, tmp_path / "x.mcap", r"cut.bag: cannot read ros1 bag: AnyReaderError: Bag "
+                                        r"index looks damaged: .*Header could not be read.* "
+                                        r"\(stopped while opening it: reading its header, "
+                                        r"connections and index\)")
+    unindexed = bytearray(data)
+    at = unindexed.find(b"index_pos=") + len(b"index_pos=")
+    unindexed[at:at + 8] = bytes(8)  # as a recorder killed before writing the index leaves it
+    path = tmp_path / "unindexed.bag"
+    path.write_bytes(bytes(unindexed))
+    err = _rejected(path, tmp_path / "x.mcap", r"unindexed.bag: .*AnyReaderError: Bag is not "
+                                               r"indexed, reindex before reading")
+    assert "rosbag reindex" in str(err)
+
+
+def test_a_bag_with_nothing_to_convert_fails_and_one_without_scans_converts(
+        tmp_path: Path) -> None:
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    store.register(get_types_from_msg("int32 a\n", "other_pkg/msg/Thing"))
+    bag = tmp_path / "things"
+    with Writer2(bag, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        conn = writer.add_connection("/thing", "other_pkg/msg/Thing", typestore=store)
+        for i in range(3):
+            writer.write(conn, 10 + i, store.serialize_cdr(
+                store.types["other_pkg/msg/Thing"](i), "other_pkg/msg/Thing"))
+    with sqlite3.connect(bag / "things.db3") as db:
+        db.execute("DELETE FROM message_definitions")
+    dst = tmp_path / "things.mcap"
+    with pytest.warns(UserWarning, match="skipping topic /thing"), \
+            pytest.raises(EmptyImportError, match=r"things: nothing to import: no message "
+                                                  r"written; skipped topics: /thing "
+                                                  r"\(other_pkg/msg/Thing, 3 messages\)"):
+        import_log(bag, dst, progress=False)
+    assert not dst.exists()
+
+    path = tmp_path / "poses.bag"
+    ros1 = get_typestore(Stores.ROS1_NOETIC)
+    with Writer1(path) as writer:
+        conn = writer.add_connection("/pose", "geometry_msgs/msg/Point", typestore=ros1)
+        writer.write(conn, 7, ros1.serialize_ros1(ros1.types["geometry_msgs/msg/Point"](
+            1.0, 2.0, 3.0), "geometry_msgs/msg/Point"))
+    with pytest.warns(UserWarning, match=r"poses.bag: no sensor_msgs/msg/LaserScan topic: "
+                                         r"converted /pose \(geometry_msgs/msg/Point\)"):
+        report = import_log(path, tmp_path / "poses.mcap", progress=False)
+    assert report["messages"] == 1 and report["problem"] is None
