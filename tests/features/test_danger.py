@@ -358,3 +358,23 @@ def test_real_log_danger_states(real_scans):
     assert df[["left_outer_state", "right_outer_state"]].to_numpy().max() == SAFE
     tree = DecisionTreeClassifier(max_depth=4, random_state=0).fit(feats, df["state"])
     assert tree.score(feats, df["state"]) == 1.0
+
+
+def test_an_offset_scanner_is_labelled_by_distance_from_the_robots_centre():
+    """0.5 m ahead of a laser mounted 0.3 m ahead of the centre is 0.8 m from the centre:
+    avoidance needed, not dangerous (d <= 0.5) as the bare reading would say."""
+    sick = (181, -math.pi / 2, math.pi / 180)
+    r = np.full((1, 181), np.inf, np.float32)
+    r[0, 90] = 0.5  # dead ahead: both inner parts
+    assert labels(r, sick).loc[0, "left_inner_state"] == DANGEROUS
+    shifted = danger_labels(r, sick[1], sick[2], 0.02, 5.6, laser_xy=(0.3, 0.0))
+    assert shifted.loc[0, "left_inner_d"] == pytest.approx(0.8)
+    assert shifted.loc[0, "state"] == AVOID
+    features = danger_features(r, sick[1], sick[2], 0.02, 5.6, laser_xy=(0.3, 0.0))
+    assert features.loc[0, "right_inner_nearest"] == pytest.approx(0.8)
+    assert features.loc[0, "left_outer_nearest"] == DangerParams().view_limit_m
+    # A reading of the laser's +90° beam, 0.4 m away, is at 53° from the centre: outer part.
+    r[0, 90], r[0, 180] = np.inf, 0.04
+    shifted = danger_labels(r, sick[1], sick[2], 0.02, 5.6, laser_xy=(0.03, 0.0))
+    assert shifted.loc[0, "left_outer_d"] == pytest.approx(0.05)
+    assert shifted.loc[0, "left_outer_state"] == TERMINAL

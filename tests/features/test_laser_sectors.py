@@ -296,3 +296,68 @@ def test_real_log_sectors(real_scans):
     assert inner_min.min() == pytest.approx(0.511, abs=1e-6)
     assert np.unravel_index(inner_min.argmin(), inner_min.shape)[1] + 1 == 5
     assert (inner_min < 1.5).any(axis=0).sum() >= 5  # people pass through most sectors
+
+
+# --- a scanner off the robot's centre --------------------------------------------------------
+
+SICK = (181, -math.pi / 2, math.pi / 180)  # 1° apart, right to left
+
+
+def test_an_offset_scanner_measures_from_the_robots_centre():
+    """Laser 0.3 m ahead of the centre. The 0.4 m reading of its +90° beam is the point
+    (0.3, 0.4): 0.5 m from the centre at 53.13°; the 0.2 m reading of its +60° beam is
+    (0.4, 0.1732): 0.43589 m at 23.41°, so it moves from the outer-left to the inner-left sector."""
+    r = np.full((1, 181), np.inf, np.float32)
+    r[0, 180], r[0, 150] = 0.4, 0.2
+    kw = dict(n_sectors=4, fov_deg=180.0, reduce="min")
+    assert features(r, SICK, **kw).tolist() == [[1.5, 1.5, 1.5, pytest.approx(0.2)]]
+    shifted = features(r, SICK, laser_xy=(0.3, 0.0), **kw)
+    assert shifted.tolist() == [[1.5, 1.5, pytest.approx(0.43589, abs=1e-5),
+                                 pytest.approx(0.5, abs=1e-6)]]
+
+
+def test_offset_sector_means_match_a_reading_by_reading_reference():
+    rng = np.random.default_rng(3)
+    r = rng.uniform(0.05, 3.0, size=(6, 181)).astype(np.float32)
+    r[rng.random(r.shape) < 0.1] = np.inf
+    r[rng.random(r.shape) < 0.05] = np.nan
+    xy, yaw = (-0.15, 0.1), 0.2
+    coder = SectorCoder(n_sectors=7, fov_deg=180.0, uncovered="warn")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UncoveredWarning)
+        got = coder.transform(r, SICK[1], SICK[2], RMIN, RMAX, yaw_offset=yaw, laser_xy=xy)
+        covered = ~np.isnan(coder.transform(r, SICK[1], SICK[2], RMIN, RMAX, yaw_offset=yaw))[0]
+    edges = np.linspace(-90.0, 90.0, 8)
+    expected = np.full((6, 7), 1.5)
+    for i in range(6):
+        values: list[list[float]] = [[] for _ in range(7)]
+        for j in range(181):
+            a = SICK[1] + j * SICK[2] + yaw
+            d = float(r[i, j])
+            if math.isnan(d):
+                continue
+            if math.isinf(d):
+                bearing, dist = math.degrees(a), math.inf
+            else:
+                px, py = xy[0] + d * math.cos(a), xy[1] + d * math.sin(a)
+                bearing, dist = math.degrees(math.atan2(py, px)), math.hypot(px, py)
+            k = int(np.searchsorted(edges, bearing, side="right")) - 1
+            if bearing == 90.0:
+                k = 6
+            if 0 <= k < 7:
+                values[k].append(min(dist, 1.5))
+        for k in range(7):
+            if values[k]:
+                expected[i, k] = np.mean(values[k])
+    expected[:, ~covered] = np.nan
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+
+
+def test_a_centred_scanner_gives_the_same_sectors_either_way():
+    r = np.random.default_rng(4).uniform(0.05, 3.0, size=(5, 181)).astype(np.float32)
+    coder = SectorCoder(n_sectors=5, fov_deg=180.0)
+    a = coder.transform(r, SICK[1], SICK[2], RMIN, RMAX)
+    b = coder.transform(r, SICK[1], SICK[2], RMIN, RMAX, laser_xy=(0.0, 0.0))
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="laser_xy must be finite"):
+        coder.transform(r, SICK[1], SICK[2], RMIN, RMAX, laser_xy=(math.nan, 0.0))
