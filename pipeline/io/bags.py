@@ -19,6 +19,7 @@ would give no message at all is an ``EmptyImportError`` and leaves no output.
 
 from __future__ import annotations
 
+import struct
 import time
 import warnings
 from contextlib import closing
@@ -77,6 +78,37 @@ def check_ros1_magic(path: Path) -> None:
                        "rosbags reads starts with '#ROSBAG V2.0'")
 
 
+def _ros1_index_problem(path: Path) -> str | None:
+    """Where a V2.0 bag's index should be, if the bag header says something is wrong with it
+    (the header is the record after the magic line: uint32 length, then ``name=value`` fields,
+    each with a uint32 length; ``index_pos`` is a uint64)."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        f.readline()
+        head = f.read(4)
+        if len(head) < 4:
+            return f"the bag header record is cut off at byte {f.tell()} of {size}"
+        (length,) = struct.unpack("<I", head)
+        body = f.read(length)
+    if len(body) < length:
+        return f"the bag header record is cut off ({len(body)} of {length} bytes)"
+    fields, at = {}, 0
+    while at + 4 <= len(body):
+        (n,) = struct.unpack_from("<I", body, at)
+        name, _, value = body[at + 4:at + 4 + n].partition(b"=")
+        fields[name], at = value, at + 4 + n
+    raw = fields.get(b"index_pos", b"")
+    if len(raw) != 8:
+        return "the bag header has no index_pos field"
+    (index_pos,) = struct.unpack("<Q", raw)
+    if index_pos == 0:
+        return "the bag header says it has no index (index_pos 0: recording not closed)"
+    if index_pos >= size:
+        return (f"its index should start at byte {index_pos}, but the file ends at byte {size} "
+                "(cut off: an interrupted copy or recording)")
+    return f"its index starts at byte {index_pos} of {size}"
+
+
 def _reason(err: BaseException) -> str:
     """The exception's type and text, with its causes (rosbags wraps the original error)."""
     parts, seen = [], set()
@@ -120,9 +152,12 @@ def convert_bag(src: str | Path, dst: str | Path, *, compression: str = "zstd",
         reader = AnyReader([src], default_typestore=ros2_typestore())
         reader.open()
     except Exception as err:  # rosbags raises its own error types per bag version
+        where = "reading its header, connections and index"
+        if kind == "ros1":
+            where = _ros1_index_problem(src) or where
         hint = f"; {_ROS1_FIX}" if kind == "ros1" and "index" in str(err).lower() else ""
         raise BagReadError(f"{src}: cannot read {kind} bag: {_reason(err)} (stopped while opening "
-                           f"it: reading its header, connections and index){hint}") from err
+                           f"it: {where}){hint}") from err
     with closing(reader), RosMcapWriter(dst, compression=compression) as writer:
         store = new_ros2_typestore()  # extended with the bag's own types, if any
         plans: dict[tuple[int, int], tuple[str, str, Any, str]] = {}

@@ -245,15 +245,17 @@ def test_a_damaged_bag_names_the_exception_and_where_reading_stopped(tmp_path: P
     cut.write_bytes(data[: len(data) // 2])
     _rejected(cut, tmp_path / "x.mcap", r"cut.bag: cannot read ros1 bag: AnyReaderError: Bag "
                                         r"index looks damaged: .*Header could not be read.* "
-                                        r"\(stopped while opening it: reading its header, "
-                                        r"connections and index\)")
+                                        r"\(stopped while opening it: its index should start at "
+                                        rf"byte \d+, but the file ends at byte {len(data) // 2} "
+                                        r"\(cut off.*\).*rosbag reindex")
     unindexed = bytearray(data)
     at = unindexed.find(b"index_pos=") + len(b"index_pos=")
     unindexed[at:at + 8] = bytes(8)  # as a recorder killed before writing the index leaves it
     path = tmp_path / "unindexed.bag"
     path.write_bytes(bytes(unindexed))
     err = _rejected(path, tmp_path / "x.mcap", r"unindexed.bag: .*AnyReaderError: Bag is not "
-                                               r"indexed, reindex before reading")
+                                               r"indexed, reindex before reading.*the bag "
+                                               r"header says it has no index")
     assert "rosbag reindex" in str(err)
 
 
