@@ -47,9 +47,11 @@ class BagReadError(BadLogError):
     """A bag that cannot be read; the message names the file and where reading stopped."""
 
 
-_ROS1_FIX = ("convert it in a ROS 1 install: `rosbag fix OLD.bag NEW.bag` (or `rosbag filter "
-             "OLD.bag NEW.bag True`) rewrites it as V2.0; an unindexed V2.0 bag (recording cut "
-             "off) needs `rosbag reindex FILE.bag`")
+_ROS1_CONVERT = ("convert it in a ROS 1 install: `rosbag fix OLD.bag NEW.bag` reads it and "
+                 "writes NEW.bag as V2.0 (if that stops on a missing index, run `rosbag reindex "
+                 "OLD.bag` first), then import NEW.bag")
+_ROS1_REINDEX = ("in a ROS 1 install, `rosbag reindex FILE.bag` rebuilds the index (keeping the "
+                 "messages before a cut), then import it again")
 #: First bytes of formats mistaken for ROS 1 bags, and what they are.
 _MAGIC = ((b"\x89MCAP", "an MCAP file (ingest or inspect it directly; rename it .mcap)"),
           (b"SQLite format 3\x00", "an SQLite database (a ROS 2 bag? name it .db3)"),
@@ -70,7 +72,7 @@ def check_ros1_magic(path: Path) -> None:
     shown = first[:32].decode("latin-1")
     if first.startswith((b"#ROSRECORD", b"#ROSBAG")):
         raise BagReadError(f"{path}: a ROS 1 bag in the {shown!r} format; rosbags reads only "
-                           f"'#ROSBAG V2.0' bags: {_ROS1_FIX}")
+                           f"'#ROSBAG V2.0' bags: {_ROS1_CONVERT}")
     for magic, what in _MAGIC:
         if start.startswith(magic):
             raise BagReadError(f"{path}: not a ROS 1 bag but {what} (first bytes {start[:8]!r})")
@@ -111,11 +113,13 @@ def _ros1_index_problem(path: Path) -> str | None:
 
 def _reason(err: BaseException) -> str:
     """The exception's type and text, with its causes (rosbags wraps the original error)."""
-    parts, seen = [], set()
+    parts, seen, texts = [], set(), set()
     while err is not None and id(err) not in seen:
         seen.add(id(err))
         text = str(err)
-        parts.append(f"{type(err).__name__}: {text}" if text else type(err).__name__)
+        if text not in texts or not text:  # (rosbags re-raises the same text as its own type)
+            parts.append(f"{type(err).__name__}: {text}" if text else type(err).__name__)
+        texts.add(text)
         err = err.__cause__ or err.__context__
     return " <- ".join(parts)
 
@@ -155,7 +159,7 @@ def convert_bag(src: str | Path, dst: str | Path, *, compression: str = "zstd",
         where = "reading its header, connections and index"
         if kind == "ros1":
             where = _ros1_index_problem(src) or where
-        hint = f"; {_ROS1_FIX}" if kind == "ros1" and "index" in str(err).lower() else ""
+        hint = f"; {_ROS1_REINDEX}" if kind == "ros1" and "index" in str(err).lower() else ""
         raise BagReadError(f"{src}: cannot read {kind} bag: {_reason(err)} (stopped while opening "
                            f"it: {where}){hint}") from err
     with closing(reader), RosMcapWriter(dst, compression=compression) as writer:
