@@ -268,3 +268,15 @@ def test_a_log_without_messages_fails(tmp_path: Path) -> None:
                                                r"holds: 2 PARAM, 1 #"):
         import_log(src, tmp_path / "p.mcap", progress=False)
     assert not (tmp_path / "p.mcap").exists()
+
+
+@pytest.mark.parametrize("suffix", [".clf.bz2", ".clf.gz"])
+def test_a_cut_off_compressed_log_names_the_line_reached(tmp_path: Path, suffix: str,
+                                                         intel: list[LaserRecord]) -> None:
+    whole = write(tmp_path / f"whole{suffix}", [robotlaser(r) for r in intel])
+    cut = tmp_path / f"cut{suffix}"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    with pytest.raises(CarmenFormatError, match=rf"cut{suffix}: cannot decompress after line "
+                                                r"\d+: EOFError"):
+        import_log(cut, tmp_path / "cut.mcap", progress=False)
+    assert not (tmp_path / "cut.mcap").exists()
