@@ -22,7 +22,8 @@ EXIT_FAILED, EXIT_USAGE, EXIT_REGRESSION, EXIT_BAD_INPUT = 1, 2, 3, 4
 BAD_INPUT_ERRORS = (("pipeline.io.uci", "UciFormatError"), ("pipeline.params", "ParamsError"),
                     ("pipeline.io.carmen", "CarmenFormatError"),
                     ("pipeline.io.laserscan_cdr", "CdrError"),
-                    ("pipeline.io.mcap_stream", "McapLogError"))
+                    ("pipeline.io.mcap_stream", "McapLogError"),
+                    ("pipeline.io.errors", "BadLogError"))
 DEFAULT_PARAMS = ROOT / "params.toml"
 DEFAULT_METRICS = ROOT / "reports" / "metrics.json"
 DEFAULT_BASELINE = ROOT / "reports" / "baseline.json"
@@ -145,8 +146,9 @@ def _cmd_import(args: argparse.Namespace) -> int:
     report = import_log(args.source, args.output, compression=args.compression)
     counts = ", ".join(f"{t}: {i['count']}" for t, i in report.get("topics", {}).items())
     log.info("wrote %s (%s)", args.output, counts)
-    for topic, info in report.get("skipped", {}).items():
-        log.warning("skipped %s: %s", topic, info)
+    unit = "lines" if report.get("kind") == "carmen" else "messages"
+    for name, info in report.get("skipped", {}).items():
+        log.info("skipped %d %s %s: %s", info["count"], name, unit, info["reason"])
     return 0
 
 
@@ -221,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_uci_coarse_code)
 
     p = sub.add_parser("import", help="convert a ROS 1 .bag, ROS 2 .db3/bag folder or CARMEN "
-                                      ".clf(.bz2) log to ROS 2 MCAP")
+                                      ".clf/.log (.bz2, .gz) log to ROS 2 MCAP")
     p.add_argument("source")
     p.add_argument("-o", "--output", required=True, help="the .mcap file to write")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
