@@ -27,21 +27,21 @@ def candidate_terms(n_regressors: int, degree: int, constant: bool = True) -> li
 
 
 def term_matrix(R: np.ndarray, terms: list[Term]) -> np.ndarray:
-    """(n_rows, n_terms) values of the terms, one vectorised product per degree."""
-    P = np.empty((R.shape[0], len(terms)))
-    by_degree: dict[int, list[int]] = {}
+    """(n_rows, n_terms) values of the terms, in Fortran order (one contiguous column per
+    term). Each term is one vectorised product over all rows written in place: no
+    temporaries, which at this size cost more than the arithmetic."""
+    Rt = np.ascontiguousarray(np.asarray(R, dtype=np.float64).T)  # one row per regressor
+    Pt = np.empty((len(terms), Rt.shape[1]))
     for j, term in enumerate(terms):
-        by_degree.setdefault(len(term), []).append(j)
-    for d, cols in by_degree.items():
-        if d == 0:
-            P[:, cols] = 1.0
-            continue
-        idx = np.array([terms[j] for j in cols])  # (m_d, d)
-        block = R[:, idx[:, 0]]
-        for k in range(1, d):  # one product per factor position, not per candidate
-            block *= R[:, idx[:, k]]
-        P[:, cols] = block
-    return P
+        if not term:
+            Pt[j] = 1.0
+        elif len(term) == 1:
+            Pt[j] = Rt[term[0]]
+        else:
+            np.multiply(Rt[term[0]], Rt[term[1]], out=Pt[j])
+            for k in term[2:]:
+                Pt[j] *= Rt[k]
+    return Pt.T
 
 
 def _dependent_on_rows(P: np.ndarray, tol: float) -> np.ndarray:

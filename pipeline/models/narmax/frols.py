@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.linalg.blas import dger as _dger
 
 CRITERIA = ("aic", "bic", "fpe", "lilc")
 #: A candidate whose orthogonal part keeps less than this share of its energy adds nothing new.
@@ -44,42 +43,50 @@ class Selection:
 def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = None,
           allowed: np.ndarray | None = None) -> Selection:
     """Greedy selection of up to ``max_terms`` columns of P; stops early when 1 − ΣERR falls
-    to ``err_tol`` or no candidate explains anything more."""
+    to ``err_tol`` or no candidate explains anything more.
+
+    Each step makes one pass over P (``P.T @ q``): the candidates' orthogonal energies and
+    their products with y follow by scalar updates, and only the chosen column is
+    orthogonalised explicitly (twice, against the stored q's, for numerical safety)."""
     n, m = P.shape
     y = np.asarray(y, dtype=np.float64)
     yy = float(y @ y)
     if yy <= 0.0:
         raise ValueError("the output is identically zero: there is nothing to explain")
-    # Fortran order: each candidate a contiguous column, so q @ W and the rank-1 update
-    # (BLAS dger, in place) each make one pass over memory per step.
-    W = np.array(P, dtype=np.float64, order="F", copy=True)
-    energy0 = np.einsum("ij,ij->j", W, W)
+    energy0 = np.einsum("ij,ij->j", P, P)
     energy = energy0.copy()
-    wy = W.T @ y
+    wy = P.T @ y
     free = np.ones(m, dtype=bool) if allowed is None else np.asarray(allowed, dtype=bool).copy()
-    residual = y.copy()
     n_max = min(max_terms, int(free.sum()))
+    Q = np.empty((n, n_max), order="F")
+    e = np.empty(n_max)
     order: list[int] = []
     errs, variances, gs = [], [], []
     projections = np.zeros((n_max, m))  # row i: (q_i · p_j) / (q_i · q_i) for every j
-    for step in range(n_max):
+    sum_y, explained, mean_part = float(y.sum()), 0.0, 0.0
+    for k in range(n_max):
         usable = free & (energy > RESIDUAL_ENERGY_TOL * np.maximum(energy0, 1e-300))
         err = np.where(usable, wy * wy / np.where(usable, energy, 1.0) / yy, -1.0)
         j = int(np.argmax(err))
         if err[j] < 0.0:
             break
-        q = W[:, j].copy()
-        e_q = float(q @ q)  # exact, not the running update, for the chosen term
+        q = P[:, j] - Q[:, :k] @ projections[:k, j]
+        if k:
+            q -= Q[:, :k] @ ((Q[:, :k].T @ q) / e[:k])
+        e_q = float(q @ q)
         g = float(q @ y) / e_q
-        residual -= g * q
+        Q[:, k], e[k] = q, e_q
         order.append(j)
         errs.append(g * g * e_q / yy)
         gs.append(g)
-        variances.append(float(np.var(residual, ddof=1)))
+        # var(residual, ddof=1) from scalars: |r|² = y·y − Σ g² e, Σr = Σy − Σ g Σq.
+        explained += g * g * e_q
+        mean_part += g * float(q.sum())
+        total = sum_y - mean_part
+        variances.append(max(yy - explained - total * total / n, 0.0) / (n - 1))
         free[j] = False
-        a = q @ W
-        projections[step] = a / e_q
-        W = _dger(-1.0 / e_q, q, a, a=W, overwrite_a=True)
+        a = P.T @ q
+        projections[k] = a / e_q
         energy -= a * a / e_q
         wy -= a * g
         if err_tol is not None and 1.0 - sum(errs) <= err_tol:

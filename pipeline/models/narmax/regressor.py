@@ -216,11 +216,18 @@ class NarmaxRegressor:
             parts.append(text + ("" if power == 1 else {2: "²", 3: "³"}.get(power, f"^{power}")))
         return mult.join(parts) if parts else "1"
 
-    def equation(self, digits: int = 3, output_label: str | None = None) -> str:
-        """The model as printed in the published work: ``ω(n) = +0.183 − 0.187·u4(n) …``."""
+    def equation(self, digits: int = 3, output_label: str | None = None,
+                 order: str = "degree") -> str:
+        """The model as printed in the published work: ``ω(n) = +0.183 − 0.187·u4(n) …``;
+        terms by degree then regressor (``order="degree"``) or in FROLS order ("err")."""
         self._check()
+        pairs = list(zip(self.terms_, self.coef_, strict=True))
+        if order == "degree":
+            pairs.sort(key=lambda tc: (len(tc[0]), tc[0]))
+        elif order != "err":
+            raise ValueError(f"order must be 'degree' or 'err', got {order!r}")
         pieces = []
-        for k, (term, c) in enumerate(zip(self.terms_, self.coef_, strict=True)):
+        for k, (term, c) in enumerate(pairs):
             sign = MINUS if c < 0 else "+"
             body = f"{abs(c):.{digits}f}" + ("" if not term else "·" + self._term_text(term))
             pieces.append(f"{sign}{body}" if k == 0 else f"{sign} {body}")
