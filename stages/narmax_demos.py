@@ -102,7 +102,7 @@ def run(inputs: dict, params: Params) -> dict:
     for k, (name, demo) in enumerate(params.demos.items()):
         runs = simulate(name, demo, params.seed + k, params.dt, folder)
         report["demos"][name] = {"scenario": demo.scenario, "controller": demo.controller,
-                                 "runs": runs}
+                                 "settings": demo.settings, "runs": runs}
         for stem in runs:
             files[f"{stem}.mcap"] = folder / f"{stem}.mcap"
         log.info("narmax_demos: %s: %d runs in %s, %d steps, %d collisions", name, demo.runs,

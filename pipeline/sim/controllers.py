@@ -353,3 +353,35 @@ class ModelController:
 
     def __call__(self, readings: Any) -> np.ndarray:
         return action_commands(self.actions(readings), self.mapping)
+
+
+@dataclass(frozen=True)
+class SectorPolicyController:
+    """A laser controller that sees only coarse-coded sectors: readings -> the 11 sector means
+    over ``fov_deg`` (rightmost first, clipped at ``clip``; ``laser_sectors.SectorCoder``) ->
+    ``policy(U (N, n_sectors)) -> (N, 2)`` commands. The policy is any callable (e.g. a
+    fitted region controller's adapter), so the simulator still never imports a model."""
+
+    policy: Any
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    n_sectors: int = 11
+    fov_deg: float = 240.0
+    clip: float = 1.5
+
+    def sectors(self, readings: Any) -> np.ndarray:
+        from pipeline.features.laser_sectors import SectorCoder
+
+        coder = SectorCoder(n_sectors=self.n_sectors, fov_deg=self.fov_deg, reduce="mean",
+                            clip=self.clip)
+        return coder.transform(np.asarray(readings, dtype=np.float64), self.angle_min,
+                               self.angle_increment, self.range_min, self.range_max)
+
+    def __call__(self, readings: Any) -> np.ndarray:
+        commands = np.asarray(self.policy(self.sectors(readings)), dtype=np.float64)
+        if commands.shape != (len(readings), 2):
+            raise ValueError(f"policy returned shape {commands.shape}, expected "
+                             f"({len(readings)}, 2)")
+        return commands

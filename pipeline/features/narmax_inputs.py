@@ -1,0 +1,36 @@
+"""Inputs of the published NARMAX controllers, from scans: u1..u11 (11 sector means over
+240°, clipped at 1.5 m; u1 the rightmost sector) and the reduced wall-following inputs
+û1 = min of the sectors, û2 = the rightmost sector."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline.features.laser_sectors import SectorCoder
+
+SECTORS = [f"u{k}" for k in range(1, 12)]
+WALL_INPUTS = ["uhat1", "uhat2"]
+
+
+def sector_matrix(ranges: np.ndarray, angle_min: float, angle_increment: float,
+                  range_min: float, range_max: float, fov_deg: float = 240.0,
+                  n_sectors: int = 11, clip: float = 1.5) -> np.ndarray:
+    """(n, n_sectors) sector means, rightmost first."""
+    coder = SectorCoder(n_sectors=n_sectors, fov_deg=fov_deg, reduce="mean", clip=clip)
+    return coder.transform(ranges, angle_min, angle_increment, range_min, range_max)
+
+
+def sector_frame(scalars: pd.DataFrame, ranges: np.ndarray, fov_deg: float = 240.0
+                 ) -> pd.DataFrame:
+    """u1..u11 of a scan table (one geometry per table, as every ingested log has)."""
+    first = scalars.iloc[0]
+    U = sector_matrix(ranges, float(first["angle_min"]), float(first["angle_increment"]),
+                      float(first["range_min"]), float(first["range_max"]), fov_deg)
+    return pd.DataFrame(U, columns=SECTORS, index=scalars.index)
+
+
+def wall_inputs(U: np.ndarray) -> np.ndarray:
+    """(n, 2): û1 = min over the sectors, û2 = the rightmost sector."""
+    U = np.asarray(U, dtype=np.float64)
+    return np.column_stack([U.min(axis=1), U[:, 0]])

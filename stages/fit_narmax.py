@@ -1,0 +1,139 @@
+"""Stage fit_narmax: transparent polynomial controllers from the 4 Hz demonstrations.
+
+E1 (right-wall following): k-means regions of u1..u11, and per region ARMAX models of v and ω
+in û1 (min sector) and û2 (rightmost sector). E3 (obstacle avoidance): one ARMAX model of ω in
+u1..u11 with a fixed number of terms, v clamped as the study did. Stored as JSON: centres,
+terms (factors), coefficients and ERR — no pickle.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.graph import Stage
+
+log = logging.getLogger("pipeline")
+
+
+@dataclass(frozen=True)
+class WallParams:
+    demo: str = "e1_wall"
+    n_regions: int = 3
+    n_init: int = 10
+    criterion: str = "bic"  # terms per region model chosen by this criterion (one FROLS pass)
+
+
+@dataclass(frozen=True)
+class AvoidParams:
+    demo: str = "e3_avoid"
+    n_terms: int = 6  # the published model has 6 terms
+    v: float = 0.1  # m/s, clamped as in the study
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    e1: WallParams = field(default_factory=WallParams)
+    e3: AvoidParams = field(default_factory=AvoidParams)
+
+
+def load_demo(folder: Path, demo: str) -> pd.DataFrame:
+    """All runs of one demonstration: run, t, v, omega, x, y, theta and u1..u11."""
+    from pipeline.features.narmax_inputs import sector_frame
+    from pipeline.io.mcap_reader import read_scan_table
+
+    paths = sorted(folder.glob(f"{demo}_run*.parquet"))
+    if not paths:
+        raise FileNotFoundError(f"{folder}: no scan tables of demonstration {demo!r}")
+    tables = []
+    for k, path in enumerate(paths):
+        scalars, ranges = read_scan_table(path)
+        table = scalars[["t", "v", "omega", "x", "y", "theta"]].copy()
+        table.insert(0, "run", k)
+        tables.append(pd.concat([table, sector_frame(scalars, ranges)], axis=1))
+    return pd.concat(tables, ignore_index=True)
+
+
+def wall_controller(params: WallParams, seed: int):
+    from pipeline.models.narmax import NarmaxRegressor
+    from pipeline.models.regions import RegionController
+
+    from pipeline.features.narmax_inputs import WALL_INPUTS
+
+    est = {out: NarmaxRegressor(degree=1, criterion=params.criterion, input_names=WALL_INPUTS,
+                                output_name=out) for out in ("v", "omega")}
+    return RegionController(est, n_regions=params.n_regions, seed=seed, n_init=params.n_init)
+
+
+def fit_wall(table: pd.DataFrame, params: WallParams, seed: int):
+    from pipeline.features.narmax_inputs import SECTORS, WALL_INPUTS, wall_inputs
+
+    U = table[SECTORS].to_numpy()
+    X = pd.DataFrame(wall_inputs(U), columns=WALL_INPUTS)
+    return wall_controller(params, seed).fit(U, X, {"v": table["v"].to_numpy(),
+                                                     "omega": table["omega"].to_numpy()})
+
+
+def avoid_model(params: AvoidParams):
+    from pipeline.features.narmax_inputs import SECTORS
+    from pipeline.models.narmax import NarmaxRegressor
+
+    return NarmaxRegressor(degree=1, n_terms=params.n_terms, prune=True, input_names=SECTORS,
+                           output_name="omega")
+
+
+def describe_wall(controller, table: pd.DataFrame, params_demo: str) -> dict[str, Any]:
+    from pipeline.features.narmax_inputs import SECTORS
+    from pipeline.models.regions import centre_table, region_names
+
+    names = region_names(controller.n_regions)
+    labels = controller.region(table[SECTORS].to_numpy())
+    return {
+        "controller": controller.to_dict(),
+        "centres": centre_table(controller.centres_, SECTORS),
+        "equations": {names[r]: {out: m.equation(output_label="v" if out == "v" else "ω")
+                                 for out, m in models.items()}
+                      for r, models in enumerate(controller.models_)},
+        "term_tables": {names[r]: {out: m.term_table() for out, m in models.items()}
+                        for r, models in enumerate(controller.models_)},
+        "trajectory": {"x": table["x"].to_numpy(), "y": table["y"].to_numpy(),
+                       "region": labels},
+        "n_samples": len(table),
+        "demo": params_demo,
+    }
+
+
+def run(inputs: dict, params: Params) -> dict:
+    from pipeline.features.narmax_inputs import SECTORS
+
+    folder = Path(inputs["narmax_demo_scans"])
+    wall = load_demo(folder, params.e1.demo)
+    controller = fit_wall(wall, params.e1, params.seed)
+    e1 = describe_wall(controller, wall, params.e1.demo)
+    for region, eqs in e1["equations"].items():
+        log.info("fit_narmax: E1 region %s (%d samples): %s; %s", region,
+                 controller.counts_["ABCDEFGH".index(region)], eqs["v"], eqs["omega"])
+    avoid = load_demo(folder, params.e3.demo)
+    model = avoid_model(params.e3).fit(avoid[SECTORS], avoid["omega"], groups=avoid["run"])
+    log.info("fit_narmax: E3 (%d samples, %d runs): %s", len(avoid), avoid["run"].nunique(),
+             model.equation(output_label="ω"))
+    e3 = {"model": model.to_dict(), "equation": model.equation(output_label="ω"),
+          "term_table": model.term_table(), "v": params.e3.v, "n_samples": len(avoid),
+          "n_runs": int(avoid["run"].nunique()), "demo": params.e3.demo}
+    return {"narmax_models": {"e1": e1, "e3": e3}}
+
+
+STAGE = Stage(
+    name="fit_narmax",
+    run=run,
+    inputs=("narmax_demo_scans",),
+    outputs=("narmax_models",),
+    params_type=Params,
+    description="k-means regions + ARMAX (E1 wall following), ARMAX ω (E3 avoidance) by FROLS",
+)
