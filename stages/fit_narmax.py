@@ -27,6 +27,9 @@ class WallParams:
     n_regions: int = 3
     n_init: int = 10
     criterion: str = "bic"  # terms per region model chosen by this criterion (one FROLS pass)
+    # variant -> model inputs: the published reduced pair, and all eleven sectors
+    variants: dict[str, list[str]] = field(default_factory=lambda: {
+        "published_inputs": ["uhat1", "uhat2"]})
 
 
 @dataclass(frozen=True)
@@ -60,24 +63,27 @@ def load_demo(folder: Path, demo: str) -> pd.DataFrame:
     return pd.concat(tables, ignore_index=True)
 
 
-def wall_controller(params: WallParams, seed: int):
+def wall_controller(params: WallParams, inputs: list[str], seed: int):
     from pipeline.models.narmax import NarmaxRegressor
     from pipeline.models.regions import RegionController
 
-    from pipeline.features.narmax_inputs import WALL_INPUTS
-
-    est = {out: NarmaxRegressor(degree=1, criterion=params.criterion, input_names=WALL_INPUTS,
+    est = {out: NarmaxRegressor(degree=1, criterion=params.criterion, input_names=inputs,
                                 output_name=out) for out in ("v", "omega")}
     return RegionController(est, n_regions=params.n_regions, seed=seed, n_init=params.n_init)
 
 
-def fit_wall(table: pd.DataFrame, params: WallParams, seed: int):
-    from pipeline.features.narmax_inputs import SECTORS, WALL_INPUTS, wall_inputs
+def wall_frame(table: pd.DataFrame, inputs: list[str]) -> tuple[np.ndarray, pd.DataFrame]:
+    """(U, X): the sectors to cluster, and the models' inputs by name."""
+    from pipeline.features.narmax_inputs import SECTORS, input_matrix
 
     U = table[SECTORS].to_numpy()
-    X = pd.DataFrame(wall_inputs(U), columns=WALL_INPUTS)
-    return wall_controller(params, seed).fit(U, X, {"v": table["v"].to_numpy(),
-                                                     "omega": table["omega"].to_numpy()})
+    return U, pd.DataFrame(input_matrix(U, inputs), columns=inputs, index=table.index)
+
+
+def fit_wall(table: pd.DataFrame, params: WallParams, inputs: list[str], seed: int):
+    U, X = wall_frame(table, inputs)
+    return wall_controller(params, inputs, seed).fit(U, X, {"v": table["v"].to_numpy(),
+                                                            "omega": table["omega"].to_numpy()})
 
 
 def avoid_model(params: AvoidParams):
@@ -114,11 +120,14 @@ def run(inputs: dict, params: Params) -> dict:
 
     folder = Path(inputs["narmax_demo_scans"])
     wall = load_demo(folder, params.e1.demo)
-    controller = fit_wall(wall, params.e1, params.seed)
-    e1 = describe_wall(controller, wall, params.e1.demo)
-    for region, eqs in e1["equations"].items():
-        log.info("fit_narmax: E1 region %s (%d samples): %s; %s", region,
-                 controller.counts_["ABCDEFGH".index(region)], eqs["v"], eqs["omega"])
+    e1 = {}
+    for variant, names in params.e1.variants.items():
+        controller = fit_wall(wall, params.e1, list(names), params.seed)
+        e1[variant] = describe_wall(controller, wall, params.e1.demo)
+        e1[variant]["inputs"] = list(names)
+        for region, eqs in e1[variant]["equations"].items():
+            log.info("fit_narmax: E1 %s region %s (%d samples): %s; %s", variant, region,
+                     controller.counts_["ABCDEFGH".index(region)], eqs["v"], eqs["omega"])
     avoid = load_demo(folder, params.e3.demo)
     model = avoid_model(params.e3).fit(avoid[SECTORS], avoid["omega"], groups=avoid["run"])
     log.info("fit_narmax: E3 (%d samples, %d runs): %s", len(avoid), avoid["run"].nunique(),
@@ -126,7 +135,7 @@ def run(inputs: dict, params: Params) -> dict:
     e3 = {"model": model.to_dict(), "equation": model.equation(output_label="ω"),
           "term_table": model.term_table(), "v": params.e3.v, "n_samples": len(avoid),
           "n_runs": int(avoid["run"].nunique()), "demo": params.e3.demo}
-    return {"narmax_models": {"e1": e1, "e3": e3}}
+    return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e3": e3}}
 
 
 STAGE = Stage(

@@ -60,11 +60,13 @@ class Params:
 
 def wall_policy(controller: Any):
     """U (N, 11) -> (v, ω): the region of the nearest centre picks the models."""
-    from pipeline.features.narmax_inputs import wall_inputs
+    from pipeline.features.narmax_inputs import input_matrix
+
+    names = controller.models_[0]["v"].feature_names_in_
 
     def policy(U: np.ndarray) -> np.ndarray:
         labels = controller.region(U)
-        X = wall_inputs(U)
+        X = input_matrix(U, names)
         out = np.zeros((len(U), 2))
         for r in np.unique(labels):
             rows = labels == r
@@ -128,6 +130,13 @@ def _collided(run_log) -> np.ndarray:
     return run_log.contact_events > 0
 
 
+def _contact_before(contact: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Per robot: any contact in the steps before ``steps[i]`` (the task was done then; what
+    the robot does afterwards is not part of the test)."""
+    t = np.arange(contact.shape[0])[:, None]
+    return (contact & (t <= steps[None, :])).any(axis=0)
+
+
 def _summary(success: np.ndarray, extra: dict | None = None) -> dict[str, Any]:
     from pipeline.evaluation.closed_loop import wilson_interval
 
@@ -162,9 +171,12 @@ def boxes_test(test: BoxesTest, controllers: dict, dt: float, seed: int) -> dict
     out = {}
     for name, make in controllers.items():
         _, run_log = _drive(test.scenario, make, None, test.n_starts, test.n_steps, dt, seed)
-        reached = (run_log.poses[:, :, 0] > test.finish_x).any(axis=0)
-        out[name] = _summary(reached & ~_collided(run_log),
-                             {"reached": reached, "collisions": run_log.contact_events})
+        past = run_log.poses[:, :, 0] > test.finish_x
+        reached = past.any(axis=0)
+        clean = ~_contact_before(run_log.contact, np.where(reached, past.argmax(axis=0),
+                                                            test.n_steps))
+        out[name] = _summary(reached & clean, {"reached": reached,
+                                               "collisions": run_log.contact_events})
     return out
 
 
@@ -176,10 +188,14 @@ def corner_test(test: CornerTest, controllers: dict, dt: float, seed: int) -> di
         for name, make in controllers.items():
             _, run_log = _drive(test.scenario, make, starts, test.n_starts, test.n_steps, dt,
                                 seed)
-            away = np.hypot(*(run_log.final_poses[:, :2] - corner).T)
+            distance = np.hypot(run_log.poses[:, :, 0] - corner[0],
+                                run_log.poses[:, :, 1] - corner[1])
+            out_of_corner = distance >= test.escape_m
+            escaped = out_of_corner.any(axis=0)
+            clean = ~_contact_before(run_log.contact, np.where(
+                escaped, out_of_corner.argmax(axis=0), test.n_steps))
             out.setdefault(side, {})[name] = _summary(
-                (away >= test.escape_m) & ~_collided(run_log),
-                {"final_distance_m": away, "collisions": run_log.contact_events})
+                escaped & clean, {"escaped": escaped, "collisions": run_log.contact_events})
     return out
 
 
@@ -191,13 +207,15 @@ def run(inputs: dict, params: Params) -> dict:
 
     models = inputs["narmax_models"]
     demos = read_json(Path(inputs["narmax_demo_logs"]) / "demos.json")["demos"]
-    settings = {key: demos[models[key]["demo"]]["settings"] for key in ("e1", "e3")}
-    wall = RegionController.from_dict(models["e1"]["controller"], NarmaxRegressor)
+    settings = {"e1": demos[models["e1_demo"]]["settings"],
+                "e3": demos[models["e3"]["demo"]]["settings"]}
     avoid = NarmaxRegressor.from_dict(models["e3"]["model"])
-    e1 = wall_test(params.e1, {
-        "narmax_regions": _sector_controller(wall_policy(wall)),
-        "demonstrator": _demonstrator("laser_right_wall", settings.get("e1", {}))},
-        params.dt, params.seed)
+    wall_controllers = {
+        f"narmax_{variant}": _sector_controller(wall_policy(
+            RegionController.from_dict(fitted["controller"], NarmaxRegressor)))
+        for variant, fitted in models["e1"].items()}
+    wall_controllers["demonstrator"] = _demonstrator("laser_right_wall", settings["e1"])
+    e1 = wall_test(params.e1, wall_controllers, params.dt, params.seed)
     e3_controllers = {
         "narmax": _sector_controller(avoid_policy(avoid, models["e3"]["v"])),
         "demonstrator": _demonstrator("freer_side", settings.get("e3", {}))}

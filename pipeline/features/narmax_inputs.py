@@ -34,3 +34,19 @@ def wall_inputs(U: np.ndarray) -> np.ndarray:
     """(n, 2): û1 = min over the sectors, û2 = the rightmost sector."""
     U = np.asarray(U, dtype=np.float64)
     return np.column_stack([U.min(axis=1), U[:, 0]])
+
+
+def input_matrix(U: np.ndarray, names: list[str]) -> np.ndarray:
+    """(n, len(names)) columns by name from the sectors: u1..u11, uhat1, uhat2."""
+    U = np.asarray(U, dtype=np.float64)
+    columns = {"uhat1": lambda: U.min(axis=1), "uhat2": lambda: U[:, 0]}
+    out = np.empty((len(U), len(names)))
+    for k, name in enumerate(names):
+        if name in SECTORS[:U.shape[1]]:
+            out[:, k] = U[:, SECTORS.index(name)]
+        elif name in columns:
+            out[:, k] = columns[name]()
+        else:
+            raise ValueError(f"unknown controller input {name!r}: expected u1..u{U.shape[1]}, "
+                             "uhat1 or uhat2")
+    return out
