@@ -115,7 +115,7 @@ def describe_wall(controller, table: pd.DataFrame, params_demo: str) -> dict[str
     }
 
 
-def run(inputs: dict, params: Params) -> dict:
+def _run(inputs: dict, params: Params) -> dict:
     from pipeline.features.narmax_inputs import SECTORS
 
     folder = Path(inputs["narmax_demo_scans"])
@@ -135,7 +135,18 @@ def run(inputs: dict, params: Params) -> dict:
     e3 = {"model": model.to_dict(), "equation": model.equation(output_label="ω"),
           "term_table": model.term_table(), "v": params.e3.v, "n_samples": len(avoid),
           "n_runs": int(avoid["run"].nunique()), "demo": params.e3.demo}
-    return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e3": e3}}
+    from pipeline.params import as_plain
+
+    return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e3": e3,
+                              "fit_params": as_plain(params)}}
+
+
+def run(inputs: dict, params: Params) -> dict:
+    from threadpoolctl import threadpool_limits
+
+    # Small matrices, 2 shared cores: BLAS/OpenMP threads only spin (k-means 5x slower).
+    with threadpool_limits(1):
+        return _run(inputs, params)
 
 
 STAGE = Stage(

@@ -199,7 +199,7 @@ def corner_test(test: CornerTest, controllers: dict, dt: float, seed: int) -> di
     return out
 
 
-def run(inputs: dict, params: Params) -> dict:
+def _run(inputs: dict, params: Params) -> dict:
     from pipeline.models.narmax import NarmaxRegressor
     from pipeline.models.regions import RegionController
 
@@ -227,6 +227,14 @@ def run(inputs: dict, params: Params) -> dict:
         log.info("narmax_closed_loop: %s: %s", label, ", ".join(
             f"{name} {r['n_success']}/{r['n_runs']}" for name, r in result.items()))
     return {"narmax_closed_loop": {"e1": e1, "e3_boxes": e3_boxes, "e3_corners": e3_corners}}
+
+
+def run(inputs: dict, params: Params) -> dict:
+    from threadpoolctl import threadpool_limits
+
+    # Small matrices, 2 shared cores: BLAS/OpenMP threads only spin (k-means 5x slower).
+    with threadpool_limits(1):
+        return _run(inputs, params)
 
 
 STAGE = Stage(
