@@ -142,6 +142,7 @@ def _run(inputs: dict, params: Params) -> dict:
 
 
 def run(inputs: dict, params: Params) -> dict:
+    import sklearn.cluster  # noqa: F401  (loads its OpenMP runtime, so the limit covers it)
     from threadpoolctl import threadpool_limits
 
     # Small matrices, 2 shared cores: BLAS/OpenMP threads only spin (k-means 5x slower).

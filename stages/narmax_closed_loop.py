@@ -232,7 +232,7 @@ def _run(inputs: dict, params: Params) -> dict:
 def run(inputs: dict, params: Params) -> dict:
     from threadpoolctl import threadpool_limits
 
-    # Small matrices, 2 shared cores: BLAS/OpenMP threads only spin (k-means 5x slower).
+    # Small matrices, 2 shared cores: BLAS threads only spin.
     with threadpool_limits(1):
         return _run(inputs, params)
 
