@@ -137,8 +137,40 @@ def _run(inputs: dict, params: Params) -> dict:
           "n_runs": int(avoid["run"].nunique()), "demo": params.e3.demo}
     from pipeline.params import as_plain
 
+    impostors = impostor_demo(seed=params.seed)
+    log.info("fit_narmax: 21-term polynomial: greedy FROLS missed %s; with prune missed %s",
+             impostors["greedy"]["missed"], impostors["pruned"]["missed"])
     return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e3": e3,
-                              "fit_params": as_plain(params)}}
+                              "impostor_demo": impostors, "fit_params": as_plain(params)}}
+
+
+def impostor_demo(n: int = 2000, seed: int = 0) -> dict[str, Any]:
+    """Greedy FROLS vs FROLS + backward elimination on noise-free data from the published
+    21-term colour-turning polynomial (12 inputs, 91 degree-2 candidates)."""
+    from pipeline.models.narmax import NarmaxRegressor
+    from pipeline.models.narmax.published import (
+        COLOUR_NAMES,
+        COLOUR_TURNING,
+        colour_turning_data,
+    )
+
+    true = {" ".join(sorted(f)) for f, _ in COLOUR_TURNING}
+    X, y = colour_turning_data(n=n, seed=seed)
+    out: dict[str, Any] = {"n_samples": n, "n_true_terms": len(COLOUR_TURNING)}
+    for label, prune in (("greedy", False), ("pruned", True)):
+        model = NarmaxRegressor(degree=2, n_terms=21, prune=prune, input_names=COLOUR_NAMES,
+                                output_name="omega").fit(X, y)
+        got = {" ".join(sorted(f[0] for f in model.factors(t) for _ in range(f[2])))
+               for t in model.terms_}
+        out[label] = {"missed": sorted(true - got), "impostors": sorted(got - true),
+                      "max_coef_error": None if got != true else float(max(
+                          abs(c - dict((" ".join(sorted(f)), v) for f, v in COLOUR_TURNING)[
+                              " ".join(sorted(x[0] for x in model.factors(t)
+                                              for _ in range(x[2])))])
+                          for t, c in zip(model.terms_, model.coef_, strict=True))),
+                      "dropped_dependent": model.dropped_dependent_,
+                      "n_candidates": model.n_candidates_}
+    return out
 
 
 def run(inputs: dict, params: Params) -> dict:
