@@ -315,6 +315,12 @@ def run(inputs: dict, params: Params) -> dict:
         "Open loop: models replayed on recorded logs": _open_loop(inputs["open_loop"]),
         "Simulated demonstrations": _demos(inputs["demo_logs"]),
     }
+    from pipeline.viz.narmax_report import narmax_section
+
+    narmax_html, narmax_files, metrics["narmax"] = narmax_section(
+        inputs["narmax_models"], inputs["narmax_validation"], inputs["narmax_closed_loop"])
+    files.update(narmax_files)
+    sections["NARMAX controllers from demonstrations (k-means regions, FROLS, ERR)"] = narmax_html
     return {"report_html": page(params.title, sections, intro), "report_figures": files,
             "metrics": metrics}
 
@@ -324,7 +330,8 @@ STAGE = Stage(
     run=run,
     inputs=("uci_validation", "bayesnet_models", "knn_models", "uci_ingest_report",
             "uci_coarse_check", "danger_validation", "danger_summary", "closed_loop",
-            "open_loop", "demo_logs"),
+            "open_loop", "demo_logs", "narmax_models", "narmax_validation",
+            "narmax_closed_loop"),
     outputs=("report_html", "report_figures", "metrics"),
     params_type=Params,
     description="HTML report with figures, and metrics.json",
