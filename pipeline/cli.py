@@ -190,6 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--odom-topic")
     p.add_argument("--pair-tolerance", type=float, default=0.25, help="seconds")
     p.set_defaults(func=_cmd_ingest)
+
+    from pipeline.narmax_cli import add_narmax_parser
+
+    add_narmax_parser(sub)
     return parser
 
 
