@@ -146,10 +146,8 @@ def _summary(success: np.ndarray, extra: dict | None = None) -> dict[str, Any]:
 
 
 def wall_test(test: WallTest, controllers: dict, dt: float, seed: int) -> dict:
-    from pipeline.sim import load_scenario
+    from pipeline.sim import BatchSim, hokuyo_240, load_scenario
     from pipeline.sim.world import winding_laps
-
-    from pipeline.sim import BatchSim, hokuyo_240
 
     # The scenario's along-wall starts keep the wall on the left: turned round, on the right.
     probe = BatchSim(test.scenario, test.n_starts, hokuyo_240(), rng=np.random.default_rng(seed),
@@ -200,10 +198,9 @@ def corner_test(test: CornerTest, controllers: dict, dt: float, seed: int) -> di
 
 
 def _run(inputs: dict, params: Params) -> dict:
+    from pipeline.io.artifacts import read_json
     from pipeline.models.narmax import NarmaxRegressor
     from pipeline.models.regions import RegionController
-
-    from pipeline.io.artifacts import read_json
 
     models = inputs["narmax_models"]
     demos = read_json(Path(inputs["narmax_demo_logs"]) / "demos.json")["demos"]
