@@ -37,6 +37,10 @@ class AvoidParams:
     demo: str = "e3_avoid"
     n_terms: int = 6  # the published model has 6 terms
     v: float = 0.1  # m/s, clamped as in the study
+    # Beyond the study: v learned too (the demonstrator slows near obstacles), by this criterion
+    v_degree: int = 2
+    v_criterion: str = "bic"
+    v_max: float = 0.2  # the learned v is clipped to [0, v_max]
 
 
 @dataclass(frozen=True)
@@ -132,7 +136,16 @@ def _run(inputs: dict, params: Params) -> dict:
     model = avoid_model(params.e3).fit(avoid[SECTORS], avoid["omega"], groups=avoid["run"])
     log.info("fit_narmax: E3 (%d samples, %d runs): %s", len(avoid), avoid["run"].nunique(),
              model.equation(output_label="ω"))
+    from pipeline.features.narmax_inputs import SECTORS as _S
+    from pipeline.models.narmax import NarmaxRegressor
+
+    v_model = NarmaxRegressor(degree=params.e3.v_degree, criterion=params.e3.v_criterion,
+                              input_names=_S, output_name="v").fit(
+        avoid[_S], avoid["v"], groups=avoid["run"])
+    log.info("fit_narmax: E3 learned v: %d terms", len(v_model.terms_))
     e3 = {"model": model.to_dict(), "equation": model.equation(output_label="ω"),
+          "v_model": v_model.to_dict(), "v_equation": v_model.equation(),
+          "v_max": params.e3.v_max,
           "term_table": model.term_table(), "v": params.e3.v, "n_samples": len(avoid),
           "n_runs": int(avoid["run"].nunique()), "demo": params.e3.demo}
     from pipeline.params import as_plain

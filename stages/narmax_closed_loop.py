@@ -78,9 +78,13 @@ def wall_policy(controller: Any):
     return policy
 
 
-def avoid_policy(model: Any, v: float):
+def avoid_policy(model: Any, v: float, v_model: Any = None, v_max: float = 0.2):
+    """ω from the fitted model; v clamped at ``v`` (the study) or from ``v_model``."""
+
     def policy(U: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.full(len(U), v), model.predict_array(U)])
+        speed = (np.full(len(U), v) if v_model is None
+                 else np.clip(v_model.predict_array(U), 0.0, v_max))
+        return np.column_stack([speed, model.predict_array(U)])
 
     return policy
 
@@ -213,8 +217,11 @@ def _run(inputs: dict, params: Params) -> dict:
         for variant, fitted in models["e1"].items()}
     wall_controllers["demonstrator"] = _demonstrator("laser_right_wall", settings["e1"])
     e1 = wall_test(params.e1, wall_controllers, params.dt, params.seed)
+    v_model = NarmaxRegressor.from_dict(models["e3"]["v_model"])
     e3_controllers = {
         "narmax": _sector_controller(avoid_policy(avoid, models["e3"]["v"])),
+        "narmax_learned_v": _sector_controller(avoid_policy(avoid, models["e3"]["v"], v_model,
+                                                            models["e3"]["v_max"])),
         "demonstrator": _demonstrator("freer_side", settings.get("e3", {}))}
     e3_boxes = boxes_test(params.e3_boxes, e3_controllers, params.dt, params.seed)
     e3_corners = corner_test(params.e3_corners, e3_controllers, params.dt, params.seed)

@@ -144,7 +144,12 @@ def narmax_section(models: dict[str, Any], validation: dict[str, Any],
         figure("figures/narmax_regions.png", "k-means regions"),
         "<h3>E3 obstacle avoidance (ERR table)</h3>",
         f"<p>published: {escape(published_e3)}<br>ours ({e3['n_runs']} runs, "
-        f"{e3['n_samples']} scans): {escape(e3['equation'])}</p>",
+        f"{e3['n_samples']} scans): {escape(e3['equation'])}<br>"
+        f"beyond the study, v learned as well: {len(e3['v_model']['terms'])} terms "
+        f"(degree {e3['v_model']['params']['degree']}, "
+        f"{escape(str(e3['v_model']['params']['criterion']))}), clipped to [0, {e3['v_max']}] "
+        "m/s (controller <code>narmax_learned_v</code>; <code>narmax</code> clamps v at "
+        f"{e3['v']} m/s as published)</p>",
         table(["term", "coefficient", "ERR (%)"],
               [[r["term"], r["coefficient"], 100 * r["err"]] for r in e3["term_table"]]),
         "<h3>Greedy FROLS and impostors (published 21-term colour polynomial, noise-free)</h3>",
