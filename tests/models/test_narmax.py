@@ -149,3 +149,21 @@ def test_bad_input_is_named():
         NarmaxRegressor(degree=2, input_lags=(0, 1, 2)).fit(np.ones((10, 3)), np.arange(10.0))
     with pytest.raises(RuntimeError, match="not fitted"):
         NarmaxRegressor().predict(np.ones((3, 1)))
+
+
+def test_fixing_a_state_flag_yields_the_sub_controller_inside():
+    rng = np.random.default_rng(7)
+    X = np.column_stack([rng.uniform(0, 1.5, 600), rng.uniform(-1, 1, 600),
+                         rng.integers(0, 2, 600)])
+    u, w, s = X.T
+    y = -0.033 + 1.016 * w + 0.144 * u + 0.394 * s - 1.051 * s * w - 0.145 * s * u
+    model = NarmaxRegressor(degree=2, n_terms=6, prune=True,
+                            input_names=["u4", "wr", "s"]).fit(X, y)
+    route = model.fix({"s": 0.0})
+    door = model.fix({"s": 1.0})
+    Z = X[:, :2]
+    np.testing.assert_allclose(route.predict(Z), -0.033 + 1.016 * w + 0.144 * u, atol=1e-8)
+    np.testing.assert_allclose(door.predict(Z), 0.361 - 0.035 * w - 0.001 * u, atol=1e-8)
+    assert "s" not in door.equation() and len(route.terms_) == 3
+    with pytest.raises(ValueError, match="cannot fix"):
+        model.fix({"nope": 1.0})

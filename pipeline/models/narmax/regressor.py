@@ -200,6 +200,40 @@ class NarmaxRegressor:
                                  self.regressors_, self.terms_, self.coef_,
                                  None if groups is None else np.asarray(groups))
 
+    def fix(self, values: dict[str, float]) -> NarmaxRegressor:
+        """The sub-model with some inputs held at fixed values (e.g. a state flag s = 0 or 1):
+        their factors fold into the coefficients and equal monomials merge. Fixing a state
+        variable of a bootstrapped polynomial yields the sub-controller it contains."""
+        self._check()
+        unknown = [k for k in values if k not in self.feature_names_in_]
+        if unknown:
+            raise ValueError(f"cannot fix {unknown}: the inputs are {self.feature_names_in_}")
+        keep = [r for r in self.regressors_ if r[0] not in values]
+        index = {r: j for j, r in enumerate(keep)}
+        merged: dict[tuple[int, ...], list[float]] = {}
+        for term, c, e in zip(self.terms_, self.coef_, self.err_, strict=True):
+            factor, rest = float(c), []
+            for j in term:
+                name, lag = self.regressors_[j]
+                if name in values:
+                    factor *= float(values[name])
+                else:
+                    rest.append(index[(name, lag)])
+            key = tuple(sorted(rest))
+            slot = merged.setdefault(key, [0.0, 0.0])
+            slot[0] += factor
+            slot[1] += float(e)
+        out = NarmaxRegressor(**self.get_params())
+        out.input_names = [n for n in self.feature_names_in_ if n not in values]
+        out.regressors_, out.feature_names_in_ = keep, list(out.input_names)
+        items = [(k, v) for k, v in merged.items() if v[0] != 0.0]
+        out.terms_ = [k for k, _ in items]
+        out.coef_ = np.array([v[0] for _, v in items])
+        out.err_ = np.array([v[1] for _, v in items])  # ERR of the parent's terms, summed
+        out.max_lag_ = lags.max_lag(keep)
+        out.dropped_dependent_, out.n_candidates_ = [], self.n_candidates_
+        return out
+
     # --- reading ------------------------------------------------------------------------------
 
     def factors(self, term: basis.Term) -> list[list[Any]]:
