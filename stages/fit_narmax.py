@@ -44,9 +44,19 @@ class AvoidParams:
 
 
 @dataclass(frozen=True)
+class RouteParams:
+    demo: str = "e2_route"
+    n_regions: int = 5  # published k = 5
+    n_init: int = 10
+    criterion: str = "bic"
+    v: float = 0.15  # m/s, clamped as in the study
+
+
+@dataclass(frozen=True)
 class Params:
     seed: int = 0
     e1: WallParams = field(default_factory=WallParams)
+    e2: RouteParams = field(default_factory=RouteParams)
     e3: AvoidParams = field(default_factory=AvoidParams)
 
 
@@ -88,6 +98,35 @@ def fit_wall(table: pd.DataFrame, params: WallParams, inputs: list[str], seed: i
     U, X = wall_frame(table, inputs)
     return wall_controller(params, inputs, seed).fit(U, X, {"v": table["v"].to_numpy(),
                                                             "omega": table["omega"].to_numpy()})
+
+
+def fit_route(table: pd.DataFrame, params: RouteParams, n_regions: int, seed: int):
+    """ω per k-means region from all eleven sectors (``n_regions`` = 1: one polynomial for
+    the whole route, the baseline the study says fails)."""
+    from pipeline.features.narmax_inputs import SECTORS
+    from pipeline.models.narmax import NarmaxRegressor
+    from pipeline.models.regions import RegionController
+
+    est = {"omega": NarmaxRegressor(degree=1, criterion=params.criterion, input_names=SECTORS,
+                                    output_name="omega")}
+    U = table[SECTORS].to_numpy()
+    return RegionController(est, n_regions=n_regions, seed=seed, n_init=params.n_init).fit(
+        U, table[SECTORS], {"omega": table["omega"].to_numpy()})
+
+
+def describe_route(controller, table: pd.DataFrame) -> dict[str, Any]:
+    from pipeline.features.narmax_inputs import SECTORS
+    from pipeline.models.regions import centre_table, region_names
+
+    names = region_names(controller.n_regions)
+    return {"controller": controller.to_dict(),
+            "centres": centre_table(controller.centres_, SECTORS),
+            "equations": {names[r]: m["omega"].equation(output_label="ω")
+                          for r, m in enumerate(controller.models_)},
+            "term_tables": {names[r]: m["omega"].term_table()
+                            for r, m in enumerate(controller.models_)},
+            "trajectory": {"x": table["x"].to_numpy(), "y": table["y"].to_numpy(),
+                           "region": controller.region(table[SECTORS].to_numpy())}}
 
 
 def avoid_model(params: AvoidParams):
@@ -132,6 +171,12 @@ def _run(inputs: dict, params: Params) -> dict:
         for region, eqs in e1[variant]["equations"].items():
             log.info("fit_narmax: E1 %s region %s (%d samples): %s; %s", variant, region,
                      controller.counts_["ABCDEFGH".index(region)], eqs["v"], eqs["omega"])
+    route = load_demo(folder, params.e2.demo)
+    e2 = {"demo": params.e2.demo, "v": params.e2.v, "n_samples": len(route)}
+    for label, k in (("regions", params.e2.n_regions), ("single", 1)):
+        e2[label] = describe_route(fit_route(route, params.e2, k, params.seed), route)
+        log.info("fit_narmax: E2 %s (k = %d): %s", label, k,
+                 "; ".join(f"{r}: {len(t)} terms" for r, t in e2[label]["term_tables"].items()))
     avoid = load_demo(folder, params.e3.demo)
     model = avoid_model(params.e3).fit(avoid[SECTORS], avoid["omega"], groups=avoid["run"])
     log.info("fit_narmax: E3 (%d samples, %d runs): %s", len(avoid), avoid["run"].nunique(),
@@ -153,7 +198,7 @@ def _run(inputs: dict, params: Params) -> dict:
     impostors = impostor_demo(seed=params.seed)
     log.info("fit_narmax: 21-term polynomial: greedy FROLS missed %s; with prune missed %s",
              impostors["greedy"]["missed"], impostors["pruned"]["missed"])
-    return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e3": e3,
+    return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e2": e2, "e3": e3,
                               "impostor_demo": impostors, "fit_params": as_plain(params)}}
 
 

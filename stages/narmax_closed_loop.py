@@ -32,6 +32,14 @@ class WallTest:
 
 
 @dataclass(frozen=True)
+class RouteTest:
+    n_starts: int = 10  # evenly spaced along the route, heading along it
+    n_steps: int = 800  # 200 s: one lap of the route takes about 75 s at 0.15 m/s
+    min_laps: int = 1
+    max_deviation: float = 0.6  # m from the route: farther counts as having lost it
+
+
+@dataclass(frozen=True)
 class BoxesTest:
     scenario: str = "two_boxes"
     n_starts: int = 20
@@ -54,6 +62,7 @@ class Params:
     seed: int = 0
     dt: float = 0.25
     e1: WallTest = field(default_factory=WallTest)
+    e2: RouteTest = field(default_factory=RouteTest)
     e3_boxes: BoxesTest = field(default_factory=BoxesTest)
     e3_corners: CornerTest = field(default_factory=CornerTest)
 
@@ -76,6 +85,51 @@ def wall_policy(controller: Any):
         return out
 
     return policy
+
+
+def route_policy(controller: Any, v: float):
+    """U (N, 11) -> (v, ω): ω from the region's model, v clamped."""
+
+    def policy(U: np.ndarray) -> np.ndarray:
+        labels = controller.region(U)
+        out = np.column_stack([np.full(len(U), v), np.zeros(len(U))])
+        for r in np.unique(labels):
+            rows = labels == r
+            out[rows, 1] = controller.models_[r]["omega"].predict_array(U[rows])
+        return out
+
+    return policy
+
+
+def route_test(test: RouteTest, demo: dict, controllers: dict, dt: float, seed: int) -> dict:
+    """Starts from any point of the route: success = at least ``min_laps`` laps round the
+    route, never farther than ``max_deviation`` from it, no collision."""
+    from pipeline.sim.controllers import RouteFollower
+
+    follower = RouteFollower(waypoints=tuple(tuple(p) for p in demo["route"]),
+                             **demo["settings"])
+    length = float(follower._segments()[2][-1])
+    s0 = np.arange(test.n_starts) * length / test.n_starts
+    xy = follower.point_at(s0)
+    ahead = follower.point_at(s0 + 0.05)
+    starts = np.column_stack([xy, np.arctan2(ahead[:, 1] - xy[:, 1], ahead[:, 0] - xy[:, 0])])
+    out = {}
+    for name, make in controllers.items():
+        _, run_log = _drive(demo["scenario"], make, starts, test.n_starts, test.n_steps, dt,
+                            seed)
+        T, N = run_log.poses.shape[:2]
+        flat = run_log.poses[:, :, :2].reshape(-1, 2)
+        nearest = follower.point_at(follower.progress(flat))
+        deviation = np.hypot(*(flat - nearest).T).reshape(T, N).max(axis=0)
+        # Laps as progress along the route, unwrapped step by step.
+        s = follower.progress(flat).reshape(T, N)
+        ds = np.diff(s, axis=0)
+        ds = (ds + length / 2) % length - length / 2
+        laps = ds.sum(axis=0) / length
+        ok = (laps >= test.min_laps) & (deviation <= test.max_deviation) & ~_collided(run_log)
+        out[name] = _summary(ok, {"laps": laps, "max_deviation_m": deviation,
+                                  "collisions": run_log.contact_events})
+    return out
 
 
 def avoid_policy(model: Any, v: float, v_model: Any = None, v_max: float = 0.2):
@@ -217,6 +271,12 @@ def _run(inputs: dict, params: Params) -> dict:
         for variant, fitted in models["e1"].items()}
     wall_controllers["demonstrator"] = _demonstrator("laser_right_wall", settings["e1"])
     e1 = wall_test(params.e1, wall_controllers, params.dt, params.seed)
+    e2_demo = demos[models["e2"]["demo"]]
+    route_controllers = {
+        f"narmax_{label}": _sector_controller(route_policy(
+            RegionController.from_dict(models["e2"][label]["controller"], NarmaxRegressor),
+            models["e2"]["v"])) for label in ("regions", "single")}
+    e2 = route_test(params.e2, e2_demo, route_controllers, params.dt, params.seed)
     v_model = NarmaxRegressor.from_dict(models["e3"]["v_model"])
     e3_controllers = {
         "narmax": _sector_controller(avoid_policy(avoid, models["e3"]["v"])),
@@ -225,12 +285,13 @@ def _run(inputs: dict, params: Params) -> dict:
         "demonstrator": _demonstrator("freer_side", settings.get("e3", {}))}
     e3_boxes = boxes_test(params.e3_boxes, e3_controllers, params.dt, params.seed)
     e3_corners = corner_test(params.e3_corners, e3_controllers, params.dt, params.seed)
-    for label, result in (("E1 wall", e1), ("E3 two boxes", e3_boxes),
+    for label, result in (("E1 wall", e1), ("E2 route", e2), ("E3 two boxes", e3_boxes),
                           ("E3 left corner", e3_corners["left"]),
                           ("E3 right corner", e3_corners["right"])):
         log.info("narmax_closed_loop: %s: %s", label, ", ".join(
             f"{name} {r['n_success']}/{r['n_runs']}" for name, r in result.items()))
-    return {"narmax_closed_loop": {"e1": e1, "e3_boxes": e3_boxes, "e3_corners": e3_corners}}
+    return {"narmax_closed_loop": {"e1": e1, "e2": e2, "e3_boxes": e3_boxes,
+                                   "e3_corners": e3_corners}}
 
 
 def run(inputs: dict, params: Params) -> dict:

@@ -4,7 +4,8 @@ the same ingest path as a real log.
 
 E1: right-wall following (one long run) in a room with concave and convex corners.
 E3: obstacle avoidance towards the freer side, 16 runs from S to F (each cut at the finish
-line ``finish_x``).
+line ``finish_x``). E2: a route (closed polyline) driven by a demonstrator that knows where it
+is (pure pursuit on the true pose) — the learner sees only the laser.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pipeline.io.artifacts import to_json
 from pipeline.params import ParamsError
 
 log = logging.getLogger("pipeline")
-CONTROLLERS = ("laser_right_wall", "freer_side")
+CONTROLLERS = ("laser_right_wall", "freer_side", "route")
 
 
 @dataclass(frozen=True)
@@ -35,12 +36,19 @@ class Demo:
     start_poses: tuple[tuple[float, ...], ...] = ()  # (x, y, θ°) per run; () = the scenario's
     finish_x: float = 0.0  # > 0: a run ends when the robot's x passes it
     settings: dict[str, float] = field(default_factory=dict)  # the demonstrator's parameters
+    route: tuple[tuple[float, ...], ...] = ()  # "route": the closed route's waypoints (x, y)
+    # "route" only: the robot executes the demonstrator's ω plus slowly varying noise (AR(1),
+    # this stationary std in rad/s) while the log keeps the demonstrator's own command — the
+    # corrections it makes show the learner how to get back onto the route.
+    drift_omega: float = 0.0
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
             raise ParamsError(f"controller {self.controller!r} is not one of {CONTROLLERS}")
         if self.start_poses and len(self.start_poses) != self.runs:
             raise ParamsError(f"{len(self.start_poses)} start_poses for {self.runs} runs")
+        if (self.controller == "route") != bool(self.route):
+            raise ParamsError("route waypoints go with controller = 'route' (and only there)")
         if self.runs < 1 or self.n_steps < 2:
             raise ParamsError(f"need runs >= 1 and n_steps >= 2, got {self.runs}, "
                               f"{self.n_steps}")
@@ -66,6 +74,33 @@ def demonstrator(kind: str, scan: Any, radius: float, settings: dict[str, float]
                             **{**base, **settings})
 
 
+def route_follower(demo: Demo) -> Any:
+    from pipeline.sim.controllers import RouteFollower
+
+    return RouteFollower(waypoints=tuple(tuple(p) for p in demo.route), **demo.settings)
+
+
+def _drive_route(sim: Any, follower: Any, n_steps: int, drift: float,
+                 rng: np.random.Generator) -> Any:
+    """The route demonstrator reads true poses, so the loop is stepped here (same order as
+    ``BatchSim.run``: sense, command, step); the executed ω carries AR(1) drift."""
+    from types import SimpleNamespace
+
+    T, N = n_steps, sim.n_robots
+    poses, commands = np.empty((T, N, 3)), np.empty((T, N, 2))
+    readings, contact = np.empty((T, N, sim.sensor.n_beams)), np.zeros((T, N), dtype=bool)
+    rho = 0.95  # drift correlation per step (a ~5 s memory at 4 Hz)
+    noise = np.zeros(N)
+    for k in range(T):
+        readings[k] = sim.sense()[:, :sim.sensor.n_beams]
+        commands[k] = follower.commands(sim.poses)
+        poses[k], contact[k] = sim.poses, sim.contact
+        noise = rho * noise + drift * np.sqrt(1 - rho * rho) * rng.standard_normal(N)
+        sim.step(commands[k] + np.column_stack([np.zeros(N), noise]))
+    return SimpleNamespace(t=np.arange(T) * sim.dt, poses=poses, commands=commands,
+                           readings=readings, contact=contact)
+
+
 def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[str, Any]:
     """Run the demonstrator ``demo.runs`` times (one batch) and write one MCAP per run."""
     from pipeline.sim import BatchSim, hokuyo_240
@@ -77,8 +112,13 @@ def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[
         starts = np.array([[x, y, math.radians(th)] for x, y, th in demo.start_poses])
     sim = BatchSim(demo.scenario, demo.runs, sensor, rng=np.random.default_rng(seed), dt=dt,
                    start_poses=starts)
-    controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius, demo.settings)
-    run_log = sim.run(controller, demo.n_steps, record_readings=True)
+    if demo.controller == "route":
+        run_log = _drive_route(sim, route_follower(demo), demo.n_steps, demo.drift_omega,
+                               np.random.default_rng([seed, 1]))
+    else:
+        controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
+                                  demo.settings)
+        run_log = sim.run(controller, demo.n_steps, record_readings=True)
     runs = {}
     for i in range(demo.runs):
         end = demo.n_steps
@@ -102,7 +142,7 @@ def run(inputs: dict, params: Params) -> dict:
     for k, (name, demo) in enumerate(params.demos.items()):
         runs = simulate(name, demo, params.seed + k, params.dt, folder)
         report["demos"][name] = {"scenario": demo.scenario, "controller": demo.controller,
-                                 "settings": demo.settings, "runs": runs}
+                                 "settings": demo.settings, "route": demo.route, "runs": runs}
         for stem in runs:
             files[f"{stem}.mcap"] = folder / f"{stem}.mcap"
         log.info("narmax_demos: %s: %d runs in %s, %d steps, %d collisions", name, demo.runs,

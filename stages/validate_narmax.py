@@ -53,6 +53,25 @@ def _wall_folds(table: pd.DataFrame, fitted: dict, params, fit_params) -> dict:
     return out
 
 
+def _route_folds(table: pd.DataFrame, params, fit_params) -> dict:
+    from pipeline.evaluation.regression_metrics import pooled, regression_metrics
+    from pipeline.evaluation.splits import blocked_kfold
+    from pipeline.features.narmax_inputs import SECTORS
+    from stages.fit_narmax import fit_route
+
+    out = {}
+    for label, k in (("regions", fit_params.e2.n_regions), ("single", 1)):
+        folds = []
+        for train, test in blocked_kfold(len(table), params.e1_folds, params.gap):
+            controller = fit_route(table.iloc[train], fit_params.e2, k, fit_params.seed)
+            part = table.iloc[test]
+            pred = controller.predict(part[SECTORS].to_numpy(), part[SECTORS])[:, 0]
+            folds.append(regression_metrics(part["omega"].to_numpy(), pred))
+        out[label] = {"omega": {"one_step": pooled(folds), "free_run": "= one_step",
+                                "folds": folds}}
+    return out
+
+
 def _avoid_folds(table: pd.DataFrame, params, fit_params) -> dict:
     from pipeline.evaluation.regression_metrics import pooled, regression_metrics
     from pipeline.features.narmax_inputs import SECTORS
@@ -129,7 +148,9 @@ def _run(inputs: dict, params: Params) -> dict:
     fit_params = build(FitParams, models["fit_params"], "narmax_models fit_params")
     wall = load_demo(folder, models["e1_demo"])
     avoid = load_demo(folder, models["e3"]["demo"])
+    route = load_demo(folder, models["e2"]["demo"])
     result = {"e1": _wall_folds(wall, models["e1"], params, fit_params),
+              "e2": _route_folds(route, params, fit_params),
               "e3": _avoid_folds(avoid, params, fit_params),
               "real": _real_log(Path(inputs["scan_tables"]), params)}
     for variant, res in result["e1"].items():

@@ -385,3 +385,53 @@ class SectorPolicyController:
             raise ValueError(f"policy returned shape {commands.shape}, expected "
                              f"({len(readings)}, 2)")
         return commands
+
+
+@dataclass(frozen=True)
+class RouteFollower:
+    """A demonstrator that knows the route: pure pursuit along a closed polyline of
+    ``waypoints`` (x, y) from the robot's true pose. The target is ``lookahead`` metres along
+    the route ahead of the nearest route point; ω = gain × heading error (clipped to
+    ±omega_max), v constant. Unlike the other demonstrators it reads poses, not readings, so
+    it drives via :meth:`commands` (N, 3) poses -> (N, 2)."""
+
+    waypoints: tuple[tuple[float, float], ...]
+    v: float = 0.15
+    lookahead: float = 0.6
+    gain: float = 2.0
+    omega_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) < 3:
+            raise ValueError(f"a closed route needs >= 3 waypoints, got {len(self.waypoints)}")
+
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        pts = np.asarray(self.waypoints, dtype=np.float64)
+        a, b = pts, np.roll(pts, -1, axis=0)
+        lengths = np.hypot(*(b - a).T)
+        return a, b - a, np.concatenate([[0.0], np.cumsum(lengths)])
+
+    def point_at(self, s: np.ndarray) -> np.ndarray:
+        """Route points at arc lengths s (wrapped round the loop)."""
+        a, d, cum = self._segments()
+        s = np.mod(s, cum[-1])
+        k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(a) - 1)
+        frac = (s - cum[k]) / np.maximum(cum[k + 1] - cum[k], 1e-12)
+        return a[k] + d[k] * frac[:, None]
+
+    def progress(self, xy: np.ndarray) -> np.ndarray:
+        """Arc length of the nearest route point for each position (N, 2)."""
+        a, d, cum = self._segments()
+        rel = xy[:, None, :] - a[None]
+        t = np.clip((rel * d[None]).sum(-1) / np.maximum((d * d).sum(-1), 1e-12), 0, 1)
+        dist = np.hypot(*(rel - t[..., None] * d[None]).transpose(2, 0, 1))
+        k = np.argmin(dist, axis=1)
+        return cum[k] + t[np.arange(len(xy)), k] * np.hypot(*d[k].T)
+
+    def commands(self, poses: Any) -> np.ndarray:
+        poses = np.asarray(poses, dtype=np.float64)
+        target = self.point_at(self.progress(poses[:, :2]) + self.lookahead)
+        bearing = np.arctan2(target[:, 1] - poses[:, 1], target[:, 0] - poses[:, 0])
+        error = (bearing - poses[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        omega = np.clip(self.gain * error, -self.omega_max, self.omega_max)
+        return np.column_stack([np.full(len(poses), self.v), omega])

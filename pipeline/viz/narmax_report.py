@@ -26,15 +26,14 @@ def _png(fig) -> bytes:
     return buffer.getvalue()
 
 
-def region_figure(e1: dict[str, Any]) -> bytes:
+def region_figure(variant: dict[str, Any], title: str = "") -> bytes:
     """Centre profiles (one line per region, u1 right … u11 left) and the demonstration's
-    trajectory coloured by region (the robot's "internal map"), per E1 variant."""
+    trajectory coloured by region (the robot's "internal map")."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    variant = next(iter(e1.values()))
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
     colours = plt.cm.tab10(np.arange(len(variant["centres"])))
     for row, colour in zip(variant["centres"], colours, strict=True):
@@ -49,8 +48,8 @@ def region_figure(e1: dict[str, Any]) -> bytes:
         mask = regions == r
         right.scatter(np.asarray(traj["x"])[mask], np.asarray(traj["y"])[mask], s=4,
                       color=colour, label=f"region {'ABCDEFGH'[r]}")
-    right.set(xlabel="x (m)", ylabel="y (m)", title="demonstration coloured by region",
-              aspect="equal")
+    right.set(xlabel="x (m)", ylabel="y (m)", aspect="equal",
+              title=f"{title} demonstration coloured by region")
     right.legend(markerscale=3)
     return _png(fig)
 
@@ -75,6 +74,22 @@ def _equation_rows(e1: dict[str, Any]) -> list[list[str]]:
     return rows
 
 
+def route_table(e2: dict[str, Any]) -> list[list[Any]]:
+    """Published layout: one row per term, ERR (%) and coefficient per region (– = not
+    selected)."""
+    terms = ["1", *SECTORS]
+    tables = e2["regions"]["term_tables"]
+    rows = []
+    for term in terms:
+        row: list[Any] = [term]
+        for region in tables:
+            hit = [r for r in tables[region] if r["term"] == (term if term == "1"
+                                                                else f"{term}(n)")]
+            row += ([100 * hit[0]["err"], hit[0]["coefficient"]] if hit else [None, None])
+        rows.append(row)
+    return rows
+
+
 def _count(result: dict[str, Any]) -> str:
     lo, hi = result["success_ci"]
     return f"{result['n_success']}/{result['n_runs']} ({100 * lo:.0f}–{100 * hi:.0f} %)"
@@ -87,6 +102,9 @@ def _closed_rows(closed: dict[str, Any]) -> list[list[str]]:
     for name, r in closed["e1"].items():
         rows.append(["E1 right-wall following (≥ 1 lap, no collision)", name, _count(r),
                      "followed the wall (no count)"])
+    for name, r in closed.get("e2", {}).items():
+        rows.append(["E2 route from 10 points (≥ 1 lap, on route, no collision)", name,
+                     _count(r), "regions: followed from any start; single polynomial failed"])
     tests = [("E3 two boxes side by side", closed["e3_boxes"], "e3_boxes"),
              ("E3 left corner", closed["e3_corners"]["left"], "e3_left_corner"),
              ("E3 right corner", closed["e3_corners"]["right"], "e3_right_corner")]
@@ -98,7 +116,7 @@ def _closed_rows(closed: dict[str, Any]) -> list[list[str]]:
 
 
 def _closed_counts(closed: dict[str, Any]) -> dict[str, dict[str, int]]:
-    tests = {"e1": closed["e1"], "e3_boxes": closed["e3_boxes"],
+    tests = {"e1": closed["e1"], "e2": closed.get("e2", {}), "e3_boxes": closed["e3_boxes"],
              "e3_left_corner": closed["e3_corners"]["left"],
              "e3_right_corner": closed["e3_corners"]["right"]}
     return {f"{test}/{name}": {"n_success": r["n_success"], "n_runs": r["n_runs"]}
@@ -112,6 +130,10 @@ def _fold_rows(validation: dict[str, Any]) -> list[list[Any]]:
             m = res[out]["one_step"]
             rows.append([f"E1 {variant}", out, "blocked time folds", m["nrmse"], m["r2"],
                          m["rmse"], "= one step"])
+    for label, res in validation.get("e2", {}).items():
+        m = res["omega"]["one_step"]
+        rows.append([f"E2 route, {label}", "omega", "blocked time folds", m["nrmse"], m["r2"],
+                     m["rmse"], "= one step"])
     m = validation["e3"]["omega"]["one_step"]
     rows.append(["E3", "omega", "folds by run", m["nrmse"], m["r2"], m["rmse"], "= one step"])
     real = validation.get("real")
@@ -128,7 +150,9 @@ def narmax_section(models: dict[str, Any], validation: dict[str, Any],
     """(HTML fragment, figures, headline metrics) of the NARMAX experiments."""
     from pipeline.models.narmax.published import E3_AVOID
 
-    figures = {"narmax_regions.png": region_figure(models["e1"])}
+    figures = {"narmax_regions.png": region_figure(next(iter(models["e1"].values())), "E1")}
+    if "e2" in models:
+        figures["narmax_route_regions.png"] = region_figure(models["e2"]["regions"], "E2")
     e3 = models["e3"]
     published_e3 = "ω = " + " ".join(
         f"{'−' if c < 0 else '+'}{abs(c):.3f}{'' if t == '1' else '·' + t}"
@@ -142,6 +166,14 @@ def narmax_section(models: dict[str, Any], validation: dict[str, Any],
         table(["region", "published", *[f"ours: {v}" for v in models["e1"]]],
               _equation_rows(models["e1"]), left=2 + len(models["e1"])),
         figure("figures/narmax_regions.png", "k-means regions"),
+        *([] if "e2" not in models else [
+            "<h3>E2 route learning: ω per region (ERR %, coefficient), v clamped at "
+            f"{models['e2']['v']} m/s</h3>",
+            table(["term", *[f"{r} {c}" for r in models["e2"]["regions"]["term_tables"]
+                             for c in ("ERR %", "coef")]], route_table(models["e2"])),
+            f"<p>single polynomial for the whole route: "
+            f"{escape(models['e2']['single']['equations']['A'])}</p>",
+            figure("figures/narmax_route_regions.png", "E2 regions")]),
         "<h3>E3 obstacle avoidance (ERR table)</h3>",
         f"<p>published: {escape(published_e3)}<br>ours ({e3['n_runs']} runs, "
         f"{e3['n_samples']} scans): {escape(e3['equation'])}<br>"

@@ -26,6 +26,11 @@ def chain(tmp_path_factory):
                                      n_steps=400, start_poses=((3.0, 0.6, 0.0),),
                                      settings={"target": 0.7, "stop_distance": 0.45,
                                                "slow_distance": 1.0}),
+        "e2_route": narmax_demos.Demo(
+            scenario="uci_room", controller="route", n_steps=600,
+            start_poses=((0.75, 0.75, 0.0),), drift_omega=0.3,
+            route=((0.75, 0.75), (4.3, 0.75), (4.3, 1.55), (5.2, 1.55), (5.2, 2.45),
+                   (0.75, 2.45))),
         "e3_avoid": narmax_demos.Demo(scenario="avoid_boxes", controller="freer_side", runs=4,
                                       n_steps=200, finish_x=6.2, settings={"v_max": 0.2})})
     save(root / "logs", narmax_demos.run({}, demos)["narmax_demo_logs"])
@@ -41,7 +46,8 @@ def chain(tmp_path_factory):
 def test_demonstrations_go_through_mcap_and_ingest(chain):
     root, _ = chain
     logs = sorted(p.name for p in (root / "logs").glob("*.mcap"))
-    assert logs == ["e1_wall_run00.mcap", *[f"e3_avoid_run{i:02d}.mcap" for i in range(4)]]
+    assert logs == ["e1_wall_run00.mcap", "e2_route_run00.mcap",
+                    *[f"e3_avoid_run{i:02d}.mcap" for i in range(4)]]
     report = json.loads((root / "scans" / "ingest_report.json").read_text())
     assert report["e1_wall_run00"]["n_scans"] == 400
     assert all(r["n_paired_cmd_vel"] == r["n_scans"] for r in report.values())
@@ -73,10 +79,13 @@ def test_validation_never_shares_a_run_and_closed_loop_counts(chain, tmp_path):
         {"narmax_models": models, "narmax_demo_logs": root / "logs"},
         narmax_closed_loop.Params(
             e1=narmax_closed_loop.WallTest(n_starts=2, n_steps=80),
+            e2=narmax_closed_loop.RouteTest(n_starts=2, n_steps=80),
             e3_boxes=narmax_closed_loop.BoxesTest(n_starts=3, n_steps=60),
             e3_corners=narmax_closed_loop.CornerTest(n_starts=2, n_steps=60)))
     closed = closed["narmax_closed_loop"]
     assert set(closed["e1"]) == {"narmax_published_inputs", "narmax_sectors", "demonstrator"}
+    assert set(closed["e2"]) == {"narmax_regions", "narmax_single"}
+    assert len(models["e2"]["regions"]["centres"]) == 5
     for result_ in closed["e3_boxes"].values():
         assert result_["n_runs"] == 3 and 0 <= result_["n_success"] <= 3
         lo, hi = result_["success_ci"]
@@ -91,6 +100,7 @@ def test_report_fragment(chain, tmp_path):
                                "scan_tables": tmp_path},
                               validate_narmax.Params(e3_folds=2))["narmax_validation"]
     closed = {"e1": {"demonstrator": {"n_success": 1, "n_runs": 2, "success_ci": [0.1, 0.9]}},
+              "e2": {"narmax_regions": {"n_success": 2, "n_runs": 2, "success_ci": [0.3, 1]}},
               "e3_boxes": {"narmax": {"n_success": 2, "n_runs": 3, "success_ci": [0.2, 0.9]}},
               "e3_corners": {side: {"narmax": {"n_success": 1, "n_runs": 1,
                                                "success_ci": [0.2, 1.0]}}
@@ -98,5 +108,6 @@ def test_report_fragment(chain, tmp_path):
     html, figures, metrics = narmax_section(models, json.loads(json.dumps(
         val, default=lambda o: np.asarray(o).tolist())), closed)
     assert "17/20" in html and "0.183" in html and "figures/narmax_regions.png" in html
+    assert "E2 route learning" in html and "narmax_route_regions.png" in figures
     assert figures["narmax_regions.png"][:4] == b"\x89PNG"
     assert metrics["closed_loop"]["e3_boxes/narmax"] == {"n_success": 2, "n_runs": 3}
