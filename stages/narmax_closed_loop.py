@@ -2,7 +2,9 @@
 
 Every test runs the learned controller and, from the same start poses, the scripted
 demonstrator it learned from. E1: right-wall following in the training room (success: no
-collision and at least ``min_laps`` anticlockwise laps). E3: 20 starts before two boxes side by
+collision and at least ``min_laps`` anticlockwise laps). E2: the learned route from 10 points
+along it, k-means regions against one polynomial (success: a lap, on the route, no collision).
+E3: 20 starts before two boxes side by
 side (success: past ``finish_x`` without a collision) and 16 starts each facing a left and a
 right corner (success: no collision and ``escape_m`` away from the corner at the end).
 Success counts carry Wilson intervals (``evaluation.closed_loop``).

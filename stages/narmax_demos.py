@@ -37,9 +37,9 @@ class Demo:
     finish_x: float = 0.0  # > 0: a run ends when the robot's x passes it
     settings: dict[str, float] = field(default_factory=dict)  # the demonstrator's parameters
     route: tuple[tuple[float, ...], ...] = ()  # "route": the closed route's waypoints (x, y)
-    # "route" only: the robot executes the demonstrator's ω plus slowly varying noise (AR(1),
-    # this stationary std in rad/s) while the log keeps the demonstrator's own command — the
-    # corrections it makes show the learner how to get back onto the route.
+    # The robot executes the demonstrator's ω plus slowly varying noise (AR(1), this
+    # stationary std in rad/s) while the log keeps the demonstrator's own command — the
+    # corrections it makes show the learner how to get back on track (as DART does).
     drift_omega: float = 0.0
 
     def __post_init__(self) -> None:
@@ -80,10 +80,11 @@ def route_follower(demo: Demo) -> Any:
     return RouteFollower(waypoints=tuple(tuple(p) for p in demo.route), **demo.settings)
 
 
-def _drive_route(sim: Any, follower: Any, n_steps: int, drift: float,
-                 rng: np.random.Generator) -> Any:
-    """The route demonstrator reads true poses, so the loop is stepped here (same order as
-    ``BatchSim.run``: sense, command, step); the executed ω carries AR(1) drift."""
+def _drive(sim: Any, command: Any, n_steps: int, drift: float,
+           rng: np.random.Generator) -> Any:
+    """Step the demonstration here (same order as ``BatchSim.run``: sense, command, step):
+    ``command(readings, poses)`` may read the true pose (the route demonstrator does), and
+    the executed ω carries AR(1) drift while the log keeps the command."""
     from types import SimpleNamespace
 
     T, N = n_steps, sim.n_robots
@@ -93,7 +94,7 @@ def _drive_route(sim: Any, follower: Any, n_steps: int, drift: float,
     noise = np.zeros(N)
     for k in range(T):
         readings[k] = sim.sense()[:, :sim.sensor.n_beams]
-        commands[k] = follower.commands(sim.poses)
+        commands[k] = command(readings[k], sim.poses)
         poses[k], contact[k] = sim.poses, sim.contact
         noise = rho * noise + drift * np.sqrt(1 - rho * rho) * rng.standard_normal(N)
         sim.step(commands[k] + np.column_stack([np.zeros(N), noise]))
@@ -113,8 +114,14 @@ def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[
     sim = BatchSim(demo.scenario, demo.runs, sensor, rng=np.random.default_rng(seed), dt=dt,
                    start_poses=starts)
     if demo.controller == "route":
-        run_log = _drive_route(sim, route_follower(demo), demo.n_steps, demo.drift_omega,
-                               np.random.default_rng([seed, 1]))
+        follower = route_follower(demo)
+        run_log = _drive(sim, lambda readings, poses: follower.commands(poses), demo.n_steps,
+                         demo.drift_omega, np.random.default_rng([seed, 1]))
+    elif demo.drift_omega > 0:
+        controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
+                                  demo.settings)
+        run_log = _drive(sim, lambda readings, poses: controller(readings), demo.n_steps,
+                         demo.drift_omega, np.random.default_rng([seed, 1]))
     else:
         controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
                                   demo.settings)
