@@ -156,6 +156,8 @@ def _run(inputs: dict, params: Params) -> dict:
     for variant, res in result["e1"].items():
         log.info("validate_narmax: E1 %s: NRMSE v %.3f, ω %.3f", variant,
                  res["v"]["one_step"]["nrmse"], res["omega"]["one_step"]["nrmse"])
+    for label, res in result["e2"].items():
+        log.info("validate_narmax: E2 %s: NRMSE ω %.3f", label, res["omega"]["one_step"]["nrmse"])
     log.info("validate_narmax: E3 ω NRMSE %.3f (folds by run)",
              result["e3"]["omega"]["one_step"]["nrmse"])
     if result["real"]:
