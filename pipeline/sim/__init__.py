@@ -107,6 +107,7 @@ Scenarios (``pipeline/sim/scenario.py``, files in ``pipeline/sim/scenarios/``): 
 followed_wall="none", description="", source=None, solids=())``; its ``scene`` is a
 :class:`Scene` (segments (M, 4), segment_colours, circles (K, 3), circle_colours). Shipped:
 uci_room, second_room, arena_box, arena_clutter, corridor_people, avoid_boxes, corners,
+two_boxes, corner_room,
 red_green_boxes. The file format is in :mod:`pipeline.sim.scenario`.
 
 Colours: ``COLOURS`` (names in id order) and ``COLOUR_IDS`` (name → id); -1 (``NO_HIT``) = no hit.

@@ -85,7 +85,8 @@ def route_table(e2: dict[str, Any]) -> list[list[Any]]:
         for region in tables:
             hit = [r for r in tables[region] if r["term"] == (term if term == "1"
                                                                 else f"{term}(n)")]
-            row += ([100 * hit[0]["err"], hit[0]["coefficient"]] if hit else [None, None])
+            row += ([f"{100 * hit[0]['err']:.2f}", f"{hit[0]['coefficient']:+.3f}"] if hit
+                    else [None, None])
         rows.append(row)
     return rows
 
@@ -183,7 +184,8 @@ def narmax_section(models: dict[str, Any], validation: dict[str, Any],
         "m/s (controller <code>narmax_learned_v</code>; <code>narmax</code> clamps v at "
         f"{e3['v']} m/s as published)</p>",
         table(["term", "coefficient", "ERR (%)"],
-              [[r["term"], r["coefficient"], 100 * r["err"]] for r in e3["term_table"]]),
+              [[r["term"], f"{r['coefficient']:+.3f}", f"{100 * r['err']:.2f}"]
+               for r in e3["term_table"]]),
         "<h3>Greedy FROLS and impostors (published 21-term colour polynomial, noise-free)</h3>",
         table(["selection", "true terms missed", "impostors taken", "max |coef error|"],
               [["greedy FROLS (21 terms)", ", ".join(imp["greedy"]["missed"]) or "none",
