@@ -212,20 +212,22 @@ def impostor_demo(n: int = 2000, seed: int = 0) -> dict[str, Any]:
         colour_turning_data,
     )
 
-    true = {" ".join(sorted(f)) for f, _ in COLOUR_TURNING}
+    def key(names) -> str:
+        return " ".join(sorted(names))
+
+    true = {key(f): c for f, c in COLOUR_TURNING}
     X, y = colour_turning_data(n=n, seed=seed)
     out: dict[str, Any] = {"n_samples": n, "n_true_terms": len(COLOUR_TURNING)}
     for label, prune in (("greedy", False), ("pruned", True)):
         model = NarmaxRegressor(degree=2, n_terms=21, prune=prune, input_names=COLOUR_NAMES,
                                 output_name="omega").fit(X, y)
-        got = {" ".join(sorted(f[0] for f in model.factors(t) for _ in range(f[2])))
-               for t in model.terms_}
-        out[label] = {"missed": sorted(true - got), "impostors": sorted(got - true),
-                      "max_coef_error": None if got != true else float(max(
-                          abs(c - dict((" ".join(sorted(f)), v) for f, v in COLOUR_TURNING)[
-                              " ".join(sorted(x[0] for x in model.factors(t)
-                                              for _ in range(x[2])))])
-                          for t, c in zip(model.terms_, model.coef_, strict=True))),
+        got = {key(f[0] for f in model.factors(t) for _ in range(f[2])): float(c)
+               for t, c in zip(model.terms_, model.coef_, strict=True)}
+        exact = set(got) == set(true)
+        out[label] = {"missed": sorted(set(true) - set(got)),
+                      "impostors": sorted(set(got) - set(true)),
+                      "max_coef_error": max(abs(got[k] - true[k]) for k in true) if exact
+                      else None,
                       "dropped_dependent": model.dropped_dependent_,
                       "n_candidates": model.n_candidates_}
     return out
