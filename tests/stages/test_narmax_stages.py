@@ -43,6 +43,15 @@ def chain(tmp_path_factory):
     return root, models
 
 
+@pytest.fixture(scope="module")
+def validation(chain, tmp_path_factory):
+    root, models = chain
+    result = validate_narmax.run({"narmax_models": models, "narmax_demo_scans": root / "scans",
+                                  "scan_tables": tmp_path_factory.mktemp("no_real_logs")},
+                                 validate_narmax.Params(e3_folds=2))["narmax_validation"]
+    return json.loads(json.dumps(result, default=lambda o: np.asarray(o).tolist()))
+
+
 def test_demonstrations_go_through_mcap_and_ingest(chain):
     root, _ = chain
     logs = sorted(p.name for p in (root / "logs").glob("*.mcap"))
@@ -66,11 +75,9 @@ def test_fit_stores_regions_terms_and_err_as_json(chain):
     assert len(models["impostor_demo"]["greedy"]["missed"]) >= 2
 
 
-def test_validation_never_shares_a_run_and_closed_loop_counts(chain, tmp_path):
+def test_validation_never_shares_a_run_and_closed_loop_counts(chain, validation):
     root, models = chain
-    result = validate_narmax.run({"narmax_models": models, "narmax_demo_scans": root / "scans",
-                                  "scan_tables": tmp_path}, validate_narmax.Params(e3_folds=2))
-    result = result["narmax_validation"]
+    result = validation
     folds = result["e3"]["omega"]["folds"]
     assert sorted(r for f in folds for r in f["test_runs"]) == [0, 1, 2, 3]
     assert result["real"] is None  # no real log in this folder
@@ -92,21 +99,17 @@ def test_validation_never_shares_a_run_and_closed_loop_counts(chain, tmp_path):
         assert 0 <= lo <= result_["n_success"] / 3 <= hi <= 1
 
 
-def test_report_fragment(chain, tmp_path):
+def test_report_fragment(chain, validation):
     from pipeline.viz.narmax_report import narmax_section
 
-    root, models = chain
-    val = validate_narmax.run({"narmax_models": models, "narmax_demo_scans": root / "scans",
-                               "scan_tables": tmp_path},
-                              validate_narmax.Params(e3_folds=2))["narmax_validation"]
+    _, models = chain
     closed = {"e1": {"demonstrator": {"n_success": 1, "n_runs": 2, "success_ci": [0.1, 0.9]}},
               "e2": {"narmax_regions": {"n_success": 2, "n_runs": 2, "success_ci": [0.3, 1]}},
               "e3_boxes": {"narmax": {"n_success": 2, "n_runs": 3, "success_ci": [0.2, 0.9]}},
               "e3_corners": {side: {"narmax": {"n_success": 1, "n_runs": 1,
                                                "success_ci": [0.2, 1.0]}}
                              for side in ("left", "right")}}
-    html, figures, metrics = narmax_section(models, json.loads(json.dumps(
-        val, default=lambda o: np.asarray(o).tolist())), closed)
+    html, figures, metrics = narmax_section(models, validation, closed)
     assert "17/20" in html and "0.183" in html and "figures/narmax_regions.png" in html
     assert "E2 route learning" in html and "narmax_route_regions.png" in figures
     assert figures["narmax_regions.png"][:4] == b"\x89PNG"
