@@ -19,6 +19,14 @@ from tests.models.narmax_systems import (
 )
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_blas_thread():
+    """Small matrices on a shared 2-core machine: BLAS threads only spin."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        yield
+
 def _coef_by_monomial(model) -> dict:
     return dict(zip(monomials(model), model.coef_, strict=True))
 

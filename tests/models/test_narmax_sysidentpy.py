@@ -22,6 +22,14 @@ from sysidentpy.model_structure_selection import FROLS  # noqa: E402
 from sysidentpy.parameter_estimation import LeastSquares  # noqa: E402
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_blas_thread():
+    """Small matrices on a shared 2-core machine: BLAS threads only spin."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        yield
+
 def _reference_terms(model, names: list[str], output: str) -> list[tuple]:
     """sysidentpy codes (1001 = y(k-1), 2002 = x1(k-2), 0 = none) as our monomials."""
     out = []
