@@ -1,7 +1,8 @@
 """Stage fit_narmax: transparent polynomial controllers from the 4 Hz demonstrations.
 
 E1 (right-wall following): k-means regions of u1..u11, and per region ARMAX models of v and ω
-in û1 (min sector) and û2 (rightmost sector). E3 (obstacle avoidance): one ARMAX model of ω in
+in û1 (min sector) and û2 (rightmost sector), or in all eleven sectors. E2 (route learning):
+k = 5 regions with ω per region from u1..u11, and one polynomial for the whole route. E3 (obstacle avoidance): one ARMAX model of ω in
 u1..u11 with a fixed number of terms, v clamped as the study did. Stored as JSON: centres,
 terms (factors), coefficients and ERR — no pickle.
 """
@@ -248,5 +249,5 @@ STAGE = Stage(
     inputs=("narmax_demo_scans",),
     outputs=("narmax_models",),
     params_type=Params,
-    description="k-means regions + ARMAX (E1 wall following), ARMAX ω (E3 avoidance) by FROLS",
+    description="k-means regions + ARMAX (E1 wall, E2 route), ARMAX ω (E3 avoidance) by FROLS",
 )
