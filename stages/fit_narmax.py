@@ -2,8 +2,9 @@
 
 E1 (right-wall following): k-means regions of u1..u11, and per region ARMAX models of v and ω
 in û1 (min sector) and û2 (rightmost sector), or in all eleven sectors. E2 (route learning):
-k = 5 regions with ω per region from u1..u11, and one polynomial for the whole route. E3 (obstacle avoidance): one ARMAX model of ω in
-u1..u11 with a fixed number of terms, v clamped as the study did. Stored as JSON: centres,
+k = 5 regions with ω per region from u1..u11, and one polynomial for the whole route. E3
+(obstacle avoidance): one ARMAX model of ω in u1..u11 with a fixed number of terms, v clamped
+as the study did (and, beyond it, a learned v). Stored as JSON: centres,
 terms (factors), coefficients and ERR — no pickle.
 """
 
