@@ -1,21 +1,14 @@
-"""The static HTML report: plain tables and PNG figures, opens from disk with no network."""
+"""HTML building blocks of the report site: plain tables, figures, folded sections.
+
+Everything here returns HTML fragments (strings) with every value escaped; the page layout
+(navigation, footer) lives in ``pipeline/viz/site/layout.py``.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from html import escape
 from typing import Any
-
-STYLE = """
-body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; color: #222; }
-table { border-collapse: collapse; margin: 0.6em 0 1.4em; font-size: 0.85em; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.55em; text-align: right; }
-th { background: #f0f0f0; } td.l, th.l { text-align: left; }
-td.good { background: #e6f4ea; } td.bad { background: #fde7e7; }
-img { max-width: 100%; border: 1px solid #eee; margin: 0.4em 0; }
-.note { color: #555; font-size: 0.9em; max-width: 60em; }
-h2 { border-bottom: 2px solid #ddd; padding-bottom: 0.2em; margin-top: 2em; }
-"""
 
 
 def table(header: Sequence[str], rows: Iterable[Sequence[Any]], left: int = 1,
@@ -48,16 +41,17 @@ def pct(value: float | None) -> str:
     return "–" if value is None else f"{100 * value:.1f} %"
 
 
-def figure(src: str, alt: str) -> str:
-    return f'<img src="{escape(src)}" alt="{escape(alt)}">'
+def figure(src: str, alt: str, css: str = "") -> str:
+    """An image, ``src`` relative to the site root (pages carry ``<base href>`` to it)."""
+    style = f' class="{escape(css)}"' if css else ""
+    return f'<img src="{escape(src)}" alt="{escape(alt)}"{style}>'
 
 
-def page(title: str, sections: Mapping[str, str], intro: str = "") -> str:
-    nav = " · ".join(f'<a href="#s{i}">{escape(name)}</a>' for i, name in enumerate(sections))
-    parts = [f'<h2 id="s{i}">{escape(name)}</h2>\n{body}'
-             for i, (name, body) in enumerate(sections.items())]
-    return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-        f"<title>{escape(title)}</title><style>{STYLE}</style></head><body>"
-        f"<h1>{escape(title)}</h1>{intro}<p>{nav}</p>" + "\n".join(parts) + "</body></html>\n"
-    )
+def details(title: str, body: str, open_: bool = False) -> str:
+    """A section folded under its title: one click away, readable without JavaScript."""
+    flag = " open" if open_ else ""
+    return f"<details{flag}><summary>{escape(title)}</summary>\n{body}\n</details>"
+
+
+def note(text: str) -> str:
+    return f'<p class="note">{text}</p>'

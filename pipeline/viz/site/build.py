@@ -1,0 +1,148 @@
+"""Assemble the site: the summary, a page per family, what changed, recordings and logs."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from html import escape
+
+from pipeline.viz.pages.base import Family, FamilyPage
+from pipeline.viz.report import details, note
+from pipeline.viz.site import layout
+from pipeline.viz.site.changes import Change, changes_html, changes_summary
+from pipeline.viz.site.recordings import recordings_html
+from pipeline.viz.site.targets import (
+    NOT_MEASURED,
+    FamilyTargets,
+    SummaryRow,
+    counts,
+    format_value,
+    summary_rows,
+)
+
+SUMMARY_TITLE = "Does each model do what its study claimed, measured honestly?"
+STATUS_CSS = {"meets": "good", "matches published": "good", "below": "bad", "above": "bad",
+              "below published": "bad", "above published": "bad", NOT_MEASURED: "none"}
+
+
+@dataclass(frozen=True)
+class Site:
+    index: str  # index.html
+    pages: dict[str, bytes]  # file name -> HTML, in pages/
+    figures: dict[str, bytes]  # file name -> PNG, in figures/
+
+
+def page_path(family: str) -> str:
+    return f"pages/{family}.html"
+
+
+def _goal(row: SummaryRow) -> str:
+    t = row.target
+    if t.goal is None:
+        return "–"
+    return ("≥ " if t.better == "higher" else "≤ ") + format_value(t.goal, t.unit)
+
+
+def _published(row: SummaryRow) -> str:
+    t = row.target
+    if t.published is None:
+        text = "no published figure"
+        return f'<span class="none">{text}</span>' + (
+            f"<br><small>{escape(t.source)}</small>" if t.source else "")
+    return (escape(format_value(t.published, t.unit))
+            + (f"<br><small>{escape(t.source)}</small>" if t.source else ""))
+
+
+def _value_cell(row: SummaryRow) -> str:
+    key = f"{row.family}/{row.target.key}"
+    if row.value is None:
+        return f'<td class="none" data-key="{escape(key)}">{NOT_MEASURED}</td>'
+    return (f'<td data-key="{escape(key)}" data-value="{float(row.value)!r}">'
+            f"<b>{escape(format_value(row.value, row.target.unit))}</b></td>")
+
+
+def rows_table(rows: Sequence[SummaryRow], with_family: bool) -> str:
+    head = (["family"] if with_family else []) + [
+        "headline", "value", "goal", "published (source)", "protocol", "status"]
+    out = ['<table class="summary"><tr>'
+           + "".join(f'<th class="l">{h}</th>' for h in head) + "</tr>"]
+    for i, row in enumerate(rows):
+        cells = []
+        if with_family and (i == 0 or rows[i - 1].family != row.family):
+            span = sum(1 for r in rows if r.family == row.family)
+            title = escape(row.family_title)
+            label = (f'<a href="{page_path(row.family)}">{title}</a>' if row.has_page
+                     else title)
+            cells.append(f'<td class="l fam" rowspan="{span}">{label}</td>')
+        t = row.target
+        what = escape(t.what) + (f'<br><small class="note">{escape(t.note)}</small>'
+                                 if t.note else "")
+        cells += [f'<td class="l">{what}</td>', _value_cell(row), f"<td>{_goal(row)}</td>",
+                  f'<td class="l">{_published(row)}</td>',
+                  f'<td class="l">{escape(t.protocol)}</td>',
+                  f'<td class="l {STATUS_CSS.get(row.status, "")}">{escape(row.status)}</td>']
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    return "".join(out) + "</table>"
+
+
+def _counts_line(rows: Sequence[SummaryRow]) -> str:
+    c = counts(rows)
+    measured = len(rows) - c.get(NOT_MEASURED, 0)
+    met = c.get("meets", 0) + c.get("matches published", 0)
+    short = sum(v for k, v in c.items() if k.startswith(("below", "above")))
+    return (f"<b>{measured} of {len(rows)}</b> headline numbers measured: <b>{met}</b> meet "
+            f"their goal (or the published figure), <b>{short}</b> fall short, "
+            f"{c.get('no published figure', 0)} have neither goal nor published figure; "
+            f"{c.get(NOT_MEASURED, 0)} not yet measured (families still to be built).")
+
+
+def build_site(title: str, families: Sequence[tuple[Family, FamilyPage]],
+               targets: Mapping[str, FamilyTargets], n_compared: int,
+               changes: Sequence[Change], recordings: Sequence[Mapping],
+               provenance: Mapping[str, object], site_prefix: str = "reports/") -> Site:
+    """Every page of the site as text, and every figure the family pages made."""
+    numbers = {f.name: dict(p.metrics) for f, p in families}
+    titles = {f.name: f.title for f, _ in families}
+    rows = summary_rows(targets, numbers, titles)
+    nav_items = [("Summary", "index.html"),
+                 *[(f.title.split(":")[0], page_path(f.name)) for f, _ in families],
+                 ("What changed", "pages/changes.html"),
+                 ("Recordings and logs", "pages/recordings.html")]
+
+    def render(page_title: str, body: str, current: str) -> str:
+        return layout.page(page_title, body, nav_items, current, provenance)
+
+    index = render(
+        f"{title} — {SUMMARY_TITLE}",
+        f'<p class="note">{_counts_line(rows)} {changes_summary(n_compared, changes)}</p>'
+        + rows_table(rows, with_family=True)
+        + note("Values from <code>metrics.json</code> (<code>families</code>); goals and "
+               "published figures from <code>reports/targets.toml</code>. Each family's page "
+               "has the detail one click away."), "index.html")
+    pages: dict[str, bytes] = {}
+    figures: dict[str, bytes] = {}
+    for family, page in families:
+        own = [r for r in rows if r.family == family.name]
+        every = "".join(f"<tr><td class='l'><code>{escape(k)}</code></td><td>"
+                        f"{escape(format_value(v, ''))}</td></tr>"
+                        for k, v in page.metrics.items())
+        body = (page.intro + rows_table(own, with_family=False) + page.headline
+                + "".join(details(name, html) for name, html in page.details.items())
+                + details(f"Every headline number of this family ({len(page.metrics)}; "
+                          "the keys targets.toml rows can name)",
+                          f"<table><tr><th class='l'>key</th><th>value</th></tr>{every}"
+                          "</table>"))
+        pages[f"{family.name}.html"] = render(family.title, body,
+                                              page_path(family.name)).encode()
+        for name, data in page.figures.items():
+            if name in figures:
+                raise ValueError(f"figure {name!r} is made by two family pages "
+                                 f"(the second: {family.name})")
+            figures[name] = data
+    pages["changes.html"] = render("What changed since the baseline",
+                                   changes_html(n_compared, changes),
+                                   "pages/changes.html").encode()
+    pages["recordings.html"] = render("Recordings and logs",
+                                      recordings_html(recordings, site_prefix),
+                                      "pages/recordings.html").encode()
+    return Site(index=index, pages=pages, figures=figures)
