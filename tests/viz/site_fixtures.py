@@ -1,0 +1,122 @@
+"""Small artifacts shaped like the pipeline's, for building the report site without a run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+ACTIONS = ["Move-Forward", "Slight-Right-Turn", "Sharp-Right-Turn", "Slight-Left-Turn"]
+STATES = ["not_in_view", "in_view_safe", "avoidance_needed", "dangerous", "terminal"]
+#: A valid 1 x 1 PNG: stands in for figures made by other stages (closed_loop/, open_loop/).
+PNG = bytes.fromhex(
+    "89504e470d0a1a0a0000000d49484452000000010000000108060000001f15c489"
+    "0000000d49444154789c6360000002000001e221bc330000000049454e44ae426082")
+
+
+def _result(accuracy: float, n: int, samples: bool = False) -> dict:
+    out = {"accuracy": accuracy, "accuracy_std": 0.01, "n_test": n, "macro_f1": accuracy - 0.01,
+           "per_class_recall": {a: accuracy for a in ACTIONS},
+           "per_class_precision": {a: accuracy for a in ACTIONS}, "fit_s": 0.1,
+           "predict_rows_per_s": 1000.0, "fold_accuracy": [accuracy], "labels": ACTIONS,
+           "confusion_matrix": [[n // 4 if i == j else 0 for j in range(4)] for i in range(4)]}
+    if samples:
+        out["samples"] = [{"fold": 0, "sample": k, "evidence": {"SD_front": 1.0 + k,
+                                                               "SD_left": 0.5},
+                           "expected": ACTIONS[k % 4], "predicted": ACTIONS[0], "belief": 0.9}
+                          for k in range(3)]
+    return out
+
+
+def uci_inputs(folder: Path) -> dict:
+    models = {"bn_hill_climb_bic": "BN, hill climbing (BIC)", "kth_set_knn": "k-th-set k-NN"}
+    accuracy = {"bn_hill_climb_bic": 0.9734, "kth_set_knn": 0.8812}
+    validation = {
+        "order": {"configs": ["24", "4"], "models": list(models),
+                  "protocols": ["static", "stratified_10fold", "blocked_10fold"]},
+        "models": {m: {"label": label} for m, label in models.items()},
+        "seed": 0, "blocked_gap": 9,
+        "uci": {config: {m: {"static": _result(0.8 + 0.01 * i, 15, samples=True),
+                             "stratified_10fold": _result(accuracy[m] + 0.05, 100),
+                             "blocked_10fold": _result(accuracy[m] - 0.001 * int(config), 100)}
+                         for i, m in enumerate(models)} for config in ("24", "4")},
+    }
+    network = {"model": {"edges": [["Class", "SD_front"], ["Class", "SD_left"]],
+                         "feature_names": ["SD_front", "SD_left"],
+                         "params": {"target_name": "Class"},
+                         "relevant_evidence": ["SD_front", "SD_left"],
+                         "posterior_table": {"shape": [3, 2, 4]}},
+               "cpt_sizes": {"SD_front": 8, "SD_left": 4, "Class": 3},
+               "state_labels": {"SD_front": ["<0.9", "0.9-1.8", ">1.8"],
+                                "SD_left": ["<0.5", ">0.5"]},
+               "training_accuracy": 0.99}
+    knn = folder / "kth_set_knn"
+    knn.mkdir(parents=True)
+    (knn / "models.json").write_text(json.dumps({"configs": {"4": {
+        "model_features": ["SD_front", "SD_left"], "n_training_samples": 100,
+        "class_counts": {a: 25 for a in ACTIONS}, "training_accuracy": 1.0}}}))
+    return {"uci_validation": validation, "bayesnet_models": {"4": {"hill_climb": network}},
+            "knn_models": knn,
+            "uci_ingest_report": {n: {"rows": 100, "skipped_rows": 0} for n in ("24", "4")},
+            "uci_coarse_check": {"published_4": {"rows": 100, "rows_identical": 100},
+                                 "published_2": {"rows": 100, "rows_identical": 99}}}
+
+
+def danger_inputs() -> dict:
+    def entry(recall_dangerous: float | None) -> dict:
+        recall = {"not_in_view": 1.0, "in_view_safe": 0.99, "avoidance_needed": 0.93,
+                  "dangerous": recall_dangerous, "terminal": None}
+        present = [v for v in recall.values() if v is not None]
+        return {"accuracy": 0.995, "min_recall_present": min(present), "n_test": 500,
+                "per_class_recall": recall, "per_class_precision": recall, "labels": STATES,
+                "confusion_matrix": [[10 if i == j else 0 for j in range(5)] for i in range(5)]}
+
+    validation = {"variants": {"fused": {"random_forest": entry(0.96)},
+                               "early_warning": {"random_forest": entry(0.41)}},
+                  "labels": {"random_forest": "random forest"}, "n_folds": 5, "gap_scans": 10,
+                  "horizon_s": 0.5}
+    counts = {s: {"count": 10 * (k + 1)} for k, s in enumerate(STATES)}
+    summary = {"state_names": STATES, "logs": {"intel": {"n_scans": 150, "state": counts}},
+               "all": counts}
+    return {"danger_validation": validation, "danger_summary": summary}
+
+
+def closed_loop_inputs(folder: Path) -> dict:
+    def summary(rate: float, band: float) -> dict:
+        q = {"median": band, "q1": band - 0.01, "q3": band + 0.01, "n": 20}
+        zero = {"median": 0.0, "q1": 0.0, "q3": 0.0, "n": 20}
+        return {"summary": {"n_runs": 20, "n_success": round(20 * rate), "success_rate": rate,
+                            "success_ci": [max(rate - 0.1, 0.0), min(rate + 0.05, 1.0)],
+                            "metrics": {"wall_in_band_fraction": q, "collisions": zero,
+                                        "laps": zero, "contact_time_s": zero,
+                                        "wall_distance_mean": q, "distance_m": q,
+                                        "fitness": q}}}
+
+    closed = {"order": {"controllers": ["scripted_rule", "bayesnet_4"],
+                        "scenarios": ["uci_room"]},
+              "results": {"scripted_rule": {"uci_room": summary(1.0, 0.93)},
+                          "bayesnet_4": {"uci_room": summary(0.85, 0.8)}},
+              "n_steps": 100, "min_laps": 3, "dt": 0.1, "actions": {}}
+    open_loop = {"recording": "scripted_rule_uci_room_run0.mcap",
+                 "results": {"bayesnet_4": {"uci": {
+                     "n": 100, "agreement": 0.97, "n_disagreement_stretches": 1,
+                     "longest_disagreements": [{"start_s": 1.0, "samples": 3,
+                                                "logged": ACTIONS[0],
+                                                "predicted": ACTIONS[1]}]}}}}
+    demos = folder / "demos"
+    demos.mkdir(parents=True)
+    (demos / "demos.json").write_text(json.dumps({"uci_rule_room": {
+        "controller": "uci_rule", "scenario": "uci_room", "sensor": "sonar", "n_steps": 10,
+        "distance_m": 1.0, "collisions": 0, "contact_time_s": 0.0}}))
+    (demos / "uci_rule_room.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(100))
+    return {"closed_loop": closed, "open_loop": open_loop, "demo_logs": demos}
+
+
+def other_stages_files(site: Path) -> None:
+    """Files the site links to that other stages write beside it."""
+    for rel in ("closed_loop/scripted_rule_uci_room.png", "closed_loop/bayesnet_4_uci_room.png",
+                "open_loop/agreement_uci.png"):
+        (site / rel).parent.mkdir(parents=True, exist_ok=True)
+        (site / rel).write_bytes(PNG)
+    recordings = site / "recordings"
+    recordings.mkdir(parents=True, exist_ok=True)
+    (recordings / "bayesnet_4_uci_room.rrd").write_bytes(bytes(2048))
