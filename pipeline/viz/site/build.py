@@ -45,12 +45,10 @@ def _goal(row: SummaryRow) -> str:
 
 def _published(row: SummaryRow) -> str:
     t = row.target
+    source = f' <small class="src">{escape(t.source)}</small>' if t.source else ""
     if t.published is None:
-        text = "no published figure"
-        return f'<span class="none">{text}</span>' + (
-            f"<br><small>{escape(t.source)}</small>" if t.source else "")
-    return (escape(format_value(t.published, t.unit))
-            + (f"<br><small>{escape(t.source)}</small>" if t.source else ""))
+        return '<span class="none">–</span>' + source
+    return escape(format_value(t.published, t.unit)) + source
 
 
 def _value_cell(row: SummaryRow) -> str:
@@ -62,9 +60,11 @@ def _value_cell(row: SummaryRow) -> str:
 
 
 def rows_table(rows: Sequence[SummaryRow], with_family: bool) -> str:
+    """The summary table (``with_family``: one line per row, notes as tooltips) or a family
+    page's own rows (notes shown in full)."""
     head = (["family"] if with_family else []) + [
-        "headline", "value", "goal", "published (source)", "protocol", "status"]
-    out = ['<table class="summary"><tr>'
+        "headline", "value", "goal", "published · source", "protocol", "status"]
+    out = [f'<table class="summary{" one-line" if with_family else ""}"><tr>'
            + "".join(f'<th class="l">{h}</th>' for h in head) + "</tr>"]
     for i, row in enumerate(rows):
         cells = []
@@ -75,11 +75,16 @@ def rows_table(rows: Sequence[SummaryRow], with_family: bool) -> str:
                      else title)
             cells.append(f'<td class="l fam" rowspan="{span}">{label}</td>')
         t = row.target
-        what = escape(t.what) + (f'<br><small class="note">{escape(t.note)}</small>'
-                                 if t.note else "")
-        cells += [f'<td class="l">{what}</td>', _value_cell(row), f"<td>{_goal(row)}</td>",
-                  f'<td class="l">{_published(row)}</td>',
-                  f'<td class="l">{escape(t.protocol)}</td>',
+        if with_family:
+            tip = f' title="{escape(t.note)}"' if t.note else ""
+            what = f'<td class="l what"{tip}>{escape(t.what)}{" †" if t.note else ""}</td>'
+        else:
+            what = (f'<td class="l">{escape(t.what)}'
+                    + (f'<br><small class="note">{escape(t.note)}</small>' if t.note else "")
+                    + "</td>")
+        cells += [what, _value_cell(row), f"<td>{_goal(row)}</td>",
+                  f'<td class="l pub">{_published(row)}</td>',
+                  f'<td class="l proto">{escape(t.protocol)}</td>',
                   f'<td class="l {STATUS_CSS.get(row.status, "")}">{escape(row.status)}</td>']
         out.append("<tr>" + "".join(cells) + "</tr>")
     return "".join(out) + "</table>"
@@ -113,12 +118,13 @@ def build_site(title: str, families: Sequence[tuple[Family, FamilyPage]],
         return layout.page(page_title, body, nav_items, current, provenance)
 
     index = render(
-        f"{title} — {SUMMARY_TITLE}",
+        SUMMARY_TITLE,
         f'<p class="note">{_counts_line(rows)} {changes_summary(n_compared, changes)}</p>'
         + rows_table(rows, with_family=True)
-        + note("Values from <code>metrics.json</code> (<code>families</code>); goals and "
-               "published figures from <code>reports/targets.toml</code>. Each family's page "
-               "has the detail one click away."), "index.html")
+        + note(f"{escape(title)}. Values from <code>metrics.json</code> (<code>families</code>);"
+               " goals and published figures from <code>reports/targets.toml</code>; † a note "
+               "(hover, or on the family's page). Each family's page has the detail one click "
+               "away."), "index.html")
     pages: dict[str, bytes] = {}
     figures: dict[str, bytes] = {}
     for family, page in families:

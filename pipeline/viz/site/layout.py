@@ -21,8 +21,13 @@ table { border-collapse: collapse; margin: 0.4em 0 1.2em; font-size: 0.85em; }
 th, td { border: 1px solid #ccc; padding: 0.2em 0.5em; text-align: right; }
 th { background: #f0f0f0; } td.l, th.l { text-align: left; }
 td.good { background: #e6f4ea; } td.bad { background: #fde7e7; } td.none { color: #777; }
-table.summary { font-size: 0.8em; } table.summary td { padding: 0.12em 0.45em; }
-table.summary td.fam { background: #f7f7f7; font-weight: bold; vertical-align: top; }
+table.summary { font-size: 0.8em; } table.summary td { padding: 0.1em 0.45em; }
+table.summary td.fam { background: #f7f7f7; font-weight: bold; vertical-align: top;
+                       white-space: normal; width: 9em; }
+table.one-line td { white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }
+table.one-line td.what { max-width: 26em; } table.one-line td.pub { max-width: 24em; }
+table.one-line td.proto { max-width: 17em; }
+small.src { color: #666; }
 img { max-width: 100%; border: 1px solid #eee; margin: 0.4em 0; } img.half { max-width: 48%; }
 .note { color: #555; font-size: 0.9em; max-width: 70em; margin: 0.3em 0; }
 details { margin: 0.5em 0; border: 1px solid #e4e4e4; padding: 0.3em 0.6em; }
