@@ -132,7 +132,8 @@ def test_provenance_footer(built):
     text = html_check.parse(site / "index.html").text
     prov = metrics["provenance"]
     assert prov["commit"][:12] in text and prov["params_sha256"][:16] in text
-    assert "scikit-learn" in prov["libraries"] and f"scikit-learn {prov['libraries']['scikit-learn']}" in text
+    sklearn = prov["libraries"]["scikit-learn"]
+    assert f"scikit-learn {sklearn}" in text
 
 
 def test_params_recordings_folder_is_the_closed_loop_artifact():

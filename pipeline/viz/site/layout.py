@@ -33,6 +33,7 @@ img { max-width: 100%; border: 1px solid #eee; margin: 0.4em 0; } img.half { max
 details { margin: 0.5em 0; border: 1px solid #e4e4e4; padding: 0.3em 0.6em; }
 summary { cursor: pointer; font-weight: bold; }
 footer { margin-top: 2em; border-top: 1px solid #ddd; color: #666; font-size: 0.78em; }
+td.nw { white-space: nowrap; }
 code { background: #f4f4f4; padding: 0 0.2em; }
 """
 

@@ -78,8 +78,9 @@ def recordings_html(entries: Sequence[Mapping], site_prefix: str) -> str:
             name = f'<a href="{escape(rel[len(site_prefix):])}">{escape(rel)}</a>'
         else:
             name = f"<code>{escape(rel)}</code>"
-        rows.append(f'<tr><td class="l">{name}</td><td class="l">{escape(e["kind"])}</td>'
-                    f'<td class="l">{escape(e["what"])}</td><td>{size_text(int(e["bytes"]))}</td>'
+        rows.append(f'<tr><td class="l">{name}</td><td class="l nw">{escape(e["kind"])}</td>'
+                    f'<td class="l">{escape(e["what"])}</td>'
+                    f'<td class="nw">{size_text(int(e["bytes"]))}</td>'
                     f'<td class="l"><code>{escape(e["open"])}</code></td></tr>')
     total = sum(int(e["bytes"]) for e in entries)
     return (note(f"{len(entries)} files, {size_text(total)} in all. Commands run from the "
