@@ -35,5 +35,5 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 clean:
-	rm -rf build reports/index.html reports/figures reports/metrics.json reports/bench.json
+	rm -rf build reports/index.html reports/pages reports/figures reports/metrics.json reports/bench.json
 	find . -name __pycache__ -not -path './$(VENV)/*' -prune -exec rm -rf {} +

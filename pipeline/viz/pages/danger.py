@@ -24,18 +24,19 @@ def headline_numbers(validation: Mapping[str, Any]) -> dict:
     return out
 
 
-def _recall_table(validation: Mapping[str, Any], names: list[str]) -> str:
+def _recall_table(validation: Mapping[str, Any], names: list[str], kind: str) -> str:
+    """Per-class ``kind`` ("recall" or "precision") of every variant and model; the headline
+    columns (smallest recall over the states present, accuracy) first."""
     rows, css = [], []
     for variant, models in validation["variants"].items():
         for model, r in models.items():
             rows.append([variant, validation["labels"].get(model, model),
                          pct(r["min_recall_present"]), pct(r["accuracy"]), r["n_test"],
-                         *[pct(r["per_class_recall"].get(n)) for n in names],
-                         *[pct(r["per_class_precision"].get(n)) for n in names]])
+                         *[pct(r[f"per_class_{kind}"].get(n)) for n in names]])
             ok = r["min_recall_present"] is not None and r["min_recall_present"] >= 0.95
-            css.append(["", "", "good" if ok else "bad", *[""] * (2 + 2 * len(names))])
+            css.append(["", "", "good" if ok else "bad", *[""] * (2 + len(names))])
     return table(["variant", "model", "min recall (present states)", "accuracy", "n",
-                  *[f"recall {n}" for n in names], *[f"precision {n}" for n in names]],
+                  *[f"{kind} {n.replace('_', ' ')}" for n in names]],
                  rows, left=2, classes=css)
 
 
@@ -62,7 +63,7 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
              f"states present, on blocked folds in time within every log ({validation['n_folds']}"
              f" folds, {validation['gap_scans']} scans left out of training either side of a "
              "test block). Green: ≥ 95 %.")
-        + _recall_table(validation, names)
+        + _recall_table(validation, names, "recall")
         + note(f"early_warning predicts the state {validation['horizon_s']} s ahead from the "
                "current and recent scans."))
     return FamilyPage(
@@ -70,7 +71,8 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
                    "45° per side; thresholds in params.toml), after a published design for a "
                    "wayfinding robot (360° LDS), on the bundled real logs (CARMEN, leg_tracker)."),
         headline=headline,
-        details={"Label frequencies (scans per state and log)":
+        details={"Per-class precision": _recall_table(validation, names, "precision"),
+                 "Label frequencies (scans per state and log)":
                  table(["log", "scans", *names], freq_rows),
                  "Confusion matrices": "".join(confusion)},
         figures=files, metrics=headline_numbers(validation))
