@@ -101,6 +101,14 @@ def test_two_families_cannot_write_the_same_figure():
         build_site("T", families, {}, 0, [], [], PROVENANCE)
 
 
+@pytest.mark.parametrize("name", ["changes", "NARMAX", "../x", ""])
+def test_family_names_are_plain_and_not_the_sites_own(name):
+    page = FamilyPage(headline="")
+    with pytest.raises(ValueError, match="family name"):
+        build_site("T", [(Family(name, "t", (), lambda i: page), page)], {}, 0, [], [],
+                   PROVENANCE)
+
+
 def test_summary_rows_keep_target_order_and_add_untargeted_families():
     targets = {"uci": FamilyTargets("UCI", (Target("b", "B", "p"), Target("a", "A", "p")))}
     rows = summary_rows(targets, {"uci": {"a": 0.5}, "new": {"x": 1.0}}, {})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from html import escape
@@ -23,6 +24,9 @@ from pipeline.viz.site.targets import (
 SUMMARY_TITLE = "Does each model do what its study claimed, measured honestly?"
 STATUS_CSS = {"meets": "good", "matches published": "good", "below": "bad", "above": "bad",
               "below published": "bad", "above published": "bad", NOT_MEASURED: "none"}
+
+
+RESERVED = {"changes", "recordings", "index"}
 
 
 @dataclass(frozen=True)
@@ -106,6 +110,11 @@ def build_site(title: str, families: Sequence[tuple[Family, FamilyPage]],
                changes: Sequence[Change], recordings: Sequence[Mapping],
                provenance: Mapping[str, object], site_prefix: str = "reports/") -> Site:
     """Every page of the site as text, and every figure the family pages made."""
+    for family, _ in families:
+        # The name is a file name and a metrics.json key: keep it plain, and off the site's own.
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", family.name) or family.name in RESERVED:
+            raise ValueError(f"family name {family.name!r}: use lower-case letters, digits and "
+                             f"_ (and none of {', '.join(sorted(RESERVED))})")
     numbers = {f.name: dict(p.metrics) for f, p in families}
     titles = {f.name: f.title for f, _ in families}
     rows = summary_rows(targets, numbers, titles)
