@@ -12,7 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.graph import ROOT, Stage
+from pipeline.evaluation import regression_gate as gate
+from pipeline.params import read_toml
+from pipeline.stage import Stage
 from pipeline.viz.pages import FAMILIES, family_inputs
 from pipeline.viz.site.build import build_site
 from pipeline.viz.site.changes import gate_changes
@@ -22,8 +24,10 @@ from pipeline.viz.site.targets import load_targets, targets_document
 METRIC_KEYS = ("accuracy", "macro_f1", "per_class_recall", "per_class_precision", "n_test",
                "fit_s", "predict_rows_per_s", "accuracy_std", "fold_accuracy",
                "confusion_matrix", "labels")
-#: Inputs of the stage apart from the family pages' own.
-OWN_INPUTS = ("targets", "baseline", "imported_logs", "mcap_logs")
+#: Inputs of the stage apart from the family pages' own. The params file itself is one: the
+#: gate's known failures live in it, and the provenance footer names its hash.
+OWN_INPUTS = ("targets", "baseline", "params_file", "imported_logs", "mcap_logs")
+ROOT = Path(__file__).resolve().parents[1]  # the project folder: paths are shown relative to it
 
 
 @dataclass(frozen=True)
@@ -98,10 +102,11 @@ def run(inputs: dict, params: Params) -> dict:
     targets = load_targets(inputs["targets"])
     metrics["families"] = {family.name: dict(page.metrics) for family, page in pages}
     metrics["targets"] = targets_document(targets)
-    n_compared, changes = gate_changes(metrics, inputs["baseline"])
+    known = gate.known_failures_from(read_toml(inputs["params_file"]))
+    n_compared, changes = gate_changes(metrics, inputs["baseline"], known)
     site = Path(inputs["targets"]).parent
     recordings = build_index(recording_folders(inputs, site, params), ROOT)
-    metrics["provenance"] = provenance.collect(ROOT, ROOT / "params.toml")
+    metrics["provenance"] = provenance.collect(ROOT, Path(inputs["params_file"]))
     built = build_site(params.title, pages, targets, n_compared, changes, recordings,
                        metrics["provenance"], site_prefix=f"{site.relative_to(ROOT).as_posix()}/"
                        if site.is_relative_to(ROOT) else f"{site.as_posix()}/")

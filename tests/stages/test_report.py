@@ -36,8 +36,12 @@ def built(tmp_path_factory) -> tuple[Path, dict]:
               "targets": site / "targets.toml", "imported_logs": tmp / "imported",
               "mcap_logs": ROOT / "logs" / "mcap",
               # the gated 4-sensor BN dropped 2 points since the baseline:
-              "baseline": {"tolerance": 0.005, "uci": {"4": {"bn_hill_climb_bic": {
-                  "blocked_10fold": 0.9934}}}}}
+              "params_file": ROOT / "params.toml",
+              "baseline": {"tolerance_floor": 0.005, "rows": [
+                  {"group": "4", "model": "bn_hill_climb_bic", "key": "blocked_10fold",
+                   "value": 0.9934, "n": 5000},
+                  {"group": "danger/fused", "model": "majority", "key": "recall:terminal",
+                   "value": 0.0, "n": 40, "per_class": True}]}}
     outputs = report.run(inputs, report.Params(title="Fixture report"))
     names = {"report_html": "index.html", "report_pages": "pages", "report_figures": "figures",
              "metrics": "metrics.json"}
@@ -110,9 +114,9 @@ def test_missing_numbers_read_not_yet_measured_never_zero(built):
 def test_what_changed_lists_the_gates_changed_rows(built):
     site, _ = built
     text = html_check.parse(site / "pages" / "changes.html").text
-    # the baseline's one row dropped; every current row the baseline lacks is "new"
+    # the baseline's BN row dropped; its majority row is gone; rows it lacks are "new"
     assert "bn_hill_climb_bic" in text and "0.9934" in text and "0.9694" in text
-    assert "-0.0240" in text and "DROP" in text
+    assert "-0.0240" in text and "DROP" in text and "MISSING" in text and "new" in text
     assert "What changed" in html_check.parse(site / "index.html").text
 
 

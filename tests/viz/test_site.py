@@ -11,7 +11,7 @@ from pipeline.evaluation import regression_gate as gate
 from pipeline.params import ParamsError
 from pipeline.viz.pages import FAMILIES, Family, FamilyPage
 from pipeline.viz.site.build import build_site
-from pipeline.viz.site.changes import gate_changes
+from pipeline.viz.site.changes import changes_html, gate_changes
 from pipeline.viz.site.recordings import Folder, build_index, recordings_html
 from pipeline.viz.site.targets import (
     NOT_MEASURED,
@@ -138,13 +138,30 @@ def test_recordings_index_lists_rrd_and_mcap_with_sizes_and_links_only_site_file
 
 
 def test_what_changed_is_the_gates_comparison():
-    baseline = {"tolerance": 0.005, "uci": {"4": {"bn": {"blocked_10fold": 0.99},
-                                                 "gone": {"blocked_10fold": 0.5},
-                                                 "same": {"blocked_10fold": 0.9}}}}
-    metrics = {"uci": {"4": {"bn": {"blocked_10fold": {"accuracy": 0.97}},
-                             "same": {"blocked_10fold": {"accuracy": 0.901}}}}}
+    def uci(accuracies: dict) -> dict:
+        return {"uci": {"4": {m: {"blocked_10fold": {"accuracy": a, "n_test": 5000}}
+                              for m, a in accuracies.items()}}}
+
+    baseline = gate.make_baseline(uci({"bn": 0.99, "gone": 0.5, "same": 0.9}))
+    metrics = uci({"bn": 0.97, "same": 0.9001, "leak": 0.95})
     n, changes = gate_changes(metrics, baseline)
-    rows = {(r.model, r.delta) for r in gate.compare(metrics, baseline)}
-    assert n == len(rows) == 3
-    assert {c.model: c.status for c in changes} == {"bn": "DROP", "gone": "MISSING"}
-    assert {(c.model, c.delta) for c in changes} <= rows  # the gate's own deltas
+    rows = gate.compare(metrics, baseline)
+    assert n == len(rows) == 4
+    assert {c.model: c.status for c in changes} == {"bn": "DROP", "gone": "MISSING",
+                                                    "leak": "new"}
+    assert {(c.model, c.delta, c.tolerance) for c in changes} <= {
+        (r.model, r.delta, r.tolerance) for r in rows}  # the gate's own numbers
+
+
+def test_known_failures_are_listed_apart_with_their_reason():
+    metrics = {"danger": {"variants": {"fused": {"majority": {
+        "accuracy": 0.6, "n_test": 100, "labels": ["safe", "terminal"],
+        "confusion_matrix": [[60, 0], [40, 0]],
+        "per_class_recall": {"safe": 1.0, "terminal": 0.0}}}}}}
+    baseline = gate.make_baseline(metrics)
+    n, changes = gate_changes(metrics, baseline, {"*/majority/*": "reference model"})
+    assert [(c.key, c.status, c.reason) for c in changes] == [
+        ("recall:terminal", "known failure", "reference model")]
+    html = changes_html(n, changes)
+    assert "Known failures" in html and "reference model" in html
+    assert "are within tolerance" in html  # nothing else changed

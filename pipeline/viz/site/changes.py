@@ -30,39 +30,15 @@ class Change:
     reason: str
 
 
-def _field(row: Any, *names: str, default: Any = None) -> Any:
-    for name in names:
-        if hasattr(row, name):
-            return getattr(row, name)
-    return default
-
-
 def gate_changes(metrics: Mapping[str, Any], baseline: Mapping[str, Any],
-                 known_failures: Mapping[tuple[str, str, str], str] | None = None
-                 ) -> tuple[int, list[Change]]:
-    """(rows compared, rows outside tolerance or missing or new) from the gate itself.
-
-    Written for the two-sided gate (``compare(metrics, baseline, known_failures)``, rows with
-    ``group/model/key/n/tolerance/reason`` and a ``status`` property, ``changed(rows)``); until
-    it lands, the one-sided gate's ``status(tolerance)`` method is called the same way."""
-    try:
-        rows = gate.compare(dict(metrics), dict(baseline), known_failures)
-    except TypeError:  # the one-sided gate: compare(metrics, baseline) only
-        rows = gate.compare(dict(metrics), dict(baseline))
-    tolerance = baseline.get("tolerance", getattr(gate, "DEFAULT_TOLERANCE", None))
-    out = []
-    for row in rows:
-        state = row.status
-        state = state(tolerance) if callable(state) else state
-        if state == "ok":
-            continue
-        out.append(Change(
-            group=str(_field(row, "group", "config")), model=str(row.model),
-            key=str(_field(row, "key", "protocol")), baseline=row.baseline, current=row.current,
-            delta=row.delta, n=_field(row, "n"),
-            tolerance=_field(row, "tolerance", default=tolerance), status=str(state),
-            reason=str(_field(row, "reason", default="") or "")))
-    return len(rows), out
+                 known_failures: Mapping[str, str] | None = None) -> tuple[int, list[Change]]:
+    """(rows compared, rows the gate calls changed: outside tolerance, missing, new, a present
+    class never recalled, or a known failure), in the gate's own terms."""
+    rows = gate.compare(metrics, baseline, known_failures)
+    return len(rows), [
+        Change(group=r.group, model=r.model, key=r.key, baseline=r.baseline, current=r.current,
+               delta=r.delta, n=r.n, tolerance=r.tolerance, status=r.status, reason=r.reason)
+        for r in gate.changed(rows)]
 
 
 def _num(value: float | None, signed: bool = False) -> str:
@@ -71,28 +47,44 @@ def _num(value: float | None, signed: bool = False) -> str:
     return f"{value:+.4f}" if signed else f"{value:.4f}"
 
 
-def changes_html(n_compared: int, changes: Sequence[Change]) -> str:
-    if not changes:
-        return note(f"All {n_compared} gated numbers are within tolerance of "
-                    "<code>reports/baseline.json</code>.")
+def _table(changes: Sequence[Change]) -> str:
     rows = [[c.group, c.model, c.key, _num(c.baseline), _num(c.current), _num(c.delta, True),
              "–" if c.n is None else c.n, _num(c.tolerance), c.status, c.reason]
             for c in changes]
     css = [["", "", "", "", "", "", "", "",
-            "bad" if c.status in ("DROP", "MISSING") else "", ""] for c in changes]
-    return (note(f"{len(changes)} of {n_compared} gated numbers are outside tolerance of "
-                 "<code>reports/baseline.json</code>, missing, or new, as "
-                 "<code>python -m pipeline check</code> reports them. A change that is meant "
-                 "(and not a leak) is accepted with <code>python -m pipeline baseline "
-                 "--update</code>.")
-            + table(["group", "model", "protocol or metric", "baseline", "current", "delta",
-                     "n", "tolerance", "status", "reason"], rows, left=3, classes=css))
+            "bad" if c.status in gate.FAILING else "", ""] for c in changes]
+    return table(["group", "model", "protocol or metric", "baseline", "current", "delta",
+                  "n", "tolerance", "status", "reason"], rows, left=3, classes=css)
+
+
+def changes_html(n_compared: int, changes: Sequence[Change]) -> str:
+    moved = [c for c in changes if c.status != "known failure"]
+    known = [c for c in changes if c.status == "known failure"]
+    if moved:
+        head = (note(f"{len(moved)} of {n_compared} gated numbers are outside tolerance of "
+                     "<code>reports/baseline.json</code> (either way: a rise may be a leak), "
+                     "missing, new, or a present class never recalled, as <code>python -m "
+                     "pipeline check</code> reports them. The tolerance of a row is two "
+                     "standard errors of its proportion (n: its sample size). A change that is "
+                     "meant is accepted with <code>python -m pipeline baseline --update</code>.")
+                + _table(moved))
+    else:
+        head = note(f"All {n_compared} gated numbers are within tolerance of "
+                    "<code>reports/baseline.json</code>.")
+    if known:
+        head += ("<h2>Known failures</h2>"
+                 + note(f"{len(known)} rows at recall 0 for a class that is present, accepted "
+                        "with the reason given under <code>[gate.known_failures]</code> in "
+                        "params.toml.") + _table(known))
+    return head
 
 
 def changes_summary(n_compared: int, changes: Sequence[Change]) -> str:
     """One line for the summary page."""
-    drops = sum(c.status in ("DROP", "MISSING") for c in changes)
-    text = (f"{len(changes)} of {n_compared} gated numbers changed since the baseline"
-            f" ({drops} dropped or missing)" if changes else
-            f"none of {n_compared} gated numbers changed since the baseline")
+    moved = sum(c.status != "known failure" for c in changes)
+    known = len(changes) - moved
+    text = (f"{moved} of {n_compared} gated numbers changed since the baseline"
+            if moved else f"none of {n_compared} gated numbers changed since the baseline")
+    if known:
+        text += f"; {known} known failures, with reasons"
     return f'<a href="pages/changes.html">What changed</a>: {escape(text)}.'
