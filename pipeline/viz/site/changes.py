@@ -13,7 +13,7 @@ from html import escape
 from typing import Any
 
 from pipeline.evaluation import regression_gate as gate
-from pipeline.viz.report import note, table
+from pipeline.viz.report import details, note, table
 
 
 @dataclass(frozen=True)
@@ -72,10 +72,21 @@ def changes_html(n_compared: int, changes: Sequence[Change]) -> str:
         head = note(f"All {n_compared} gated numbers are within tolerance of "
                     "<code>reports/baseline.json</code>.")
     if known:
+        by_reason: dict[str, list[Change]] = {}
+        for c in known:
+            by_reason.setdefault(c.reason, []).append(c)
         head += ("<h2>Known failures</h2>"
                  + note(f"{len(known)} rows at recall 0 for a class that is present, accepted "
                         "with the reason given under <code>[gate.known_failures]</code> in "
-                        "params.toml.") + _table(known))
+                        "params.toml (one line per reason; the rows are folded).")
+                 + "<table><tr><th class='l'>reason</th><th>rows</th></tr>"
+                 + "".join(f"<tr><td class='l'>{escape(reason)}"
+                           + details("which rows" if len(rows) > 1 else "which row",
+                                     "<br>".join(escape(f"{c.group}/{c.model}/{c.key}")
+                                                 for c in rows))
+                           + f"</td><td>{len(rows)}</td></tr>"
+                           for reason, rows in by_reason.items())
+                 + "</table>")
     return head
 
 
