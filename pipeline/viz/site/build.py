@@ -99,9 +99,10 @@ def _counts_line(rows: Sequence[SummaryRow]) -> str:
     measured = len(rows) - c.get(NOT_MEASURED, 0)
     met = c.get("meets", 0) + c.get("matches published", 0)
     short = sum(v for k, v in c.items() if k.startswith(("below", "above")))
+    neither = c.get("no published figure", 0)
     return (f"<b>{measured} of {len(rows)}</b> headline numbers measured: <b>{met}</b> meet "
             f"their goal (or the published figure), <b>{short}</b> fall short, "
-            f"{c.get('no published figure', 0)} have neither goal nor published figure; "
+            f"{neither} {'has' if neither == 1 else 'have'} neither goal nor published figure; "
             f"{c.get(NOT_MEASURED, 0)} not yet measured (families still to be built).")
 
 
