@@ -1,0 +1,47 @@
+"""Family page: NARMAX polynomial controllers from demonstrations (k-means regions, FROLS, ERR).
+
+The sections come from ``pipeline/viz/narmax_report.py``; this module flattens its numbers into
+the keys ``reports/targets.toml`` reads (success rates over the closed-loop starts).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from pipeline.viz.pages.base import FamilyPage, Number
+
+INPUTS = ("narmax_models", "narmax_validation", "narmax_closed_loop")
+
+
+def _rate(*results: Mapping[str, Any]) -> float:
+    return sum(r["n_success"] for r in results) / sum(r["n_runs"] for r in results)
+
+
+def headline_numbers(closed: Mapping[str, Any], validation: Mapping[str, Any]) -> dict[str, Number]:
+    corners = closed["e3_corners"]
+    numbers: dict[str, Number] = {
+        "e3/boxes/success_rate": _rate(closed["e3_boxes"]["narmax"]),
+        "e3/corners/success_rate": _rate(corners["left"]["narmax"], corners["right"]["narmax"]),
+        "e3/boxes_learned_v/success_rate": _rate(closed["e3_boxes"]["narmax_learned_v"]),
+        "e3/corners_learned_v/success_rate": _rate(corners["left"]["narmax_learned_v"],
+                                                   corners["right"]["narmax_learned_v"]),
+        "e3/omega_nrmse": validation["e3"]["omega"]["one_step"]["nrmse"],
+    }
+    for name, result in closed["e1"].items():
+        numbers[f"e1/{name}/success_rate"] = _rate(result)
+    for name, result in closed.get("e2", {}).items():
+        numbers[f"e2/{name}/success_rate"] = _rate(result)
+    return numbers
+
+
+def build(inputs: Mapping[str, Any]) -> FamilyPage:
+    from pipeline.viz.narmax_report import narmax_section
+
+    html, figures, _nested = narmax_section(inputs["narmax_models"], inputs["narmax_validation"],
+                                            inputs["narmax_closed_loop"])
+    return FamilyPage(
+        headline=html, figures=figures,
+        metrics=headline_numbers(inputs["narmax_closed_loop"], inputs["narmax_validation"]),
+        intro="Transparent polynomial controllers learned from simulated 4 Hz demonstrations, "
+              "after the published Scitos G5 experiments (E1-E3; E4-E6 not yet built).")
