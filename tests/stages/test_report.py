@@ -21,6 +21,8 @@ sys.path.insert(0, str(ROOT / "tests" / "viz"))
 import html_check  # noqa: E402
 import site_fixtures  # noqa: E402
 
+from pipeline.viz.pages import FAMILIES  # noqa: E402
+
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> tuple[Path, dict]:
@@ -32,7 +34,7 @@ def built(tmp_path_factory) -> tuple[Path, dict]:
     (tmp / "imported").mkdir()
     (tmp / "imported" / "intel.mcap").write_bytes(bytes(3000))
     inputs = {**site_fixtures.uci_inputs(tmp / "build"), **site_fixtures.danger_inputs(),
-              **site_fixtures.closed_loop_inputs(tmp / "build"),
+              **site_fixtures.closed_loop_inputs(tmp / "build"), **site_fixtures.narmax_inputs(),
               "targets": site / "targets.toml", "imported_logs": tmp / "imported",
               "mcap_logs": ROOT / "logs" / "mcap",
               # the gated 4-sensor BN dropped 2 points since the baseline:
@@ -85,7 +87,7 @@ def test_every_family_has_a_page_and_a_summary_row(built):
     site, metrics = built
     parsed = html_check.parse(site / "index.html")
     families = {key.split("/", 1)[0] for key in parsed.values}
-    assert set(metrics["families"]) == {"uci", "danger", "closed_loop"}
+    assert set(metrics["families"]) == {family.name for family in FAMILIES}
     for family in metrics["families"]:
         assert family in families
         assert f"pages/{family}.html" in parsed.links
@@ -102,7 +104,7 @@ def test_missing_numbers_read_not_yet_measured_never_zero(built):
                for row in table["rows"]
                if metrics["families"].get(family, {}).get(row["key"]) is None]
     # planned families (NARMAX, Bayesian Maps, ...) and the fixture's absent numbers
-    assert "narmax/e3/boxes/success_rate" in missing
+    assert "narmax/e5/success_rate" in missing
     assert "danger/fused/bayesnet/min_recall_present" in missing
     for key in missing:
         assert parsed.values[key] is None

@@ -120,3 +120,13 @@ def other_stages_files(site: Path) -> None:
     recordings = site / "recordings"
     recordings.mkdir(parents=True, exist_ok=True)
     (recordings / "bayesnet_4_uci_room.rrd").write_bytes(bytes(2048))
+
+
+#: Artifacts of the NARMAX stages from a real run, with the region trajectories cut to 10 points.
+NARMAX_FIXTURES = Path(__file__).resolve().parent / "fixtures" / "narmax"
+
+
+def narmax_inputs() -> dict:
+    return {f"narmax_{name}": json.loads((NARMAX_FIXTURES / f"{stem}.json").read_text())
+            for name, stem in (("models", "models"), ("validation", "validation"),
+                               ("closed_loop", "closed_loop"))}
