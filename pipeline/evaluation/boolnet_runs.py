@@ -1,0 +1,79 @@
+"""Boolean-network adaptation runs on the simulator: one job = one batch of robots.
+
+A job lists its robots' (process, bias), the champion re-evaluation probability and a seed; all of them adapt together in
+one batched simulation (each robot alone in its own copy of the arena), then every champion is
+measured again on fresh tests (new start poses, the champion's own state carried on) in the
+training arena and in the generalisation arena. A job is a pure function of its fields, so the
+local and Dask executors return identical results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_networks
+from pipeline.models.boolnet.adaptation import run_test
+from pipeline.sim.proximity_coupling import ProximityEnvironment
+
+
+@dataclass(frozen=True)
+class BoolnetJob:
+    seed: int
+    processes: tuple[str, ...]  # one per robot
+    biases: tuple[float, ...]
+    reevaluate: float = 0.0
+    n_nodes: int = 25
+    n_tests: int = 30
+    test_steps: int = 1200
+    noise: float = 0.03
+    arena: str = "arena_thesis"
+    generalisation_arena: str = "arena_thesis_clutter"
+    remeasure_tests: int = 2
+    n_edits: int = 1
+
+
+def _remeasure(job: BoolnetJob, champion, scenario: str, stream: int) -> np.ndarray:
+    """Mean fitness of fresh tests of the champions (copies) from new random start poses."""
+    if job.remeasure_tests < 1:
+        return np.full(champion.n_robots, np.nan)
+    net = champion.copy()
+    env = ProximityEnvironment(scenario, net.n_robots, np.random.default_rng([job.seed, stream]),
+                               noise=job.noise)
+    scores = [run_test(env, net, job.test_steps) for _ in range(job.remeasure_tests)]
+    return np.mean(scores, axis=0)
+
+
+def run_job(job: BoolnetJob) -> dict:
+    """Adapt every robot of the job; per robot: test fitness history, champion record, the
+    re-measured champion fitness in both arenas, the champion's node count history."""
+    r = len(job.processes)
+    codes = np.array([PROCESSES.index(p) for p in job.processes], np.int64)
+    bias = np.asarray(job.biases, np.float64)
+    edit_rng = np.random.default_rng([job.seed, 0])
+    # Incremental runs add at most one node per test: capacity for every test.
+    net = random_networks(edit_rng, r, job.n_nodes, bias, capacity=job.n_nodes + job.n_tests)
+    env = ProximityEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]),
+                               noise=job.noise)
+    config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
+                              reevaluate=job.reevaluate, n_edits=job.n_edits,
+                              n_nodes=job.n_nodes)
+    res = adapt(env, net, codes, bias, config, edit_rng)
+    results = []
+    remeasured = _remeasure(job, res.champion, job.arena, 2)
+    general = _remeasure(job, res.champion, job.generalisation_arena, 3)
+    for i in range(r):
+        results.append({
+            "process": job.processes[i], "bias": float(bias[i]),
+            "reevaluate": job.reevaluate,
+            "fitness": res.fitness[i].tolist(),
+            "champion_fitness": res.champion_fitness[i].tolist(),
+            "n_reevaluated": int(res.reevaluated[i].sum()),
+            "n_accepted": int(res.accepted[i].sum()),
+            "n_nodes": res.n_nodes[i].tolist(),
+            "remeasured": float(remeasured[i]),
+            "generalisation": float(general[i]),
+        })
+    return {"seed": job.seed, "robots": results,
+            "champions": res.champion.to_arrays()}

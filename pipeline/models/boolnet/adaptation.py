@@ -1,0 +1,100 @@
+"""The online (1+1) adaptation loop, for a whole batch of robots at once.
+
+Each test runs the current network for ``test_steps`` control steps; then:
+
+* a challenger that scored *strictly* better than the champion's recorded fitness becomes the
+  champion, with the state it has now (the published rule);
+* a rejected challenger is replaced by a clone of the champion, with the champion's stale state
+  (the state it had when it last ran), and the next challenger is an edit of that clone;
+* with ``reevaluate`` > 0 (the (1+1)-online algorithm of Bredeche et al.), a test is, with that
+  probability, a re-run of the champion itself whose fitness *replaces* the recorded one: a
+  lucky noisy test no longer holds the title for ever.
+
+The network is never reset, nor is the robot moved between tests. The loop talks to the world
+only through an :class:`Environment`, so the model never imports the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from pipeline.models.boolnet.edits import apply_edits
+from pipeline.models.boolnet.network import Networks, step
+
+
+class Environment(Protocol):
+    def sense(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sensor bits (R, n_in) uint8 and the largest raw proximity value (R,)."""
+
+    def act(self, wheels: np.ndarray) -> None:
+        """Wheels (R, n_out) 0/1: off or on at full speed; advances one control step."""
+
+
+@dataclass(frozen=True)
+class AdaptationConfig:
+    n_tests: int = 30
+    test_steps: int = 1200
+    unscored_steps: int = 1  # the published runs score 1199 of 1200 ticks
+    reevaluate: float = 0.0  # probability of re-running the champion instead of a challenger
+    n_edits: int = 1
+    n_nodes: int = 25  # size of a fresh network for the "random" process
+
+
+@dataclass
+class AdaptationResult:
+    fitness: np.ndarray  # (R, n_tests) fitness of every test
+    champion_fitness: np.ndarray  # (R, n_tests) the champion's recorded fitness after each test
+    reevaluated: np.ndarray  # (R, n_tests) bool: the test re-ran the champion
+    accepted: np.ndarray  # (R, n_tests) bool: the challenger became champion
+    n_nodes: np.ndarray  # (R, n_tests) champion size after each test
+    champion: Networks
+
+
+def step_fitness(pmax: np.ndarray, wheels: np.ndarray) -> np.ndarray:
+    """F = (1 − p_max)(1 − √|b_l − b_r|)(b_l + b_r)/2 per robot (wheels as 0..1 values)."""
+    left, right = wheels[:, 0].astype(np.float64), wheels[:, 1].astype(np.float64)
+    return (1.0 - pmax) * (1.0 - np.sqrt(np.abs(left - right))) * (left + right) / 2.0
+
+
+def run_test(env: Environment, net: Networks, n_steps: int, unscored: int = 1) -> np.ndarray:
+    """Run every robot's network for n_steps; mean step fitness over the scored steps."""
+    total = np.zeros(net.n_robots)
+    for k in range(n_steps):
+        bits, pmax = env.sense()
+        wheels = step(net, bits)
+        env.act(wheels)
+        if k >= unscored:
+            total += step_fitness(pmax, wheels)
+    return total / max(1, n_steps - unscored)
+
+
+def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray,
+          config: AdaptationConfig, rng: np.random.Generator) -> AdaptationResult:
+    """Online adaptation of ``net`` (changed in place: it is the network under test) for
+    ``config.n_tests`` tests; ``process`` (R,) codes into PROCESSES, ``bias`` (R,)."""
+    r, t_max = net.n_robots, config.n_tests
+    fitness = np.zeros((r, t_max))
+    champ_fit = np.full(r, -np.inf)
+    champ_hist = np.zeros((r, t_max))
+    reevaluated = np.zeros((r, t_max), bool)
+    accepted = np.zeros((r, t_max), bool)
+    sizes = np.zeros((r, t_max), np.int64)
+    champion = net.copy()
+    for t in range(t_max):
+        again = np.zeros(r, bool)
+        if t > 0:
+            if config.reevaluate > 0.0:
+                again = rng.random(r) < config.reevaluate
+            apply_edits(net, np.flatnonzero(~again), process, rng, bias, config.n_nodes,
+                        config.n_edits)
+        f = run_test(env, net, config.test_steps, config.unscored_steps)
+        better = ~again & (f > champ_fit)
+        champ_fit = np.where(better | again, f, champ_fit)
+        champion.assign(np.flatnonzero(better | again), net)
+        net.assign(np.flatnonzero(~(better | again)), champion)
+        fitness[:, t], champ_hist[:, t] = f, champ_fit
+        reevaluated[:, t], accepted[:, t], sizes[:, t] = again, better, champion.n_nodes
+    return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion)

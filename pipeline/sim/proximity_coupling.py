@@ -1,0 +1,56 @@
+"""Foot-bot obstacle-avoidance coupling for binary controllers (the Boolean-network thesis).
+
+The 24 IR proximity readings are grouped into 6 blocks of 4 consecutive sensors (1-4, 5-8,
+...); a block's input bit is 1 when its largest raw reading is above 0.1. Two binary outputs
+switch the wheels: 0 = stopped, 1 = 15 cm/s. Control runs at 10 steps per second. Proximity
+noise is uniform ±0.03 (added by :class:`IRRing`), wheel noise multiplicative with
+σ = 0.03 on the twist (``DiffDrive.noise_v`` / ``noise_omega``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from pipeline.sim.batch import BatchSim
+from pipeline.sim.robot import FOOTBOT
+from pipeline.sim.sensors import IRRing
+
+SPEED = 0.15  # m/s, a wheel that is on
+DT = 0.1  # s: 10 control steps per second
+BLOCK = 4
+THRESHOLD = 0.1
+
+
+def block_inputs(readings: np.ndarray, block: int = BLOCK,
+                 threshold: float = THRESHOLD) -> tuple[np.ndarray, np.ndarray]:
+    """Readings (R, 24) -> bits (R, 24/block) uint8 (block max > threshold) and the largest
+    raw reading (R,) that the fitness uses."""
+    r, n = readings.shape
+    if n % block:
+        raise ValueError(f"{n} proximity readings do not split into blocks of {block}")
+    groups = readings.reshape(r, n // block, block).max(axis=2)
+    return (groups > threshold).astype(np.uint8), groups.max(axis=1)
+
+
+class ProximityEnvironment:
+    """R foot-bots in a scenario, each in its own world, seen through the block coupling.
+
+    ``sense()`` -> (bits (R, 6), p_max (R,)); ``act(wheels (R, 2) 0/1)`` steps the world.
+    """
+
+    def __init__(self, scenario: str, n_robots: int, rng: np.random.Generator,
+                 noise: float = 0.03, speed: float = SPEED, dt: float = DT) -> None:
+        robot = dataclasses.replace(FOOTBOT, noise_v=noise, noise_omega=noise)
+        self.sim = BatchSim(scenario, n_robots, IRRing(noise_level=noise), rng=rng, dt=dt,
+                            robot=robot)
+        self.speed = speed
+        self.last_readings: np.ndarray | None = None
+
+    def sense(self) -> tuple[np.ndarray, np.ndarray]:
+        self.last_readings = self.sim.sense()
+        return block_inputs(self.last_readings)
+
+    def act(self, wheels: np.ndarray) -> None:
+        self.sim.step_wheels(wheels.astype(np.float64) * self.speed)

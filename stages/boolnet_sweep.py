@@ -1,0 +1,128 @@
+"""Stage boolnet_sweep: random Boolean networks adapt online to avoid obstacles (foot-bot, IR
+ring in 6 blocks, binary wheels), over processes × biases × runs × re-evaluation settings.
+
+Every (re-evaluation setting, chunk) is one job whose robots adapt together in one batched
+simulation; jobs go through one executor (local processes, or Dask when ``scheduler`` or
+$PIPELINE_DASK_SCHEDULER names one), with identical results. ``make all`` runs the reduced
+sizes in params.toml; the published sizes are ``[boolnet_sweep] preset = "full"`` (README).
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.params import ParamsError
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
+                 "incremental")
+#: The published sweep: 50 runs of 30 tests of 1,200 steps (3,600 s) per (process, bias).
+FULL = {"n_runs": 50, "n_tests": 30}
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    preset: str = "reduced"  # "reduced": the sizes below; "full": 50 runs × 30 tests
+    processes: list[str] = field(default_factory=lambda: list(PROCESS_NAMES))
+    biases: list[float] = field(default_factory=lambda: [0.1, 0.21, 0.5, 0.79, 0.9])
+    reevaluate: list[float] = field(default_factory=lambda: [0.0, 0.2])
+    n_nodes: int = 25
+    n_runs: int = 2
+    n_tests: int = 10
+    test_steps: int = 1200
+    remeasure_tests: int = 2
+    noise: float = 0.03
+    arena: str = "arena_thesis"
+    generalisation_arena: str = "arena_thesis_clutter"
+    generalisation_threshold: float = 0.9
+    n_chunks: int = 2  # jobs per re-evaluation setting (results depend on it, not on backend)
+    scheduler: str = ""  # "" = local processes (or PIPELINE_DASK_SCHEDULER); tcp://HOST:PORT
+    n_workers: int = 2
+
+    def __post_init__(self) -> None:
+        if self.preset not in ("reduced", "full"):
+            raise ParamsError(f"preset must be 'reduced' or 'full', got {self.preset!r}")
+        for p in self.processes:
+            if p not in PROCESS_NAMES:
+                raise ParamsError(f"processes: {p!r} is not one of {', '.join(PROCESS_NAMES)}")
+        if any(not 0.0 <= b <= 1.0 for b in self.biases):
+            raise ParamsError(f"biases must lie in [0, 1], got {list(self.biases)}")
+        if any(not 0.0 <= r < 1.0 for r in self.reevaluate):
+            raise ParamsError(f"reevaluate probabilities must lie in [0, 1), got "
+                              f"{list(self.reevaluate)}")
+        if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks) < 1:
+            raise ParamsError("n_runs, n_tests, test_steps and n_chunks must be ≥ 1")
+
+    def sizes(self) -> dict[str, int]:
+        if self.preset == "full":
+            return dict(FULL)
+        return {"n_runs": self.n_runs, "n_tests": self.n_tests}
+
+
+def make_jobs(params: Params) -> list:
+    from pipeline.evaluation.boolnet_runs import BoolnetJob
+
+    sizes = params.sizes()
+    cells = [(p, b) for p in params.processes for b in params.biases
+             for _ in range(sizes["n_runs"])]
+    jobs = []
+    for v, reeval in enumerate(params.reevaluate):
+        for c, part in enumerate(np.array_split(np.arange(len(cells)), params.n_chunks)):
+            if len(part) == 0:
+                continue
+            jobs.append(BoolnetJob(
+                seed=params.seed * 1000 + v * 100 + c,
+                processes=tuple(cells[i][0] for i in part),
+                biases=tuple(float(cells[i][1]) for i in part), reevaluate=float(reeval),
+                n_nodes=params.n_nodes, n_tests=sizes["n_tests"], test_steps=params.test_steps,
+                noise=params.noise, arena=params.arena,
+                generalisation_arena=params.generalisation_arena,
+                remeasure_tests=params.remeasure_tests))
+    return jobs
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def run(inputs: dict, params: Params) -> dict:
+    from pipeline.evaluation.boolnet_runs import run_job
+    from pipeline.evaluation.boolnet_summary import summarise
+    from pipeline.parallel import get_executor
+    from pipeline.viz import boolnet_figures
+
+    jobs = make_jobs(params)
+    with get_executor(params.scheduler or None, params.n_workers) as executor:
+        results = executor.map(run_job, jobs)
+    robots = [r for res in results for r in res["robots"]]
+    summary = summarise(robots, params.generalisation_threshold)
+    sizes = params.sizes()
+    for row in summary["cells"]:
+        log.info("boolnet_sweep: reeval %.1f %-15s p=%.2f median recorded %.2f re-measured "
+                 "%.2f", row["reevaluate"], row["process"], row["bias"],
+                 row["recorded_median"], row["remeasured_median"])
+    files = boolnet_figures.sweep_figures(summary, robots)
+    for k, (job, res) in enumerate(zip(jobs, results, strict=True)):
+        files[f"champions_reeval{job.reevaluate:g}_chunk{k}.npz"] = _npz_bytes(res["champions"])
+    return {"boolnet_sweep": {"preset": params.preset, **sizes, "n_nodes": params.n_nodes,
+                              "test_steps": params.test_steps, "noise": params.noise,
+                              "arena": params.arena, "summary": summary, "robots": robots},
+            "boolnet_figures": files}
+
+
+STAGE = Stage(
+    name="boolnet_sweep",
+    run=run,
+    inputs=(),
+    outputs=("boolnet_sweep", "boolnet_figures"),
+    params_type=Params,
+    description="Boolean-network controllers adapt online to avoid obstacles (sweep)",
+)
