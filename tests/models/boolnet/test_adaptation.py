@@ -1,0 +1,79 @@
+import numpy as np
+
+from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_networks
+from pipeline.models.boolnet.adaptation import step_fitness
+
+
+class NoisyWorld:
+    """A world without geometry: random sensor bits, random proximity; fitness then depends
+    only on how often a network switches both wheels on, plus the noise of the draws."""
+
+    def __init__(self, n: int, seed: int) -> None:
+        self.rng, self.n = np.random.default_rng(seed), n
+
+    def sense(self):
+        return (self.rng.integers(0, 2, (self.n, 6), dtype=np.uint8),
+                self.rng.random(self.n) * 0.5)
+
+    def act(self, wheels):
+        assert wheels.shape == (self.n, 2)
+
+
+def _run(reevaluate: float, seed: int = 0):
+    r = 60
+    rng = np.random.default_rng(seed)
+    process = np.arange(r) % len(PROCESSES)
+    bias = np.full(r, 0.79)
+    net = random_networks(rng, r, 12, bias, capacity=12 + 15)
+    config = AdaptationConfig(n_tests=15, test_steps=40, reevaluate=reevaluate, n_nodes=12)
+    return net, adapt(NoisyWorld(r, seed), net, process, bias, config, rng)
+
+
+def test_step_fitness_formula():
+    pmax = np.array([0.0, 0.5, 0.2, 0.0])
+    wheels = np.array([[1, 1], [1, 1], [1, 0], [0, 0]], np.uint8)
+    np.testing.assert_allclose(step_fitness(pmax, wheels), [1.0, 0.5, 0.0, 0.0])
+    np.testing.assert_allclose(step_fitness(np.array([0.0]), np.array([[0.5, 0.25]])),
+                               [(1 - 0.5) * 0.375])
+
+
+def test_champion_is_kept_only_when_strictly_better():
+    net, res = _run(0.0)
+    assert not res.reevaluated.any()
+    np.testing.assert_array_equal(res.champion_fitness, np.maximum.accumulate(res.fitness, 1))
+    prev = res.champion_fitness[:, :-1]
+    np.testing.assert_array_equal(res.accepted[:, 1:], res.fitness[:, 1:] > prev)
+    # A tie is not an improvement.
+    ties = res.fitness[:, 1:] == prev
+    assert not (res.accepted[:, 1:] & ties).any()
+
+
+def test_rejected_challenger_becomes_a_clone_of_the_champion_with_its_state():
+    net, res = _run(0.0)
+    for name, value in res.champion.to_arrays().items():
+        np.testing.assert_array_equal(getattr(net, name), value, err_msg=name)
+
+
+def test_reevaluation_replaces_the_champion_fitness():
+    _, res = _run(0.2, seed=1)
+    share = res.reevaluated[:, 1:].mean()
+    assert 0.1 < share < 0.3
+    again = res.reevaluated
+    np.testing.assert_array_equal(res.champion_fitness[again], res.fitness[again])
+    assert not res.accepted[again].any()
+    # Re-evaluation can lower a record: the champion's fitness is no longer monotone.
+    assert (np.diff(res.champion_fitness, axis=1) < 0).any()
+
+
+def test_incremental_runs_grow_and_others_keep_their_size():
+    _, res = _run(0.0)
+    process = np.arange(60) % len(PROCESSES)
+    inc = process == PROCESSES.index("incremental")
+    assert (res.n_nodes[~inc] == 12).all()
+    assert (np.diff(res.n_nodes[inc], axis=1) >= 0).all()
+
+
+def test_same_seed_same_run():
+    _, a = _run(0.2, seed=4)
+    _, b = _run(0.2, seed=4)
+    np.testing.assert_array_equal(a.fitness, b.fitness)
