@@ -34,7 +34,7 @@ class Params:
     reevaluate: list[float] = field(default_factory=lambda: [0.0, 0.2])
     n_nodes: int = 25
     n_runs: int = 2
-    n_tests: int = 10
+    n_tests: int = 8
     test_steps: int = 1200
     remeasure_tests: int = 2
     noise: float = 0.03

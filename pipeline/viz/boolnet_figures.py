@@ -21,7 +21,8 @@ def box_plots(robots: list[dict], value: str, title: str) -> bytes:
     import matplotlib.pyplot as plt
 
     pick = {"final": lambda r: r["fitness"][-1], "best": lambda r: max(r["fitness"]),
-            "recorded": lambda r: r["champion_fitness"][-1], "remeasured": lambda r: r["remeasured"]}
+            "recorded": lambda r: r["champion_fitness"][-1],
+            "remeasured": lambda r: r["remeasured"]}
     data: dict[str, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in robots:
         data[r["process"]][r["bias"]].append(pick[value](r))

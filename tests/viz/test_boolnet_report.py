@@ -1,0 +1,25 @@
+from pipeline.evaluation.boolnet_summary import summarise
+from pipeline.viz.boolnet_report import fragment
+
+
+def _robot(process, bias, reeval, fit, remeasured):
+    return {"process": process, "bias": bias, "reevaluate": reeval, "fitness": fit,
+            "champion_fitness": [max(fit[:i + 1]) for i in range(len(fit))],
+            "n_nodes": [25] * len(fit), "remeasured": remeasured, "generalisation": 0.5,
+            "n_reevaluated": 0, "n_accepted": 1}
+
+
+def test_fragment_shows_recorded_and_remeasured_beside_the_anchors():
+    robots = [_robot("input_rewiring", 0.79, 0.0, [0.2, 0.95, 0.4], 0.6),
+              _robot("input_rewiring", 0.79, 0.0, [0.1, 0.75, 0.8], 0.72),
+              _robot("incremental", 0.5, 0.0, [0.1, 0.2, 0.3], 0.3)]
+    summary = summarise(robots)
+    sweep = {"preset": "reduced", "n_runs": 2, "n_tests": 3, "n_nodes": 25, "test_steps": 1200,
+             "noise": 0.03, "arena": "arena_thesis", "summary": summary, "robots": robots}
+    html, metrics = fragment(sweep)
+    h = metrics["reeval_0"]
+    assert h["recorded_median"] == 0.8 and h["remeasured_median"] == 0.6
+    assert abs(h["recorded_frac_ge_0_7"] - 2 / 3) < 1e-12
+    assert h["n_generalisation"] == 1 and h["best_recorded"] == 0.95
+    assert metrics["published"]["braccini_n100_p079_median_best"] == 0.87
+    assert "re-measured" in html and "boolnet/recorded_reeval0.png" in html
