@@ -1,10 +1,10 @@
 """Boolean-network adaptation runs on the simulator: one job = one batch of robots.
 
-A job lists its robots' (process, bias), the champion re-evaluation probability and a
-seed; all of them adapt together in one batched simulation (each robot alone in its own copy of the arena), then every champion is
-measured again on fresh tests (new start poses, the champion's own state carried on) in the
-training arena and in the generalisation arena. A job is a pure function of its fields, so the
-local and Dask executors return identical results.
+A job lists its robots' (process, bias), the champion re-evaluation probability and a seed;
+all of them adapt together in one batched simulation (each robot alone in its own copy of
+the arena). Then every champion is measured again on fresh tests (new start poses, its own
+state carried on) in the training arena and in the generalisation arena. A job is a pure
+function of its fields, so the local and Dask executors return identical results.
 """
 
 from __future__ import annotations
