@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: all test bench lint list check clean
+.PHONY: all test bench lint list check clean boolnet-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all
@@ -15,6 +15,12 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
 	$(BIN)/python -m bench
+
+# The published Boolean-network sweep (50 runs x 30 tests per process, bias and re-evaluation
+# setting): params.toml with [boolnet_sweep] preset = "full", in a git-ignored copy.
+boolnet-full: $(STAMP)
+	sed 's/^preset = "reduced"/preset = "full"/' params.toml > params.boolnet-full.toml
+	$(BIN)/python -m pipeline --params params.boolnet-full.toml run boolnet_sweep
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

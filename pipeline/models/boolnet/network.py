@@ -124,11 +124,22 @@ def step(net: Networks, sensor_bits: np.ndarray | None = None) -> np.ndarray:
     if sensor_bits is not None:
         net.state[rows[:, None], net.input_nodes] = sensor_bits
     flat = net.state.reshape(-1)
-    src = net.inputs + (rows * m)[:, None, None]
-    gathered = flat[src]  # (R, M, K)
-    index = gathered[..., 0].astype(np.intp)
+    gathered = flat[net.inputs + (rows * m)[:, None, None]]  # (R, M, K) uint8, one gather
+    index = gathered[..., 0].copy()
     for j in range(1, k):  # K is 3: a fixed, tiny unrolled loop over input positions
-        index |= gathered[..., j].astype(np.intp) << j
-    cell = (np.arange(r * m, dtype=np.intp) * (2 ** k)).reshape(r, m) + index
-    net.state = net.tables.reshape(-1)[cell].reshape(r, m)
+        index |= gathered[..., j] << j
+    cell = _cell_base(r, m, 2 ** k) + index
+    net.state = net.tables.reshape(-1)[cell]  # one lookup; (R, M) uint8
     return net.state[rows[:, None], net.output_nodes]
+
+
+_BASES: dict[tuple[int, int, int], np.ndarray] = {}
+
+
+def _cell_base(r: int, m: int, width: int) -> np.ndarray:
+    """Flat offset of each node's table, (R, M): cached, since a sweep reuses one shape."""
+    key = (r, m, width)
+    if key not in _BASES:
+        _BASES.clear()
+        _BASES[key] = (np.arange(r * m, dtype=np.intp) * width).reshape(r, m)
+    return _BASES[key]
