@@ -14,7 +14,8 @@ from pipeline.sim.movers import RandomWalker
 from pipeline.sim.scenario import ScenarioError, in_solid, list_scenarios
 from pipeline.sim.world import along_wall_heading
 
-SHIPPED = ["arena_box", "arena_clutter", "avoid_boxes", "corners", "corridor_people",
+SHIPPED = ["arena_box", "arena_clutter", "arena_thesis", "arena_thesis_clutter", "avoid_boxes",
+           "corners", "corridor_people",
            "red_green_boxes", "second_room", "uci_room"]
 MINIMAL = """
 {extra}
