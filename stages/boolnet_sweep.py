@@ -93,6 +93,30 @@ def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
+def _recording(jobs: list, results: list[dict], robots: list[dict], params: Params) -> bytes:
+    """The best and the worst champion (by re-measured fitness) re-run for one test, as a
+    rerun recording."""
+    import tempfile
+    from pathlib import Path
+
+    from pipeline.evaluation.boolnet_runs import trace_champions
+    from pipeline.sim import load_scenario
+    from pipeline.viz.boolnet_rrd import write_boolnet_rrd
+
+    where = [(j, i) for j, res in enumerate(results) for i in range(len(res["robots"]))]
+    score = np.array([r["remeasured"] for r in robots])
+    best, worst = int(np.nanargmax(score)), int(np.nanargmin(score))
+    picks = [where[best], where[worst]]
+    trace = trace_champions([r["champions"] for r in results], picks, jobs[0], params.seed)
+    labels = [f"best_{robots[best]['process']}_p{robots[best]['bias']:g}",
+              f"worst_{robots[worst]['process']}_p{robots[worst]['bias']:g}"]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_boolnet_rrd(Path(tmp) / "run.rrd", "boolnet_best_worst",
+                                 load_scenario(params.arena).scene.segments, trace, labels,
+                                 [robots[best]["fitness"], robots[worst]["fitness"]])
+        return path.read_bytes()
+
+
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_runs import run_job
     from pipeline.evaluation.boolnet_summary import summarise
@@ -112,6 +136,7 @@ def run(inputs: dict, params: Params) -> dict:
     files = boolnet_figures.sweep_figures(summary, robots)
     for k, (job, res) in enumerate(zip(jobs, results, strict=True)):
         files[f"champions_reeval{job.reevaluate:g}_chunk{k}.npz"] = _npz_bytes(res["champions"])
+    files["best_and_worst.rrd"] = _recording(jobs, results, robots, params)
     return {"boolnet_sweep": {"preset": params.preset, **sizes, "n_nodes": params.n_nodes,
                               "test_steps": params.test_steps, "noise": params.noise,
                               "arena": params.arena, "summary": summary, "robots": robots},

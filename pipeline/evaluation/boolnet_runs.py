@@ -77,3 +77,43 @@ def run_job(job: BoolnetJob) -> dict:
         })
     return {"seed": job.seed, "robots": results,
             "champions": res.champion.to_arrays()}
+
+
+def trace_champions(champions: list[dict[str, np.ndarray]], picks: list[tuple[int, int]],
+                    job: BoolnetJob, seed: int) -> dict:
+    """Re-run chosen champions (``picks`` = (job index, row) into ``champions``) for one test
+    from fresh start poses, recording what a viewer shows: poses (T, P, 3), raw IR readings
+    (T, P, 24), network states (T, P, M), wheels (T, P, 2) and step fitness (T, P)."""
+    from pipeline.models.boolnet.adaptation import step_fitness
+    from pipeline.models.boolnet.network import Networks, step
+
+    capacity = max(c["state"].shape[1] for c in champions)
+
+    def row(name: str, j: int, i: int) -> np.ndarray:
+        value = champions[j][name][i]
+        if name in ("state", "inputs", "tables") and value.shape[0] < capacity:
+            pad = [(0, capacity - value.shape[0])] + [(0, 0)] * (value.ndim - 1)
+            value = np.pad(value, pad)
+        return value
+
+    names = ("state", "inputs", "tables", "hidden", "input_nodes", "output_nodes", "n_nodes")
+    net = Networks(**{n: np.stack([row(n, j, i) for j, i in picks]) for n in names})
+    env = ProximityEnvironment(job.arena, len(picks), np.random.default_rng([seed, 9]),
+                               noise=job.noise)
+    t_max = job.test_steps
+    poses = np.empty((t_max, len(picks), 3))
+    readings = np.empty((t_max, len(picks), 24))
+    states = np.empty((t_max, len(picks), capacity), np.uint8)
+    wheels = np.empty((t_max, len(picks), 2), np.uint8)
+    fit = np.empty((t_max, len(picks)))
+    for k in range(t_max):
+        poses[k] = env.sim.poses
+        bits, pmax = env.sense()
+        readings[k] = env.last_readings
+        wheels[k] = step(net, bits)
+        states[k] = net.state
+        fit[k] = step_fitness(pmax, wheels[k])
+        env.act(wheels[k])
+    return {"t": np.arange(t_max) * env.sim.dt, "poses": poses, "readings": readings,
+            "states": states, "wheels": wheels, "step_fitness": fit,
+            "n_nodes": net.n_nodes.copy()}

@@ -62,3 +62,17 @@ def test_stage_writes_summary_and_box_plots():
     files = out["boolnet_figures"]
     assert files["recorded_reeval0.2.png"].startswith(b"\x89PNG")
     assert "size_growth.png" in files and any(k.endswith(".npz") for k in files)
+
+
+def test_recording_of_best_and_worst_reads_back(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from stages.boolnet_sweep import run
+
+    out = run({}, _params(scheduler="serial", reevaluate=[0.0], processes=["random"]))
+    path = tmp_path / "run.rrd"
+    path.write_bytes(out["boolnet_figures"]["best_and_worst.rrd"])
+    store = RrdReader(path).stream().collect()
+    entities = {ch.entity_path for ch in store.stream()}
+    assert any(e.endswith("network_state") for e in entities)
+    assert any("best_random" in e for e in entities) and any("worst" in e for e in entities)
