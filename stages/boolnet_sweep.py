@@ -117,6 +117,33 @@ def _recording(jobs: list, results: list[dict], robots: list[dict], params: Para
         return path.read_bytes()
 
 
+def _analyse_best(results: list[dict], robots: list[dict], seed: int, n_best: int = 10) -> list:
+    """Derrida value and the free-space attractor (all sensor bits 0) of the champions with
+    the highest re-measured fitness."""
+    from pipeline.models.boolnet.analysis import attractor, derrida_value
+    from pipeline.models.boolnet.network import Networks
+
+    where = [(j, i) for j, res in enumerate(results) for i in range(len(res["robots"]))]
+    score = np.nan_to_num(np.array([r["remeasured"] for r in robots]), nan=-1.0)
+    order = np.argsort(-score, kind="stable")[:n_best]
+    rows = []
+    for idx in order:
+        j, i = where[idx]
+        arrays = {k: v[i:i + 1] for k, v in results[j]["champions"].items()}
+        net = Networks(**arrays)
+        rng = np.random.default_rng([seed, int(idx)])
+        free = attractor(net, np.zeros((1, net.input_nodes.shape[1]), np.uint8))
+        r = robots[idx]
+        rows.append({"process": r["process"], "bias": r["bias"], "reevaluate": r["reevaluate"],
+                     "remeasured": r["remeasured"], "recorded": r["champion_fitness"][-1],
+                     "n_nodes": int(net.n_nodes[0]),
+                     "derrida": float(derrida_value(net, rng)[0]),
+                     "free_cycle": int(free["cycle"][0]),
+                     "free_transient": int(free["transient"][0]),
+                     "free_both_wheels_on": float(free["both_wheels_on"][0])})
+    return rows
+
+
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_runs import run_job
     from pipeline.evaluation.boolnet_summary import summarise
@@ -133,6 +160,7 @@ def run(inputs: dict, params: Params) -> dict:
         log.info("boolnet_sweep: reeval %.1f %-15s p=%.2f median recorded %.2f re-measured "
                  "%.2f", row["reevaluate"], row["process"], row["bias"],
                  row["recorded_median"], row["remeasured_median"])
+    summary["best_networks"] = _analyse_best(results, robots, params.seed)
     files = boolnet_figures.sweep_figures(summary, robots)
     for k, (job, res) in enumerate(zip(jobs, results, strict=True)):
         files[f"champions_reeval{job.reevaluate:g}_chunk{k}.npz"] = _npz_bytes(res["champions"])

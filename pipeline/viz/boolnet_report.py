@@ -37,6 +37,19 @@ def headline_metrics(sweep: dict) -> dict:
     return out
 
 
+def _best_table(best: list[dict]) -> str:
+    if not best:
+        return ""
+    rows = [[b["process"].replace("_", " "), b["bias"], b["reevaluate"], b["recorded"],
+             b["remeasured"], b["n_nodes"], b["derrida"], b["free_cycle"],
+             b["free_both_wheels_on"]] for b in best]
+    return ("<p class=\"note\">Best champions (by re-measured fitness), analysed offline: "
+            "Derrida value (≈ 1 critical), and the attractor reached with every sensor bit 0 "
+            "(free space): cycle length and the share of its steps with both wheels on.</p>"
+            + table(["process", "bias", "re-eval p", "recorded", "re-measured", "nodes",
+                     "Derrida", "free-space cycle", "both wheels on"], rows))
+
+
 def fragment(sweep: dict, figures_dir: str = "boolnet") -> tuple[str, dict]:
     """(HTML fragment, headline metrics) for the sweep artifact."""
     metrics = headline_metrics(sweep)
@@ -77,5 +90,6 @@ def fragment(sweep: dict, figures_dir: str = "boolnet") -> tuple[str, dict]:
                      "re-measured ≥ 0.7", "best recorded", "inflation (median)"], head_rows)
             + table(["re-eval p", "process", "bias", "runs", "final", "best", "recorded",
                      "re-measured", "re-measured ≥ 0.7"], rows, left=2)
+            + _best_table(sweep["summary"].get("best_networks", []))
             + plots + growth)
     return html, metrics

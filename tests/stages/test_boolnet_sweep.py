@@ -62,6 +62,10 @@ def test_stage_writes_summary_and_box_plots():
     files = out["boolnet_figures"]
     assert files["recorded_reeval0.2.png"].startswith(b"\x89PNG")
     assert "size_growth.png" in files and any(k.endswith(".npz") for k in files)
+    best = summary["best_networks"]
+    assert len(best) == 4 and all(b["free_cycle"] >= 1 and b["derrida"] >= 0 for b in best)
+    scores = [b["remeasured"] for b in best]
+    assert scores == sorted(scores, reverse=True)
 
 
 def test_recording_of_best_and_worst_reads_back(tmp_path):
