@@ -22,7 +22,7 @@ PARAMS = REPO / "params.toml"
 CHEAP = ["ingest_uci", "coarse_code", "discretise"]
 ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_knn", "validate",
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
-              "replay_open_loop", "simulate_demos", "report"]
+              "replay_open_loop", "simulate_demos", "boolnet_sweep", "report"]
 #: Inputs no stage produces: the bundled logs.
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.
 CACHES = ("files.json", "stages.json")
@@ -314,7 +314,7 @@ def real_graph() -> Graph:
 
 def test_real_graph_order(real_graph):
     order = real_graph.order
-    assert order[0] == "ingest_uci"
+    assert order[0] in ("boolnet_sweep", "ingest_uci")  # stages without inputs lead
     assert order[-1] == "report"
     assert sorted(order) == sorted(ALL_STAGES)
     assert len(set(order)) == len(order)
@@ -338,7 +338,9 @@ def test_upstream_orders_dependencies(real_graph):
     assert real_graph.upstream(["fit_knn"]) == ["ingest_uci", "coarse_code", "fit_knn"]
     assert real_graph.upstream(["validate", "ingest_uci"]) == ["ingest_uci", "coarse_code",
                                                                "validate"]
-    assert real_graph.upstream(["report"]) == real_graph.order
+    # boolnet_sweep's fragment is not wired into the report yet (pipeline/viz/boolnet_report.py).
+    assert real_graph.upstream(["report"]) == [s for s in real_graph.order
+                                               if s != "boolnet_sweep"]
     assert real_graph.upstream(["ingest_uci"]) == ["ingest_uci"]
 
 
