@@ -36,7 +36,7 @@ def box_plots(robots: list[dict], value: str, title: str) -> bytes:
         ax.set_xlabel("bias p")
         ax.set_ylim(-0.02, 1.02)
     axes[0][0].set_ylabel(f"{value} fitness")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(title, fontsize=10, y=1.04)  # above the panel titles
     out = _png(fig)
     plt.close(fig)
     return out
