@@ -21,8 +21,10 @@ from pipeline.stage import Stage
 log = logging.getLogger("pipeline")
 PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
                  "incremental")
-#: The published sweep: 50 runs of 30 tests of 1,200 steps (3,600 s) per (process, bias).
+#: The published sweep: 50 runs of 30 tests of 1,200 steps (3,600 s) per (process, bias) at
+#: N = 25, four times as long (120 tests) at N = 100.
 FULL = {"n_runs": 50, "n_tests": 30}
+FULL_TESTS_BY_SIZE = {100: 120}
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,7 @@ class Params:
 
     def sizes(self) -> dict[str, int]:
         if self.preset == "full":
-            return dict(FULL)
+            return {**FULL, "n_tests": FULL_TESTS_BY_SIZE.get(self.n_nodes, FULL["n_tests"])}
         return {"n_runs": self.n_runs, "n_tests": self.n_tests}
 
 

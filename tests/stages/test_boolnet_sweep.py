@@ -20,6 +20,7 @@ def test_jobs_cover_processes_biases_runs_and_settings():
     assert len(cells) == 2 * 2 * 2 * 2 and len(set(cells)) == 8
     full = make_jobs(_params(preset="full", n_chunks=1))
     assert len(full[0].processes) == 2 * 50 and full[0].n_tests == 30
+    assert make_jobs(_params(preset="full", n_nodes=100))[0].n_tests == 120
 
 
 def test_unknown_process_and_preset_are_rejected():
