@@ -23,7 +23,7 @@ CHEAP = ["ingest_uci", "coarse_code", "discretise"]
 ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_knn", "validate",
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
               "replay_open_loop", "simulate_demos", "narmax_demos", "ingest_narmax_demos",
-              "fit_narmax", "validate_narmax", "narmax_closed_loop", "report"]
+              "fit_narmax", "validate_narmax", "narmax_closed_loop", "boolnet_sweep", "report"]
 #: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
 #: targets) and the params file itself (the gate's known failures, the provenance's hash).
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.
@@ -317,7 +317,7 @@ def real_graph() -> Graph:
 
 def test_real_graph_order(real_graph):
     order = real_graph.order
-    assert order[0] == "ingest_uci"
+    assert order[0] in ("boolnet_sweep", "ingest_uci")  # stages without inputs lead
     assert order[-1] == "report"
     assert sorted(order) == sorted(ALL_STAGES)
     assert len(set(order)) == len(order)
@@ -341,7 +341,7 @@ def test_upstream_orders_dependencies(real_graph):
     assert real_graph.upstream(["fit_knn"]) == ["ingest_uci", "coarse_code", "fit_knn"]
     assert real_graph.upstream(["validate", "ingest_uci"]) == ["ingest_uci", "coarse_code",
                                                                "validate"]
-    assert real_graph.upstream(["report"]) == real_graph.order
+    assert real_graph.upstream(["report"]) == real_graph.order  # every stage feeds the report
     assert real_graph.upstream(["ingest_uci"]) == ["ingest_uci"]
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 ACTIONS = ["Move-Forward", "Slight-Right-Turn", "Sharp-Right-Turn", "Slight-Left-Turn"]
@@ -120,6 +121,13 @@ def other_stages_files(site: Path) -> None:
     recordings = site / "recordings"
     recordings.mkdir(parents=True, exist_ok=True)
     (recordings / "bayesnet_4_uci_room.rrd").write_bytes(bytes(2048))
+    # The box plots the boolnet_sweep stage writes into reports/boolnet/.
+    from pipeline.viz.boolnet_report import fragment
+
+    html, _ = fragment(boolnet_inputs()["boolnet_sweep"])
+    for name in set(re.findall(r"boolnet/([\w.-]+\.png)", html)):
+        (site / "boolnet").mkdir(exist_ok=True)
+        (site / "boolnet" / name).write_bytes(PNG)
 
 
 #: Artifacts of the NARMAX stages from a real run, with the region trajectories cut to 10 points.
@@ -130,3 +138,9 @@ def narmax_inputs() -> dict:
     return {f"narmax_{name}": json.loads((NARMAX_FIXTURES / f"{stem}.json").read_text())
             for name, stem in (("models", "models"), ("validation", "validation"),
                                ("closed_loop", "closed_loop"))}
+
+
+def boolnet_inputs() -> dict:
+    """The full N = 25 sweep's artifact (its per-robot records cut to three)."""
+    path = Path(__file__).resolve().parent / "fixtures" / "boolnet" / "sweep.json"
+    return {"boolnet_sweep": json.loads(path.read_text())}

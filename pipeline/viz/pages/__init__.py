@@ -29,7 +29,7 @@ A section handed over as ``(html, metrics)`` wraps as
 
 from __future__ import annotations
 
-from pipeline.viz.pages import closed_loop, danger, narmax, uci
+from pipeline.viz.pages import boolnet, closed_loop, danger, narmax, uci
 from pipeline.viz.pages.base import Family, FamilyPage, Number
 
 __all__ = ["FAMILIES", "Family", "FamilyPage", "Number", "family_inputs"]
@@ -39,6 +39,7 @@ FAMILIES: tuple[Family, ...] = (
     Family("danger", "Danger states from real laser logs", danger.INPUTS, danger.build),
     Family("closed_loop", "Closed and open loop", closed_loop.INPUTS, closed_loop.build),
     Family("narmax", "NARMAX and k-means regions", narmax.INPUTS, narmax.build),
+    Family("boolnet", "Boolean-network controllers", boolnet.INPUTS, boolnet.build),
 )
 
 

@@ -1,0 +1,44 @@
+"""Family page: Boolean-network controllers adapted online (ARGoS foot-bot, obstacle avoidance).
+
+The sections come from ``pipeline/viz/boolnet_report.py``; this module picks the numbers the
+summary's rows read. The published champion re-evaluation protocol is N = 100, p = 0.79: a sweep
+at another size fills its own keys, never those rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from pipeline.viz.pages.base import FamilyPage, Number
+
+INPUTS = ("boolnet_sweep",)
+
+
+def headline_numbers(sweep: Mapping[str, Any]) -> dict[str, Number]:
+    headline = sweep["summary"]["headline"]
+    best = max(h["best_recorded"] for h in headline.values())
+    numbers: dict[str, Number] = {
+        "avoidance/best_fitness_noise" if sweep["noise"] > 0 else "avoidance/best_fitness": best,
+    }
+    for setting, h in headline.items():
+        for kind in ("recorded", "remeasured"):
+            numbers[f"{setting}/{kind}_median"] = h[kind]["median"]
+            numbers[f"{setting}/{kind}_frac_ge_0_7"] = h[kind]["frac_ge_0_7"]
+    reevaluated = headline.get("reeval_0.2")
+    if sweep["n_nodes"] == 100 and reevaluated is not None:
+        numbers["remeasured/median_best"] = reevaluated["remeasured"]["median"]
+        numbers["remeasured/share_above_0_7"] = reevaluated["remeasured"]["frac_ge_0_7"]
+    return numbers
+
+
+def build(inputs: Mapping[str, Any]) -> FamilyPage:
+    from pipeline.viz.boolnet_report import fragment
+
+    sweep = inputs["boolnet_sweep"]
+    html, _nested = fragment(sweep)
+    return FamilyPage(
+        headline=html, metrics=headline_numbers(sweep),
+        intro=f"Random Boolean networks driving simulated foot-bots, adapted online; the "
+              f"'{sweep['preset']}' sweep: N = {sweep['n_nodes']}, {sweep['n_runs']} runs × "
+              f"{sweep['n_tests']} tests per cell, noise {sweep['noise']}.")
