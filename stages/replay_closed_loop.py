@@ -2,9 +2,16 @@
 
 The Bayesian network and the k-th-set k-NN fitted on the real UCI logs (as stored by their fit
 stages) choose one of the four UCI actions from a simulated 24-sonar ring at 9 Hz; actions map
-to (v, ω) through params. 50 runs per controller and scenario from random start poses (the same
-poses for every controller), through one executor: local processes, or a Dask cluster when
-``scheduler`` (or the environment variable PIPELINE_DASK_SCHEDULER) names one.
+to (v, ω) through params. ``n_runs`` runs per controller and scenario from random start poses
+(the same poses for every controller), through one executor: local processes, or a Dask cluster
+when ``scheduler`` (or the environment variable PIPELINE_DASK_SCHEDULER) names one.
+
+Verdicts come from :mod:`pipeline.evaluation.closed_loop` (laps along the followed wall, time in
+band from the geometry, stuck detection). Outputs: ``closed_loop`` (JSON: per controller and
+scenario the summary, every run's metrics, and the gated keys of :func:`gate_entry`),
+figures, ``closed_loop_runs`` (MCAP logs of recorded runs: an input of replay_open_loop) and
+``closed_loop_recordings`` (rerun .rrd overviews: terminal, no stage reads them, since their
+bytes differ on every write).
 """
 
 from __future__ import annotations
@@ -17,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pipeline.evaluation.replay import ReplayJob, replay
 from pipeline.graph import Stage
 from pipeline.models.stored import StoredBayesNet, StoredKnn
@@ -25,8 +34,6 @@ from pipeline.params import ParamsError
 from pipeline.sim import load_scenario
 from pipeline.sim.controllers import ACTION_COMMANDS
 from pipeline.sim.recording import write_run_mcap
-from pipeline.viz import figures
-from pipeline.viz import rrd as rrd_files
 
 log = logging.getLogger("pipeline")
 KINDS = ("scripted", "bayesnet", "knn")
@@ -48,6 +55,8 @@ class Params:
         default_factory=lambda: {a: list(c) for a, c in ACTION_COMMANDS.items()})
     wall_band: list[float] = field(default_factory=lambda: [0.4, 1.0])
     min_laps: int = 3
+    stuck_s: float = 30.0
+    min_in_band: float = 0.8
     scheduler: str = ""  # "" = local processes (or PIPELINE_DASK_SCHEDULER); tcp://HOST:PORT
     n_workers: int = 2
 
@@ -82,26 +91,69 @@ def controller_options(spec: dict, inputs: dict) -> tuple[str, dict]:
     return "model", options
 
 
-def run(inputs: dict, params: Params) -> dict:
-    jobs = [
+def gate_entry(runs: list[dict]) -> dict:
+    """The numbers a regression gate reads for one controller in one scenario (or room set):
+    run count, success rate, the median in-band fraction, and per run the in-band fraction
+    and the verdict."""
+    fractions = [float(r["in_band_fraction"]) if r.get("in_band_fraction") is not None
+                 else 0.0 for r in runs]
+    successes = [bool(r["success"]) for r in runs]
+    return {"n_runs": len(runs), "success_rate": sum(successes) / len(runs),
+            "median_in_band": float(np.median(fractions)),
+            "in_band_fractions": fractions, "successes": successes}
+
+
+def make_jobs(inputs: dict, params: Params, scenarios: list[str] | None = None,
+              n_runs: int | None = None, n_steps: int | None = None,
+              record_runs: int = 1, keep_paths: int = 50) -> list[ReplayJob]:
+    """One job per (scenario, controller); sizes default to the params'."""
+    scenarios = list(params.scenarios if scenarios is None else scenarios)
+    return [
         ReplayJob(controller=name, scenario=scenario, seed=params.seed + k,
-                  n_runs=params.n_runs, n_steps=params.n_steps, dt=params.dt,
-                  mapping={a: tuple(c) for a, c in params.actions.items()},
+                  n_runs=n_runs or params.n_runs, n_steps=n_steps or params.n_steps,
+                  dt=params.dt, mapping={a: tuple(c) for a, c in params.actions.items()},
                   build=controller_options(spec, inputs), band=tuple(params.wall_band),
-                  min_laps=params.min_laps)
-        for k, scenario in enumerate(params.scenarios)
+                  min_laps=params.min_laps, stuck_s=params.stuck_s,
+                  min_in_band=params.min_in_band, record_runs=record_runs,
+                  keep_paths=keep_paths)
+        for k, scenario in enumerate(scenarios)
         for name, spec in params.controllers.items()
     ]
+
+
+def run_jobs(jobs: list[ReplayJob], params: Params) -> list[dict]:
     with get_executor(params.scheduler or None, params.n_workers) as executor:
-        results = executor.map(functools.partial(replay, load_model=load_stored_model), jobs)
+        return executor.map(functools.partial(replay, load_model=load_stored_model), jobs)
+
+
+def gate_results(inputs: dict, params: Params, n_runs: int = 20, n_steps: int = 1800,
+                 scenarios: tuple[str, ...] = ("uci_room",)) -> dict:
+    """A reduced closed loop for the CI gate: controller -> scenario -> :func:`gate_entry`.
+    ``inputs`` holds bayesnet_models and knn_models as the stage reads them."""
+    jobs = make_jobs(inputs, params, list(scenarios), n_runs, n_steps, record_runs=0,
+                     keep_paths=0)
+    out: dict = {}
+    for result in run_jobs(jobs, params):
+        out.setdefault(result["controller"], {})[result["scenario"]] = gate_entry(
+            result["runs"])
+    return out
+
+
+def run(inputs: dict, params: Params) -> dict:
+    from pipeline.viz import figures
+    from pipeline.viz import rrd as rrd_files
+
+    results = run_jobs(make_jobs(inputs, params), params)
     summary: dict = {}
     figure_files: dict = {}
     scratch = Path(tempfile.mkdtemp(prefix="replay."))
     recordings: dict = {}
+    run_logs: dict = {}
     for result in results:
         name, scenario = result["controller"], result["scenario"]
         s = result["summary"]
-        summary.setdefault(name, {})[scenario] = {"summary": s, "runs": result["runs"]}
+        summary.setdefault(name, {})[scenario] = {**gate_entry(result["runs"]), "summary": s,
+                                                  "runs": result["runs"]}
         log.info("replay_closed_loop: %s in %s: %d/%d runs succeeded (%.0f %%, CI %.0f-%.0f %%)",
                  name, scenario, s["n_success"], s["n_runs"], 100 * s["success_rate"],
                  100 * s["success_ci"][0], 100 * s["success_ci"][1])
@@ -118,12 +170,15 @@ def run(inputs: dict, params: Params) -> dict:
             path = scratch / f"{name}_{scenario}_run{i}.mcap"
             write_run_mcap(path, run_log["t"], run_log["poses"], run_log["commands"],
                            run_log["ranges"], run_log["scan"], frame_id="sonar_ring")
-            recordings[path.name] = path
+            run_logs[path.name] = path
     return {"closed_loop": {"results": summary, "order": {
                 "controllers": list(params.controllers), "scenarios": list(params.scenarios)},
                 "n_steps": params.n_steps, "dt": params.dt, "min_laps": params.min_laps,
+                "wall_band": list(params.wall_band), "stuck_s": params.stuck_s,
+                "min_in_band": params.min_in_band,
                 "actions": {a: list(c) for a, c in params.actions.items()}},
             "closed_loop_figures": figure_files,
+            "closed_loop_runs": run_logs,
             "closed_loop_recordings": recordings}
 
 
@@ -131,7 +186,7 @@ STAGE = Stage(
     name="replay_closed_loop",
     run=run,
     inputs=("bayesnet_models", "knn_models"),
-    outputs=("closed_loop", "closed_loop_figures", "closed_loop_recordings"),
+    outputs=("closed_loop", "closed_loop_figures", "closed_loop_runs", "closed_loop_recordings"),
     params_type=Params,
     description="trained controllers drive simulated robots (50 runs per scenario)",
 )

@@ -244,14 +244,18 @@ def _open_loop(open_loop: dict) -> str:
     for name, logs in open_loop["results"].items():
         for log_name, r in logs.items():
             worst = r["longest_disagreements"][:3]
-            rows.append([name, log_name, r["n"], pct(r["agreement"]),
+            rows.append([name, open_loop.get("logs", {}).get(log_name, log_name), r["n"],
+                         pct(r["agreement"]),
                          r["n_disagreement_stretches"],
                          "; ".join(f"{w['start_s']:.1f} s for {w['samples']} samples: logged "
                                    f"{w['logged']}, model {w['predicted']}" for w in worst)])
     return ("<p class='note'>The stored models replayed on recorded logs: the real UCI log, and "
             f"a simulated demonstration ({escape(open_loop['recording'])}) read back through the "
             "MCAP ingest. Agreement is the share of samples where the model's action equals "
-            "the logged one.</p>"
+            "the logged one. On the real log, the out-of-fold rows replay validate's blocked "
+            "10-fold predictions (each sample answered by a model that never saw it or its "
+            "neighbours); the rows marked IN-SAMPLE replay the stored model, fitted on that "
+            "same log, and are no evidence of anything.</p>"
             + table(["model", "log", "samples", "agreement", "disagreement stretches",
                      "longest disagreements"], rows, left=2)
             + figure("open_loop/agreement_uci.png", "agreement over time"))

@@ -95,7 +95,7 @@ def run(inputs: dict, params: Params) -> dict:
         metrics = run_metrics(run_log.t, run_log.poses[:, 0], run_log.commands[:, 0],
                               run_log.contact[:, 0], lap_centre=run_log.lap_centre,
                               wheel_base=sim.robot.wheel_base, v_max=0.3,
-                              min_laps=3 if run_log.lap_centre is not None else 0)
+                              min_laps=0)  # reported: distance, collisions, winding
         report[name] = {**demo, "n_steps": params.n_steps, **{
             key: metrics[key] for key in ("collisions", "contact_time_s", "distance_m",
                                           "winding_laps")}}

@@ -22,6 +22,9 @@ from pipeline.params import ParamsError
 CONFIGS = ("24", "4", "2")
 #: Protocols whose few test samples are listed one by one, as in the original study's tables.
 SAMPLE_TABLE_PROTOCOLS = ("static", "dynamic")
+#: The protocol whose out-of-fold predictions are kept (every sample answered once, by a model
+#: that saw neither it nor its neighbours): the open-loop replay on the real log uses them.
+OOF_PROTOCOL = "blocked_10fold"
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,7 @@ def _job(config: str, model: str, protocol: str, table, spec: dict, arcs: dict,
         X, y, splits, ACTIONS,
         keep_samples=protocol in SAMPLE_TABLE_PROTOCOLS,
         sample_ids=table["sample"].to_numpy(),
+        keep_predictions=protocol == OOF_PROTOCOL,
     )
     return config, model, protocol, result
 
@@ -68,9 +72,12 @@ def run(inputs: dict, params: Params) -> dict:
     jobs.sort(key=lambda job: (job[4]["kind"] != "bayesnet", job[2] == "static"))
     parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
     results: dict = {}
+    oof: dict = {}
     progress = tqdm(parallel(joblib.delayed(_job)(*job) for job in jobs), total=len(jobs),
                     desc="validate", unit="job", disable=None)
     for config, model, protocol, result in progress:
+        if "oof_predictions" in result:  # kept apart: metrics documents copy the "uci" tree
+            oof.setdefault(config, {})[model] = result.pop("oof_predictions")
         results.setdefault(config, {}).setdefault(model, {})[protocol] = result
     ordered = {
         c: {m: {p: results[c][m][p] for p in params.protocols} for m in params.models
@@ -83,7 +90,10 @@ def run(inputs: dict, params: Params) -> dict:
     return {"uci_validation": {"uci": ordered, "models": models, "seed": params.seed,
                                "blocked_gap": params.blocked_gap,
                                "order": {"configs": list(ordered), "models": list(params.models),
-                                         "protocols": list(params.protocols)}}}
+                                         "protocols": list(params.protocols)},
+                               "oof_predictions": {"protocol": OOF_PROTOCOL, "predictions": {
+                                   c: {m: oof[c][m] for m in params.models if m in oof[c]}
+                                   for c in CONFIGS if c in oof}}}}
 
 
 STAGE = Stage(

@@ -6,6 +6,15 @@ kept to the wall, the evolutionary-robotics obstacle-avoidance fitness); ``summa
 turns many runs (seeds, start poses) into a success rate with a Wilson interval and medians and
 quartiles, since a handful of runs gives skewed, heavy-tailed metrics.
 
+This module owns the verdict: every controller, old or new, is judged by ``run_metrics``.
+Wall following is judged along the followed wall (``wall_following``, on a
+:class:`~pipeline.sim.contour.FollowedContour`): laps are ordered passes of gates along the
+wall, "in band" is the body's gap to the followed contour from the geometry (not a sonar
+reading, which reads "near" while the robot is pressed into the wall), and a robot that makes
+no progress along the wall for ``stuck_s`` is stuck. The winding number round a scenario's
+``lap_centre`` is kept as a diagnostic only: a path across the middle of a room winds round a
+well-placed centre as well as one along the walls.
+
 Time convention: sample k holds over [t_k, t_{k+1}) (zero-order hold), so durations sum the
 T - 1 intervals by the state at their start; per-step means are over all T samples.
 """
@@ -20,7 +29,7 @@ from typing import Any
 import numpy as np
 
 #: Metrics left out of the quartile summary (success is summarised as a rate).
-_NOT_SUMMARISED = {"success"}
+_NOT_SUMMARISED = {"success", "stuck"}
 
 
 def _array(name: str, value: Any, shape: tuple[int | None, ...], dtype: Any = np.float64
@@ -79,22 +88,105 @@ def avoidance_fitness(commands: np.ndarray, proximity: np.ndarray, wheel_base: f
     return float(np.mean(per_step))
 
 
+def _gate_events(s: np.ndarray, tracked: np.ndarray, length: float, n_gates: int,
+                 closed: bool, max_jump: float) -> tuple[list[tuple[int, int, int]], int | None]:
+    """Gate passes of an arc-position series: (step, gate id, +1 forward / -1 backward), in
+    time order, and the first gate ahead of the first tracked sample (None: never tracked).
+
+    A step counts only between two tracked samples whose arc positions differ by at most
+    ``max_jump`` (wrapped round a closed contour): a robot that leaves the wall's reach, or
+    whose nearest wall point leaps (it crossed the room), passes no gate on the way."""
+    spacing = length / n_gates
+    ds = np.diff(s)
+    if closed:
+        ds = (ds + 0.5 * length) % length - 0.5 * length
+    ok = tracked[:-1] & tracked[1:] & (np.abs(ds) <= max_jump)
+    # Gate k sits at (k + 0.5) spacing: index of the last gate at or behind an arc position.
+    before = np.floor(s / spacing - 0.5).astype(np.int64)
+    after = np.floor((s[:-1] + ds) / spacing - 0.5).astype(np.int64)
+    events: list[tuple[int, int, int]] = []
+    for k in np.flatnonzero(ok & (after != before[:-1])):
+        a, b = int(before[k]), int(after[k])
+        gates = range(a + 1, b + 1) if b > a else range(a, b, -1)
+        direction = 1 if b > a else -1
+        events.extend((int(k), g % n_gates if closed else g, direction) for g in gates)
+    first = np.flatnonzero(tracked)
+    return events, (None if not len(first) else int(before[first[0]]) + 1)
+
+
+def wall_following(t: np.ndarray, xy: np.ndarray, contour: Any, band: tuple[float, float],
+                   stuck_s: float = 30.0) -> dict[str, Any]:
+    """Laps along the followed wall, time in band and stuck detection for one run.
+
+    ``contour`` is a :class:`~pipeline.sim.contour.FollowedContour`. A sample is "tracked"
+    when the body is within the gates' reach of the wall. Gates must be passed in order: a
+    forward pass of the next gate advances the count, a backward pass of the last one passed
+    takes it back (reversing loses the lap), any other pass is ignored (a robot that skipped a
+    stretch must come back round to the gate it missed). ``laps`` = ordered passes // gates
+    (a closed contour); ``progress_m`` = ordered passes x gate spacing. ``stuck``: the best
+    progress so far did not grow for ``stuck_s`` seconds at some point (from the start, between
+    gates, or up to the end). ``in_band_fraction``: share of samples whose body gap to the
+    contour lies in ``band``."""
+    gap = contour.gap(xy)
+    s = contour.arc(xy)
+    n_gates = len(contour.gate_s)
+    spacing = contour.length / n_gates
+    tracked = gap <= contour.reach
+    # A follower that turns a concave corner early moves its nearest mid-line point on by at
+    # most twice its cut: allow the band's depth twice, plus a step.
+    max_jump = 2.0 * contour.reach + spacing / 2
+    events, first = _gate_events(s, tracked, contour.length, n_gates, contour.closed, max_jump)
+    passed, best, last_gain = 0, 0, float(t[0])
+    longest_no_progress = 0.0
+    if first is not None:
+        nxt = first
+        for k, gate, direction in events:
+            expected = nxt % n_gates if contour.closed else nxt
+            previous = (nxt - 1) % n_gates if contour.closed else nxt - 1
+            if direction > 0 and gate == expected:
+                nxt += 1
+                passed += 1
+                if passed > best:
+                    best = passed
+                    when = float(t[k + 1])
+                    longest_no_progress = max(longest_no_progress, when - last_gain)
+                    last_gain = when
+            elif direction < 0 and gate == previous:
+                nxt -= 1
+                passed -= 1
+    longest_no_progress = max(longest_no_progress, float(t[-1]) - last_gain)
+    lo, hi = band
+    return {
+        "laps": int(passed // n_gates) if contour.closed and passed > 0 else 0,
+        "gates_passed": int(passed), "n_gates": int(n_gates),
+        "progress_m": float(passed * spacing),
+        "in_band_fraction": float(np.mean((gap >= lo) & (gap <= hi))),
+        "wall_gap_median": float(np.median(gap)),
+        "longest_no_progress_s": float(longest_no_progress),
+        "stuck": bool(longest_no_progress >= stuck_s),
+    }
+
+
 def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: Any = None,
                 proximity: Any = None, lap_centre: Sequence[float] | None = None, *,
                 wheel_base: float = 0.16, v_max: float = 0.3,
                 band: tuple[float, float] = (0.3, 0.7), min_laps: int = 3,
-                max_collisions: int = 0, lap_direction: str = "clockwise") -> dict[str, Any]:
+                max_collisions: int = 0, lap_direction: str = "clockwise",
+                contour: Any = None, stuck_s: float = 30.0, min_in_band: float = 0.8
+                ) -> dict[str, Any]:
     """Metrics of one run of T steps (JSON-ready; None where an input was not given).
 
     t (T,) s, poses (T, 3) of (x, y, theta), commands (T, 2) of (v, omega), contact (T,) bool,
-    wall_distance (T,) m (NaN: no wall seen; counts as outside the band), proximity (T, n) in
-    [0, 1], lap_centre (x, y). ``laps`` is the winding number round lap_centre truncated towards
-    0, positive in ``lap_direction`` ("clockwise", the default, for wall-on-the-left following:
-    3.5 clockwise turns -> 3, 3.5 anticlockwise -> -3; "anticlockwise" for wall on the right).
+    wall_distance (T,) m (a sonar reading; NaN: no wall seen; counts as outside the band; a
+    diagnostic), proximity (T, n) in [0, 1], lap_centre (x, y) (diagnostic ``winding_laps``
+    round it, positive in ``lap_direction``: "clockwise" for wall-on-the-left following),
+    ``contour`` a :class:`~pipeline.sim.contour.FollowedContour` of the followed wall (see
+    ``wall_following``: ``laps``, ``in_band_fraction``, ``stuck`` ...).
     Wheel speeds for the fitness: v -+ omega wheel_base / 2, [-v_max, v_max] -> [0, 1]
-    (see ``avoidance_fitness``). ``success``: at most ``max_collisions`` collision events and
-    at least ``min_laps`` laps (lap_centre is then required; pass min_laps=0 for tasks without
-    laps). ``mean_speed`` is distance over duration (the motion, not the commands).
+    (see ``avoidance_fitness``). ``success``: at most ``max_collisions`` collision events and,
+    with ``min_laps`` > 0, at least ``min_laps`` ordered laps along ``contour`` (then required),
+    not stuck, and in band for at least ``min_in_band`` of the samples. Pass min_laps=0 for
+    tasks without laps. ``mean_speed`` is distance over duration (the motion, not the commands).
     """
     t = _array("t", t, (None,))
     n = len(t)
@@ -112,9 +204,10 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
     if lap_direction not in ("clockwise", "anticlockwise"):
         raise ValueError(f"lap_direction must be 'clockwise' or 'anticlockwise', "
                          f"got {lap_direction!r}")
-    if lap_centre is None and min_laps > 0:
-        raise ValueError(f"success needs {min_laps} laps but no lap_centre was given "
-                         "(pass min_laps=0 for a task without laps)")
+    if contour is None and min_laps > 0:
+        raise ValueError(f"success needs {min_laps} laps along the followed wall but no "
+                         "contour was given (pipeline.sim.contour.followed_contour; pass "
+                         "min_laps=0 for a task without laps)")
 
     collisions = contact_events(contact)
     duration = float(t[-1] - t[0])
@@ -126,16 +219,20 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
         "contact_time_s": float(dt[contact[:-1]].sum()),
         "distance_m": distance,
         "mean_speed": distance / duration if duration > 0 else 0.0,
-        "winding_laps": None, "laps": None,
+        "winding_laps": None, "laps": None, "gates_passed": None, "n_gates": None,
+        "progress_m": None, "in_band_fraction": None, "wall_gap_median": None,
+        "longest_no_progress_s": None, "stuck": None,
         "wall_distance_mean": None, "wall_distance_std": None, "wall_in_band_fraction": None,
         "fitness": None,
     }
     laps_ok = True
     if lap_centre is not None:
-        winding = winding_laps(poses[:, :2], lap_centre, lap_direction == "clockwise")
-        out["winding_laps"] = winding
-        out["laps"] = int(math.trunc(winding))
-        laps_ok = out["laps"] >= min_laps
+        out["winding_laps"] = winding_laps(poses[:, :2], lap_centre, lap_direction == "clockwise")
+    if contour is not None:
+        out.update(wall_following(t, poses[:, :2], contour, band, stuck_s))
+        if min_laps > 0:
+            laps_ok = (out["laps"] >= min_laps and not out["stuck"]
+                       and out["in_band_fraction"] >= min_in_band)
     if wall_distance is not None:
         wall = _array("wall_distance", wall_distance, (n,))
         seen = np.isfinite(wall)

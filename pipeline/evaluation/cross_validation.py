@@ -28,9 +28,13 @@ def cross_validate(
     labels: Sequence[str],
     keep_samples: bool = False,
     sample_ids: np.ndarray | None = None,
+    keep_predictions: bool = False,
 ) -> dict:
     """Pooled metrics over ``splits``; with ``keep_samples`` also every test sample's evidence,
-    expected and predicted action and belief (the original study's table layout)."""
+    expected and predicted action and belief (the original study's table layout); with
+    ``keep_predictions`` the out-of-fold prediction of every sample (``oof_predictions``: row
+    order of ``X``, None for a row no fold tested), for replaying a model on the log it was
+    validated on without it having seen the rows it answers."""
     y = np.asarray(y, dtype=str)
     truths, predictions, beliefs, tested = [], [], [], []
     fit_seconds, predict_seconds, fold_accuracy = [], 0.0, []
@@ -59,6 +63,12 @@ def cross_validate(
         fit_s=float(np.mean(fit_seconds)),
         predict_rows_per_s=float(n_predicted / predict_seconds) if predict_seconds > 0 else None,
     )
+    if keep_predictions:
+        oof: list[str | None] = [None] * len(y)
+        for rows, answer in zip(tested, predictions, strict=True):
+            for row, label in zip(rows.tolist(), answer.tolist(), strict=True):
+                oof[row] = str(label)
+        result["oof_predictions"] = oof
     if keep_samples:
         index = np.concatenate(tested)
         ids = sample_ids[index] if sample_ids is not None else index

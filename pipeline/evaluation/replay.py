@@ -17,6 +17,7 @@ import numpy as np
 
 from pipeline.evaluation.closed_loop import run_metrics, summarise_runs
 from pipeline.sim import BatchSim, SonarRing
+from pipeline.sim.contour import FollowedContour, followed_contour
 from pipeline.sim.controllers import ModelController, UciWallFollower
 
 #: Sonar ring arcs (1-based) that give the followed-wall distance (left) and wheel speeds.
@@ -36,6 +37,8 @@ class ReplayJob:
     build: tuple[str, dict[str, Any]] = ("scripted", {})
     band: tuple[float, float] = (0.4, 1.0)
     min_laps: int = 3
+    stuck_s: float = 30.0  # no progress along the wall for this long: stuck
+    min_in_band: float = 0.8  # share of the run the body's gap to the wall must be in band
     keep_paths: int = 50  # trajectories kept for the plot (all 50 by default)
     record_runs: int = 1  # runs whose full log is returned for an MCAP recording
     extra: dict = field(default_factory=dict)
@@ -51,12 +54,22 @@ def make_controller(job: ReplayJob, load_model: Callable[[dict], Any] | None) ->
     return ModelController(load_model(options), features=options["features"], mapping=mapping)
 
 
+def job_contour(job: ReplayJob, sim: BatchSim) -> FollowedContour | None:
+    """The followed wall (or route) of the job's scenario, for the verdict; None for a task
+    without laps."""
+    scenario = sim.scenario
+    if job.min_laps <= 0 and scenario.route is None and scenario.followed_wall == "none":
+        return None
+    return followed_contour(scenario, sim.robot.radius, job.band)
+
+
 def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> dict:
     """Run one (controller, scenario) job; returns per-run metrics, a summary, some paths."""
     sensor = SonarRing()
     sim = BatchSim(job.scenario, job.n_runs, sensor, rng=np.random.default_rng(job.seed),
                    dt=job.dt)
     controller = make_controller(job, load_model)
+    contour = job_contour(job, sim)
     log = sim.run(controller, job.n_steps, record=True, record_readings=True)
     readings = log.readings[..., :sensor.n_beams]
     left = readings[..., [s - 1 for s in LEFT_ARC]].min(axis=2)  # (T, N)
@@ -67,7 +80,8 @@ def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> d
                               wall_distance=left[:, i], proximity=proximity[:, i],
                               lap_centre=log.lap_centre, wheel_base=sim.robot.wheel_base,
                               v_max=max(abs(v) for v, _ in job.mapping.values()),
-                              band=job.band, min_laps=job.min_laps)
+                              band=job.band, min_laps=job.min_laps, contour=contour,
+                              stuck_s=job.stuck_s, min_in_band=job.min_in_band)
         metrics["start_pose"] = log.poses[0, i].tolist()
         runs.append(metrics)
     recorded = [{"t": log.t, "poses": log.poses[:, i], "commands": log.commands[:, i],
@@ -77,6 +91,7 @@ def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> d
         "controller": job.controller, "scenario": job.scenario, "seed": job.seed,
         "summary": summarise_runs(runs), "runs": runs,
         "t": log.t,
+        "gates": None if contour is None else contour.gates,
         "paths": [log.poses[:, i, :2] for i in range(min(job.keep_paths, job.n_runs))],
         "recorded": recorded,
     }

@@ -10,7 +10,9 @@ File layout (all tables optional except ``[start]``)::
     name = "uci_room"                 # defaults to the file name
     description = "..."
     followed_wall = "left"            # "left", "right" or "none" (metadata for controllers)
-    lap_centre = [3.0, 2.0]           # laps are counted by winding angle around this point
+    lap_centre = [3.0, 2.0]           # winding angle round this point: a diagnostic only
+    route = [[x, y], ...]             # the path to follow: lap gates cross it (else gates are
+                                      # placed along the followed wall: pipeline/sim/contour.py)
     [[wall]]    points = [[x, y], ...], closed = false, colour = "white"
     [[polygon]] points = [[x, y], ...], colour = "grey"            # a closed outline
     [[box]]     centre = [x, y], size = [w, h], angle_deg = 0, colour = "brown"
@@ -90,6 +92,7 @@ class Scenario:
     lap_centre: tuple[float, float] | None = None
     followed_wall: str = "none"
     description: str = ""
+    route: np.ndarray | None = None  # (R, 2) waypoints; lap gates cross it when given
     source: Path | None = None
 
 
@@ -188,7 +191,7 @@ def _tables(data: dict, key: str, where: str) -> list:
     return value
 
 
-TOP_KEYS = ("name", "description", "followed_wall", "lap_centre", "wall", "polygon", "box",
+TOP_KEYS = ("name", "description", "followed_wall", "lap_centre", "route", "wall", "polygon", "box",
             "circle", "mover", "light", "clutter", "start")
 
 
@@ -242,12 +245,15 @@ def parse_scenario(data: dict, path: Path | str) -> Scenario:
         raise ScenarioError(f"{path}: missing table [start]")
     start = _start(_Table(data["start"], f"{path}: [start]", START_KEYS), followed)
     lap = top.get("lap_centre", None, "point")
+    route = top.get("route", None, "points")
+    if route is not None and len(route) < 2:
+        raise ScenarioError(f"{path}: route needs at least 2 points, got {route.tolist()}")
     return Scenario(
         name=top.get("name", path.stem, "str"), scene=scene, start=start, movers=movers,
         lights=np.asarray(lights, dtype=np.float64).reshape(-1, 3),
         lap_centre=None if lap is None else (float(lap[0]), float(lap[1])),
         followed_wall=followed, description=top.get("description", "", "str"), source=path,
-        solids=tuple(solids))
+        solids=tuple(solids), route=route)
 
 
 MOVER_KEYS = ("radius", "speed", "colour", "path", "loop", "offset", "start", "bounds",

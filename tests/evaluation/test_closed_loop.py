@@ -27,35 +27,30 @@ def circle_run(turns: float, centre=(1.0, 2.0), radius: float = 1.0, n: int = 70
     return t, poses, commands, np.zeros(n, bool)
 
 
-def test_laps_clockwise_positive_truncated():
+def test_winding_is_a_diagnostic_clockwise_positive():
     t, poses, commands, contact = circle_run(3.5)
-    m = run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0))
+    m = run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0), min_laps=0)
     assert m["winding_laps"] == pytest.approx(3.5)
-    assert m["laps"] == 3 and m["success"]
+    assert m["laps"] is None  # laps come from gates along a followed wall only
     assert m["distance_m"] == pytest.approx(2 * math.pi * 3.5, rel=1e-3)
     assert m["mean_speed"] == pytest.approx(2 * math.pi * 3.5 / 70.0, rel=1e-3)
     t, poses, commands, contact = circle_run(-3.5)
-    m = run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0))
+    m = run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0), min_laps=0)
     assert m["winding_laps"] == pytest.approx(-3.5)
-    assert m["laps"] == -3 and not m["success"]
-    m = run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0),
+    m = run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0), min_laps=0,
                     lap_direction="anticlockwise")  # right-wall following
-    assert m["laps"] == 3 and m["success"]
-    t, poses, commands, contact = circle_run(2.9)
-    assert not run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0))["success"]
-    # Laps round a point outside the circle: none.
-    assert run_metrics(*circle_run(3.5), lap_centre=(5.0, 5.0))["laps"] == 0
+    assert m["winding_laps"] == pytest.approx(3.5)
 
 
 def test_lap_parameters():
     t, poses, commands, contact = circle_run(2.5)
-    assert run_metrics(t, poses, commands, contact, lap_centre=(1, 2), min_laps=2)["success"]
-    with pytest.raises(ValueError, match="lap_centre"):
-        run_metrics(t, poses, commands, contact)
+    with pytest.raises(ValueError, match="contour"):
+        run_metrics(t, poses, commands, contact, lap_centre=(1, 2))  # winding is no verdict
     m = run_metrics(t, poses, commands, contact, min_laps=0)
     assert m["laps"] is None and m["success"]
     with pytest.raises(ValueError, match="lap_direction"):
-        run_metrics(t, poses, commands, contact, lap_centre=(1, 2), lap_direction="cw")
+        run_metrics(t, poses, commands, contact, lap_centre=(1, 2), lap_direction="cw",
+                    min_laps=0)
 
 
 def test_collision_events_versus_contact_time():
@@ -128,7 +123,8 @@ def test_summarise_runs():
     for k in range(5):
         t, poses, commands, contact = circle_run(3.5)
         contact[100:100 + k] = True  # k steps of contact: 0 or 1 collision
-        runs.append(run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0)))
+        runs.append(run_metrics(t, poses, commands, contact, lap_centre=(1.0, 2.0),
+                                min_laps=0))
     runs[4]["collisions"] = 4  # doctored, for known quartiles: 0, 1, 1, 1, 4
     summary = summarise_runs(runs)
     assert summary["n_runs"] == 5 and summary["n_success"] == 1

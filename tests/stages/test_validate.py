@@ -77,3 +77,18 @@ def test_answering_without_the_back_sensor_ignores_it(uci_inputs):
     changed = X.copy()
     changed["SD_back"] = np.where(changed["SD_back"] > 1.0, 0.2, 4.9)
     np.testing.assert_array_equal(model.predict_proba(X), model.predict_proba(changed))
+
+
+def test_blocked_out_of_fold_predictions_are_kept_for_every_sample(repo_graph, uci_inputs):
+    params = repo_graph.params["validate"]
+    small = dataclasses.replace(_small(params, n_jobs=1), protocols=["blocked_10fold"])
+    result = validate.run(uci_inputs, small)["uci_validation"]
+    oof = result["oof_predictions"]
+    assert oof["protocol"] == "blocked_10fold"
+    _, y = sensor_matrix(uci_inputs["uci_readings_4"])
+    predicted = np.asarray(oof["predictions"]["4"]["kth_set_knn"])
+    assert len(predicted) == len(y) and None not in predicted.tolist()
+    # The pooled blocked accuracy is the agreement of these predictions with the labels.
+    entry = result["uci"]["4"]["kth_set_knn"]["blocked_10fold"]
+    assert np.mean(predicted == np.asarray(y, dtype=str)) == entry["accuracy"]
+    assert "oof_predictions" not in entry  # kept apart from the metrics tree

@@ -1,0 +1,171 @@
+"""Seeded rooms nobody tuned on: rectilinear outlines with notches, furniture, pillars.
+
+A controller that succeeds only in the room it was developed in has learnt the room. Each room
+here is drawn from its own ``np.random.default_rng(seed)``, so ``room:<seed>`` names one world
+for good (the replay workers rebuild it from the name). A room is
+
+* a rectangle 5.0-7.5 m x 3.6-5.0 m (looking along it stays within the sonar's 5 m range in
+  most directions, as in the UCI room), with 1-2 rectangular notches cut into it (at a corner
+  or mid-wall, 0.6-1.2 m deep), giving convex as well as concave corners;
+* 1-2 pieces of furniture (boxes 0.6-1.3 m x 0.35-0.6 m) flush against straight walls, away
+  from corners;
+* 1-2 round pillars (r 0.12-0.3 m) standing free, at least ``PILLAR_CLEARANCE`` from every
+  wall so they are obstacles to notice, not part of the followed wall;
+* ``n_starts`` start poses on the mid-band line (body 0.7 m from the followed wall), heading
+  the way the wall on the ``followed_wall`` side is followed.
+
+Every draw is checked: the room must stay one piece at least ``MIN_PASSAGE`` wide for the
+robot's centre at mid-band, or the draw is repeated (from the same Generator: still seeded).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pipeline.sim.geometry import COLOUR_IDS, Scene, box_corners, polyline_segments
+from pipeline.sim.scenario import Scenario, StartSpec
+
+PREFIX = "room:"
+ROBOT_RADIUS = 0.29  # SCITOS G5: the checks below are for this robot's footprint
+MID_GAP = 0.7  # body gap of the start poses (the middle of the [0.4, 1.0] m band)
+MIN_PASSAGE = 0.3  # what must remain of the room eroded to its mid-band line (m)
+PILLAR_CLEARANCE = 1.35  # m from every wall and piece of furniture to a pillar's surface
+MAX_TRIES = 200
+
+
+def room_name(seed: int) -> str:
+    return f"{PREFIX}{int(seed)}"
+
+
+def is_room_name(name: str) -> bool:
+    return isinstance(name, str) and name.startswith(PREFIX)
+
+
+def room_from_name(name: str, n_starts: int = 5, followed_wall: str = "left") -> Scenario:
+    """The room that ``room:<seed>`` names."""
+    try:
+        seed = int(name.removeprefix(PREFIX))
+    except ValueError as err:
+        raise ValueError(f"room name {name!r} is not '{PREFIX}<integer seed>'") from err
+    return generate_room(seed, n_starts, followed_wall)
+
+
+def _outline(rng: np.random.Generator):
+    import shapely
+
+    w, h = round(rng.uniform(5.0, 7.5), 1), round(rng.uniform(3.6, 5.0), 1)
+    room = shapely.box(0.0, 0.0, w, h)
+    for _ in range(int(rng.integers(1, 3))):
+        depth, width = round(rng.uniform(0.6, 1.2), 1), round(rng.uniform(1.0, 2.0), 1)
+        edge = int(rng.integers(4))  # 0 bottom, 1 right, 2 top, 3 left
+        along = w if edge in (0, 2) else h
+        at_corner = rng.uniform() < 0.5
+        start = 0.0 if at_corner else round(rng.uniform(1.0, max(1.0, along - width - 1.0)), 1)
+        if at_corner and rng.uniform() < 0.5:
+            start = along - width
+        a, b = start, start + width
+        cut = {0: (a, 0.0, b, depth), 1: (w - depth, a, w, b), 2: (a, h - depth, b, h),
+               3: (0.0, a, depth, b)}[edge]
+        room = room.difference(shapely.box(*cut))
+    return room
+
+
+def _furniture(rng: np.random.Generator, room) -> list[np.ndarray]:
+    """Boxes flush with straight walls of ``room``, 0.6 m or more from the wall's ends."""
+    import shapely
+
+    coords = np.asarray(room.exterior.coords)
+    edges = [(coords[i], coords[i + 1]) for i in range(len(coords) - 1)
+             if np.hypot(*(coords[i + 1] - coords[i])) >= 2.5]
+    boxes: list[np.ndarray] = []
+    for _ in range(int(rng.integers(1, 3))):
+        if not edges:
+            break
+        a, b = edges[int(rng.integers(len(edges)))]
+        direction = (b - a) / np.hypot(*(b - a))
+        length, depth = round(rng.uniform(0.6, 1.3), 1), round(rng.uniform(0.35, 0.6), 2)
+        span = np.hypot(*(b - a))
+        s = rng.uniform(0.6 + length / 2, span - 0.6 - length / 2)
+        inward = np.array([-direction[1], direction[0]])
+        centre = a + s * direction
+        if not room.contains(shapely.Point(centre + 0.1 * inward)):
+            inward = -inward
+        centre = centre + inward * depth / 2
+        size = (length, depth) if abs(direction[0]) > 0.5 else (depth, length)
+        corners = box_corners(centre, size, 0.0)
+        if any(shapely.Polygon(corners).intersects(shapely.Polygon(o)) for o in boxes):
+            continue
+        boxes.append(corners)
+    return boxes
+
+
+def _pillars(rng: np.random.Generator, free) -> list[tuple[float, float, float]]:
+    import shapely
+
+    pillars: list[tuple[float, float, float]] = []
+    x0, y0, x1, y1 = free.bounds
+    for _ in range(int(rng.integers(1, 3))):
+        r = round(rng.uniform(0.12, 0.3), 2)
+        for _attempt in range(50):
+            p = shapely.Point(rng.uniform(x0, x1), rng.uniform(y0, y1))
+            others = min((math.hypot(p.x - x, p.y - y) - q for x, y, q in pillars),
+                         default=math.inf)
+            if (free.contains(p) and free.exterior.distance(p) >= PILLAR_CLEARANCE + r
+                    and others >= 2 * ROBOT_RADIUS + 1.0 + r):
+                pillars.append((round(p.x, 2), round(p.y, 2), r))
+                break
+    return pillars
+
+
+def generate_room(seed: int, n_starts: int = 5, followed_wall: str = "left") -> Scenario:
+    """The room of ``seed`` (see the module docstring), with ``n_starts`` start poses."""
+    import shapely
+
+    from pipeline.sim.contour import followed_contour
+
+    rng = np.random.default_rng(seed)
+    for _ in range(MAX_TRIES):
+        room = _outline(rng)
+        if room.geom_type != "Polygon":
+            continue
+        boxes = _furniture(rng, room)
+        free = room.difference(shapely.union_all([shapely.Polygon(b) for b in boxes])) \
+            if boxes else room
+        if free.geom_type != "Polygon":
+            continue
+        middle = free.buffer(-(ROBOT_RADIUS + MID_GAP + MIN_PASSAGE / 2))
+        if middle.is_empty or middle.geom_type != "Polygon":
+            continue
+        pillars = _pillars(rng, free)
+        break
+    else:
+        raise ValueError(f"room {seed}: no valid room in {MAX_TRIES} draws")
+    outline = np.asarray(room.exterior.coords)[:-1]
+    segments = [polyline_segments(outline, True)]
+    colours = [COLOUR_IDS["white"]] * len(segments[0])
+    for corners in boxes:
+        segments.append(polyline_segments(corners, True))
+        colours += [COLOUR_IDS["brown"]] * 4
+    scene = Scene.build(np.vstack(segments), colours, pillars,
+                        [COLOUR_IDS["grey"]] * len(pillars))
+    x0, y0, x1, y1 = room.bounds
+    point = middle.representative_point()
+    draft = Scenario(room_name(seed), scene, start=StartSpec(
+        np.zeros((0, 4)), poses=np.array([[point.x, point.y, 0.0]])),
+        solids=tuple(boxes), followed_wall=followed_wall,
+        description=f"generated room {seed}: {x1 - x0:.1f} m x {y1 - y0:.1f} m, "
+                    f"{len(boxes)} pieces of furniture, {len(pillars)} pillars")
+    contour = followed_contour(draft, ROBOT_RADIUS, (2 * MID_GAP - 1.0, 1.0))
+    closed = np.vstack([contour.mid, contour.mid[:1]])
+    s = np.sort(rng.uniform(0.0, contour.length, n_starts))
+    d = np.diff(closed, axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(d) - 1)
+    xy = closed[k] + ((s - cum[k]) / np.maximum(cum[k + 1] - cum[k], 1e-12))[:, None] * d[k]
+    poses = np.column_stack([xy, np.arctan2(d[k, 1], d[k, 0])])
+    return Scenario(draft.name, scene, start=StartSpec(np.zeros((0, 4)), clearance=0.3,
+                                                        poses=poses),
+                    solids=draft.solids, followed_wall=followed_wall,
+                    description=draft.description)
