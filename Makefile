@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: all test bench lint list check clean
+.PHONY: all test bench lint list check clean closed-loop-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all
@@ -15,6 +15,11 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
 	$(BIN)/python -m bench
+
+# The closed loop at full size (20 held-out rooms x 5 starts, 400 s; see params.toml
+# [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
+closed-loop-full: $(STAMP)
+	$(BIN)/python -m stages.replay_closed_loop
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -16,10 +16,12 @@ bytes differ on every write).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import logging
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,10 +32,13 @@ from pipeline.evaluation.replay import ReplayJob, replay
 from pipeline.graph import Stage
 from pipeline.models.stored import StoredBayesNet, StoredKnn
 from pipeline.parallel import get_executor
-from pipeline.params import ParamsError
+from pipeline.params import ParamsError, close_match_hint
 from pipeline.sim import load_scenario
 from pipeline.sim.controllers import ACTION_COMMANDS
 from pipeline.sim.recording import write_run_mcap
+from pipeline.sim.rooms import room_set_name, room_set_seeds
+
+HELD_OUT = "held_out_rooms"
 
 log = logging.getLogger("pipeline")
 KINDS = ("scripted", "bayesnet", "knn")
@@ -57,6 +62,13 @@ class Params:
     min_laps: int = 3
     stuck_s: float = 30.0
     min_in_band: float = 0.8
+    # Generated rooms no model or parameter was tuned on (pipeline/sim/rooms.py), all driven
+    # in one batch per controller: held_out_rooms rooms x held_out_starts start poses.
+    held_out_rooms: int = 6
+    held_out_first_seed: int = 9000
+    held_out_starts: int = 5
+    held_out_n_steps: int = 2700
+    full: dict[str, Any] = field(default_factory=dict)  # sizes of `make closed-loop-full`
     scheduler: str = ""  # "" = local processes (or PIPELINE_DASK_SCHEDULER); tcp://HOST:PORT
     n_workers: int = 2
 
@@ -66,6 +78,14 @@ class Params:
                 raise ParamsError(f"controllers.{name}.kind must be one of {', '.join(KINDS)}")
         for scenario in self.scenarios:
             load_scenario(scenario)  # fails early, naming the file and key
+        if self.held_out_rooms < 0 or self.held_out_starts < 1:
+            raise ParamsError(f"held_out_rooms ({self.held_out_rooms}) must be >= 0 and "
+                              f"held_out_starts ({self.held_out_starts}) >= 1")
+        sizes = {f.name for f in dataclasses.fields(self)} - {"full", "controllers", "actions"}
+        for key in self.full:
+            if key not in sizes:
+                raise ParamsError(f"replay_closed_loop.full.{key}: not a parameter of this "
+                                  f"stage{close_match_hint(key, sizes)}")
 
 
 def load_stored_model(options: dict) -> Any:
@@ -121,21 +141,54 @@ def make_jobs(inputs: dict, params: Params, scenarios: list[str] | None = None,
     ]
 
 
+def held_out_jobs(inputs: dict, params: Params, n_rooms: int | None = None,
+                  n_steps: int | None = None) -> list[ReplayJob]:
+    """One job per controller driving every held-out room at once (rooms x starts robots)."""
+    n_rooms = params.held_out_rooms if n_rooms is None else n_rooms
+    if n_rooms == 0:
+        return []
+    name = room_set_name(params.held_out_first_seed, n_rooms)
+    return [ReplayJob(controller=controller, scenario=name, seed=params.seed + 1000,
+                      n_runs=n_rooms * params.held_out_starts,
+                      n_steps=n_steps or params.held_out_n_steps, dt=params.dt,
+                      mapping={a: tuple(c) for a, c in params.actions.items()},
+                      build=controller_options(spec, inputs), band=tuple(params.wall_band),
+                      min_laps=params.min_laps, stuck_s=params.stuck_s,
+                      min_in_band=params.min_in_band, record_runs=0, keep_paths=0,
+                      n_starts=params.held_out_starts)
+            for controller, spec in params.controllers.items()]
+
+
+def held_out_entry(result: dict, n_starts: int) -> dict:
+    """Gate keys, summary (Wilson interval over rooms x starts) and per-room successes."""
+    runs = result["runs"]
+    seeds = room_set_seeds(result["scenario"])
+    per_room = [sum(bool(r["success"]) for r in runs if r["room"] == k) for k in range(len(seeds))]
+    return {**gate_entry(runs), "summary": result["summary"], "runs": runs,
+            "room_seeds": seeds, "starts_per_room": n_starts, "successes_per_room": per_room}
+
+
 def run_jobs(jobs: list[ReplayJob], params: Params) -> list[dict]:
     with get_executor(params.scheduler or None, params.n_workers) as executor:
         return executor.map(functools.partial(replay, load_model=load_stored_model), jobs)
 
 
 def gate_results(inputs: dict, params: Params, n_runs: int = 20, n_steps: int = 1800,
-                 scenarios: tuple[str, ...] = ("uci_room",)) -> dict:
-    """A reduced closed loop for the CI gate: controller -> scenario -> :func:`gate_entry`.
-    ``inputs`` holds bayesnet_models and knn_models as the stage reads them."""
+                 scenarios: tuple[str, ...] = ("uci_room",), held_out_rooms: int = 4,
+                 held_out_n_steps: int = 2700) -> dict:
+    """A reduced closed loop for the CI gate: controller -> scenario (and "held_out_rooms":
+    ``held_out_rooms`` x ``params.held_out_starts`` runs) -> :func:`gate_entry`. ``inputs``
+    holds bayesnet_models and knn_models as the stage reads them. Deterministic."""
     jobs = make_jobs(inputs, params, list(scenarios), n_runs, n_steps, record_runs=0,
                      keep_paths=0)
+    rooms = held_out_jobs(inputs, params, held_out_rooms, held_out_n_steps)
     out: dict = {}
-    for result in run_jobs(jobs, params):
+    results = run_jobs(jobs + rooms, params)
+    for result in results[:len(jobs)]:
         out.setdefault(result["controller"], {})[result["scenario"]] = gate_entry(
             result["runs"])
+    for result in results[len(jobs):]:
+        out.setdefault(result["controller"], {})[HELD_OUT] = gate_entry(result["runs"])
     return out
 
 
@@ -143,13 +196,22 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.viz import figures
     from pipeline.viz import rrd as rrd_files
 
-    results = run_jobs(make_jobs(inputs, params), params)
+    jobs = make_jobs(inputs, params)
+    results = run_jobs(jobs + held_out_jobs(inputs, params), params)
     summary: dict = {}
     figure_files: dict = {}
     scratch = Path(tempfile.mkdtemp(prefix="replay."))
     recordings: dict = {}
     run_logs: dict = {}
-    for result in results:
+    for result in results[len(jobs):]:
+        s = result["summary"]
+        summary.setdefault(result["controller"], {})[HELD_OUT] = held_out_entry(
+            result, params.held_out_starts)
+        log.info("replay_closed_loop: %s in %d held-out rooms x %d starts: %d/%d runs "
+                 "succeeded (CI %.0f-%.0f %%)", result["controller"], params.held_out_rooms,
+                 params.held_out_starts, s["n_success"], s["n_runs"],
+                 100 * s["success_ci"][0], 100 * s["success_ci"][1])
+    for result in results[:len(jobs)]:
         name, scenario = result["controller"], result["scenario"]
         s = result["summary"]
         summary.setdefault(name, {})[scenario] = {**gate_entry(result["runs"]), "summary": s,
@@ -174,12 +236,33 @@ def run(inputs: dict, params: Params) -> dict:
     return {"closed_loop": {"results": summary, "order": {
                 "controllers": list(params.controllers), "scenarios": list(params.scenarios)},
                 "n_steps": params.n_steps, "dt": params.dt, "min_laps": params.min_laps,
+                "held_out": {"n_rooms": params.held_out_rooms,
+                             "first_seed": params.held_out_first_seed,
+                             "starts": params.held_out_starts,
+                             "n_steps": params.held_out_n_steps},
                 "wall_band": list(params.wall_band), "stuck_s": params.stuck_s,
                 "min_in_band": params.min_in_band,
                 "actions": {a: list(c) for a, c in params.actions.items()}},
             "closed_loop_figures": figure_files,
             "closed_loop_runs": run_logs,
             "closed_loop_recordings": recordings}
+
+
+def run_full(params_path: str = "params.toml", out: str = "build/closed_loop_full.json") -> None:
+    """The closed loop at the full sizes of ``[replay_closed_loop.full]`` (``make
+    closed-loop-full``), from the stored models of the last ``make all``; writes ``out``."""
+    from pipeline.graph import Graph
+    from pipeline.io import artifacts
+
+    graph = Graph(params_path)
+    params = graph.params[STAGE.name]
+    full = dataclasses.replace(params, **params.full)
+    inputs = {a: artifacts.load(graph.path(a)) for a in STAGE.inputs}
+    started = time.perf_counter()
+    outputs = run(inputs, full)
+    artifacts.write_json(out, outputs["closed_loop"])
+    log.info("replay_closed_loop (full size: %s) -> %s in %.0f s", params.full, out,
+             time.perf_counter() - started)
 
 
 STAGE = Stage(
@@ -190,3 +273,10 @@ STAGE = Stage(
     params_type=Params,
     description="trained controllers drive simulated robots (50 runs per scenario)",
 )
+
+
+if __name__ == "__main__":
+    import sys
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    run_full(*sys.argv[1:])

@@ -9,6 +9,7 @@ from pipeline.graph import Stage
 from pipeline.io.artifacts import read_json
 from pipeline.io.uci import ACTIONS
 from pipeline.viz import figures
+from pipeline.viz.closed_loop_report import closed_loop_section
 from pipeline.viz.report import figure, page, pct, table
 
 HEADLINE = "blocked_10fold"
@@ -200,43 +201,7 @@ def _danger(validation: dict, summary: dict, files: dict) -> str:
 
 
 def _closed_loop(closed: dict) -> str:
-    order = closed["order"]
-    parts = [
-        "<p class='note'>Each controller drives 50 simulated SCITOS-like robots (24-sonar ring, "
-        f"9 Hz, {closed['n_steps']} steps) from random start poses, the same poses for every "
-        f"controller. Success = at least {closed['min_laps']} clockwise laps with no collision. "
-        "uci_room is built like the room of the UCI log; second_room is another shape with "
-        "people walking — a place the controllers were not trained for. MCAP recordings of one "
-        "run each are in <code>recordings/</code>.</p>"]
-    rows = []
-    for scenario in order["scenarios"]:
-        for name in order["controllers"]:
-            entry = closed["results"].get(name, {}).get(scenario)
-            if entry is None:
-                continue
-            s, m = entry["summary"], entry["summary"]["metrics"]
-
-            def med(key: str, m=m) -> str:
-                q = m.get(key) or {}
-                if q.get("median") is None:
-                    return "–"
-                return f"{q['median']:.2f} [{q['q1']:.2f}, {q['q3']:.2f}]"
-
-            rows.append([scenario, name, f"{s['n_success']}/{s['n_runs']}",
-                         f"{100 * s['success_rate']:.0f} % ({100 * s['success_ci'][0]:.0f}–"
-                         f"{100 * s['success_ci'][1]:.0f} %)", med("laps"), med("collisions"),
-                         med("contact_time_s"), med("wall_distance_mean"),
-                         med("wall_in_band_fraction"), med("distance_m"), med("fitness")])
-    parts.append(table(["scenario", "controller", "successes", "success rate (95 % CI)",
-                        "laps", "collisions", "time in contact (s)", "left wall distance (m)",
-                        "time in band", "distance (m)", "fitness F"], rows, left=2))
-    parts.append("<p class='note'>Medians [quartiles] over the runs.</p>")
-    for scenario in order["scenarios"]:
-        parts.append("<div>" + "".join(
-            figure(f"closed_loop/{name}_{scenario}.png", f"{name} in {scenario}")
-            .replace("<img ", '<img style="max-width:48%" ')
-            for name in order["controllers"]) + "</div>")
-    return "\n".join(parts)
+    return closed_loop_section(closed)[0]
 
 
 def _open_loop(open_loop: dict) -> str:

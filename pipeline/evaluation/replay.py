@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from pipeline.evaluation.closed_loop import run_metrics, summarise_runs
-from pipeline.sim import BatchSim, SonarRing
+from pipeline.sim import BatchSim, Scenario, SonarRing, load_scenario
 from pipeline.sim.contour import FollowedContour, followed_contour
 from pipeline.sim.controllers import ModelController, UciWallFollower
+from pipeline.sim.rooms import SET_PREFIX, is_room_name, room_from_name, room_set
 
 #: Sonar ring arcs (1-based) that give the followed-wall distance (left) and wheel speeds.
 LEFT_ARC = (18, 19, 20)
@@ -35,6 +36,8 @@ class ReplayJob:
     mapping: Mapping[str, tuple[float, float]]
     # How to build the controller in the worker: ("scripted", {}) or ("model", {...}).
     build: tuple[str, dict[str, Any]] = ("scripted", {})
+    n_starts: int = 5  # start poses per room of a room set ("rooms:<seed>:<count>")
+    readings_every: int = 0  # > 0: return every k-th step's ring readings of every run (DAgger)
     band: tuple[float, float] = (0.4, 1.0)
     min_laps: int = 3
     stuck_s: float = 30.0  # no progress along the wall for this long: stuck
@@ -54,22 +57,33 @@ def make_controller(job: ReplayJob, load_model: Callable[[dict], Any] | None) ->
     return ModelController(load_model(options), features=options["features"], mapping=mapping)
 
 
-def job_contour(job: ReplayJob, sim: BatchSim) -> FollowedContour | None:
-    """The followed wall (or route) of the job's scenario, for the verdict; None for a task
-    without laps."""
+def scenario_for(name: str, n_starts: int = 5) -> Scenario:
+    """A shipped scenario by name, or a generated room ``room:<seed>`` (``n_starts`` poses),
+    or a set of them side by side ``rooms:<first seed>:<count>`` (``n_starts`` per room)."""
+    return room_from_name(name, n_starts) if is_room_name(name) else load_scenario(name)
+
+
+def job_contours(job: ReplayJob, sim: BatchSim) -> list[FollowedContour | None]:
+    """Per robot, the followed wall (or route) its verdict is judged along: of its own room in
+    a room set; None for a task without laps."""
     scenario = sim.scenario
+    if job.scenario.startswith(SET_PREFIX):
+        rooms = room_set(job.scenario, job.n_starts)[1]
+        contours = [followed_contour(room, sim.robot.radius, job.band) for room in rooms]
+        return [contours[i // job.n_starts] for i in range(job.n_runs)]
     if job.min_laps <= 0 and scenario.route is None and scenario.followed_wall == "none":
-        return None
-    return followed_contour(scenario, sim.robot.radius, job.band)
+        return [None] * job.n_runs
+    return [followed_contour(scenario, sim.robot.radius, job.band)] * job.n_runs
 
 
 def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> dict:
     """Run one (controller, scenario) job; returns per-run metrics, a summary, some paths."""
     sensor = SonarRing()
-    sim = BatchSim(job.scenario, job.n_runs, sensor, rng=np.random.default_rng(job.seed),
+    sim = BatchSim(scenario_for(job.scenario, job.n_starts if job.scenario.startswith(
+        SET_PREFIX) else job.n_runs), job.n_runs, sensor, rng=np.random.default_rng(job.seed),
                    dt=job.dt)
     controller = make_controller(job, load_model)
-    contour = job_contour(job, sim)
+    contours = job_contours(job, sim)
     log = sim.run(controller, job.n_steps, record=True, record_readings=True)
     readings = log.readings[..., :sensor.n_beams]
     left = readings[..., [s - 1 for s in LEFT_ARC]].min(axis=2)  # (T, N)
@@ -80,18 +94,24 @@ def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> d
                               wall_distance=left[:, i], proximity=proximity[:, i],
                               lap_centre=log.lap_centre, wheel_base=sim.robot.wheel_base,
                               v_max=max(abs(v) for v, _ in job.mapping.values()),
-                              band=job.band, min_laps=job.min_laps, contour=contour,
+                              band=job.band, min_laps=job.min_laps, contour=contours[i],
                               stuck_s=job.stuck_s, min_in_band=job.min_in_band)
         metrics["start_pose"] = log.poses[0, i].tolist()
+        if job.scenario.startswith(SET_PREFIX):
+            metrics["room"] = i // job.n_starts
         runs.append(metrics)
     recorded = [{"t": log.t, "poses": log.poses[:, i], "commands": log.commands[:, i],
                  "ranges": readings[:, i], "scan": log.scan}
                 for i in range(min(job.record_runs, job.n_runs))]
+    visited = None
+    if job.readings_every > 0:
+        visited = readings[::job.readings_every].reshape(-1, sensor.n_beams)
     return {
         "controller": job.controller, "scenario": job.scenario, "seed": job.seed,
+        "visited_readings": visited,
         "summary": summarise_runs(runs), "runs": runs,
         "t": log.t,
-        "gates": None if contour is None else contour.gates,
+        "gates": None if contours[0] is None else contours[0].gates,
         "paths": [log.poses[:, i, :2] for i in range(min(job.keep_paths, job.n_runs))],
         "recorded": recorded,
     }

@@ -4,13 +4,14 @@ A controller that succeeds only in the room it was developed in has learnt the r
 here is drawn from its own ``np.random.default_rng(seed)``, so ``room:<seed>`` names one world
 for good (the replay workers rebuild it from the name). A room is
 
-* a rectangle 5.0-7.5 m x 3.6-5.0 m (looking along it stays within the sonar's 5 m range in
-  most directions, as in the UCI room), with 1-2 rectangular notches cut into it (at a corner
-  or mid-wall, 0.6-1.2 m deep), giving convex as well as concave corners;
+* a rectangle 5.5-7.5 m x 4.0-5.5 m (across it stays within the sonar's 5 m range, as in the
+  UCI room), with 1-2 rectangular notches cut into it (at a corner or mid-wall, 1.3-1.8 m
+  deep, 1.4-2.5 m wide), giving convex as well as concave corners;
 * 1-2 pieces of furniture (boxes 0.6-1.3 m x 0.35-0.6 m) flush against straight walls, away
   from corners;
-* 1-2 round pillars (r 0.12-0.3 m) standing free, at least ``PILLAR_CLEARANCE`` from every
-  wall so they are obstacles to notice, not part of the followed wall;
+* up to 2 round pillars (r 0.12-0.3 m) standing free where the room has space for one, at
+  least ``PILLAR_CLEARANCE`` from every wall (nearer, the UCI rule itself ends up circling
+  them: a pillar on its left is a wall to it);
 * ``n_starts`` start poses on the mid-band line (body 0.7 m from the followed wall), heading
   the way the wall on the ``followed_wall`` side is followed.
 
@@ -28,10 +29,12 @@ from pipeline.sim.geometry import COLOUR_IDS, Scene, box_corners, polyline_segme
 from pipeline.sim.scenario import Scenario, StartSpec
 
 PREFIX = "room:"
+SET_PREFIX = "rooms:"
+ROOM_SPACING = 12.0  # m between the origins of the rooms of a set laid side by side
 ROBOT_RADIUS = 0.29  # SCITOS G5: the checks below are for this robot's footprint
 MID_GAP = 0.7  # body gap of the start poses (the middle of the [0.4, 1.0] m band)
 MIN_PASSAGE = 0.3  # what must remain of the room eroded to its mid-band line (m)
-PILLAR_CLEARANCE = 1.35  # m from every wall and piece of furniture to a pillar's surface
+PILLAR_CLEARANCE = 1.8  # m from every wall and piece of furniture to a pillar's surface
 MAX_TRIES = 200
 
 
@@ -40,11 +43,60 @@ def room_name(seed: int) -> str:
 
 
 def is_room_name(name: str) -> bool:
-    return isinstance(name, str) and name.startswith(PREFIX)
+    return isinstance(name, str) and name.startswith((PREFIX, SET_PREFIX))
+
+
+def room_set_name(first_seed: int, n_rooms: int) -> str:
+    """``rooms:<first seed>:<count>``: the rooms of seeds first .. first + count - 1."""
+    return f"{SET_PREFIX}{int(first_seed)}:{int(n_rooms)}"
+
+
+def room_set_seeds(name: str) -> list[int]:
+    try:
+        first, count = (int(v) for v in name.removeprefix(SET_PREFIX).split(":"))
+    except ValueError as err:
+        raise ValueError(f"room set name {name!r} is not '{SET_PREFIX}<first seed>:<count>'"
+                         ) from err
+    return list(range(first, first + count))
+
+
+def shifted(scenario: Scenario, dx: float) -> Scenario:
+    """The same room moved ``dx`` metres along x."""
+    seg = scenario.scene.segments + np.array([dx, 0.0, dx, 0.0])
+    circles = scenario.scene.circles + np.array([dx, 0.0, 0.0])
+    poses = None if scenario.start.poses is None else \
+        scenario.start.poses + np.array([dx, 0.0, 0.0])
+    return Scenario(scenario.name, Scene(seg, scenario.scene.segment_colours, circles,
+                                         scenario.scene.circle_colours),
+                    start=StartSpec(scenario.start.regions, scenario.start.clearance,
+                                    scenario.start.heading, poses),
+                    solids=tuple(s + np.array([dx, 0.0]) for s in scenario.solids),
+                    followed_wall=scenario.followed_wall, description=scenario.description)
+
+
+def room_set(name: str, n_starts: int = 5, followed_wall: str = "left"
+             ) -> tuple[Scenario, list[Scenario]]:
+    """The rooms of a set laid side by side ``ROOM_SPACING`` apart in one scenario (so one
+    batch of robots drives them all: robot i starts in room i // n_starts), and each room as
+    placed there (for its own followed contour)."""
+    rooms = [shifted(generate_room(seed, n_starts, followed_wall), k * ROOM_SPACING)
+             for k, seed in enumerate(room_set_seeds(name))]
+    scene = rooms[0].scene
+    for room in rooms[1:]:
+        scene = scene.merged(room.scene)
+    poses = np.vstack([room.start.poses for room in rooms])
+    combined = Scenario(name, scene, start=StartSpec(np.zeros((0, 4)), 0.3, "random", poses),
+                        solids=tuple(s for room in rooms for s in room.solids),
+                        followed_wall=followed_wall,
+                        description=f"{len(rooms)} generated rooms side by side")
+    return combined, rooms
 
 
 def room_from_name(name: str, n_starts: int = 5, followed_wall: str = "left") -> Scenario:
-    """The room that ``room:<seed>`` names."""
+    """The room that ``room:<seed>`` names (or the set that ``rooms:<seed>:<count>`` does,
+    ``n_starts`` per room)."""
+    if name.startswith(SET_PREFIX):
+        return room_set(name, n_starts, followed_wall)[0]
     try:
         seed = int(name.removeprefix(PREFIX))
     except ValueError as err:
@@ -55,10 +107,12 @@ def room_from_name(name: str, n_starts: int = 5, followed_wall: str = "left") ->
 def _outline(rng: np.random.Generator):
     import shapely
 
-    w, h = round(rng.uniform(5.0, 7.5), 1), round(rng.uniform(3.6, 5.0), 1)
+    w, h = round(rng.uniform(5.5, 7.5), 1), round(rng.uniform(4.0, 5.5), 1)
     room = shapely.box(0.0, 0.0, w, h)
     for _ in range(int(rng.integers(1, 3))):
-        depth, width = round(rng.uniform(0.6, 1.2), 1), round(rng.uniform(1.0, 2.0), 1)
+        # Deeper than a follower's 0.9 m centre distance, so the wall it turns onto is long
+        # enough to follow (a 1 m notch met 1.1 m out is an obstacle, not a wall).
+        depth, width = round(rng.uniform(1.3, 1.8), 1), round(rng.uniform(1.4, 2.5), 1)
         edge = int(rng.integers(4))  # 0 bottom, 1 right, 2 top, 3 left
         along = w if edge in (0, 2) else h
         at_corner = rng.uniform() < 0.5

@@ -1,0 +1,118 @@
+"""Closed-loop report fragments: HTML strings and the metric dicts behind them.
+
+Kept apart from the report stage so the page layout can change round them: each function takes
+the ``closed_loop`` document of the replay_closed_loop stage and returns (html, metrics).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pipeline.viz.report import figure, table
+
+HELD_OUT = "held_out_rooms"
+
+
+def _quartiles(metrics: dict, key: str, digits: int = 2) -> str:
+    q = metrics.get(key) or {}
+    if q.get("median") is None:
+        return "–"
+    return f"{q['median']:.{digits}f} [{q['q1']:.{digits}f}, {q['q3']:.{digits}f}]"
+
+
+def _rate(summary: dict) -> str:
+    lo, hi = summary["success_ci"]
+    return f"{100 * summary['success_rate']:.0f} % ({100 * lo:.0f}–{100 * hi:.0f} %)"
+
+
+def verdict_note(closed: dict) -> str:
+    band = closed.get("wall_band", [0.4, 1.0])
+    return (
+        "<p class='note'>Success = at least "
+        f"{closed['min_laps']} laps along the followed wall (gates one per metre of its "
+        "contour, from the wall out to the band's outer edge + 0.3 m, passed in order: "
+        "reversing takes a gate back, cutting across the room skips gates and so makes no "
+        f"lap), no collision, not stuck (no progress along the wall for "
+        f"{closed.get('stuck_s', 30):g} s), and the body's gap to the followed wall within "
+        f"[{band[0]:g}, {band[1]:g}] m for at least {100 * closed.get('min_in_band', 0.8):.0f} % "
+        "of the run — the gap from the geometry, not a sonar reading (a robot pressed into the "
+        "wall reads as near it). The winding number round the room's centre, the old verdict, "
+        "is shown as a diagnostic.</p>")
+
+
+def scenario_table(closed: dict) -> tuple[str, dict[str, Any]]:
+    """Per controller and shipped scenario: successes, rate with its Wilson interval, laps,
+    time in band (geometry), stuck runs, collisions, the old winding number and sonar band."""
+    order = closed["order"]
+    rows, metrics = [], {}
+    for scenario in order["scenarios"]:
+        for name in order["controllers"]:
+            entry = closed["results"].get(name, {}).get(scenario)
+            if entry is None:
+                continue
+            s, m = entry["summary"], entry["summary"]["metrics"]
+            stuck = sum(bool(r.get("stuck")) for r in entry["runs"])
+            rows.append([scenario, name, f"{s['n_success']}/{s['n_runs']}", _rate(s),
+                         _quartiles(m, "laps", 0), _quartiles(m, "in_band_fraction"),
+                         f"{stuck}/{s['n_runs']}", _quartiles(m, "collisions", 0),
+                         _quartiles(m, "winding_laps", 1),
+                         _quartiles(m, "wall_in_band_fraction")])
+            metrics.setdefault(name, {})[scenario] = {
+                k: entry[k] for k in ("n_runs", "success_rate", "median_in_band")}
+    html = table(["scenario", "controller", "successes", "success rate (95 % CI)",
+                  "laps along the wall", "time in band (geometry)", "stuck",
+                  "collisions", "winding (diagnostic)", "sonar-arc band (diagnostic)"],
+                 rows, left=2)
+    return html + "<p class='note'>Medians [quartiles] over the runs.</p>", metrics
+
+
+def held_out_table(closed: dict) -> tuple[str, dict[str, Any]]:
+    """Held-out rooms beside uci_room: success with Wilson intervals over rooms x starts."""
+    order, held = closed["order"], closed.get("held_out", {})
+    if not held.get("n_rooms"):
+        return "", {}
+    rows, metrics = [], {}
+    for name in order["controllers"]:
+        entry = closed["results"].get(name, {}).get(HELD_OUT)
+        if entry is None:
+            continue
+        home = closed["results"][name].get("uci_room")
+        s = entry["summary"]
+        rows.append([name, _rate(home["summary"]) if home else "–",
+                     f"{home['median_in_band']:.2f}" if home else "–",
+                     f"{s['n_success']}/{s['n_runs']}", _rate(s),
+                     f"{entry['median_in_band']:.2f}",
+                     " ".join(str(k) for k in entry["successes_per_room"])])
+        metrics[name] = {k: entry[k] for k in ("n_runs", "success_rate", "median_in_band")}
+        metrics[name]["success_ci"] = s["success_ci"]
+    note = (f"<p class='note'>{held['n_rooms']} generated rooms (seeds {held['first_seed']}–"
+            f"{held['first_seed'] + held['n_rooms'] - 1}, <code>pipeline/sim/rooms.py</code>: "
+            "rectilinear walls with notches, furniture against the walls, free-standing "
+            f"pillars) x {held['starts']} start poses, {held['n_steps']} steps each; no model or "
+            "parameter was tuned on them. 95 % Wilson intervals over rooms x starts. The full "
+            "set (20 rooms, 400 s) is <code>make closed-loop-full</code>.</p>")
+    html = note + table(["controller", "uci_room success", "uci_room median in band",
+                         "held-out successes", "held-out success (95 % CI)",
+                         "held-out median in band", "successes per room"], rows)
+    return html, metrics
+
+
+def closed_loop_section(closed: dict) -> tuple[str, dict[str, Any]]:
+    """The whole closed-loop section: verdict note, tables, trajectory figures."""
+    order = closed["order"]
+    scen_html, scen_metrics = scenario_table(closed)
+    held_html, held_metrics = held_out_table(closed)
+    parts = [
+        "<p class='note'>Each controller drives simulated SCITOS-like robots (24-sonar ring, "
+        f"9 Hz, {closed['n_steps']} steps) from random start poses, the same poses for every "
+        "controller. uci_room is built like the room of the UCI log; second_room is another "
+        "shape with people walking. MCAP logs of one run each are in "
+        "<code>build/closed_loop_runs/</code>, rerun overviews in <code>recordings/</code>.</p>",
+        verdict_note(closed), scen_html, held_html]
+    for scenario in order["scenarios"]:
+        parts.append("<div>" + "".join(
+            figure(f"closed_loop/{name}_{scenario}.png", f"{name} in {scenario}")
+            .replace("<img ", '<img style="max-width:48%" ')
+            for name in order["controllers"]) + "</div>")
+    return "\n".join(p for p in parts if p), {"scenarios": scen_metrics,
+                                                 HELD_OUT: held_metrics}

@@ -1,0 +1,78 @@
+"""Generated rooms: seeded, rectilinear with concave and convex corners, furniture flush with
+the walls, pillars standing free, start poses on the followed wall's mid-band line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.sim import BatchSim, SonarRing
+from pipeline.sim.contour import followed_contour
+from pipeline.sim.geometry import point_clearance_numpy
+from pipeline.sim.rooms import (
+    PILLAR_CLEARANCE,
+    generate_room,
+    room_from_name,
+    room_set,
+    room_set_name,
+)
+
+SEEDS = range(9000, 9012)
+
+
+def _corners(outline: np.ndarray) -> tuple[int, int]:
+    """(convex, concave) corners of a clockwise-or-not closed outline, seen from inside."""
+    d = np.diff(np.vstack([outline, outline[:1]]), axis=0)
+    cross = d[:, 0] * np.roll(d[:, 1], -1) - d[:, 1] * np.roll(d[:, 0], -1)
+    area = 0.5 * np.sum(outline[:, 0] * np.roll(outline[:, 1], -1)
+                        - np.roll(outline[:, 0], -1) * outline[:, 1])
+    turns = np.sign(cross[np.abs(cross) > 1e-9]) * np.sign(area)
+    return int(np.sum(turns > 0)), int(np.sum(turns < 0))
+
+
+def test_a_seed_is_a_room_for_good():
+    a, b = generate_room(9000), room_from_name("room:9000")
+    np.testing.assert_array_equal(a.scene.segments, b.scene.segments)
+    np.testing.assert_array_equal(a.start.poses, b.start.poses)
+    assert not np.array_equal(generate_room(9001).scene.segments, a.scene.segments)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_rooms_have_notches_furniture_and_fit_the_sonar(seed):
+    room = generate_room(seed)
+    outline = room.scene.segments[room.scene.segment_colours == 1][:, :2]  # white walls
+    concave, convex = _corners(outline)
+    assert concave >= 5 and convex >= 1  # a rectangle has 4 concave corners, a notch adds
+    x0, y0 = outline.min(axis=0)
+    x1, y1 = outline.max(axis=0)
+    assert min(x1 - x0, y1 - y0) <= 5.5 and max(x1 - x0, y1 - y0) <= 7.5
+    assert 1 <= len(room.solids) <= 2  # furniture
+    for box in room.solids:  # flush with a wall: one side on the outline
+        clearance, _ = point_clearance_numpy(box, type(room.scene).build(
+            room.scene.segments[room.scene.segment_colours == 1], [1] * len(outline)))
+        assert np.sum(clearance < 1e-9) >= 2
+    for x, y, r in room.scene.circles:
+        walls = type(room.scene).build(room.scene.segments, room.scene.segment_colours)
+        gap, _ = point_clearance_numpy(np.array([[x, y]]), walls)
+        assert gap[0] - r >= PILLAR_CLEARANCE - 1e-9
+    contour = followed_contour(room, 0.29, (0.4, 1.0))
+    assert len(room.start.poses) == 5
+    assert np.allclose(contour.gap(room.start.poses[:, :2]), 0.7, atol=2e-3)
+
+
+def test_some_rooms_have_pillars():
+    assert sum(len(generate_room(s).scene.circles) for s in range(9000, 9020)) >= 3
+
+
+def test_a_room_set_drives_every_room_in_one_batch():
+    name = room_set_name(9000, 3)
+    combined, rooms = room_set(name, n_starts=2)
+    assert len(combined.start.poses) == 6 and len(rooms) == 3
+    sim = BatchSim(combined, 6, SonarRing(), rng=np.random.default_rng(0))
+    np.testing.assert_allclose(sim.poses, combined.start.poses)
+    # The rooms are closed and far apart: no beam reaches a neighbour.
+    readings = sim.sense()
+    assert np.all(readings <= 5.0)
+    for k, room in enumerate(rooms):
+        contour = followed_contour(room, 0.29, (0.4, 1.0))
+        assert np.allclose(contour.gap(sim.poses[2 * k:2 * k + 2, :2]), 0.7, atol=2e-3)

@@ -1,0 +1,39 @@
+"""The reduced closed loop the CI gate runs: >= 20 runs per controller in uci_room and in
+held-out rooms, judged along the wall; a controller that stops following the wall fails."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pipeline.io import artifacts
+from stages import discretise, fit_bayesnet, fit_knn, replay_closed_loop
+
+
+@pytest.fixture(scope="module")
+def stored_models(repo_graph, uci_inputs, tmp_path_factory) -> dict:
+    states = discretise.run(uci_inputs, repo_graph.params["discretise"])
+    networks = json.loads(json.dumps(
+        fit_bayesnet.run(states, repo_graph.params["fit_bayesnet"])["bayesnet_models"]))
+    knn = fit_knn.run({**uci_inputs, **states}, repo_graph.params["fit_knn"])["knn_models"]
+    folder = tmp_path_factory.mktemp("models") / "kth_set_knn"
+    artifacts.save(folder, knn)
+    return {"bayesnet_models": networks, "knn_models": folder}
+
+
+def test_reduced_closed_loop_gate(repo_graph, stored_models):
+    params = repo_graph.params["replay_closed_loop"]
+    got = replay_closed_loop.gate_results(stored_models, params)
+    assert set(got) == set(params.controllers)
+    for scenarios in got.values():
+        for entry in scenarios.values():
+            assert entry["n_runs"] >= 20
+            assert len(entry["in_band_fractions"]) == len(entry["successes"]) == entry["n_runs"]
+            assert entry["success_rate"] == sum(entry["successes"]) / entry["n_runs"]
+    rule = got["scripted_rule"]["uci_room"]
+    assert rule["success_rate"] == 1.0 and rule["median_in_band"] >= 0.9
+    # The 24-sonar k-NN presses into the wall (its sonar arc reads "in band"): it fails.
+    stuck = got["kth_set_knn_24"]["uci_room"]
+    assert stuck["success_rate"] <= 0.1 and stuck["median_in_band"] < 0.5
+    assert got["scripted_rule"]["held_out_rooms"]["success_rate"] >= 0.7
