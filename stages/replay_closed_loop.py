@@ -41,7 +41,7 @@ from pipeline.sim.rooms import room_set_name, room_set_seeds
 HELD_OUT = "held_out_rooms"
 
 log = logging.getLogger("pipeline")
-KINDS = ("scripted", "bayesnet", "knn")
+KINDS = ("scripted", "bayesnet", "knn", "dagger")
 
 
 def _default_controllers() -> dict[str, dict[str, Any]]:
@@ -76,6 +76,9 @@ class Params:
         for name, spec in self.controllers.items():
             if spec.get("kind") not in KINDS:
                 raise ParamsError(f"controllers.{name}.kind must be one of {', '.join(KINDS)}")
+            if spec["kind"] == "dagger" and "model" not in spec:
+                raise ParamsError(f"controllers.{name}: a dagger controller names its "
+                                  f"[dagger.models] entry with 'model'")
         for scenario in self.scenarios:
             load_scenario(scenario)  # fails early, naming the file and key
         if self.held_out_rooms < 0 or self.held_out_starts < 1:
@@ -90,6 +93,10 @@ class Params:
 
 def load_stored_model(options: dict) -> Any:
     """Module-level (picklable) loader of a stored model, run inside the workers."""
+    if options["kind"] == "dagger":  # refitted from its stored training set
+        from stages.dagger import load_dagger_model
+
+        return load_dagger_model(options["path"], options["name"])
     if options["kind"] == "bayesnet":
         return StoredBayesNet(options["entry"])
     meta = json.loads((Path(options["path"]) / "models.json").read_text())
@@ -100,6 +107,11 @@ def load_stored_model(options: dict) -> Any:
 def controller_options(spec: dict, inputs: dict) -> tuple[str, dict]:
     if spec["kind"] == "scripted":
         return "scripted", {}
+    if spec["kind"] == "dagger":
+        meta = json.loads((Path(inputs["dagger_models"]) / "dagger.json").read_text())
+        config = meta["models"][spec["model"]]["spec"]["config"]
+        return "model", {"kind": "dagger", "path": str(inputs["dagger_models"]),
+                         "name": spec["model"], "config": config, "features": config}
     config = str(spec.get("config", "4"))
     # The 24-sonar network reads the coarse-coded arcs; the k-NN reads what it was fitted on.
     features = "4" if spec["kind"] == "bayesnet" and config == "24" else config
@@ -138,6 +150,7 @@ def make_jobs(inputs: dict, params: Params, scenarios: list[str] | None = None,
                   keep_paths=keep_paths)
         for k, scenario in enumerate(scenarios)
         for name, spec in params.controllers.items()
+        if scenario in spec.get("scenarios", [scenario])
     ]
 
 
@@ -178,7 +191,11 @@ def gate_results(inputs: dict, params: Params, n_runs: int = 20, n_steps: int = 
                  held_out_n_steps: int = 2700) -> dict:
     """A reduced closed loop for the CI gate: controller -> scenario (and "held_out_rooms":
     ``held_out_rooms`` x ``params.held_out_starts`` runs) -> :func:`gate_entry`. ``inputs``
-    holds bayesnet_models and knn_models as the stage reads them. Deterministic."""
+    holds bayesnet_models and knn_models as the stage reads them (and dagger_models, or the
+    DAgger controllers are left out). Deterministic."""
+    if "dagger_models" not in inputs:  # gate the real-log models without running DAgger
+        params = dataclasses.replace(params, controllers={
+            k: v for k, v in params.controllers.items() if v["kind"] != "dagger"})
     jobs = make_jobs(inputs, params, list(scenarios), n_runs, n_steps, record_runs=0,
                      keep_paths=0)
     rooms = held_out_jobs(inputs, params, held_out_rooms, held_out_n_steps)
@@ -268,7 +285,7 @@ def run_full(params_path: str = "params.toml", out: str = "build/closed_loop_ful
 STAGE = Stage(
     name="replay_closed_loop",
     run=run,
-    inputs=("bayesnet_models", "knn_models"),
+    inputs=("bayesnet_models", "knn_models", "dagger_models"),
     outputs=("closed_loop", "closed_loop_figures", "closed_loop_runs", "closed_loop_recordings"),
     params_type=Params,
     description="trained controllers drive simulated robots (50 runs per scenario)",

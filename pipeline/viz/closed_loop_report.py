@@ -113,6 +113,7 @@ def closed_loop_section(closed: dict) -> tuple[str, dict[str, Any]]:
         parts.append("<div>" + "".join(
             figure(f"closed_loop/{name}_{scenario}.png", f"{name} in {scenario}")
             .replace("<img ", '<img style="max-width:48%" ')
-            for name in order["controllers"]) + "</div>")
+            for name in order["controllers"]
+            if scenario in closed["results"].get(name, {})) + "</div>")
     return "\n".join(p for p in parts if p), {"scenarios": scen_metrics,
                                                  HELD_OUT: held_metrics}

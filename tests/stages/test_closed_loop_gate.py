@@ -25,7 +25,7 @@ def stored_models(repo_graph, uci_inputs, tmp_path_factory) -> dict:
 def test_reduced_closed_loop_gate(repo_graph, stored_models):
     params = repo_graph.params["replay_closed_loop"]
     got = replay_closed_loop.gate_results(stored_models, params)
-    assert set(got) == set(params.controllers)
+    assert set(got) == {k for k, v in params.controllers.items() if v["kind"] != "dagger"}
     for scenarios in got.values():
         for entry in scenarios.values():
             assert entry["n_runs"] >= 20
