@@ -257,12 +257,23 @@ def run(inputs: dict, params: Params) -> dict:
                              "first_seed": params.held_out_first_seed,
                              "starts": params.held_out_starts,
                              "n_steps": params.held_out_n_steps},
+                "dagger": dagger_history(inputs),
                 "wall_band": list(params.wall_band), "stuck_s": params.stuck_s,
                 "min_in_band": params.min_in_band,
                 "actions": {a: list(c) for a, c in params.actions.items()}},
             "closed_loop_figures": figure_files,
             "closed_loop_runs": run_logs,
             "closed_loop_recordings": recordings}
+
+
+def dagger_history(inputs: dict) -> dict:
+    """The DAgger stage's per-iteration log, carried along for the report."""
+    folder = inputs.get("dagger_models")
+    if folder is None or not (Path(folder) / "dagger.json").exists():
+        return {}
+    meta = json.loads((Path(folder) / "dagger.json").read_text())
+    return {"training_rooms": meta["training_rooms"], "iterations": meta["iterations"],
+            "models": {name: m["history"] for name, m in meta["models"].items()}}
 
 
 def run_full(params_path: str = "params.toml", out: str = "build/closed_loop_full.json") -> None:

@@ -97,18 +97,64 @@ def held_out_table(closed: dict) -> tuple[str, dict[str, Any]]:
     return html, metrics
 
 
+def dagger_table(closed: dict) -> tuple[str, dict[str, Any]]:
+    """DAgger's iterations (in training rooms), then real-log-only against DAgger models in
+    uci_room and the held-out rooms."""
+    dagger = closed.get("dagger") or {}
+    if not dagger.get("models"):
+        return "", {}
+    rows = [[name, h["iteration"], h["training_samples"], h["visited_states"],
+             f"{100 * h['training_rooms_success_rate']:.0f} %",
+             f"{h['training_rooms_median_in_band']:.2f}",
+             f"{100 * h['disagreement_with_demonstrator']:.1f} %"]
+            for name, history in dagger["models"].items() for h in history]
+    html = ("<p class='note'>DAgger in the training rooms "
+            f"({', '.join(dagger['training_rooms'])}; never the held-out rooms): iteration 0 "
+            "is the model fitted on the real log only; each iteration drives the current model, "
+            "labels the states it visits with the UCI rule read from the simulated sonar ring, "
+            "adds them to the real log and refits.</p>"
+            + table(["model", "iteration", "training samples", "states visited",
+                     "training-room success", "median in band",
+                     "disagrees with the rule on its own states"], rows, left=1))
+    compare, metrics = [], {}
+    results = closed["results"]
+    for name in dagger["models"]:
+        for label, controller in (("real log only", name), ("DAgger", f"{name}_dagger")):
+            entry = results.get(controller)
+            if entry is None:
+                continue
+            cells = [name, label]
+            for where in ("uci_room", HELD_OUT):
+                e = entry.get(where)
+                cells += ["–", "–"] if e is None else [_rate(e["summary"]),
+                                                       f"{e['median_in_band']:.2f}"]
+            compare.append(cells)
+            metrics[controller] = {w: {k: entry[w][k] for k in ("success_rate",
+                                                                 "median_in_band")}
+                                   for w in ("uci_room", HELD_OUT) if w in entry}
+    rule = results.get("scripted_rule", {})
+    if rule:
+        compare.append(["(the rule itself)", "demonstrator"] + sum(
+            ([_rate(rule[w]["summary"]), f"{rule[w]['median_in_band']:.2f}"] if w in rule
+             else ["–", "–"] for w in ("uci_room", HELD_OUT)), []))
+    html += table(["model", "trained on", "uci_room success (95 % CI)", "uci_room in band",
+                   "held-out success (95 % CI)", "held-out in band"], compare, left=2)
+    return html, metrics
+
+
 def closed_loop_section(closed: dict) -> tuple[str, dict[str, Any]]:
     """The whole closed-loop section: verdict note, tables, trajectory figures."""
     order = closed["order"]
     scen_html, scen_metrics = scenario_table(closed)
     held_html, held_metrics = held_out_table(closed)
+    dagger_html, dagger_metrics = dagger_table(closed)
     parts = [
         "<p class='note'>Each controller drives simulated SCITOS-like robots (24-sonar ring, "
         f"9 Hz, {closed['n_steps']} steps) from random start poses, the same poses for every "
         "controller. uci_room is built like the room of the UCI log; second_room is another "
         "shape with people walking. MCAP logs of one run each are in "
         "<code>build/closed_loop_runs/</code>, rerun overviews in <code>recordings/</code>.</p>",
-        verdict_note(closed), scen_html, held_html]
+        verdict_note(closed), scen_html, held_html, dagger_html]
     for scenario in order["scenarios"]:
         parts.append("<div>" + "".join(
             figure(f"closed_loop/{name}_{scenario}.png", f"{name} in {scenario}")
@@ -116,4 +162,5 @@ def closed_loop_section(closed: dict) -> tuple[str, dict[str, Any]]:
             for name in order["controllers"]
             if scenario in closed["results"].get(name, {})) + "</div>")
     return "\n".join(p for p in parts if p), {"scenarios": scen_metrics,
-                                                 HELD_OUT: held_metrics}
+                                                 HELD_OUT: held_metrics,
+                                                 "dagger": dagger_metrics}
