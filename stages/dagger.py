@@ -53,6 +53,8 @@ class Params:
     held_out_first_seed: int = 9000  # training rooms must not reach it
     wall_band: list[float] = field(default_factory=lambda: [0.4, 1.0])
     min_laps: int = 3
+    scheduler: str = ""  # as replay_closed_loop: "" = local processes; tcp://HOST:PORT
+    n_workers: int = 2
     models: dict[str, dict[str, Any]] = field(default_factory=_default_models)
 
     def __post_init__(self) -> None:
@@ -135,26 +137,42 @@ def dagger(spec: dict, X0, y0, params: Params, name: str) -> tuple[Any, Any, lis
                 learner != demonstrator_labels(readings))),
         }
         history.append(entry)
-        log.info("dagger: %s iteration %d: %d samples, training rooms %.0f %% success, "
-                 "median in band %.2f, disagrees with the rule on %.1f %% of its states",
-                 name, iteration, entry["training_samples"],
-                 100 * entry["training_rooms_success_rate"],
-                 entry["training_rooms_median_in_band"],
-                 100 * entry["disagreement_with_demonstrator"])
         if iteration == params.iterations:
             break  # the last model is evaluated, not extended
         X, y = aggregate(X, y, readings, spec["config"])
     return X, y, history
 
 
+def _one_model(item: tuple, params: Params) -> tuple[bytes, list[dict]]:
+    """Module-level (picklable): one model's DAgger loop, in a worker."""
+    name, spec, table = item
+    X0, y0 = sensor_matrix(table)
+    X, y, history = dagger(spec, X0, y0, params, name)
+    return _npz(X, y), history
+
+
 def run(inputs: dict, params: Params) -> dict:
+    import functools
+
+    from pipeline.parallel import get_executor
+
     files: dict[str, bytes] = {}
     meta: dict = {"models": {}, "training_rooms": list(params.training_rooms),
                   "iterations": params.iterations, "seed": params.seed}
-    for name, spec in params.models.items():
-        X0, y0 = sensor_matrix(inputs[f"uci_readings_{spec['config']}"])
-        X, y, history = dagger(spec, X0, y0, params, name)
-        files[f"{name}.npz"] = _npz(X, y)
+    items = [(name, spec, inputs[f"uci_readings_{spec['config']}"])
+             for name, spec in params.models.items()]
+    # One model per worker: the loops are independent (and each is serial inside).
+    with get_executor(params.scheduler or None, params.n_workers) as executor:
+        done = executor.map(functools.partial(_one_model, params=params), items)
+    for (name, spec, _), (npz, history) in zip(items, done, strict=True):
+        for entry in history:
+            log.info("dagger: %s iteration %d: %d samples, training rooms %.0f %% success, "
+                     "median in band %.2f, disagrees with the rule on %.1f %% of its states",
+                     name, entry["iteration"], entry["training_samples"],
+                     100 * entry["training_rooms_success_rate"],
+                     entry["training_rooms_median_in_band"],
+                     100 * entry["disagreement_with_demonstrator"])
+        files[f"{name}.npz"] = npz
         meta["models"][name] = {"spec": spec, "file": f"{name}.npz", "history": history}
     files["dagger.json"] = to_json(meta).encode()
     return {"dagger_models": files}

@@ -16,7 +16,7 @@ def test_dagger_aggregates_the_rule_labels_and_logs_each_iteration(repo_graph, u
                                                                    tmp_path):
     params = repo_graph.params["dagger"]
     small = dataclasses.replace(params, iterations=1, training_rooms=["rooms:1000:1"],
-                                runs_per_room=3, n_steps=450,
+                                runs_per_room=3, n_steps=450, n_workers=1,
                                 models={"bayesnet_4": params.models["bayesnet_4"]})
     out = dagger.run(uci_inputs, small)["dagger_models"]
     folder = tmp_path / "dagger"
