@@ -22,7 +22,7 @@ PARAMS = REPO / "params.toml"
 CHEAP = ["ingest_uci", "coarse_code", "discretise"]
 ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_knn", "validate",
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
-              "replay_open_loop", "simulate_demos", "report"]
+              "replay_open_loop", "simulate_demos", "dagger", "report"]
 #: Inputs no stage produces: the bundled logs.
 RAW_LOGS = ("uci_log_24", "uci_log_4", "uci_log_2", "ros_bags", "carmen_logs", "mcap_logs")
 
