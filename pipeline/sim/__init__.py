@@ -104,10 +104,16 @@ wheel base 0.45, 1.0 m/s, 2.0 rad/s), ``FOOTBOT`` (radius 0.085036758, wheel bas
 Scenarios (``pipeline/sim/scenario.py``, files in ``pipeline/sim/scenarios/``): ``load_scenario
 (name_or_path) -> Scenario``, ``list_scenarios()``, ``ScenarioError`` (names file, table, key).
 ``Scenario(name, scene, start=..., movers=(), lights=(L, 3), lap_centre=None,
-followed_wall="none", description="", source=None, solids=())``; its ``scene`` is a
+followed_wall="none", description="", source=None, solids=(), route=None)``; its ``scene`` is a
 :class:`Scene` (segments (M, 4), segment_colours, circles (K, 3), circle_colours). Shipped:
 uci_room, second_room, arena_box, arena_clutter, corridor_people, avoid_boxes, corners,
 red_green_boxes. The file format is in :mod:`pipeline.sim.scenario`.
+
+Followed walls and rooms: ``pipeline/sim/contour.py`` (``followed_contour(scenario,
+robot_radius, band)``: the followed wall's contour, mid-band line and lap gates, or a
+scenario's ``route``), ``pipeline/sim/rooms.py`` (``generate_room(seed)``, ``room:<seed>`` and
+``rooms:<first seed>:<count>`` names, rooms side by side for one batch), ``pipeline/sim/
+dagger.py`` (the UCI rule's labels for visited ring readings).
 
 Colours: ``COLOURS`` (names in id order) and ``COLOUR_IDS`` (name → id); -1 (``NO_HIT``) = no hit.
 
