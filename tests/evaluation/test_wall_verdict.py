@@ -145,3 +145,17 @@ def test_shipped_rooms_have_contours_round_their_furniture():
         box = scenario.solids[0]
         centre = box.mean(axis=0)
         assert contour.gap(centre[None])[0] < np.max(np.ptp(box, axis=0))
+
+
+def test_a_scenario_file_route_is_checked(tmp_path):
+    from pipeline.sim.scenario import ScenarioError, load_scenario
+
+    text = ('name = "r"\nfollowed_wall = "left"\nroute = [[1.0, 1.0]]\n'
+            '[[wall]]\npoints = [[0, 0], [4, 0], [4, 3], [0, 3]]\nclosed = true\n'
+            '[start]\nregions = [[1, 1, 2, 2]]\n')
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match="route needs at least 2 points"):
+        load_scenario(path)
+    path.write_text(text.replace("[[1.0, 1.0]]", "[[1.0, 1.0], [3.0, 1.0]]"))
+    assert load_scenario(path).route.tolist() == [[1.0, 1.0], [3.0, 1.0]]
