@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -23,6 +23,11 @@ bench: $(STAMP)
 boolnet-full: $(STAMP)
 	sed 's/^preset = "reduced"/preset = "full"/' params.toml > params.boolnet-full.toml
 	$(BIN)/python -m pipeline --params params.boolnet-full.toml run boolnet_sweep
+
+# The closed loop at full size (20 held-out rooms x 5 starts, 400 s; see params.toml
+# [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
+closed-loop-full: $(STAMP)
+	$(BIN)/python -m stages.replay_closed_loop
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.graph import Stage
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

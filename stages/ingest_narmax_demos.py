@@ -8,9 +8,9 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
 from pipeline.io.mcap_reader import ingest_scans
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

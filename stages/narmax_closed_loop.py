@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.graph import Stage
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

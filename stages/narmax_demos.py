@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.graph import Stage
 from pipeline.io.artifacts import to_json
 from pipeline.params import ParamsError
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 CONTROLLERS = ("laser_right_wall", "freer_side", "route")

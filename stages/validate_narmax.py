@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.graph import Stage
+from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 

@@ -26,10 +26,10 @@ def headline_numbers(closed: Mapping[str, Any], open_loop: Mapping[str, Any]) ->
             s = entry["summary"]
             key = f"{name}/{scenario}"
             out[f"{key}/success_rate"] = s.get("success_rate")
-            band = (s.get("metrics", {}).get("wall_in_band_fraction") or {}).get("median")
+            # In band: the robot's distance to the followed contour, from the geometry.
+            band = entry.get("median_in_band")
             out[f"{key}/in_band_median"] = band
-            rule = (results.get(RULE, {}).get(scenario, {}).get("summary", {})
-                    .get("metrics", {}).get("wall_in_band_fraction") or {}).get("median")
+            rule = results.get(RULE, {}).get(scenario, {}).get("median_in_band")
             if name != RULE and band is not None and rule is not None:
                 out[f"{key}/in_band_gap_to_rule"] = rule - band
             out[f"{key}/collisions_median"] = (s.get("metrics", {}).get("collisions")
@@ -70,30 +70,22 @@ def _closed_table(closed: Mapping[str, Any]) -> str:
                  classes=css)
 
 
-def _trajectories(closed: Mapping[str, Any]) -> str:
-    order = closed["order"]
-    return "".join(
-        "<div>" + "".join(figure(f"closed_loop/{name}_{scenario}.png",
-                                 f"{name} in {scenario}", css="half")
-                          for name in order["controllers"]
-                          if scenario in closed["results"].get(name, {})) + "</div>"
-        for scenario in order["scenarios"])
-
-
 def _open_loop(open_loop: Mapping[str, Any]) -> str:
     rows = []
     for name, logs in open_loop["results"].items():
         for log_name, r in logs.items():
             worst = r["longest_disagreements"][:3]
-            rows.append([name, log_name, r["n"], pct(r["agreement"]),
-                         r["n_disagreement_stretches"],
+            rows.append([name, open_loop.get("logs", {}).get(log_name, log_name), r["n"],
+                         pct(r["agreement"]), r["n_disagreement_stretches"],
                          "; ".join(f"{w['start_s']:.1f} s for {w['samples']} samples: logged "
                                    f"{w['logged']}, model {w['predicted']}" for w in worst)])
-    return (note("The stored models replayed on recorded logs: the real UCI log (in sample: the "
-                 "models and their cut points were fitted on it), and a simulated demonstration "
-                 f"({escape(open_loop['recording'])}) read back through the MCAP ingest. "
-                 "Agreement is the share of samples where the model's action equals the logged "
-                 "one.")
+    return (note("The stored models replayed on recorded logs: the real UCI log, and a simulated "
+                 f"demonstration ({escape(open_loop['recording'])}) read back through the MCAP "
+                 "ingest. Agreement is the share of samples where the model's action equals the "
+                 "logged one. On the real log, the out-of-fold rows replay validate's blocked "
+                 "10-fold predictions (each sample answered by a model that never saw it or its "
+                 "neighbours); the rows marked IN-SAMPLE replay the stored model, fitted on that "
+                 "same log, and are no evidence of anything.")
             + table(["model", "log", "samples", "agreement", "disagreement stretches",
                      "longest disagreements"], rows, left=2)
             + figure("open_loop/agreement_uci.png", "agreement over time"))
@@ -112,18 +104,13 @@ def _demos(folder) -> str:
 
 
 def build(inputs: Mapping[str, Any]) -> FamilyPage:
+    from pipeline.viz.closed_loop_report import closed_loop_section
+
     closed = inputs["closed_loop"]
-    headline = (
-        note("Each controller drives simulated SCITOS-like robots (24-sonar ring, 9 Hz, "
-             f"{closed['n_steps']} steps) from random start poses, the same poses for every "
-             f"controller. Success = at least {closed['min_laps']} clockwise laps with no "
-             "collision. uci_room is built like the room of the UCI log; second_room is another "
-             "shape with people walking — a place the controllers were not trained for. "
-             "Medians [quartiles] over the runs; green: ≥ 95 % success, red: below 50 %.")
-        + _closed_table(closed))
+    headline, _nested = closed_loop_section(closed)
     return FamilyPage(
         headline=headline,
-        details={"Trajectories of every run": _trajectories(closed),
+        details={"Every run's medians [quartiles]": _closed_table(closed),
                  "Open loop: models replayed on recorded logs": _open_loop(inputs["open_loop"]),
                  "Simulated demonstrations": _demos(inputs["demo_logs"])},
         metrics=headline_numbers(closed, inputs["open_loop"]))
