@@ -1,0 +1,107 @@
+"""The Koala simulator: proximity by distance and surface, light with falloff, shadows by wall
+height, mirror reflections, the ball pushed, and strict scenario files."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.sim.koala import (
+    PROX_DISTANCES,
+    KoalaWorld,
+    bearing_to_dir,
+    location_pair,
+)
+from pipeline.sim.koala_scenario import (
+    KoalaScenarioError,
+    load_koala_scenario,
+    parse_koala_scenario,
+)
+
+
+def _wall_world(surface: str = "white", lamp: bool = False, noise: float = 0.0,
+                wall_height: float = 0.5) -> KoalaWorld:
+    data = {"wall": [{"points": [[1.0, -2.0], [1.0, 2.0]], "surface": surface,
+                      "height": wall_height}]}
+    if lamp:
+        data["light"] = [{"position": [3.0, 0.0], "height": 0.4}]
+    sc = parse_koala_scenario(data, "test.toml")
+    return KoalaWorld(sc, np.random.default_rng(0), prox_noise=noise, light_noise=noise)
+
+
+def test_proximity_rises_as_the_wall_comes_closer_and_depends_on_surface():
+    w = _wall_world()
+    front = [w.proximity(np.array([1.0 - d, 0.0, 0.0]))[[0, 8]].mean() for d in PROX_DISTANCES]
+    assert front[0] < 5 < front[1] < front[2] <= 1023
+    carpet = _wall_world("carpet")
+    assert carpet.proximity(np.array([0.76, 0.0, 0.0]))[0] < 0.7 * front[2]
+    # The back sensors see nothing of a wall ahead.
+    assert np.all(w.proximity(np.array([0.76, 0.0, 0.0]))[[6, 7, 14, 15]] == 0)
+
+
+def test_location_of_a_wall_on_the_left_is_dir_minus_3():
+    w = _wall_world()
+    # Heading -90° (facing -y): the wall at +x is on the robot's left.
+    d, p = location_pair(w.location(np.array([0.65, 0.0, -math.pi / 2])))
+    assert (int(d), int(p)) == (-3, 1)
+    assert bearing_to_dir(math.pi) in (6, -6 + 12)
+
+
+def test_light_falls_off_with_distance_and_faces_the_sensor():
+    w = _wall_world("black", lamp=True)
+    near = w.light(np.array([2.5, 0.0, 0.0]))
+    far = w.light(np.array([1.5, 0.0, 0.0]))
+    assert near[0] > far[0] > 0
+    # Facing away, the front sensors see almost nothing; the back ones see the lamp.
+    away = w.light(np.array([2.5, 0.0, math.pi]))
+    assert away[0] < 0.2 * near[0] and away[7] > away[0]
+
+
+def test_low_wall_casts_a_short_shadow_tall_wall_a_long_one():
+    def reading(height: float, x: float) -> float:
+        data = {"wall": [{"points": [[2.0, -1.0], [2.0, 1.0]], "height": height}],
+                "light": [{"position": [3.0, 0.0], "height": 0.4}]}
+        w = KoalaWorld(parse_koala_scenario(data, "t.toml"), np.random.default_rng(0),
+                       light_noise=0.0)
+        return float(w.light(np.array([x, 0.0, 0.0]))[[0, 8]].max())
+
+    assert reading(0.15, 1.8) < 20          # just behind the low wall: shadow
+    assert reading(0.15, 1.0) > 100         # a metre back: lit over the low wall
+    assert reading(1.0, 1.0) < 20           # the tall wall's shadow reaches that far
+
+
+def test_a_white_wall_reflects_the_lamp_and_carpet_does_not_as_a_mirror():
+    def side_reading(surface: str) -> float:
+        data = {"wall": [{"points": [[0.0, 1.0], [6.0, 1.0]], "surface": surface}],
+                "light": [{"position": [4.0, 0.5], "height": 0.4}]}
+        w = KoalaWorld(parse_koala_scenario(data, "t.toml"), np.random.default_rng(0),
+                       light_noise=0.0)
+        # Facing the wall (+y): the lamp is to the right; its mirror image is ahead-right.
+        return float(w.light(np.array([2.0, 0.5, math.pi / 2]))[[0, 1, 8, 9]].sum())
+
+    white, carpet, black = side_reading("white"), side_reading("carpet"), side_reading("black")
+    assert white - black > 2 * (carpet - black) and carpet > black
+
+
+def test_robot_pushes_the_ball_and_is_stopped_by_walls():
+    w = KoalaWorld(load_koala_scenario("bm_ball"), np.random.default_rng(0))
+    start = w.ball.copy()
+    for _ in range(40):
+        w.step(0.1, 0.0, 0.1)
+    assert w.ball[0] > start[0] + 0.2 and abs(w.ball[1] - start[1]) < 1e-6
+    wall = _wall_world()
+    wall.pose = np.array([0.5, 0.0, 0.0])
+    for _ in range(100):
+        wall.step(0.2, 0.0, 0.1)
+    assert wall.contact and wall.pose[0] <= 1.0 - 0.16 + 1e-9
+
+
+def test_scenario_errors_name_the_file_and_key():
+    with pytest.raises(KoalaScenarioError, match=r"t.toml \[\[wall\]\] #1: unknown key 'hieght'"):
+        parse_koala_scenario({"wall": [{"points": [[0, 0], [1, 0]], "hieght": 1}]}, "t.toml")
+    with pytest.raises(KoalaScenarioError, match="unknown surface 'whte'.*'white'"):
+        parse_koala_scenario({"wall": [{"points": [[0, 0], [1, 0]], "surface": "whte"}]}, "t")
+    with pytest.raises(KoalaScenarioError, match="no Koala scenario 'bm_rom'.*bm_room"):
+        load_koala_scenario("bm_rom")
