@@ -75,6 +75,11 @@ def distance_to_prox(d: np.ndarray | float) -> np.ndarray:
     return np.where(d <= PROX_CUTS[1], 2, np.where(d <= PROX_CUTS[0], 1, 0)).astype(np.int64)
 
 
+def location_of(distance: float, bearing: float) -> int:
+    """Location index of a nearest obstacle at ``distance`` (m) and ``bearing`` (rad)."""
+    return int(location_index(bearing_to_dir(bearing), distance_to_prox(distance)))
+
+
 @dataclass
 class KoalaWorld:
     """A scenario, the robot's pose and the ball's position; ``step`` moves them."""
@@ -103,12 +108,17 @@ class KoalaWorld:
         return 0.0 if self.scenario.ball is None else self.scenario.ball[2]
 
     def _scene(self) -> Scene:
-        """Walls, then the ball as a circle; colour ids are primitive indices."""
+        """Walls, then the ball as a circle; colour ids are primitive indices. Rebuilt only
+        when the ball has moved (building a Scene costs more than a ray cast)."""
         if self.ball is None:
             return self._walls
-        m = len(self.scenario.segments)
-        return self._walls.merged(Scene.build(circles=[[*self.ball, self.ball_radius]],
-                                              circle_colours=[m]))
+        key = (float(self.ball[0]), float(self.ball[1]))
+        if getattr(self, "_scene_key", None) != key:
+            m = len(self.scenario.segments)
+            self._scene_cached = self._walls.merged(Scene.build(
+                circles=[[*self.ball, self.ball_radius]], circle_colours=[m]))
+            self._scene_key = key
+        return self._scene_cached
 
     def sensor_frames(self, pose: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World positions (16, 2) and heading angles (16,) of the sensors."""
@@ -152,8 +162,7 @@ class KoalaWorld:
 
     def location(self, pose: np.ndarray | None = None) -> int:
         """The proximity map's location index (Dir, Prox) from the true nearest obstacle."""
-        d, bearing = self.nearest_obstacle(pose)
-        return int(location_index(bearing_to_dir(bearing), distance_to_prox(d)))
+        return location_of(*self.nearest_obstacle(pose))
 
     def _wall_clearance(self, point: np.ndarray) -> float:
         return float(point_clearance_numpy(point[None], self._walls)[0][0])

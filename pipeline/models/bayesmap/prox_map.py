@@ -1,0 +1,116 @@
+"""BM_prox, the proximity map: location L = (Dir, Prox) of the nearest obstacle (12 × 3 = 36
+values, index (Dir + 5) · 3 + Prox), action Rot ∈ {−1, 0, +1} (index Rot + 1), perception the 16
+proximity readings. Its behaviours are goals over L_t+dt:
+
+* ``ball_pushing``: Dir 0, Prox 2 (the ball close ahead);
+* ``wall_left``: Dir −2 / −3 / −4 at Prox 1 when the current Prox is 0 / 1 / 2 (steer towards a
+  far wall, keep a wall at the right distance abeam, steer away from a near one);
+  ``wall_right``: the mirror image, Dir +2 / +3 / +4;
+* ``avoidance``: nothing near (Prox 0, any Dir), or what is near is abeam or behind
+  (|Dir| ≥ 3): at a fixed forward speed an obstacle beside or behind cannot be hit. (A goal of
+  Prox 0 alone says nothing once the robot is close: turning in place does not change Prox
+  within dt, so every action would look alike.)
+
+The current Prox of the wall-following rule is the most probable one under P(L_t | p).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any, Self
+
+import numpy as np
+
+from pipeline.models.bayesmap.inversion import action_distribution, goal_table
+from pipeline.models.bayesmap.terms import GaussianSensorModel, GaussianTransition, TransitionCPT
+
+N_DIR, N_PROX, N_ACTIONS = 12, 3, 3
+N_LOCATIONS = N_DIR * N_PROX
+BEHAVIOURS = ("ball_pushing", "wall_left", "wall_right", "avoidance")
+_FORMAT = "BMProx/1"
+
+
+def loc(direction: int, prox: int) -> int:
+    return (direction + 5) * N_PROX + prox
+
+
+def behaviour_goals(name: str) -> list[np.ndarray]:
+    """Goal vectors over L_t+dt, one per current Prox (0, 1, 2) — equal unless the rule uses it."""
+    def one(*cells: tuple[int, int]) -> np.ndarray:
+        g = np.zeros(N_LOCATIONS)
+        for d, p in cells:
+            g[loc(d, p)] = 1.0
+        return g
+
+    if name == "ball_pushing":
+        return [one((0, 2))] * 3
+    if name == "wall_left":
+        return [one((-2, 1)), one((-3, 1)), one((-4, 1))]
+    if name == "wall_right":
+        return [one((2, 1)), one((3, 1)), one((4, 1))]
+    if name == "avoidance":
+        cells = [(d, 0) for d in range(-5, 7)]
+        cells += [(d, p) for d in range(-5, 7) for p in (1, 2) if abs(d) >= 3]
+        return [one(*cells)] * 3
+    raise ValueError(f"unknown behaviour {name!r}; known: {', '.join(BEHAVIOURS)}")
+
+
+@dataclass
+class BMProx:
+    """The two learned terms and, per behaviour, the precomputed Q tables (3 × (L, A))."""
+
+    sensor: GaussianSensorModel
+    prediction: TransitionCPT | GaussianTransition
+    dt: float
+
+    def __post_init__(self) -> None:
+        self.tables = {b: np.stack([goal_table(self.prediction.table_, g)
+                                    for g in behaviour_goals(b)]) for b in BEHAVIOURS}
+
+    def posterior(self, readings: np.ndarray) -> np.ndarray:
+        """(L,) P(L_t | p) for one reading vector."""
+        return self.sensor.predict_proba(readings[None])[0]
+
+    def current_prox(self, posterior: np.ndarray) -> int:
+        return int(np.argmax(posterior.reshape(N_DIR, N_PROX).sum(axis=0)))
+
+    def action_distribution(self, behaviour: str, posterior: np.ndarray) -> np.ndarray:
+        """(3,) P(Rot | p, goal of the behaviour)."""
+        return action_distribution(posterior, self.tables[behaviour][self.current_prox(posterior)])
+
+    def to_json(self) -> str:
+        pred = self.prediction
+        if isinstance(pred, GaussianTransition):
+            term = {"kind": "gaussian", "min_var": pred.min_var, "min_samples": pred.min_samples,
+                    "means": pred.means_.tolist(), "covs": pred.covs_.tolist()}
+        else:
+            term = {"kind": "cpt", "alpha": pred.alpha}
+        term |= {"counts": pred.counts_.tolist(), "table": pred.table_.tolist()}
+        return json.dumps({
+            "format": _FORMAT, "dt": self.dt,
+            "sensor": {"min_std": self.sensor.min_std, "means": self.sensor.means_.tolist(),
+                       "stds": self.sensor.stds_.tolist()},
+            "prediction": term})
+
+    @classmethod
+    def from_json(cls, text: str) -> Self:
+        d: dict[str, Any] = json.loads(text)
+        if d.get("format") != _FORMAT:
+            raise ValueError(f"not a {_FORMAT} model: format {d.get('format')!r}")
+        sensor = GaussianSensorModel(N_LOCATIONS, d["sensor"]["min_std"])
+        sensor.means_ = np.asarray(d["sensor"]["means"])
+        sensor.stds_ = np.asarray(d["sensor"]["stds"])
+        sensor.classes_ = np.arange(N_LOCATIONS)
+        sensor.n_features_in_ = sensor.means_.shape[1]
+        t = d["prediction"]
+        pred: TransitionCPT | GaussianTransition
+        if t["kind"] == "gaussian":
+            pred = GaussianTransition(N_DIR, N_PROX, N_ACTIONS, t["min_var"], t["min_samples"])
+            pred.means_, pred.covs_ = np.asarray(t["means"]), np.asarray(t["covs"])
+        elif t["kind"] == "cpt":
+            pred = TransitionCPT(N_LOCATIONS, N_ACTIONS, t["alpha"])
+        else:
+            raise ValueError(f"unknown prediction term kind {t['kind']!r} (gaussian or cpt)")
+        pred.counts_, pred.table_ = np.asarray(t["counts"]), np.asarray(t["table"])
+        return cls(sensor, pred, float(d["dt"]))

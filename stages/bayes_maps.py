@@ -1,0 +1,243 @@
+"""Stage bayes_maps: BM_prox, the proximity Bayesian map of a simulated Koala robot.
+
+1. Sensor model P(Px_i | Dir Prox): 16 Gaussians per location from readings at known
+   placements in front of a wall (published: 50 per placement), checked on fresh placements.
+2. Random behaviour (published: 5 min, Rot uniform held 1 s, logged every 100 ms).
+3. The time step dt: the lag maximising I(L_t+dt; A | L_t) over the random log (the published
+   paper left dt open; its text says 100 ms, a figure caption 900 ms), or a fixed dt.
+4. Prediction term P(L_t+dt | L_t Rot) at that dt: the published 2-D Gaussian per (location,
+   action), or a CPT; the CPT learned by counting is checked against pgmpy's own learner, and
+   the behaviours' answers from numpy tables against pgmpy variable elimination on the same map
+   as a DiscreteBayesianNetwork.
+5. Each behaviour (ball pushing, left/right wall following, obstacle avoidance) over N runs,
+   the action drawn from P(Rot | p, goal) and held for dt (``hold_for_dt``: the prediction term
+   means "A held for dt"; redrawing every 100 ms makes the robot dither between left and right
+   when both are good), measured on the true poses.
+
+Sizes in ``make all`` are reduced (``behaviour_steps``); the full size is one command:
+``python -m pipeline run bayes_maps --set bayes_maps.behaviour_steps=600`` (see params.toml).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from pipeline.evaluation.koala_behaviours import measure, summarise
+from pipeline.sim.koala import N_LOCATIONS, KoalaWorld
+from pipeline.sim.koala_runs import Drive, random_behaviour, random_start, record_placements, \
+    run_policy
+from pipeline.sim.koala_scenario import load_koala_scenario
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+BEHAVIOURS = ("ball_pushing", "wall_left", "wall_right", "avoidance")
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    placements_per_location: int = 50
+    test_placements_per_location: int = 20
+    min_std: float = 5.0
+    random_minutes: float = 5.0
+    random_hold_s: float = 1.0
+    room: str = "bm_room"
+    ball_scenario: str = "bm_ball"
+    v: float = 0.08
+    omega: float = 0.8
+    control_dt: float = 0.1
+    dt_choice: Literal["mutual_information", "fixed"] = "mutual_information"
+    dt_fixed_s: float = 0.1
+    max_lag: int = 20
+    prediction: Literal["gaussian", "cpt"] = "gaussian"
+    alpha: float = 0.1
+    min_var: float = 0.1
+    hold_for_dt: bool = True
+    behaviour_runs: int = 20
+    behaviour_steps: int = 200
+    pgmpy_checks: int = 25
+
+    def __post_init__(self) -> None:
+        for name in ("placements_per_location", "behaviour_runs", "behaviour_steps", "max_lag"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.placements_per_location < 2:
+            raise ValueError("placements_per_location must be >= 2 (a Gaussian needs a spread)")
+        load_koala_scenario(self.room)
+        load_koala_scenario(self.ball_scenario)
+
+
+def _sensor_model(params: Params, rngs: list) -> tuple:
+    from pipeline.models.bayesmap.terms import GaussianSensorModel
+
+    X, y = record_placements(params.placements_per_location, rngs[0])
+    Xt, yt = record_placements(params.test_placements_per_location, rngs[1])
+    model = GaussianSensorModel(N_LOCATIONS, params.min_std).fit(X, y)
+    pred = model.predict(Xt)
+    near = yt % 3 > 0
+    return model, {
+        "n_train": len(y), "n_test": len(yt),
+        "accuracy": float(np.mean(pred == yt)),
+        "prox_accuracy": float(np.mean(pred % 3 == yt % 3)),
+        # At Prox 0 (44 cm) nothing is within the sensors' range: Dir cannot be told there.
+        "dir_accuracy_prox_1_2": float(np.mean((pred // 3 == yt // 3)[near])),
+    }
+
+
+def _choose_dt(params: Params, log_run) -> tuple[int, dict]:
+    from pipeline.models.bayesmap.information import conditional_mutual_information, \
+        transition_counts
+
+    curve = []
+    for lag in range(1, params.max_lag + 1):
+        counts = transition_counts(log_run.location, log_run.actions, lag, N_LOCATIONS, 3)
+        curve.append({"lag": lag, "dt_s": round(lag * params.control_dt, 6),
+                      "n_pairs": int(counts.sum()),
+                      "cmi_bits": conditional_mutual_information(counts),
+                      "cmi_plugin_bits": conditional_mutual_information(counts, False)})
+    best = max(curve, key=lambda row: row["cmi_bits"])
+    if params.dt_choice == "mutual_information":
+        lag = best["lag"]
+    else:
+        lag = max(1, round(params.dt_fixed_s / params.control_dt))
+    return lag, {"curve": curve, "best_lag": best["lag"], "best_dt_s": best["dt_s"],
+                 "chosen_lag": lag, "chosen_dt_s": round(lag * params.control_dt, 6),
+                 "rule": params.dt_choice}
+
+
+def _prediction(params: Params, log_run, lag: int) -> tuple:
+    from pipeline.models.bayesmap.information import transition_counts
+    from pipeline.models.bayesmap.network import learn_transition_with_pgmpy
+    from pipeline.models.bayesmap.terms import GaussianTransition, TransitionCPT
+
+    counts = transition_counts(log_run.location, log_run.actions, lag, N_LOCATIONS, 3)
+    lt, a, lt1 = np.nonzero(counts)
+    reps = counts[lt, a, lt1].astype(int)
+    lt, a, lt1 = np.repeat(lt, reps), np.repeat(a, reps), np.repeat(lt1, reps)
+    cpt = TransitionCPT(N_LOCATIONS, 3, params.alpha).fit(np.c_[lt, a], lt1)
+    by_pgmpy = learn_transition_with_pgmpy(lt, a, lt1, N_LOCATIONS, 3, params.alpha)
+    term = cpt if params.prediction == "cpt" else GaussianTransition(
+        min_var=params.min_var).fit(np.c_[lt, a], lt1)
+    seen = counts.sum(axis=2) > 0
+    return term, {"kind": params.prediction, "n_pairs": int(len(lt)),
+                  "cells_seen": int(seen.sum()), "cells": int(seen.size),
+                  "cpt_max_abs_diff_vs_pgmpy_learner": float(np.abs(by_pgmpy - cpt.table_).max())}
+
+
+def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> dict:
+    """Largest |table answer − pgmpy answer| over perceptions × behaviours, and over every
+    known location; and the cost of each way of answering."""
+    from pipeline.models.bayesmap.inversion import known_location_table
+    from pipeline.models.bayesmap.network import map_network, pgmpy_action_distribution
+    from pipeline.models.bayesmap.prox_map import behaviour_goals
+
+    rows = rng.choice(len(readings), size=min(n, len(readings)), replace=False)
+    worst, worst_known, t_pgmpy, t_table, n_q = 0.0, 0.0, 0.0, 0.0, 0
+    for b in BEHAVIOURS:
+        goals = behaviour_goals(b)
+        for r in rows:
+            ll = bm.sensor.log_likelihood(readings[r][None])[0]
+            post = bm.posterior(readings[r])
+            goal = goals[bm.current_prox(post)]
+            model = map_network(bm.prediction.table_, np.exp(ll - ll.max()), goal)
+            t0 = time.perf_counter()
+            ref = pgmpy_action_distribution(model)
+            t1 = time.perf_counter()
+            ours = bm.action_distribution(b, post)
+            t2 = time.perf_counter()
+            t_pgmpy, t_table, n_q = t_pgmpy + t1 - t0, t_table + t2 - t1, n_q + 1
+            worst = max(worst, float(np.abs(ref - ours).max()))
+        model = map_network(bm.prediction.table_, np.ones(N_LOCATIONS), goals[1])
+        table = known_location_table(bm.tables[b][1])
+        for loc in range(N_LOCATIONS):
+            worst_known = max(worst_known, float(np.abs(
+                pgmpy_action_distribution(model, loc) - table[loc]).max()))
+    return {"n_queries": n_q + len(BEHAVIOURS) * N_LOCATIONS,
+            "max_abs_diff_perception": worst, "max_abs_diff_known_location": worst_known,
+            "pgmpy_query_ms": 1e3 * t_pgmpy / n_q, "table_answer_us": 1e6 * t_table / n_q}
+
+
+def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
+    hold = lag if params.hold_for_dt else 1
+    out = {}
+    for b, seq in zip(BEHAVIOURS, seeds, strict=True):
+        rng = np.random.default_rng(seq)
+        runs = []
+        for _ in range(params.behaviour_runs):
+            if b == "ball_pushing":
+                world = KoalaWorld(load_koala_scenario(params.ball_scenario), rng)
+                x, y, th = world.pose
+                world.pose = np.array([x, y, th + rng.normal(0.0, math.radians(10.0))])
+                ahead = th + rng.normal(0.0, math.radians(15.0))
+                reach = 0.30 + rng.uniform(0.0, 0.1)
+                world.ball = np.array([x + reach * math.cos(ahead), y + reach * math.sin(ahead)])
+            else:
+                world = KoalaWorld(load_koala_scenario(params.room), rng)
+                world.pose = random_start(world, rng)
+
+            state = {"k": 0, "a": 1, "p": 1.0 / 3.0}
+
+            def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
+                if state["k"] % hold == 0:
+                    p = bm.action_distribution(b, bm.posterior(readings))
+                    state["a"] = int(rng.choice(3, p=p))
+                    state["p"] = float(p[state["a"]])
+                state["k"] += 1
+                return state["a"], state["p"]
+
+            run_log = run_policy(world, policy, params.behaviour_steps, drive)
+            runs.append(measure(b, run_log, world.ball_radius))
+        out[b] = {**summarise(runs), "runs": runs}
+        log.info("bayes_maps: %s: %d/%d runs succeed, mean fraction %.2f, %d runs touched",
+                 b, out[b]["successes"], params.behaviour_runs, out[b]["fraction_mean"],
+                 out[b]["runs_with_contact"])
+    return out
+
+
+def run(inputs: dict, params: Params) -> dict:
+    import json
+
+    from pipeline.models.bayesmap.prox_map import BMProx
+
+    seeds = np.random.SeedSequence(params.seed).spawn(8 + len(BEHAVIOURS))
+    rngs = [np.random.default_rng(s) for s in seeds[:8]]
+    drive = Drive(params.v, params.omega, params.control_dt)
+    sensor, sensor_report = _sensor_model(params, rngs)
+    world = KoalaWorld(load_koala_scenario(params.room), rngs[2])
+    random_log = random_behaviour(world, 60.0 * params.random_minutes, params.random_hold_s,
+                                  drive, rngs[3])
+    lag, dt_report = _choose_dt(params, random_log)
+    prediction, prediction_report = _prediction(params, random_log, lag)
+    bm = BMProx(sensor, prediction, dt=lag * params.control_dt)
+    check = _pgmpy_check(bm, random_log.readings, rngs[4], params.pgmpy_checks)
+    behaviours = _behaviour_runs(params, bm, drive, seeds[8:], lag)
+    result = {
+        "bm_prox": {"sensor_model": sensor_report, "dt": dt_report,
+                    "random_behaviour": {"steps": len(random_log.actions),
+                                         "contact_fraction": float(random_log.contact.mean()),
+                                         "prox_counts": np.bincount(random_log.location % 3,
+                                                                    minlength=3).tolist()},
+                    "prediction": prediction_report, "pgmpy_check": check,
+                    "behaviours": behaviours},
+        "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,
+                   "behaviour_steps": params.behaviour_steps,
+                   "behaviour_runs": params.behaviour_runs},
+    }
+    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(bm.to_json())}
+
+
+STAGE = Stage(
+    name="bayes_maps",
+    run=run,
+    inputs=(),
+    outputs=("bayes_maps", "bayesmap_prox_model"),
+    params_type=Params,
+    description="Bayesian maps on a simulated Koala: BM_prox terms, dt by mutual information, "
+                "behaviours by inversion",
+)
