@@ -30,8 +30,13 @@ import numpy as np
 
 from pipeline.evaluation.koala_behaviours import measure, summarise
 from pipeline.sim.koala import N_LOCATIONS, KoalaWorld
-from pipeline.sim.koala_runs import Drive, random_behaviour, random_start, record_placements, \
-    run_policy
+from pipeline.sim.koala_runs import (
+    Drive,
+    random_behaviour,
+    random_start,
+    record_placements,
+    run_policy,
+)
 from pipeline.sim.koala_scenario import load_koala_scenario
 from pipeline.stage import Stage
 
@@ -58,8 +63,11 @@ class Params:
     prediction: Literal["gaussian", "cpt"] = "gaussian"
     alpha: float = 0.1
     min_var: float = 0.1
+    shrinkage: float = 10.0
+    mirror_augment: bool = True
     hold_for_dt: bool = True
     behaviour_runs: int = 20
+    wall_start_max_m: float = 0.7
     behaviour_steps: int = 200
     pgmpy_checks: int = 25
 
@@ -91,8 +99,10 @@ def _sensor_model(params: Params, rngs: list) -> tuple:
 
 
 def _choose_dt(params: Params, log_run) -> tuple[int, dict]:
-    from pipeline.models.bayesmap.information import conditional_mutual_information, \
-        transition_counts
+    from pipeline.models.bayesmap.information import (
+        conditional_mutual_information,
+        transition_counts,
+    )
 
     curve = []
     for lag in range(1, params.max_lag + 1):
@@ -120,10 +130,16 @@ def _prediction(params: Params, log_run, lag: int) -> tuple:
     lt, a, lt1 = np.nonzero(counts)
     reps = counts[lt, a, lt1].astype(int)
     lt, a, lt1 = np.repeat(lt, reps), np.repeat(a, reps), np.repeat(lt1, reps)
+    if params.mirror_augment:
+        from pipeline.models.bayesmap.prox_map import mirrored
+
+        m_lt, m_a, m_lt1 = mirrored(lt, a, lt1)
+        lt, a, lt1 = np.concatenate([lt, m_lt]), np.concatenate([a, m_a]), np.concatenate(
+            [lt1, m_lt1])
     cpt = TransitionCPT(N_LOCATIONS, 3, params.alpha).fit(np.c_[lt, a], lt1)
     by_pgmpy = learn_transition_with_pgmpy(lt, a, lt1, N_LOCATIONS, 3, params.alpha)
     term = cpt if params.prediction == "cpt" else GaussianTransition(
-        min_var=params.min_var).fit(np.c_[lt, a], lt1)
+        min_var=params.min_var, shrinkage=params.shrinkage).fit(np.c_[lt, a], lt1)
     seen = counts.sum(axis=2) > 0
     return term, {"kind": params.prediction, "n_pairs": int(len(lt)),
                   "cells_seen": int(seen.sum()), "cells": int(seen.size),
@@ -179,7 +195,9 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
                 world.ball = np.array([x + reach * math.cos(ahead), y + reach * math.sin(ahead)])
             else:
                 world = KoalaWorld(load_koala_scenario(params.room), rng)
-                world.pose = random_start(world, rng)
+                # Wall following starts near a wall (nothing to follow is seen beyond ~40 cm).
+                near = params.wall_start_max_m if b.startswith("wall") else math.inf
+                world.pose = random_start(world, rng, max_clearance=near)
 
             state = {"k": 0, "a": 1, "p": 1.0 / 3.0}
 

@@ -45,7 +45,9 @@ def wall_on_side(log: RunLog, side: str) -> np.ndarray:
 def measure(behaviour: str, log: RunLog, ball_radius: float = 0.0) -> dict:
     """Numbers of one run: ``fraction`` (the behaviour's own measure), ``success``, contacts."""
     contact = touching(log)
-    out: dict = {"contact_steps": int(contact.sum()),
+    if behaviour == "ball_pushing":  # touching the ball is the point: count blocked steps
+        contact = log.contact
+    out: dict = {"n_steps": len(log.actions), "contact_steps": int(contact.sum()),
                  "distance_m": float(np.sum(np.hypot(*np.diff(log.poses[:, :2], axis=0).T)))}
     if behaviour == "ball_pushing":
         ok = ball_in_front(log, ball_radius)
@@ -69,7 +71,12 @@ def measure(behaviour: str, log: RunLog, ball_radius: float = 0.0) -> dict:
 def summarise(runs: list[dict]) -> dict:
     """Over runs: success count and rate, mean and min of the fraction, total contact steps."""
     f = np.array([r["fraction"] for r in runs])
-    return {"n_runs": len(runs), "successes": int(sum(r["success"] for r in runs)),
+    acquired = [r for r in runs if r.get("steps_to_wall", 0) < r.get("n_steps", 1)]
+    extra = {} if "steps_to_wall" not in runs[0] else {
+        "acquired_wall": len(acquired),
+        "fraction_mean_once_acquired": float(np.mean([r["fraction"] for r in acquired]))
+        if acquired else 0.0}
+    return {**extra, "n_runs": len(runs), "successes": int(sum(r["success"] for r in runs)),
             "success_rate": float(np.mean([r["success"] for r in runs])),
             "fraction_mean": float(f.mean()), "fraction_min": float(f.min()),
             "contact_steps": int(sum(r["contact_steps"] for r in runs)),

@@ -61,14 +61,15 @@ def record_placements(n_per_location: int, rng: np.random.Generator,
 
 
 def random_start(world: KoalaWorld, rng: np.random.Generator, clearance: float = 0.45,
-                 tries: int = 1000) -> np.ndarray:
-    """A pose with at least ``clearance`` m from the centre to any surface, random heading."""
+                 tries: int = 1000, max_clearance: float = math.inf) -> np.ndarray:
+    """A pose with ``clearance`` to ``max_clearance`` m from the centre to the nearest surface
+    (e.g. near a wall to follow), random heading."""
     xmin, ymin = world.scenario.segments[:, [0, 2]].min(), world.scenario.segments[:, [1, 3]].min()
     xmax, ymax = world.scenario.segments[:, [0, 2]].max(), world.scenario.segments[:, [1, 3]].max()
     for _ in range(tries):
         pose = np.array([rng.uniform(xmin, xmax), rng.uniform(ymin, ymax),
                          rng.uniform(-math.pi, math.pi)])
-        if world.nearest_obstacle(pose)[0] >= clearance:
+        if clearance <= world.nearest_obstacle(pose)[0] <= max_clearance:
             return pose
     raise RuntimeError(f"{world.scenario.name}: no start pose with {clearance} m clearance "
                        f"in {tries} tries")

@@ -56,6 +56,18 @@ def behaviour_goals(name: str) -> list[np.ndarray]:
     raise ValueError(f"unknown behaviour {name!r}; known: {', '.join(BEHAVIOURS)}")
 
 
+def mirrored(lt: np.ndarray, a: np.ndarray, lt1: np.ndarray) -> tuple:
+    """Transitions of the robot's mirror image: Dir → −Dir (6 stays 6: behind is behind),
+    Rot → −Rot. The Koala and its sensors are left-right symmetric, so each observed transition
+    is also evidence for its mirror image; learning from both makes left and right wall
+    following mirror images of one another, as they should be."""
+    def flip(index: np.ndarray) -> np.ndarray:
+        d, p = index // N_PROX - 5, index % N_PROX
+        return ((-d + 5) % N_DIR) * N_PROX + p
+
+    return flip(np.asarray(lt)), N_ACTIONS - 1 - np.asarray(a), flip(np.asarray(lt1))
+
+
 @dataclass
 class BMProx:
     """The two learned terms and, per behaviour, the precomputed Q tables (3 × (L, A))."""
@@ -83,6 +95,7 @@ class BMProx:
         pred = self.prediction
         if isinstance(pred, GaussianTransition):
             term = {"kind": "gaussian", "min_var": pred.min_var, "min_samples": pred.min_samples,
+                    "shrinkage": pred.shrinkage,
                     "means": pred.means_.tolist(), "covs": pred.covs_.tolist()}
         else:
             term = {"kind": "cpt", "alpha": pred.alpha}
@@ -106,7 +119,8 @@ class BMProx:
         t = d["prediction"]
         pred: TransitionCPT | GaussianTransition
         if t["kind"] == "gaussian":
-            pred = GaussianTransition(N_DIR, N_PROX, N_ACTIONS, t["min_var"], t["min_samples"])
+            pred = GaussianTransition(N_DIR, N_PROX, N_ACTIONS, t["min_var"], t["min_samples"],
+                                      t["shrinkage"])
             pred.means_, pred.covs_ = np.asarray(t["means"]), np.asarray(t["covs"])
         elif t["kind"] == "cpt":
             pred = TransitionCPT(N_LOCATIONS, N_ACTIONS, t["alpha"])

@@ -116,17 +116,20 @@ class GaussianTransition(BaseEstimator):
     nearer; a CPT gives every unseen cell the same pseudo-count. ``min_var`` (in bins²) keeps a
     case that never varied from becoming a Dirac; a (location, action) seen fewer than
     ``min_samples`` times borrows the Gaussian pooled over all Dir with the same Prox and action
-    (rotating the robot's surroundings does not change what an action does to them).
+    (rotating the robot's surroundings does not change what an action does to them), and with
+    ``shrinkage`` = k every case is pulled towards that pooled Gaussian as if it had k extra
+    samples from it (sparse cases of a 5-minute log are otherwise decided by a handful of runs).
     X rows (L_t, A) with L = (Dir + 5) · n_prox + Prox, y = L_t+dt; ``table_`` is (L, A, L).
     """
 
     def __init__(self, n_dir: int = 12, n_prox: int = 3, n_actions: int = 3,
-                 min_var: float = 0.1, min_samples: int = 5):
+                 min_var: float = 0.1, min_samples: int = 5, shrinkage: float = 0.0):
         self.n_dir = n_dir
         self.n_prox = n_prox
         self.n_actions = n_actions
         self.min_var = min_var
         self.min_samples = min_samples
+        self.shrinkage = shrinkage
 
     def _split(self, loc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return loc // self.n_prox, loc % self.n_prox
@@ -155,9 +158,18 @@ class GaussianTransition(BaseEstimator):
         for loc in range(n_l):
             for act in range(self.n_actions):
                 rows = (lt == loc) & (a == act)
-                counts[loc, act] = rows.sum()
-                m, c = (self._gaussian(z[rows]) if rows.sum() >= self.min_samples
-                        else pooled[loc % self.n_prox, act])
+                n = counts[loc, act] = rows.sum()
+                pm, pc = pooled[loc % self.n_prox, act]
+                if n < self.min_samples:
+                    m, c = pm, pc
+                else:
+                    m, c = self._gaussian(z[rows])
+                    w = n / (n + self.shrinkage)
+                    # Mixture moments of the case and the pooled Gaussian, weights w and 1 − w.
+                    mix = w * m + (1 - w) * pm
+                    c = (w * (c + np.outer(m - mix, m - mix))
+                         + (1 - w) * (pc + np.outer(pm - mix, pm - mix)))
+                    m = mix
                 means[loc, act], covs[loc, act] = m, c
         self.means_, self.covs_, self.counts_ = means, covs, counts
         self.table_ = self._discretise(means, covs)
