@@ -1,0 +1,125 @@
+"""The Bayesian-maps section of the report: an HTML fragment (figures inline as SVG, so the
+fragment is one string with no files beside it) and the headline metrics, from the
+``bayes_maps`` artifact. The lead wires it into the report; nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+MEASURES = {
+    "ball_pushing": "ball within ±45° ahead and ≤ 12 cm from the body",
+    "wall_left": "nearest wall on the left (30°–150°) at 25–45 cm, from first reaching it",
+    "wall_right": "nearest wall on the right (30°–150°) at 25–45 cm, from first reaching it",
+    "avoidance": "steps without contact (success: no contact at all)",
+}
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>"
+                   for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1e-3 and v != 0 else f"{v:.3f}".rstrip("0").rstrip(".")
+    return str(v)
+
+
+def _pct(v: float) -> str:
+    return f"{100 * v:.0f} %"
+
+
+def _svg(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buffer = io.StringIO()
+    # Fixed metadata and ids keep the text identical run to run.
+    with plt.rc_context({"svg.hashsalt": "bayesmap", "svg.fonttype": "none"}):
+        fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
+    plt.close(fig)
+    text = buffer.getvalue()
+    return text[text.index("<svg"):]
+
+
+def mi_curve_svg(curve: Sequence[dict], chosen_dt: float) -> str:
+    """I(L_t+dt; A | L_t) against dt, bias-corrected and plug-in, the chosen dt and the two
+    published values (100 ms in the text, 900 ms in a figure caption)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dt = [r["dt_s"] for r in curve]
+    fig, ax = plt.subplots(figsize=(5.5, 3.0))
+    ax.plot(dt, [r["cmi_bits"] for r in curve], "o-", label="Miller–Madow corrected")
+    ax.plot(dt, [r["cmi_plugin_bits"] for r in curve], ".--", lw=0.8, label="plug-in")
+    ax.axvline(chosen_dt, color="k", lw=1.0, label=f"chosen dt = {chosen_dt:g} s")
+    for x, name in ((0.1, "paper text"), (0.9, "paper caption")):
+        ax.axvline(x, color="grey", ls=":", lw=1.0)
+        ax.text(x, 0.02, name, rotation=90, fontsize=7, color="grey", va="bottom")
+    ax.set_xlabel("dt (s)")
+    ax.set_ylabel("I(L_t+dt; A | L_t) (bits)")
+    ax.grid(lw=0.3, alpha=0.6)
+    ax.legend(fontsize=7)
+    return _svg(fig)
+
+
+def _bm_prox_html(bm: dict) -> tuple[str, dict]:
+    sm, dt, pred, chk = bm["sensor_model"], bm["dt"], bm["prediction"], bm["pgmpy_check"]
+    metrics = {"bm_prox.localisation.prox_accuracy": sm["prox_accuracy"],
+               "bm_prox.localisation.dir_accuracy_prox_1_2": sm["dir_accuracy_prox_1_2"],
+               "bm_prox.dt_s": dt["chosen_dt_s"],
+               "bm_prox.pgmpy_max_abs_diff": max(chk["max_abs_diff_perception"],
+                                                 chk["max_abs_diff_known_location"])}
+    rows = []
+    for name, b in bm["behaviours"].items():
+        metrics[f"bm_prox.{name}.success_rate"] = b["success_rate"]
+        metrics[f"bm_prox.{name}.fraction_mean"] = b["fraction_mean"]
+        acquired = "–"
+        if "acquired_wall" in b:
+            acquired = (f"{b['acquired_wall']}/{b['n_runs']}, then "
+                        f"{_pct(b['fraction_mean_once_acquired'])}")
+        rows.append((name, MEASURES.get(name, ""), f"{b['successes']}/{b['n_runs']}",
+                     _pct(b["fraction_mean"]), acquired, b["runs_with_contact"]))
+    parts = [
+        "<h3>BM_prox: the proximity map</h3>",
+        "<p>Location (Dir, Prox) of the nearest obstacle, 12 × 3 values; action Rot ∈"
+        f" {{−1, 0, +1}}. Sensor model: one Gaussian per sensor per location from"
+        f" {sm['n_train']} readings at known placements; on {sm['n_test']} fresh placements"
+        f" Prox is right {_pct(sm['prox_accuracy'])}"
+        f" of the time and Dir {_pct(sm['dir_accuracy_prox_1_2'])} at Prox 1–2 (at Prox 0, 44 cm,"
+        f" nothing is in the sensors' range, so Dir cannot be told: overall"
+        f" {_pct(sm['accuracy'])}).</p>",
+        f"<p><b>Time step.</b> dt = {dt['chosen_dt_s']:g} s, the maximum of the conditional"
+        f" mutual information I(L_t+dt; A | L_t) over the random-behaviour log (rule:"
+        f" {html.escape(dt['rule'])}). The paper's text gives 100 ms and a figure caption 900 ms;"
+        f" at 100 ms the robot hardly moves between steps, so the prediction is nearly a Dirac"
+        f" and the map's questions barely depend on the action.</p>",
+        mi_curve_svg(dt["curve"], dt["chosen_dt_s"]),
+        f"<p>Prediction term: {html.escape(pred['kind'])} per (location, action) from"
+        f" {pred['n_pairs']} transitions ({pred['cells_seen']}/{pred['cells']} (location,"
+        f" action) cases seen). Checks: the counted CPT equals pgmpy's learner to"
+        f" {pred['cpt_max_abs_diff_vs_pgmpy_learner']:.1e}; the behaviours' table answers equal"
+        f" pgmpy variable elimination on the same DiscreteBayesianNetwork to"
+        f" {metrics['bm_prox.pgmpy_max_abs_diff']:.1e} over {chk['n_queries']} queries"
+        f" (pgmpy {chk['pgmpy_query_ms']:.2f} ms a query, the table"
+        f" {chk['table_answer_us']:.0f} µs).</p>",
+        "<p>Behaviours by inversion, the action drawn from P(Rot | p, goal) and held for dt,"
+        " measured on the true poses. The paper reports these behaviours qualitatively (no rates"
+        " to compare).</p>",
+        _table(("behaviour", "measure", "successful runs", "mean fraction",
+                "wall reached, then", "runs touching"), rows),
+    ]
+    return "\n".join(parts), metrics
+
+
+def bayesmap_fragment(result: dict) -> tuple[str, dict[str, float]]:
+    """(HTML fragment, {metric name: value}) of the ``bayes_maps`` artifact."""
+    html_bm, metrics = _bm_prox_html(result["bm_prox"])
+    return f'<section id="bayes-maps"><h2>Bayesian maps</h2>\n{html_bm}\n</section>', metrics

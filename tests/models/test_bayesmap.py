@@ -1,0 +1,159 @@
+"""BM_prox's terms, inversions and dt rule: learned on small simulated data, checked against
+pgmpy's learner and pgmpy's variable elimination, and against what each quantity must do."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.models.bayesmap.information import (
+    conditional_mutual_information,
+    transition_counts,
+)
+from pipeline.models.bayesmap.inversion import action_distribution, goal_table, known_location_table
+from pipeline.models.bayesmap.network import (
+    learn_transition_with_pgmpy,
+    map_network,
+    pgmpy_action_distribution,
+)
+from pipeline.models.bayesmap.prox_map import BEHAVIOURS, BMProx, behaviour_goals, loc, mirrored
+from pipeline.models.bayesmap.terms import GaussianSensorModel, GaussianTransition, TransitionCPT
+from pipeline.sim.koala_runs import record_placements
+
+
+@pytest.fixture(scope="module")
+def placements():
+    return record_placements(12, np.random.default_rng(0))
+
+
+@pytest.fixture(scope="module")
+def transitions():
+    """A synthetic random-behaviour log: Rot −1/+1 move Dir by −1/+1, Rot 0 approaches."""
+    rng = np.random.default_rng(1)
+    lt = rng.integers(0, 36, 4000)
+    a = rng.integers(0, 3, 4000)
+    d, p = lt // 3 - 5, lt % 3
+    d1 = (d + (a - 1) + rng.choice([-1, 0, 0, 0, 1], 4000) + 5) % 12 - 5
+    p1 = np.clip(p + (a == 1) * rng.integers(0, 2, 4000), 0, 2)
+    return lt, a, (d1 + 5) * 3 + p1
+
+
+def test_sensor_model_locates_the_wall_at_prox_1_and_2(placements):
+    X, y = placements
+    model = GaussianSensorModel().fit(X, y)
+    Xt, yt = record_placements(5, np.random.default_rng(7))
+    pred = model.predict(Xt)
+    assert np.mean(pred % 3 == yt % 3) > 0.95
+    near = yt % 3 > 0
+    assert np.mean((pred == yt)[near]) > 0.9
+    proba = model.predict_proba(Xt)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    assert model.stds_.min() >= model.min_std
+
+
+def test_sensor_model_rejects_bad_labels_naming_them():
+    X = np.zeros((4, 16))
+    with pytest.raises(ValueError, match=r"0\.\.35; got \[40\]"):
+        GaussianSensorModel().fit(X, np.array([0, 0, 40, 40]))
+    with pytest.raises(ValueError, match="fewer than 2 recordings"):
+        GaussianSensorModel().fit(X, np.array([0, 0, 1, 1]))
+
+
+def test_cpt_equals_pgmpy_learner(transitions):
+    lt, a, lt1 = transitions
+    cpt = TransitionCPT(alpha=0.5).fit(np.c_[lt, a], lt1)
+    ref = learn_transition_with_pgmpy(lt, a, lt1, 36, 3, 0.5)
+    np.testing.assert_allclose(cpt.table_, ref, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(cpt.table_.sum(axis=2), 1.0)
+
+
+def test_gaussian_transition_learns_the_rotation_and_wraps_dir(transitions):
+    lt, a, lt1 = transitions
+    g = GaussianTransition(shrinkage=5.0).fit(np.c_[lt, a], lt1)
+    np.testing.assert_allclose(g.table_.sum(axis=2), 1.0)
+    # From Dir 6 (behind), Rot +1 mostly ends at Dir -5 (6 + 1 wraps), Rot -1 at Dir 5.
+    up = g.table_[loc(6, 1), 2].reshape(12, 3).sum(axis=1)
+    down = g.table_[loc(6, 1), 0].reshape(12, 3).sum(axis=1)
+    assert np.argmax(up) == 0 and np.argmax(down) == 10
+    assert abs(g.means_[loc(0, 0), 2, 0] - 1.0) < 0.2
+
+
+def test_table_answers_equal_pgmpy_to_1e12(placements, transitions):
+    X, y = placements
+    lt, a, lt1 = transitions
+    bm = BMProx(GaussianSensorModel().fit(X, y),
+                GaussianTransition().fit(np.c_[lt, a], lt1), dt=0.7)
+    rng = np.random.default_rng(3)
+    for b in BEHAVIOURS:
+        goals = behaviour_goals(b)
+        for r in rng.choice(len(X), 3, replace=False):
+            ll = bm.sensor.log_likelihood(X[r][None])[0]
+            post = bm.posterior(X[r])
+            model = map_network(bm.prediction.table_, np.exp(ll - ll.max()),
+                                goals[bm.current_prox(post)])
+            np.testing.assert_allclose(bm.action_distribution(b, post),
+                                       pgmpy_action_distribution(model), atol=1e-12, rtol=0)
+    model = map_network(bm.prediction.table_, np.ones(36), goals[0])
+    table = known_location_table(goal_table(bm.prediction.table_, goals[0]))
+    for location in (0, 17, 35):
+        np.testing.assert_allclose(table[location], pgmpy_action_distribution(model, location),
+                                   atol=1e-12, rtol=0)
+
+
+def test_inversion_turns_towards_the_goal(transitions):
+    lt, a, lt1 = transitions
+    table = GaussianTransition().fit(np.c_[lt, a], lt1).table_
+    goal = np.zeros(36)
+    goal[loc(0, 2)] = 1.0
+    # Ball at Dir -1 (ahead-left, clockwise positive): Rot +1 raises Dir to 0.
+    p = action_distribution(np.eye(36)[loc(-1, 2)], goal_table(table, goal))
+    assert np.argmax(p) == 2 and p[2] > 0.5
+    p = action_distribution(np.eye(36)[loc(1, 2)], goal_table(table, goal))
+    assert np.argmax(p) == 0
+
+
+def test_mirror_maps_left_to_right_and_is_an_involution():
+    lt = np.array([loc(-3, 1), loc(6, 2), loc(0, 0)])
+    a = np.array([0, 1, 2])
+    m_lt, m_a, _ = mirrored(lt, a, lt)
+    assert m_lt.tolist() == [loc(3, 1), loc(6, 2), loc(0, 0)] and m_a.tolist() == [2, 1, 0]
+    back = mirrored(m_lt, m_a, m_lt)
+    assert back[0].tolist() == lt.tolist() and back[1].tolist() == a.tolist()
+
+
+def test_conditional_mi_is_zero_for_dirac_and_uniform_and_positive_between():
+    n = 36
+    dirac = np.zeros((n, 3, n))
+    dirac[np.arange(n), :, np.arange(n)] = 50.0  # the action changes nothing
+    uniform = np.full((n, 3, n), 5.0)              # the end is independent of the action
+    assert conditional_mutual_information(dirac) == pytest.approx(0.0, abs=1e-12)
+    assert conditional_mutual_information(uniform) == pytest.approx(0.0, abs=1e-12)
+    informative = np.zeros((n, 3, n))
+    for act in range(3):
+        informative[np.arange(n), act, (np.arange(n) + act) % n] = 50.0
+    assert conditional_mutual_information(informative, correct_bias=False) == pytest.approx(
+        np.log2(3))
+
+
+def test_transition_counts_keep_only_windows_with_one_action():
+    loc_log = np.arange(10)
+    actions = np.array([0, 0, 0, 1, 1, 1, 1, 2, 2, 2])
+    c = transition_counts(loc_log, actions, 2, 36, 3)
+    # Windows (t, t+2) with a constant action: t = 0, 3, 4, 7.
+    assert c.sum() == 4 and c[0, 0, 2] == 1 and c[3, 1, 5] == 1 and c[7, 2, 9] == 1
+
+
+def test_bmprox_json_round_trip(placements, transitions):
+    X, y = placements
+    lt, a, lt1 = transitions
+    bm = BMProx(GaussianSensorModel().fit(X, y),
+                GaussianTransition(shrinkage=3.0).fit(np.c_[lt, a], lt1), dt=0.7)
+    back = BMProx.from_json(bm.to_json())
+    post = bm.posterior(X[5])
+    np.testing.assert_array_equal(back.posterior(X[5]), post)
+    np.testing.assert_array_equal(back.action_distribution("wall_left", post),
+                                  bm.action_distribution("wall_left", post))
+    with pytest.raises(ValueError, match="not a BMProx/1 model"):
+        BMProx.from_json(json.dumps({"format": "x"}))

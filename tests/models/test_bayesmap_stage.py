@@ -1,0 +1,56 @@
+"""The bayes_maps stage at a tiny size: it runs, its numbers are where the report expects them,
+the table answers match pgmpy, and the same seed gives the same artifact."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pipeline.io.artifacts import to_json
+from pipeline.params import ParamsError, build
+from pipeline.viz.bayesmap_report import bayesmap_fragment
+from stages import bayes_maps
+
+TINY = {"placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 25, "pgmpy_checks": 1}
+
+
+@pytest.fixture(scope="module")
+def tiny_result():
+    params = build(bayes_maps.Params, TINY, "test [bayes_maps]")
+    return params, bayes_maps.run({}, params)
+
+
+def test_stage_outputs_and_checks(tiny_result):
+    _params, out = tiny_result
+    bm = out["bayes_maps"]["bm_prox"]
+    assert set(bm["behaviours"]) == set(bayes_maps.BEHAVIOURS)
+    assert len(bm["dt"]["curve"]) == 8
+    assert bm["dt"]["chosen_lag"] == bm["dt"]["best_lag"]
+    assert bm["pgmpy_check"]["max_abs_diff_perception"] <= 1e-12
+    assert bm["pgmpy_check"]["max_abs_diff_known_location"] <= 1e-12
+    assert bm["prediction"]["cpt_max_abs_diff_vs_pgmpy_learner"] <= 1e-12
+    assert out["bayesmap_prox_model"]["format"] == "BMProx/1"
+
+
+def test_stage_is_deterministic_under_its_seed(tiny_result):
+    params, out = tiny_result
+    again = bayes_maps.run({}, params)
+    strip = lambda r: {k: v for k, v in r["bm_prox"].items() if k != "pgmpy_check"}  # noqa: E731
+    assert to_json(strip(again["bayes_maps"])) == to_json(strip(out["bayes_maps"]))
+
+
+def test_report_fragment_shows_the_curve_and_the_headline_numbers(tiny_result):
+    _params, out = tiny_result
+    html, metrics = bayesmap_fragment(json.loads(to_json(out["bayes_maps"])))
+    assert "<svg" in html and "I(L" in html and "ball_pushing" in html
+    assert metrics["bm_prox.dt_s"] == out["bayes_maps"]["bm_prox"]["dt"]["chosen_dt_s"]
+    assert 0.0 <= metrics["bm_prox.ball_pushing.success_rate"] <= 1.0
+
+
+def test_bad_params_are_rejected_with_the_key():
+    with pytest.raises(ParamsError, match="behaviour_stepz"):
+        build(bayes_maps.Params, {"behaviour_stepz": 3}, "params.toml [bayes_maps]")
+    with pytest.raises(ParamsError, match="no Koala scenario 'nowhere'"):
+        build(bayes_maps.Params, {"room": "nowhere"}, "params.toml [bayes_maps]")
