@@ -24,6 +24,9 @@ SENSOR_HEIGHT = 0.05  # m above the floor
 COS_POWER = 2.0       # angular response cos(θ)^k: about ±50° at half power
 EPS_D2 = 0.01         # m²: keeps 1/d² finite at the lamp
 PATCH_LENGTH = 0.25   # m: walls are cut into patches this long for the diffuse term
+#: Walls reflecting less than this diffusely are left out of the diffuse term: the hall's black
+#: walls (0.02) add ~1 % of a board's light and cost most of the time.
+MIN_DIFFUSE = 0.05
 
 
 def occluded(origins: np.ndarray, targets: np.ndarray, h_origin: np.ndarray,
@@ -47,6 +50,15 @@ def occluded(origins: np.ndarray, targets: np.ndarray, h_origin: np.ndarray,
     ray_height = np.asarray(h_origin)[:, None] + (np.asarray(h_target) - np.asarray(h_origin))[
         :, None] * frac
     return np.any(along & (ray_height < scenario.height[None, :]), axis=1)
+
+
+def emission(sc: KoalaScenario, lamp: np.ndarray, towards: np.ndarray) -> np.ndarray:
+    """Relative intensity a lamp sends towards points: 1 for an isotropic lamp, and
+    ((1 + cos θ) / 2)^k at θ off a spot lamp's axis (smooth, zero straight behind it)."""
+    lamp = np.asarray(lamp)
+    v = towards - sc.lights[lamp]
+    cos = np.sum(v * sc.light_aim[lamp], axis=-1) / np.sqrt(np.maximum(np.sum(v * v, -1), 1e-24))
+    return (0.5 * (1.0 + cos)) ** sc.light_beam[lamp]
 
 
 def _response(sensor_dirs: np.ndarray, pos: np.ndarray, source: np.ndarray) -> tuple:
@@ -74,7 +86,10 @@ def direct_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario) -> np.nda
     blocked = occluded(np.repeat(pos, n_l, axis=0), src.reshape(-1, 2),
                        np.full(n_s * n_l, SENSOR_HEIGHT), np.tile(sc.light_height, n_s),
                        sc).reshape(n_s, n_l)
-    return np.sum(np.where(blocked, 0.0, resp * sc.light_intensity / (d2 + EPS_D2)), axis=1)
+    lamps = np.broadcast_to(np.arange(n_l)[None], (n_s, n_l))
+    emit = emission(sc, lamps, np.broadcast_to(pos[:, None, :], (n_s, n_l, 2)))
+    return np.sum(np.where(blocked, 0.0, emit * resp * sc.light_intensity / (d2 + EPS_D2)),
+                  axis=1)
 
 
 def mirror_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario) -> np.ndarray:
@@ -114,7 +129,8 @@ def mirror_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario) -> np.nda
     ok &= ~occluded(hit_point, sc.lights[lamp], h_hit, h_l, sc, wall_ids)
     d_dirs = np.repeat(dirs, W * L, axis=0)
     cos = np.maximum(np.sum(u * d_dirs, axis=1), 0.0) ** COS_POWER
-    value = sc.specular[wall_ids] * sc.light_intensity[lamp] * cos / (dist * dist + EPS_D2)
+    value = (sc.specular[wall_ids] * sc.light_intensity[lamp] * emission(sc, lamp, hit_point)
+             * cos / (dist * dist + EPS_D2))
     return np.sum(np.where(ok, value, 0.0).reshape(S, W * L), axis=1)
 
 
@@ -132,7 +148,7 @@ def wall_patches(sc: KoalaScenario) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     """Centres (P, 2), unit normals (P, 2), lengths (P,) and segment index (P,) of the patches
     of every wall with a diffuse part."""
     centres, normals, lengths, owner = [], [], [], []
-    for m in np.flatnonzero(sc.diffuse > 0):
+    for m in np.flatnonzero(sc.diffuse >= MIN_DIFFUSE):
         a, b = sc.segments[m, 0:2], sc.segments[m, 2:4]
         length = float(np.linalg.norm(b - a))
         k = max(1, int(np.ceil(length / PATCH_LENGTH)))
@@ -165,7 +181,9 @@ def diffuse_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario,
     blocked = occluded(np.repeat(c, L, axis=0), np.tile(sc.lights, (P, 1)),
                        np.full(P * L, SENSOR_HEIGHT), np.tile(sc.light_height, P), sc,
                        np.repeat(owner, L)).reshape(P, L)
-    irr = np.where(blocked, 0.0, sc.light_intensity[None] * cos_in / (d2 + EPS_D2))
+    emit = emission(sc, np.broadcast_to(np.arange(L)[None], (P, L)),
+                    np.broadcast_to(c[:, None, :], (P, L, 2)))
+    irr = np.where(blocked, 0.0, emit * sc.light_intensity[None] * cos_in / (d2 + EPS_D2))
     # Radiance towards each sensor: only from the lit side of the patch.
     w = pos[:, None, :] - c[None, :, :]                                # (S, P, 2)
     dw2 = np.sum(w * w, axis=-1)

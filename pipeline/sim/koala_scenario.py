@@ -9,7 +9,9 @@ File layout::
 
     name = "..."; description = "..."
     [[wall]]  points = [[x, y], ...], closed = false, surface = "white", height = 0.5
-    [[light]] position = [x, y], intensity = 1.0, height = 0.3
+    [[light]] position = [x, y], intensity = 1.0, height = 0.3,
+              aim = [x, y], beam_exponent = 0.0   # a spot lamp: emission ((1 + cos θ) / 2)^k
+                                                    # at θ off the axis towards ``aim``
     [ball]    position = [x, y], radius = 0.06            # optional
     [start]   pose = [x, y, theta_deg]
 
@@ -76,6 +78,8 @@ class KoalaScenario:
     lights: np.ndarray
     light_intensity: np.ndarray
     light_height: np.ndarray
+    light_aim: np.ndarray
+    light_beam: np.ndarray
     ball: tuple[float, float, float] | None
     start: tuple[float, float, float]
     description: str = ""
@@ -83,7 +87,7 @@ class KoalaScenario:
 
 _TOP = {"name", "description", "wall", "light", "ball", "start"}
 _KEYS = {"wall": {"points", "closed", "surface", "height"},
-         "light": {"position", "intensity", "height"},
+         "light": {"position", "intensity", "height", "aim", "beam_exponent"},
          "ball": {"position", "radius"}, "start": {"pose"}}
 
 
@@ -128,7 +132,7 @@ def parse_koala_scenario(data: dict, where: str) -> KoalaScenario:
         sf = SURFACES[surface]
         segs.append(s)
         props += [(sf.ir, sf.specular, sf.diffuse, height)] * len(s)
-    lights, intens, heights = [], [], []
+    lights, intens, heights, aims, beams = [], [], [], [], []
     for i, light in enumerate(data.get("light", [])):
         at = f"{where} [[light]] #{i + 1}"
         _check_keys(at, light, _KEYS["light"])
@@ -137,6 +141,13 @@ def parse_koala_scenario(data: dict, where: str) -> KoalaScenario:
         lights.append(_numbers(f"{at}.position", light["position"], 2))
         intens.append(float(light.get("intensity", 1.0)))
         heights.append(float(light.get("height", 0.3)))
+        aim = _numbers(f"{at}.aim", light.get("aim", [0.0, 0.0]), 2)
+        axis = np.subtract(aim, lights[-1])
+        beams.append(float(light.get("beam_exponent", 0.0)))
+        if beams[-1] < 0 or (beams[-1] > 0 and not np.any(axis)):
+            raise KoalaScenarioError(f"{at}: beam_exponent must be >= 0, and a spot lamp needs an "
+                                     f"aim point other than its position")
+        aims.append(axis / max(float(np.hypot(*axis)), 1e-12))
     ball = None
     if "ball" in data:
         _check_keys(f"{where} [ball]", data["ball"], _KEYS["ball"])
@@ -154,6 +165,8 @@ def parse_koala_scenario(data: dict, where: str) -> KoalaScenario:
         lights=np.array(lights, dtype=np.float64).reshape(-1, 2),
         light_intensity=np.array(intens, dtype=np.float64),
         light_height=np.array(heights, dtype=np.float64),
+        light_aim=np.array(aims, dtype=np.float64).reshape(-1, 2),
+        light_beam=np.array(beams, dtype=np.float64),
         ball=ball, start=(x, y, math.radians(th)),
         description=str(data.get("description", "")))
 

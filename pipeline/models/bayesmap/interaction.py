@@ -1,0 +1,100 @@
+"""The sensorimotor interaction of two maps: while a BM_prox behaviour drives, BM_light's
+variable Lum (the direction of the brightest light) is observed, and the environment type is
+recognised from P(Env | Lum, Beh) ∝ P(Lum | Beh, Env) (uniform prior over types).
+
+``lum_sectors`` turns the light sensors' angles into Lum values: 8 sectors of 45°, Lum 4 ahead,
+5 / 6 / 7 at 45° / 90° / 135° to the left, 3 / 2 / 1 to the right, 0 behind.
+
+:class:`LumGivenEnv` learns P(Lum | Beh, Env) for one behaviour as the published Gaussian over
+Lum (discretised onto 0..7) or as a histogram (Dirichlet-smoothed): a single Gaussian fitted to a
+two-peaked Lum distribution (a second light) is wide and flat and loses to every other type.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Self
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.validation import check_is_fitted
+
+N_LUM = 8
+
+
+def lum_sectors(angles_deg: np.ndarray) -> np.ndarray:
+    """Lum value (0..7) of each sensor from its angle (degrees, anticlockwise from ahead)."""
+    return (np.rint(np.asarray(angles_deg, dtype=np.float64) / 45.0).astype(np.int64) + 4) % 8
+
+
+def lum_of(light_readings: np.ndarray, sectors: np.ndarray) -> np.ndarray:
+    """Lum of each reading vector (..., 16): the sector of the brightest sensor (a Dirac
+    localisation term)."""
+    return sectors[np.argmax(np.asarray(light_readings), axis=-1)]
+
+
+class LumGivenEnv(ClassifierMixin, BaseEstimator):
+    """P(Lum | Env) for one behaviour; X is (n, 1) Lum values, y the environment index."""
+
+    def __init__(self, n_env: int, kind: Literal["gaussian", "histogram"] = "gaussian",
+                 min_std: float = 0.5, alpha: float = 0.5):
+        self.n_env = n_env
+        self.kind = kind
+        self.min_std = min_std
+        self.alpha = alpha
+
+    def fit(self, X, y) -> Self:
+        lum = np.asarray(X).reshape(-1)
+        y = np.asarray(y).reshape(-1)
+        if len(lum) != len(y):
+            raise ValueError(f"X has {len(lum)} rows, y {len(y)}")
+        if lum.min() < 0 or lum.max() >= N_LUM:
+            raise ValueError(f"Lum values must lie in 0..{N_LUM - 1}; got {np.unique(lum)}")
+        missing = sorted(set(range(self.n_env)) - set(y.tolist()))
+        if missing:
+            raise ValueError(f"environments {missing} have no observations")
+        if self.kind not in ("gaussian", "histogram"):
+            raise ValueError(f"kind must be 'gaussian' or 'histogram', got {self.kind!r}")
+        self.classes_ = np.arange(self.n_env)
+        table = np.zeros((self.n_env, N_LUM))
+        self.means_ = np.zeros(self.n_env)
+        self.stds_ = np.zeros(self.n_env)
+        for e in self.classes_:
+            v = lum[y == e].astype(np.float64)
+            self.means_[e] = v.mean()
+            self.stds_[e] = max(v.std(), self.min_std)
+            if self.kind == "gaussian":
+                dens = np.exp(-0.5 * ((np.arange(N_LUM) - self.means_[e]) / self.stds_[e]) ** 2)
+                table[e] = dens / dens.sum()
+            else:
+                counts = np.bincount(lum[y == e], minlength=N_LUM) + self.alpha
+                table[e] = counts / counts.sum()
+        self.table_ = table
+        return self
+
+    def predict_proba(self, X) -> np.ndarray:
+        """(n, n_env) P(Env | Lum) for each observation."""
+        check_is_fitted(self, "table_")
+        lik = self.table_[:, np.asarray(X).reshape(-1)].T
+        return lik / lik.sum(axis=1, keepdims=True)
+
+    def predict(self, X) -> np.ndarray:
+        return np.argmax(self.predict_proba(X), axis=1)
+
+    def draw(self, X, rng: np.random.Generator) -> np.ndarray:
+        """The published rule: the type drawn at random from P(Env | Lum)."""
+        p = self.predict_proba(X)
+        u = rng.random(len(p))[:, None]
+        return np.minimum(np.sum(np.cumsum(p, axis=1) < u, axis=1), self.n_env - 1)
+
+    def run_posterior(self, lums: np.ndarray) -> np.ndarray:
+        """P(Env | all of one run's Lum) with the observations taken as independent."""
+        ll = np.sum(np.log(self.table_[:, np.asarray(lums).reshape(-1)]), axis=1)
+        p = np.exp(ll - ll.max())
+        return p / p.sum()
+
+
+def confusion(truth: np.ndarray, predicted: np.ndarray, n: int) -> np.ndarray:
+    """(n, n) counts, truth rows, prediction columns."""
+    m = np.zeros((n, n), dtype=np.int64)
+    np.add.at(m, (np.asarray(truth), np.asarray(predicted)), 1)
+    return m

@@ -1,0 +1,147 @@
+"""Stage bayes_recognition: environment recognition from the sensorimotor interaction of two
+Bayesian maps. BM_prox (the learned model of stage bayes_maps) follows the board on its left
+(FWLeft) in each environment type — simulator scenarios ``env_<type>`` in a dark 10 × 5 m hall —
+while BM_light observes Lum, the direction of the brightest light. P(Lum | FWLeft, Env) is
+learned on training runs; test runs are recognised by P(Env | Lum, FWLeft) ∝ P(Lum | FWLeft, Env)
+per observation, the type drawn at random from that posterior (the published rule) and by its
+argmax, and per run from all of its observations. Both terms are reported: the published
+Gaussian over Lum and a histogram (which can represent a two-peaked Lum distribution).
+
+The types are compared in the published groups (each group a recogniser of its own): E0–E2;
+E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
+from pipeline.sim.koala_runs import Drive
+from pipeline.sim.koala_scenario import load_koala_scenario
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+
+#: Published recognition rates (Diard et al. 2010), per group and type.
+PUBLISHED = {"E": {"E0": 0.70, "E1": 0.70, "E2": 0.70},
+             "EF": {"F": 0.86, "E2": 0.45},
+             "H": {"H0": 1.0, "H1": 1.0},
+             "I": {"I0": 0.90, "I1": 0.0, "I2": 1.0}}
+
+
+def _groups() -> dict[str, tuple[str, ...]]:
+    return {"E": ("E0", "E1", "E2"), "EF": ("E0", "E1", "E2", "F"), "H": ("H0", "H1"),
+            "I": ("I0", "I1", "I2")}
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    train_runs: int = 6
+    test_runs: int = 6
+    steps: int = 80
+    lum_every: int = 2
+    start_spread_m: float = 0.5
+    groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
+
+    def __post_init__(self) -> None:
+        for name in ("train_runs", "test_runs", "steps", "lum_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for group, envs in self.groups.items():
+            if len(envs) < 2:
+                raise ValueError(f"groups.{group}: needs at least 2 types, got {list(envs)}")
+            for env in envs:
+                load_koala_scenario(f"env_{env}")
+
+
+def _drive_and_observe(bm, env: str, rng: np.random.Generator, params: Params,
+                       drive: Drive, sectors: np.ndarray, hold: int) -> np.ndarray:
+    """Lum observed every ``lum_every`` steps while BM_prox's left wall following drives."""
+    from pipeline.models.bayesmap.interaction import lum_of
+
+    world = KoalaWorld(load_koala_scenario(f"env_{env}"), rng)
+    x, y, th = world.pose
+    world.pose = np.array([x + rng.uniform(-params.start_spread_m, params.start_spread_m),
+                           y + rng.normal(0.0, 0.02), th + rng.normal(0.0, math.radians(8.0))])
+    lums, action = [], 1
+    for k in range(params.steps):
+        if k % hold == 0:
+            p = bm.action_distribution("wall_left", bm.posterior(world.proximity()))
+            action = int(rng.choice(3, p=p))
+        if k % params.lum_every == 0:
+            lums.append(int(lum_of(world.light(), sectors)))
+        world.step(drive.v, (action - 1) * drive.omega, drive.dt)
+    return np.asarray(lums, dtype=np.int64)
+
+
+def _rates(m: np.ndarray) -> list[float]:
+    return (np.diag(m) / np.maximum(m.sum(axis=1), 1)).tolist()
+
+
+def run(inputs: dict, params: Params) -> dict:
+    import json
+
+    from pipeline.models.bayesmap.interaction import N_LUM, LumGivenEnv, confusion, lum_sectors
+    from pipeline.models.bayesmap.prox_map import BMProx
+
+    bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    drive = Drive()
+    hold = max(1, round(bm.dt / drive.dt))
+    sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    envs = sorted({e for g in params.groups.values() for e in g})
+    seeds = np.random.SeedSequence(params.seed).spawn(len(envs) + 1)
+    runs: dict[str, dict[str, list[np.ndarray]]] = {}
+    for env, seq in zip(envs, seeds[:-1], strict=True):
+        rng = np.random.default_rng(seq)
+        runs[env] = {part: [_drive_and_observe(bm, env, rng, params, drive, sectors, hold)
+                            for _ in range(n)]
+                     for part, n in (("train", params.train_runs), ("test", params.test_runs))}
+    draw_rng = np.random.default_rng(seeds[-1])
+    out: dict = {"lum_histograms": {e: np.bincount(np.concatenate(r["train"] + r["test"]),
+                                                   minlength=N_LUM).tolist()
+                                    for e, r in runs.items()},
+                 "groups": {}, "published": PUBLISHED}
+    for group, members in params.groups.items():
+        train_x = np.concatenate([np.concatenate(runs[e]["train"]) for e in members])
+        train_y = np.concatenate([np.full(sum(map(len, runs[e]["train"])), i)
+                                  for i, e in enumerate(members)])
+        test_x = np.concatenate([np.concatenate(runs[e]["test"]) for e in members])
+        test_y = np.concatenate([np.full(sum(map(len, runs[e]["test"])), i)
+                                 for i, e in enumerate(members)])
+        res = {"types": list(members)}
+        for kind in ("gaussian", "histogram"):
+            term = LumGivenEnv(len(members), kind).fit(train_x[:, None], train_y)
+            drawn = confusion(test_y, term.draw(test_x[:, None], draw_rng), len(members))
+            argmax = confusion(test_y, term.predict(test_x[:, None]), len(members))
+            per_run = confusion(
+                [i for i, e in enumerate(members) for _ in runs[e]["test"]],
+                [int(np.argmax(term.run_posterior(r))) for e in members for r in runs[e]["test"]],
+                len(members))
+            res[kind] = {"table": term.table_.tolist(),
+                         "drawn": {"confusion": drawn.tolist(), "rates": _rates(drawn)},
+                         "argmax": {"confusion": argmax.tolist(), "rates": _rates(argmax)},
+                         "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)}}
+        out["groups"][group] = res
+        log.info("bayes_recognition: %s: drawn %s, argmax %s (gaussian); argmax %s (histogram)",
+                 group, np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
+                 np.round(res["gaussian"]["argmax"]["rates"], 2).tolist(),
+                 np.round(res["histogram"]["argmax"]["rates"], 2).tolist())
+    out["params"] = {"train_runs": params.train_runs, "test_runs": params.test_runs,
+                     "steps": params.steps, "lum_every": params.lum_every,
+                     "observations_per_run": math.ceil(params.steps / params.lum_every)}
+    return {"bayes_recognition": out}
+
+
+STAGE = Stage(
+    name="bayes_recognition",
+    run=run,
+    inputs=("bayesmap_prox_model",),
+    outputs=("bayes_recognition",),
+    params_type=Params,
+    description="environment recognition from BM_prox driving and BM_light observing",
+)
