@@ -119,7 +119,74 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
     return "\n".join(parts), metrics
 
 
-def bayesmap_fragment(result: dict) -> tuple[str, dict[str, float]]:
-    """(HTML fragment, {metric name: value}) of the ``bayes_maps`` artifact."""
+EXPLAIN = {
+    "E": "E0–E2 put the lamp ahead, ahead-right and right: Lum peaks at 4, 3 and 2, one sector"
+         " apart, so wall-following wobble moves observations into the neighbour's peak (the"
+         " paper's 70 % has the same cause; our 16 sensors are symmetric, the Koala has only two"
+         " on its right).",
+    "EF": "F (the robot in the board's shadow) sees only noise and dim reflections: Lum is"
+          " nearly uniform, so F loses every observation that falls in another type's peak,"
+          " and the other types lose to F only the observations outside their own peaks. In the"
+          " paper E2 was confused with F (45 %): there E2's lamp was dimmer on the robot's"
+          " two right-hand sensors; ours sees E2's lamp on several right-hand sensors.",
+    "H": "H0's low wall leaves the robot lit (Lum like E2); H1's tall wall puts it in full"
+         " shadow (Lum uniform): a uniform Lum falls in H0's peak about one observation in"
+         " eight, so single observations miss where the paper's did not (its shadow was not"
+         " pure noise); whole runs separate them.",
+    "I": "A spot lamp ahead-right aimed at the board (a point lamp seen directly always"
+         " outshines its own mirror image from between lamp and wall): the white board's image"
+         " is often the brightest source (Lum 5), carpet shows mostly the lamp itself (Lum 3),"
+         " and the blue boxes' weaker image gives Lum 3–5 in between, so I1's term rarely or"
+         " never wins an observation, as published — with the histogram too, since each of its"
+         " Lum values is more likely under I0 or I2. Runs differ by where they pass the beam,"
+         " which limits per-run recognition of I0 and I1.",
+}
+
+
+def _confusion_table(types: Sequence[str], m: Sequence[Sequence[int]]) -> str:
+    rows = []
+    for t, row in zip(types, m, strict=True):
+        total = max(sum(row), 1)
+        rows.append((t, *[f"{100 * v / total:.0f} %" for v in row]))
+    return _table(("truth \\ recognised", *types), rows)
+
+
+def _recognition_html(rec: dict) -> tuple[str, dict]:
+    metrics: dict[str, float] = {}
+    p = rec["params"]
+    parts = ["<h3>Environment recognition (BM_prox drives, BM_light observes)</h3>",
+             f"<p>BM_prox follows the board on its left (FWLeft) in each environment type;"
+             f" Lum is observed every {p['lum_every'] / 10:g} s ({p['observations_per_run']}"
+             f" observations a run, {p['train_runs']} training and {p['test_runs']} test runs"
+             " per type). Rates per observation: the type drawn from P(Env | Lum, FWLeft) (the"
+             " published rule), its argmax, and per run from all its observations.</p>"]
+    for group, res in rec["groups"].items():
+        types = res["types"]
+        published = rec["published"].get(group, {})
+        rows = []
+        for i, t in enumerate(types):
+            g, h = res["gaussian"], res["histogram"]
+            rows.append((t, _pct(published[t]) if t in published else "–",
+                         _pct(g["drawn"]["rates"][i]), _pct(g["argmax"]["rates"][i]),
+                         _pct(h["argmax"]["rates"][i]), _pct(g["per_run"]["rates"][i])))
+            metrics[f"recognition.{group}.{t}.drawn"] = g["drawn"]["rates"][i]
+            metrics[f"recognition.{group}.{t}.argmax"] = g["argmax"]["rates"][i]
+        parts += [f"<h4>Group {html.escape(group)}: {', '.join(types)}</h4>",
+                  _table(("type", "published", "drawn (Gaussian)", "argmax (Gaussian)",
+                          "argmax (histogram)", "per run (Gaussian)"), rows),
+                  "<p>Confusion (Gaussian term, drawn):</p>",
+                  _confusion_table(types, res["gaussian"]["drawn"]["confusion"]),
+                  f"<p>{html.escape(EXPLAIN.get(group, ''))}</p>"]
+    return "\n".join(parts), metrics
+
+
+def bayesmap_fragment(result: dict, recognition: dict | None = None
+                      ) -> tuple[str, dict[str, float]]:
+    """(HTML fragment, {metric name: value}) of the ``bayes_maps`` artifact and, when given,
+    the ``bayes_recognition`` one."""
     html_bm, metrics = _bm_prox_html(result["bm_prox"])
+    if recognition is not None:
+        html_rec, rec_metrics = _recognition_html(recognition)
+        html_bm += "\n" + html_rec
+        metrics |= rec_metrics
     return f'<section id="bayes-maps"><h2>Bayesian maps</h2>\n{html_bm}\n</section>', metrics

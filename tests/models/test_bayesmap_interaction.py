@@ -1,0 +1,74 @@
+"""Environment recognition from Lum: sectors, the two P(Lum | Env) terms, the drawn and argmax
+rules, and the recognition stage at a tiny size."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.io.artifacts import to_json
+from pipeline.models.bayesmap.interaction import LumGivenEnv, confusion, lum_of, lum_sectors
+from pipeline.params import build
+from pipeline.sim.koala import SENSOR_ANGLES_DEG
+from pipeline.viz.bayesmap_report import bayesmap_fragment
+from stages import bayes_recognition
+
+
+def test_lum_sectors_put_ahead_at_4_left_above_right_below_behind_at_0():
+    sectors = lum_sectors(np.array([0.0, 10.0, 45.0, 90.0, 135.0, 180.0, -45.0, -90.0, -170.0]))
+    assert sectors.tolist() == [4, 4, 5, 6, 7, 0, 3, 2, 0]
+    koala = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    readings = np.zeros(16)
+    readings[11] = 500.0  # a right-hand sensor at -70°
+    assert lum_of(readings, koala) == 2
+
+
+def test_histogram_term_recognises_a_two_peaked_type_the_gaussian_cannot():
+    rng = np.random.default_rng(0)
+    a = rng.choice([3, 4], 400, p=[0.5, 0.5])              # one light ahead-right
+    b = rng.choice([1, 6], 400)                            # two lights, far apart
+    c = rng.choice([2, 5], 400, p=[0.5, 0.5])
+    X = np.concatenate([a, b, c])[:, None]
+    y = np.repeat([0, 1, 2], 400)
+    gauss = LumGivenEnv(3, "gaussian").fit(X, y)
+    hist = LumGivenEnv(3, "histogram").fit(X, y)
+    test = np.array([[1], [6]])
+    assert np.all(hist.predict(test) == 1)
+    # The Gaussian of the two-peaked type is centred between its peaks, where it has no data.
+    assert np.argmax(gauss.table_[1]) in (3, 4)
+    np.testing.assert_allclose(hist.predict_proba(X).sum(axis=1), 1.0)
+
+
+def test_drawn_rule_follows_the_posterior_and_confusion_counts():
+    term = LumGivenEnv(2, "histogram", alpha=1e-9).fit(np.array([[0], [0], [7], [7]]),
+                                                       np.array([0, 0, 1, 1]))
+    drawn = term.draw(np.full((1000, 1), 0), np.random.default_rng(1))
+    assert np.all(drawn == 0)
+    m = confusion(np.array([0, 0, 1]), np.array([0, 1, 1]), 2)
+    assert m.tolist() == [[1, 1], [0, 1]]
+    with pytest.raises(ValueError, match=r"environments \[1\] have no observations"):
+        LumGivenEnv(2).fit(np.array([[0], [1]]), np.array([0, 0]))
+
+
+def test_recognition_stage_tiny(tmp_path):
+    from stages import bayes_maps
+
+    tiny_prox = build(bayes_maps.Params, {
+        "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "pgmpy_checks": 1}, "t")
+    prox = bayes_maps.run({}, tiny_prox)
+    model = prox["bayesmap_prox_model"]
+    params = build(bayes_recognition.Params, {
+        "train_runs": 1, "test_runs": 1, "steps": 10, "lum_every": 2,
+        "groups": {"H": ["H0", "H1"]}}, "t")
+    out = bayes_recognition.run({"bayesmap_prox_model": json.loads(json.dumps(model))}, params)
+    group = out["bayes_recognition"]["groups"]["H"]
+    assert group["types"] == ["H0", "H1"]
+    assert np.sum(group["gaussian"]["drawn"]["confusion"]) == 2 * 5
+    again = bayes_recognition.run({"bayesmap_prox_model": model}, params)
+    assert again["bayes_recognition"]["groups"] == out["bayes_recognition"]["groups"]
+    html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])),
+                                      json.loads(to_json(out["bayes_recognition"])))
+    assert "Group H: H0, H1" in html and "recognition.H.H1.drawn" in metrics
