@@ -180,11 +180,40 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
     return "\n".join(parts), metrics
 
 
-def bayesmap_fragment(result: dict, recognition: dict | None = None
-                      ) -> tuple[str, dict[str, float]]:
+def _light_html(light: dict) -> tuple[str, dict]:
+    p, learn = light["params"], light["learning"]
+    ph, pp = light["behaviours"]["phototaxis"], light["behaviours"]["photophobia"]
+    metrics = {"bm_light.phototaxis.reached_rate": ph["reached"] / ph["n_runs"],
+               "bm_light.photophobia.light_behind_fraction": pp["light_behind_fraction_mean"]}
+    rows = [("phototaxis (goal Lum 4, light ahead)",
+             f"lamp within {p['reach_m']:g} m: {ph['reached']}/{ph['n_runs']}",
+             f"{ph['distance_gain_m_mean']:+.2f} m", _pct(ph["light_behind_fraction_mean"]),
+             ph["runs_with_contact"]),
+            ("photophobia (goal Lum 0, light behind)", "–",
+             f"{pp['distance_gain_m_mean']:+.2f} m", _pct(pp["light_behind_fraction_mean"]),
+             pp["runs_with_contact"])]
+    parts = ["<h3>BM_light: the light map</h3>",
+             f"<p>Lum = the sector (8 × 45°, 4 ahead, 0 behind) of the brightest of the 16 light"
+             f" sensors. Prediction term P(Lum_t+dt | Lum_t Rot), dt = {p['light_dt']:g} s, a"
+             f" Gaussian over the change of Lum, learned from {learn['samples']} transitions while"
+             " BM_prox's obstacle avoidance drove. The light behaviours answer only while"
+             " BM_prox sees nothing near (Prox 0); otherwise obstacle avoidance drives."
+             f" {p['runs']} runs of {p['steps'] / 10:g} s from random starts ≥ 1.5 m from the"
+             " lamp; the paper gives no rates for these behaviours.</p>",
+             _table(("behaviour", "reached", "mean change of distance to the lamp",
+                     "time with the light behind", "runs touching"), rows)]
+    return "\n".join(parts), metrics
+
+
+def bayesmap_fragment(result: dict, recognition: dict | None = None,
+                      light: dict | None = None) -> tuple[str, dict[str, float]]:
     """(HTML fragment, {metric name: value}) of the ``bayes_maps`` artifact and, when given,
-    the ``bayes_recognition`` one."""
+    the ``bayes_recognition`` and ``bayes_light`` ones."""
     html_bm, metrics = _bm_prox_html(result["bm_prox"])
+    if light is not None:
+        html_light, light_metrics = _light_html(light)
+        html_bm += "\n" + html_light
+        metrics |= light_metrics
     if recognition is not None:
         html_rec, rec_metrics = _recognition_html(recognition)
         html_bm += "\n" + html_rec

@@ -1,0 +1,154 @@
+"""Stage bayes_light: BM_light on the simulated Koala, combined with BM_prox.
+
+1. BM_prox's obstacle avoidance drives (the learned model of stage bayes_maps) while Lum is
+   logged every ``light_dt`` (published: 1 s); the prediction term P(Lum_t+dt | Lum_t Rot) is
+   learned from it.
+2. Phototaxis (goal Lum 4) and photophobia (goal: light behind) answer from their tables while
+   nothing is near (BM_prox's most probable Prox is 0); otherwise obstacle avoidance drives.
+   Each over N runs from random starts: phototaxis succeeds when the robot's centre comes
+   within ``reach_m`` of the lamp; photophobia by the fraction of the run with the lamp behind
+   (bearing beyond ±135°) and by how far it got from the lamp.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
+from pipeline.sim.koala_runs import Drive, random_start
+from pipeline.sim.koala_scenario import load_koala_scenario
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    hall: str = "bm_light_hall"
+    learn_minutes: float = 5.0
+    light_dt: float = 1.0
+    runs: int = 10
+    steps: int = 300
+    reach_m: float = 0.4
+    min_start_distance_m: float = 1.5
+
+    def __post_init__(self) -> None:
+        if self.runs < 1 or self.steps < 1:
+            raise ValueError(f"runs and steps must be >= 1, got {self.runs}, {self.steps}")
+        load_koala_scenario(self.hall)
+
+
+def _lamp_bearing(world: KoalaWorld) -> tuple[float, float]:
+    x, y, th = world.pose
+    lx, ly = world.scenario.lights[0]
+    b = math.atan2(ly - y, lx - x) - th
+    return math.hypot(lx - x, ly - y), math.atan2(math.sin(b), math.cos(b))
+
+
+def _drive(world: KoalaWorld, bm_prox, bm_light, behaviour: str | None, steps: int,
+           hold: int, drive: Drive, rng: np.random.Generator, sectors: np.ndarray,
+           log_every: int = 0) -> dict:
+    """Run ``steps`` control steps; ``behaviour`` None = avoidance only (learning), else the
+    light behaviour whenever BM_prox's most probable Prox is 0."""
+    from pipeline.models.bayesmap.interaction import lum_of
+
+    action, rows = 1, {"lum": [], "action": [], "distance": [], "bearing": [], "light_on": [],
+                       "contact": []}
+    for k in range(steps):
+        if k % hold == 0:
+            post = bm_prox.posterior(world.proximity())
+            light_on = behaviour is not None and bm_prox.current_prox(post) == 0
+            if light_on:
+                p = bm_light.action_distribution(behaviour, lum_of(world.light(), sectors))
+            else:
+                p = bm_prox.action_distribution("avoidance", post)
+            action = int(rng.choice(3, p=p))
+        if log_every and k % log_every == 0:
+            rows["lum"].append(int(lum_of(world.light(), sectors)))
+            rows["action"].append(action)
+        d, b = _lamp_bearing(world)
+        rows["distance"].append(d)
+        rows["bearing"].append(b)
+        rows["light_on"].append(behaviour is not None and light_on)
+        world.step(drive.v, (action - 1) * drive.omega, drive.dt)
+        rows["contact"].append(world.contact)
+    return {k: np.asarray(v) for k, v in rows.items()}
+
+
+def run(inputs: dict, params: Params) -> dict:
+    import json
+
+    from pipeline.models.bayesmap.information import transition_counts
+    from pipeline.models.bayesmap.interaction import N_LUM, lum_sectors
+    from pipeline.models.bayesmap.light_map import LIGHT_GOALS, BMLight, fit_light_term
+    from pipeline.models.bayesmap.prox_map import BMProx
+
+    bm_prox = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    drive = Drive()
+    hold = max(1, round(bm_prox.dt / drive.dt))
+    light_every = max(1, round(params.light_dt / drive.dt))
+    sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    seeds = np.random.SeedSequence(params.seed).spawn(1 + len(LIGHT_GOALS))
+    rng = np.random.default_rng(seeds[0])
+    world = KoalaWorld(load_koala_scenario(params.hall), rng)
+    learn = _drive(world, bm_prox, None, None, round(60 * params.learn_minutes / drive.dt), hold,
+                   drive, rng, sectors, log_every=light_every)
+    # Consecutive logged Lum values are light_dt apart; the action at the first one is kept
+    # only if it stayed the same until the second (the term's meaning: Rot held for dt).
+    counts = transition_counts(learn["lum"], learn["action"], 1, N_LUM, 3)
+    lt, a, lt1 = np.nonzero(counts)
+    reps = counts[lt, a, lt1].astype(int)
+    term = fit_light_term(np.repeat(lt, reps), np.repeat(a, reps), np.repeat(lt1, reps))
+    bm_light = BMLight(term, params.light_dt)
+    out: dict = {"learning": {"samples": int(reps.sum()),
+                              "lum_counts": np.bincount(learn["lum"], minlength=N_LUM).tolist(),
+                              "contact_fraction": float(learn["contact"].mean())},
+                 "tables": {b: t.tolist() for b, t in bm_light.tables.items()},
+                 "behaviours": {}}
+    for behaviour, seq in zip(LIGHT_GOALS, seeds[1:], strict=True):
+        rng = np.random.default_rng(seq)
+        runs = []
+        for _ in range(params.runs):
+            world = KoalaWorld(load_koala_scenario(params.hall), rng)
+            for _try in range(100):
+                world.pose = random_start(world, rng)
+                if _lamp_bearing(world)[0] >= params.min_start_distance_m:
+                    break
+            r = _drive(world, bm_prox, bm_light, behaviour, params.steps, hold, drive, rng,
+                       sectors)
+            reached = np.flatnonzero(r["distance"] <= params.reach_m)
+            runs.append({
+                "start_distance_m": float(r["distance"][0]),
+                "end_distance_m": float(r["distance"][-1]),
+                "reached": bool(len(reached)),
+                "steps_to_reach": int(reached[0]) if len(reached) else None,
+                "light_behind_fraction": float(np.mean(np.abs(r["bearing"]) >= math.radians(135))),
+                "light_behaviour_fraction": float(r["light_on"].mean()),
+                "contact_steps": int(r["contact"].sum())})
+        summary = {"n_runs": len(runs),
+                   "reached": int(sum(x["reached"] for x in runs)),
+                   "light_behind_fraction_mean": float(np.mean(
+                       [x["light_behind_fraction"] for x in runs])),
+                   "distance_gain_m_mean": float(np.mean(
+                       [x["end_distance_m"] - x["start_distance_m"] for x in runs])),
+                   "runs_with_contact": int(sum(x["contact_steps"] > 0 for x in runs))}
+        out["behaviours"][behaviour] = {**summary, "runs": runs}
+        log.info("bayes_light: %s: %s", behaviour, summary)
+    out["params"] = {"runs": params.runs, "steps": params.steps, "reach_m": params.reach_m,
+                     "light_dt": params.light_dt}
+    return {"bayes_light": out}
+
+
+STAGE = Stage(
+    name="bayes_light",
+    run=run,
+    inputs=("bayesmap_prox_model",),
+    outputs=("bayes_light",),
+    params_type=Params,
+    description="BM_light: Lum prediction term, phototaxis and photophobia gated by BM_prox",
+)
