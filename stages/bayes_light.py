@@ -152,3 +152,11 @@ STAGE = Stage(
     params_type=Params,
     description="BM_light: Lum prediction term, phototaxis and photophobia gated by BM_prox",
 )
+
+#: The full (published) size: `python -m stages.bayes_light --full` (outputs under build/full/).
+FULL = {"steps": 600}
+
+if __name__ == "__main__":
+    from pipeline.full_size import main
+
+    main(STAGE, FULL)

@@ -15,7 +15,7 @@
    when both are good), measured on the true poses.
 
 Sizes in ``make all`` are reduced (``behaviour_steps``); the full size is one command:
-``python -m pipeline run bayes_maps --set bayes_maps.behaviour_steps=600`` (see params.toml).
+``python -m stages.bayes_maps --full`` (outputs under build/full/; see params.toml).
 """
 
 from __future__ import annotations
@@ -259,3 +259,11 @@ STAGE = Stage(
     description="Bayesian maps on a simulated Koala: BM_prox terms, dt by mutual information, "
                 "behaviours by inversion",
 )
+
+#: The full (published) size: `python -m stages.bayes_maps --full` (outputs under build/full/).
+FULL = {"behaviour_steps": 600}
+
+if __name__ == "__main__":
+    from pipeline.full_size import main
+
+    main(STAGE, FULL)

@@ -145,3 +145,11 @@ STAGE = Stage(
     params_type=Params,
     description="environment recognition from BM_prox driving and BM_light observing",
 )
+
+#: The full size: `python -m stages.bayes_recognition --full` (outputs under build/full/).
+FULL = {"train_runs": 20, "test_runs": 20, "steps": 200}
+
+if __name__ == "__main__":
+    from pipeline.full_size import main
+
+    main(STAGE, FULL)
