@@ -60,23 +60,61 @@ class Params:
 
 
 def _drive_and_observe(bm, env: str, rng: np.random.Generator, params: Params,
-                       drive: Drive, sectors: np.ndarray, hold: int) -> np.ndarray:
-    """Lum observed every ``lum_every`` steps while BM_prox's left wall following drives."""
+                       drive: Drive, sectors: np.ndarray, hold: int,
+                       trace: dict | None = None) -> np.ndarray:
+    """Lum observed every ``lum_every`` steps while BM_prox's left wall following drives;
+    ``trace`` (a dict) collects every step's pose, MAP (Dir, Prox), Lum and action probability."""
     from pipeline.models.bayesmap.interaction import lum_of
 
     world = KoalaWorld(load_koala_scenario(f"env_{env}"), rng)
     x, y, th = world.pose
     world.pose = np.array([x + rng.uniform(-params.start_spread_m, params.start_spread_m),
                            y + rng.normal(0.0, 0.02), th + rng.normal(0.0, math.radians(8.0))])
-    lums, action = [], 1
+    lums, action, prob, post = [], 1, 1.0 / 3.0, None
     for k in range(params.steps):
         if k % hold == 0:
-            p = bm.action_distribution("wall_left", bm.posterior(world.proximity()))
+            post = bm.posterior(world.proximity())
+            p = bm.action_distribution("wall_left", post)
             action = int(rng.choice(3, p=p))
+            prob = float(p[action])
+        lum = np.nan
         if k % params.lum_every == 0:
-            lums.append(int(lum_of(world.light(), sectors)))
+            lum = int(lum_of(world.light(), sectors))
+            lums.append(lum)
+        if trace is not None:
+            best = int(np.argmax(post))
+            for key, value in (("pose", world.pose.copy()), ("Dir", best // 3 - 5),
+                               ("Prox", best % 3), ("Lum", lum), ("action_probability", prob),
+                               ("Rot", action - 1)):
+                trace.setdefault(key, []).append(value)
         world.step(drive.v, (action - 1) * drive.omega, drive.dt)
     return np.asarray(lums, dtype=np.int64)
+
+
+def _recording(bm, env: str, members: tuple, term, params: Params, drive: Drive,
+               sectors: np.ndarray, hold: int, rng: np.random.Generator) -> bytes:
+    """One run in ``env`` with the group's recogniser updating P(Env | Lum so far)."""
+    from pipeline.viz.bayesmap_rrd import bayesmap_run_rrd
+
+    trace: dict = {}
+    _drive_and_observe(bm, env, rng, params, drive, sectors, hold, trace)
+    lum = np.asarray(trace["Lum"], dtype=np.float64)
+    seen = np.isfinite(lum)
+    log_post = np.zeros(len(members))
+    env_series, env_prob = np.full(len(lum), np.nan), np.full(len(lum), np.nan)
+    for k in np.flatnonzero(seen):
+        log_post += np.log(term.table_[:, int(lum[k])])
+        p = np.exp(log_post - log_post.max())
+        p /= p.sum()
+        env_series[k], env_prob[k] = float(np.argmax(p)), float(p.max())
+    sc = load_koala_scenario(f"env_{env}")
+    series = {key: np.asarray(trace[key], dtype=np.float64)
+              for key in ("Dir", "Prox", "Lum", "Rot", "action_probability")}
+    series |= {"Env": env_series, "Env_probability": env_prob,
+               "behaviour": np.zeros(len(lum))}
+    return bayesmap_run_rrd(f"bayes-recognition-{env}", sc.segments, sc.lights,
+                            np.asarray(trace["pose"]), drive.dt, series,
+                            {"Env": list(members), "behaviour": ["FWLeft"]})
 
 
 def _rates(m: np.ndarray) -> list[float]:
@@ -131,17 +169,25 @@ def run(inputs: dict, params: Params) -> dict:
                  group, np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
                  np.round(res["gaussian"]["argmax"]["rates"], 2).tolist(),
                  np.round(res["histogram"]["argmax"]["rates"], 2).tolist())
+    group, members = next(iter(params.groups.items()))
+    term = LumGivenEnv(len(members), "histogram").fit(
+        np.concatenate([np.concatenate(runs[e]["train"]) for e in members])[:, None],
+        np.concatenate([np.full(sum(map(len, runs[e]["train"])), i)
+                        for i, e in enumerate(members)]))
+    recording = _recording(bm, members[0], members, term, params, drive, sectors, hold,
+                           np.random.default_rng(seeds[-1].spawn(1)[0]))
+    out["recording"] = {"group": group, "environment": members[0]}
     out["params"] = {"train_runs": params.train_runs, "test_runs": params.test_runs,
                      "steps": params.steps, "lum_every": params.lum_every,
                      "observations_per_run": math.ceil(params.steps / params.lum_every)}
-    return {"bayes_recognition": out}
+    return {"bayes_recognition": out, "bayes_recording": recording}
 
 
 STAGE = Stage(
     name="bayes_recognition",
     run=run,
     inputs=("bayesmap_prox_model",),
-    outputs=("bayes_recognition",),
+    outputs=("bayes_recognition", "bayes_recording"),
     params_type=Params,
     description="environment recognition from BM_prox driving and BM_light observing",
 )

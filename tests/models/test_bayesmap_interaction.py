@@ -52,6 +52,14 @@ def test_drawn_rule_follows_the_posterior_and_confusion_counts():
         LumGivenEnv(2).fit(np.array([[0], [1]]), np.array([0, 0]))
 
 
+def _entities(rrd: bytes, tmp_path) -> set[str]:
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "run.rrd"
+    path.write_bytes(rrd)
+    return {str(ch.entity_path) for ch in RrdReader(path).stream().collect().stream()}
+
+
 def test_recognition_stage_tiny(tmp_path):
     from stages import bayes_maps
 
@@ -72,3 +80,6 @@ def test_recognition_stage_tiny(tmp_path):
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])),
                                       json.loads(to_json(out["bayes_recognition"])))
     assert "Group H: H0, H1" in html and "recognition.H.H1.drawn" in metrics
+    entities = _entities(out["bayes_recording"], tmp_path)
+    assert {"/maps/Dir", "/maps/Prox", "/maps/Lum", "/maps/Env",
+            "/maps/action_probability", "/world/robot"} <= entities
