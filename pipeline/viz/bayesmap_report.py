@@ -160,6 +160,13 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
              f" observations a run, {p['train_runs']} training and {p['test_runs']} test runs"
              " per type). Rates per observation: the type drawn from P(Env | Lum, FWLeft) (the"
              " published rule), its argmax, and per run from all its observations.</p>"]
+    if "recording" in rec:
+        r = rec["recording"]
+        parts.append(f"<p>A rerun recording of one test run in {html.escape(r['environment'])}"
+                     f" (group {html.escape(r['group'])}): the robot, Dir, Prox, Lum, the"
+                     " recognised Env and its probability, the behaviour and the probability of"
+                     " each drawn action over time — artifact <code>bayes_recording</code>"
+                     " (reports/bayesmap/recognition_run.rrd).</p>")
     for group, res in rec["groups"].items():
         types = res["types"]
         published = rec["published"].get(group, {})
