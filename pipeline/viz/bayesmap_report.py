@@ -212,10 +212,52 @@ def _light_html(light: dict) -> tuple[str, dict]:
     return "\n".join(parts), metrics
 
 
+PUBLISHED_ARENA = {  # Diard et al. 2010, Tables 1-2 (dt = 900 ms): rows E0, E1, E2, J
+    "FWLeft": [[71, 2, 0, 7], [10, 309, 12, 5], [0, 21, 193, 4], [0, 4, 12, 149]],
+    "FWRight": [[93, 8, 0, 4], [0, 263, 5, 6], [0, 1, 196, 15], [12, 3, 10, 183]],
+}
+
+
+def _arena_html(arena: dict) -> tuple[str, dict]:
+    types, behs = arena["types"], arena["behaviours"]
+    counts = arena["transition_counts"]
+    g = arena["goal_reaching"]
+    metrics = {"bm_arena.goal_success_rate": g["success_rate"],
+               "bm_arena.switches_per_minute": g["switches_per_minute"]}
+    if g["median_time_s"] is not None:
+        metrics["bm_arena.goal_median_time_s"] = g["median_time_s"]
+    parts = ["<h3>BM_arena: the large-scale map</h3>",
+             f"<p>Env ∈ {{{', '.join(types)}}} recognised from Lum (forgetting posterior), Beh ∈"
+             f" {{FWLeft, FWRight}}, dt = {arena['params']['dt']:g} s. Under FWRight the view is"
+             " mirrored before recognition, so a type is the light's place relative to the wall"
+             " followed. Transition counts, ours beside the paper's (rows Env_t, columns"
+             " Env_t+dt):</p>"]
+    for b, beh in enumerate(behs):
+        rows = [(t, *[f"{counts[i][b][j]} | {PUBLISHED_ARENA[beh][i][j]}"
+                      for j in range(len(types))]) for i, t in enumerate(types)]
+        parts += [f"<p>{beh} (ours | published)</p>", _table(("Env_t", *types), rows)]
+    pol = arena["policy"]
+    rows = [(t, *[f"{pol[i][j][0]:.2f} / {pol[i][j][1]:.2f}" for j in range(len(types))])
+            for i, t in enumerate(types)]
+    parts += ["<p>Behaviour chosen, P(FWLeft) / P(FWRight | Env_t, Env_t+dt = goal) (rows"
+              " Env_t, columns goal):</p>", _table(("Env_t \\ goal", *types), rows),
+              f"<p>Goal reaching from {g['n_runs']} random starts near a wall (goal types in"
+              f" turn, the goal recognised {arena['params'].get('confirm', 3)} decisions in a"
+              f" row): {g['successes']}/{g['n_runs']} reached, median"
+              f" {_fmt(g['median_time_s']) if g['median_time_s'] is not None else '–'} s;"
+              f" {g['switches_per_minute']:.2f} behaviour switches a minute with hysteresis"
+              f" {arena['params']['hysteresis']:g}. In our arena both behaviours meet the types in"
+              " the same cyclic order (E0 → E1 → E2 → J), so the learned policy is close to"
+              " even and goals are reached by going round; the paper's types were tied to"
+              " absolute wall orientations, which made the two behaviours differ.</p>"]
+    return "\n".join(parts), metrics
+
+
 def bayesmap_fragment(result: dict, recognition: dict | None = None,
-                      light: dict | None = None) -> tuple[str, dict[str, float]]:
+                      light: dict | None = None, arena: dict | None = None
+                      ) -> tuple[str, dict[str, float]]:
     """(HTML fragment, {metric name: value}) of the ``bayes_maps`` artifact and, when given,
-    the ``bayes_recognition`` and ``bayes_light`` ones."""
+    the ``bayes_recognition``, ``bayes_light`` and ``bayes_arena`` ones."""
     html_bm, metrics = _bm_prox_html(result["bm_prox"])
     if light is not None:
         html_light, light_metrics = _light_html(light)
@@ -225,4 +267,8 @@ def bayesmap_fragment(result: dict, recognition: dict | None = None,
         html_rec, rec_metrics = _recognition_html(recognition)
         html_bm += "\n" + html_rec
         metrics |= rec_metrics
+    if arena is not None:
+        html_arena, arena_metrics = _arena_html(arena)
+        html_bm += "\n" + html_arena
+        metrics |= arena_metrics
     return f'<section id="bayes-maps"><h2>Bayesian maps</h2>\n{html_bm}\n</section>', metrics

@@ -1,0 +1,192 @@
+"""Stage bayes_arena: BM_arena, the large-scale map whose locations are environment types.
+
+1. A recogniser P(Lum | FWLeft, Env) for E0, E1, E2 and J, learned as in bayes_recognition
+   (histogram term: runs in the env_* scenarios, BM_prox following the board on its left).
+2. In the arena (a room with a lamp near one corner) the robot follows walls with a behaviour
+   drawn at random and held ``hold_s``; every ``dt`` (published: 900 ms) the recognised type
+   (a forgetting posterior over recent Lum) gives one (Env_t, Beh, Env_t+dt) sample: the counts
+   are the published transition tables.
+3. Goal reaching: from random starts near a wall, with a goal type, the behaviour is chosen by
+   P(Beh | Env_t, Env_t+dt = goal) with hysteresis; success when the goal type is recognised
+   for ``confirm`` decisions in a row. Success rate, median time, behaviour switches.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
+from pipeline.sim.koala_runs import Drive, random_start
+from pipeline.sim.koala_scenario import load_koala_scenario
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+TYPES = ("E0", "E1", "E2", "J")
+PROX_BEHAVIOUR = ("wall_left", "wall_right")
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    arena: str = "arena_bm"
+    recogniser_runs: int = 4
+    recogniser_steps: int = 80
+    learn_minutes: float = 5.0
+    hold_s: float = 15.0
+    dt: float = 0.9
+    lum_every: int = 3
+    decay: float = 0.7
+    hysteresis: float = 0.2
+    goal_runs: int = 12
+    goal_steps: int = 600
+    confirm: int = 3
+
+    def __post_init__(self) -> None:
+        for name in ("recogniser_runs", "goal_runs", "goal_steps", "confirm", "lum_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 <= self.decay < 1.0:
+            raise ValueError(f"decay must be in [0, 1), got {self.decay}")
+        load_koala_scenario(self.arena)
+
+
+def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> np.ndarray:
+    from pipeline.models.bayesmap.interaction import LumGivenEnv
+    from stages.bayes_recognition import Params as RecParams
+    from stages.bayes_recognition import _drive_and_observe
+
+    rec = RecParams(steps=params.recogniser_steps, lum_every=2, groups={"A": TYPES})
+    rng = np.random.default_rng(seed)
+    xs, ys = [], []
+    for i, env in enumerate(TYPES):
+        for _ in range(params.recogniser_runs):
+            lums = _drive_and_observe(bm, env, rng, rec, drive, sectors, hold)
+            xs.append(lums)
+            ys.append(np.full(len(lums), i))
+    return LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
+                                                    np.concatenate(ys)).table_
+
+
+def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, every: int,
+           lum_every: int, drive: Drive, rng, sectors) -> list[tuple[int, int, float]]:
+    """Drive; every ``every`` steps ask ``choose_beh(env, k)`` for the behaviour; returns the
+    (recognised env, behaviour, P(env)) at each decision."""
+    from pipeline.models.bayesmap.interaction import lum_of
+
+    beh, action, p_env, decisions = 0, 1, None, []
+    for k in range(steps):
+        if k % lum_every == 0:
+            p_env = posterior.update(int(lum_of(world.light(), sectors)), beh)
+        if k % every == 0 and p_env is not None:
+            env = int(np.argmax(p_env))
+            decisions.append((env, beh, float(p_env[env])))
+            beh = choose_beh(env, len(decisions))
+        if k % hold == 0:
+            p = bm.action_distribution(PROX_BEHAVIOUR[beh], bm.posterior(world.proximity()))
+            action = int(rng.choice(3, p=p))
+        world.step(drive.v, (action - 1) * drive.omega, drive.dt)
+    return decisions
+
+
+def run(inputs: dict, params: Params) -> dict:
+    import json
+
+    from pipeline.models.bayesmap.arena import (
+        ForgettingPosterior,
+        choose,
+        policy_table,
+        transition_table,
+    )
+    from pipeline.models.bayesmap.interaction import lum_sectors
+    from pipeline.models.bayesmap.prox_map import BMProx
+
+    bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    drive = Drive()
+    hold = max(1, round(bm.dt / drive.dt))
+    every = max(1, round(params.dt / drive.dt))
+    sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    seeds = np.random.SeedSequence(params.seed).spawn(3)
+    table = _recogniser(bm, params, drive, sectors, hold, seeds[0])
+
+    rng = np.random.default_rng(seeds[1])
+    world = KoalaWorld(load_koala_scenario(params.arena), rng)
+    hold_decisions = max(1, round(params.hold_s / params.dt))
+    state = {"beh": 0}
+
+    def random_beh(_env: int, n: int) -> int:
+        if n % hold_decisions == 1:
+            state["beh"] = int(rng.integers(0, 2))
+        return state["beh"]
+
+    decisions = _drive(world, bm, ForgettingPosterior(table, params.decay), random_beh,
+                       round(60 * params.learn_minutes / drive.dt), hold, every,
+                       params.lum_every, drive, rng, sectors)
+    counts = np.zeros((len(TYPES), 2, len(TYPES)), dtype=np.int64)
+    for (e0, b0, _), (e1, b1, _) in zip(decisions[:-1], decisions[1:], strict=True):
+        if b0 == b1:
+            counts[e0, b0, e1] += 1
+    transitions = transition_table(counts)
+    policy = policy_table(transitions)
+
+    rng = np.random.default_rng(seeds[2])
+    runs = []
+    for r in range(params.goal_runs):
+        goal = r % len(TYPES)
+        world = KoalaWorld(load_koala_scenario(params.arena), rng)
+        world.pose = random_start(world, rng, max_clearance=0.6)
+        cur = {"beh": int(rng.integers(0, 2)), "switches": 0}
+
+        def goal_beh(env: int, _n: int, goal=goal, cur=cur) -> int:
+            new = choose(policy[env, goal], cur["beh"], params.hysteresis)
+            cur["switches"] += int(new != cur["beh"])
+            cur["beh"] = new
+            return new
+
+        d = _drive(world, bm, ForgettingPosterior(table, params.decay), goal_beh,
+                   params.goal_steps, hold, every, params.lum_every, drive, rng, sectors)
+        envs = np.array([x[0] for x in d])
+        hit = np.convolve(envs == goal, np.ones(params.confirm), "valid") >= params.confirm
+        reached = int(np.argmax(hit)) + params.confirm if hit.any() else None
+        runs.append({"goal": TYPES[goal], "reached": reached is not None,
+                     "time_s": None if reached is None else reached * params.dt,
+                     "switches": cur["switches"], "decisions": len(d)})
+    times = [x["time_s"] for x in runs if x["reached"]]
+    out = {
+        "types": list(TYPES), "behaviours": ["FWLeft", "FWRight"],
+        "recogniser_table": table.tolist(),
+        "transition_counts": counts.tolist(), "transitions": transitions.tolist(),
+        "policy": policy.tolist(),
+        "goal_reaching": {"n_runs": len(runs), "successes": len(times),
+                          "success_rate": len(times) / len(runs),
+                          "median_time_s": float(np.median(times)) if times else None,
+                          "switches_per_minute": float(sum(x["switches"] for x in runs) / (
+                              len(runs) * params.goal_steps * drive.dt / 60.0)),
+                          "runs": runs},
+        "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
+                   "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
+                   "confirm": params.confirm},
+    }
+    log.info("bayes_arena: %d/%d goals reached, median %s s", len(times), len(runs),
+             out["goal_reaching"]["median_time_s"])
+    return {"bayes_arena": out}
+
+
+STAGE = Stage(
+    name="bayes_arena",
+    run=run,
+    inputs=("bayesmap_prox_model",),
+    outputs=("bayes_arena",),
+    params_type=Params,
+    description="BM_arena: transitions between environment types, goal reaching with hysteresis",
+)
+
+#: The full size: `python -m stages.bayes_arena --full` (outputs under build/full/).
+FULL = {"goal_runs": 20, "recogniser_runs": 8}
+
+if __name__ == "__main__":
+    from pipeline.full_size import main
+
+    main(STAGE, FULL)

@@ -1,0 +1,61 @@
+"""BM_arena: the mirrored view, the forgetting posterior, the policy and its hysteresis, and
+the stage at a tiny size."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from pipeline.io.artifacts import to_json
+from pipeline.models.bayesmap.arena import (
+    ForgettingPosterior,
+    choose,
+    mirror_lum,
+    policy_table,
+    transition_table,
+)
+from pipeline.params import build
+from pipeline.viz.bayesmap_report import bayesmap_fragment
+from stages import bayes_arena, bayes_maps
+
+
+def test_mirror_swaps_left_and_right_and_keeps_ahead_and_behind():
+    assert mirror_lum(np.arange(8)).tolist() == [0, 7, 6, 5, 4, 3, 2, 1]
+
+
+def test_policy_prefers_the_behaviour_that_leads_to_the_goal_and_hysteresis_holds_it():
+    counts = np.zeros((4, 2, 4))
+    counts[1, 0, 0] = 10   # from E1, FWLeft leads to E0
+    counts[1, 1, 3] = 10   # FWRight leads to J
+    policy = policy_table(transition_table(counts))
+    assert policy[1, 0, 0] > 0.9 and policy[1, 3, 1] > 0.9
+    np.testing.assert_allclose(policy.sum(axis=2), 1.0)
+    assert choose(np.array([0.45, 0.55]), current=0, hysteresis=0.2) == 0
+    assert choose(np.array([0.2, 0.8]), current=0, hysteresis=0.2) == 1
+
+
+def test_forgetting_posterior_follows_a_change_of_type():
+    table = np.full((2, 8), 0.02)
+    table[0, 4], table[1, 0] = 0.86, 0.86
+    post = ForgettingPosterior(table, decay=0.5)
+    for _ in range(5):
+        p = post.update(4, behaviour=0)
+    assert np.argmax(p) == 0
+    for _ in range(3):
+        p = post.update(0, behaviour=1)   # mirrored: Lum 0 stays 0
+    assert np.argmax(p) == 1
+
+
+def test_arena_stage_tiny():
+    prox = bayes_maps.run({}, build(bayes_maps.Params, {
+        "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "pgmpy_checks": 1}, "t"))
+    params = build(bayes_arena.Params, {"recogniser_runs": 1, "recogniser_steps": 10,
+                                        "learn_minutes": 0.2, "goal_runs": 1,
+                                        "goal_steps": 30}, "t")
+    out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
+    arena = json.loads(to_json(out["bayes_arena"]))
+    assert np.asarray(arena["transitions"]).shape == (4, 2, 4)
+    html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
+    assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
