@@ -154,7 +154,7 @@ STAGE = Stage(
 )
 
 #: The full (published) size: `python -m stages.bayes_light --full` (outputs under build/full/).
-FULL = {"steps": 600}
+FULL = {"runs": 20, "steps": 600}
 
 if __name__ == "__main__":
     from pipeline.full_size import main
