@@ -127,8 +127,8 @@ EXPLAIN = {
     "EF": "F (the robot in the board's shadow) sees only noise and dim reflections: Lum is"
           " nearly uniform, so F loses every observation that falls in another type's peak,"
           " and the other types lose to F only the observations outside their own peaks. In the"
-          " paper E2 was confused with F (45 %): there E2's lamp was dimmer on the robot's"
-          " two right-hand sensors; ours sees E2's lamp on several right-hand sensors.",
+          " paper E2 was confused with F (45 %), probably because its E2 lamp was dim on the"
+          " Koala's only two right-hand sensors; our robot sees E2's lamp on several.",
     "H": "H0's low wall leaves the robot lit (Lum like E2); H1's tall wall puts it in full"
          " shadow (Lum uniform): a uniform Lum falls in H0's peak about one observation in"
          " eight, so single observations miss where the paper's did not (its shadow was not"
