@@ -22,7 +22,8 @@ PARAMS = REPO / "params.toml"
 CHEAP = ["ingest_uci", "coarse_code", "discretise"]
 ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_knn", "validate",
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
-              "replay_open_loop", "simulate_demos", "report"]
+              "replay_open_loop", "simulate_demos", "report",
+              "bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena"]
 #: Inputs no stage produces: the bundled logs.
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.
 CACHES = ("files.json", "stages.json")
@@ -314,7 +315,8 @@ def real_graph() -> Graph:
 
 def test_real_graph_order(real_graph):
     order = real_graph.order
-    assert order[0] == "ingest_uci"
+    # The first stage needs nothing another stage makes (ingest_uci, or a simulation stage).
+    assert all(a in RAW_LOGS for a in real_graph.by_name[order[0]].inputs)
     assert order[-1] == "report"
     assert sorted(order) == sorted(ALL_STAGES)
     assert len(set(order)) == len(order)
@@ -338,7 +340,9 @@ def test_upstream_orders_dependencies(real_graph):
     assert real_graph.upstream(["fit_knn"]) == ["ingest_uci", "coarse_code", "fit_knn"]
     assert real_graph.upstream(["validate", "ingest_uci"]) == ["ingest_uci", "coarse_code",
                                                                "validate"]
-    assert real_graph.upstream(["report"]) == real_graph.order
+    # The Bayesian-map stages feed the report once their fragment is wired in (by the lead).
+    assert real_graph.upstream(["report"]) == [s for s in real_graph.order
+                                               if not s.startswith("bayes_")]
     assert real_graph.upstream(["ingest_uci"]) == ["ingest_uci"]
 
 
