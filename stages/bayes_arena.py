@@ -15,13 +15,15 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
-from pipeline.sim.koala_runs import Drive, random_start
-from pipeline.sim.koala_scenario import load_koala_scenario
 from pipeline.stage import Stage
+
+if TYPE_CHECKING:  # the simulator imports numba: only inside run() at run time
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import Drive
 
 log = logging.getLogger("pipeline")
 TYPES = ("E0", "E1", "E2", "J")
@@ -45,6 +47,7 @@ class Params:
     confirm: int = 3
 
     def __post_init__(self) -> None:
+        from pipeline.sim.koala_scenario import load_koala_scenario
         for name in ("recogniser_runs", "goal_runs", "goal_steps", "confirm", "lum_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -54,16 +57,15 @@ class Params:
 
 
 def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> np.ndarray:
+    from pipeline.evaluation.koala_interaction import follow_and_observe
     from pipeline.models.bayesmap.interaction import LumGivenEnv
-    from stages.bayes_recognition import Params as RecParams
-    from stages.bayes_recognition import _drive_and_observe
 
-    rec = RecParams(steps=params.recogniser_steps, lum_every=2, groups={"A": TYPES})
     rng = np.random.default_rng(seed)
     xs, ys = [], []
     for i, env in enumerate(TYPES):
         for _ in range(params.recogniser_runs):
-            lums = _drive_and_observe(bm, env, rng, rec, drive, sectors, hold)
+            lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
+                                      sectors, hold)
             xs.append(lums)
             ys.append(np.full(len(lums), i))
     return LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
@@ -102,6 +104,9 @@ def run(inputs: dict, params: Params) -> dict:
     )
     from pipeline.models.bayesmap.interaction import lum_sectors
     from pipeline.models.bayesmap.prox_map import BMProx
+    from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
+    from pipeline.sim.koala_runs import Drive, random_start
+    from pipeline.sim.koala_scenario import load_koala_scenario
 
     bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
     drive = Drive()

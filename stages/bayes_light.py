@@ -15,13 +15,15 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
-from pipeline.sim.koala_runs import Drive, random_start
-from pipeline.sim.koala_scenario import load_koala_scenario
 from pipeline.stage import Stage
+
+if TYPE_CHECKING:  # the simulator imports numba: only inside run() at run time
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import Drive
 
 log = logging.getLogger("pipeline")
 
@@ -38,6 +40,7 @@ class Params:
     min_start_distance_m: float = 1.5
 
     def __post_init__(self) -> None:
+        from pipeline.sim.koala_scenario import load_koala_scenario
         if self.runs < 1 or self.steps < 1:
             raise ValueError(f"runs and steps must be >= 1, got {self.runs}, {self.steps}")
         load_koala_scenario(self.hall)
@@ -87,6 +90,9 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.models.bayesmap.interaction import N_LUM, lum_sectors
     from pipeline.models.bayesmap.light_map import LIGHT_GOALS, BMLight, fit_light_term
     from pipeline.models.bayesmap.prox_map import BMProx
+    from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
+    from pipeline.sim.koala_runs import Drive, random_start
+    from pipeline.sim.koala_scenario import load_koala_scenario
 
     bm_prox = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
     drive = Drive()

@@ -24,21 +24,14 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from pipeline.evaluation.koala_behaviours import measure, summarise
-from pipeline.sim.koala import N_LOCATIONS, KoalaWorld
-from pipeline.sim.koala_runs import (
-    Drive,
-    random_behaviour,
-    random_start,
-    record_placements,
-    run_policy,
-)
-from pipeline.sim.koala_scenario import load_koala_scenario
 from pipeline.stage import Stage
+
+if TYPE_CHECKING:  # the simulator imports numba: only inside run() at run time
+    from pipeline.sim.koala_runs import Drive
 
 log = logging.getLogger("pipeline")
 BEHAVIOURS = ("ball_pushing", "wall_left", "wall_right", "avoidance")
@@ -72,6 +65,7 @@ class Params:
     pgmpy_checks: int = 25
 
     def __post_init__(self) -> None:
+        from pipeline.sim.koala_scenario import load_koala_scenario
         for name in ("placements_per_location", "behaviour_runs", "behaviour_steps", "max_lag"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -83,6 +77,8 @@ class Params:
 
 def _sensor_model(params: Params, rngs: list) -> tuple:
     from pipeline.models.bayesmap.terms import GaussianSensorModel
+    from pipeline.sim.koala import N_LOCATIONS
+    from pipeline.sim.koala_runs import record_placements
 
     X, y = record_placements(params.placements_per_location, rngs[0])
     Xt, yt = record_placements(params.test_placements_per_location, rngs[1])
@@ -103,6 +99,7 @@ def _choose_dt(params: Params, log_run) -> tuple[int, dict]:
         conditional_mutual_information,
         transition_counts,
     )
+    from pipeline.sim.koala import N_LOCATIONS
 
     curve = []
     for lag in range(1, params.max_lag + 1):
@@ -125,6 +122,7 @@ def _prediction(params: Params, log_run, lag: int) -> tuple:
     from pipeline.models.bayesmap.information import transition_counts
     from pipeline.models.bayesmap.network import learn_transition_with_pgmpy
     from pipeline.models.bayesmap.terms import GaussianTransition, TransitionCPT
+    from pipeline.sim.koala import N_LOCATIONS
 
     counts = transition_counts(log_run.location, log_run.actions, lag, N_LOCATIONS, 3)
     lt, a, lt1 = np.nonzero(counts)
@@ -152,6 +150,7 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
     from pipeline.models.bayesmap.inversion import known_location_table
     from pipeline.models.bayesmap.network import map_network, pgmpy_action_distribution
     from pipeline.models.bayesmap.prox_map import behaviour_goals
+    from pipeline.sim.koala import N_LOCATIONS
 
     rows = rng.choice(len(readings), size=min(n, len(readings)), replace=False)
     worst, worst_known, t_pgmpy, t_table, n_q = 0.0, 0.0, 0.0, 0.0, 0
@@ -180,6 +179,10 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
 
 
 def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
+    from pipeline.evaluation.koala_behaviours import measure, summarise
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import random_start, run_policy
+    from pipeline.sim.koala_scenario import load_koala_scenario
     hold = lag if params.hold_for_dt else 1
     out = {}
     for b, seq in zip(BEHAVIOURS, seeds, strict=True):
@@ -222,6 +225,9 @@ def run(inputs: dict, params: Params) -> dict:
     import json
 
     from pipeline.models.bayesmap.prox_map import BMProx
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import Drive, random_behaviour
+    from pipeline.sim.koala_scenario import load_koala_scenario
 
     seeds = np.random.SeedSequence(params.seed).spawn(8 + len(BEHAVIOURS))
     rngs = [np.random.default_rng(s) for s in seeds[:8]]

@@ -16,13 +16,14 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
-from pipeline.sim.koala_runs import Drive
-from pipeline.sim.koala_scenario import load_koala_scenario
 from pipeline.stage import Stage
+
+if TYPE_CHECKING:  # the simulator imports numba: only inside run() at run time
+    from pipeline.sim.koala_runs import Drive
 
 log = logging.getLogger("pipeline")
 
@@ -49,6 +50,7 @@ class Params:
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
 
     def __post_init__(self) -> None:
+        from pipeline.sim.koala_scenario import load_koala_scenario
         for name in ("train_runs", "test_runs", "steps", "lum_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -59,45 +61,16 @@ class Params:
                 load_koala_scenario(f"env_{env}")
 
 
-def _drive_and_observe(bm, env: str, rng: np.random.Generator, params: Params,
-                       drive: Drive, sectors: np.ndarray, hold: int,
-                       trace: dict | None = None) -> np.ndarray:
-    """Lum observed every ``lum_every`` steps while BM_prox's left wall following drives;
-    ``trace`` (a dict) collects every step's pose, MAP (Dir, Prox), Lum and action probability."""
-    from pipeline.models.bayesmap.interaction import lum_of
-
-    world = KoalaWorld(load_koala_scenario(f"env_{env}"), rng)
-    x, y, th = world.pose
-    world.pose = np.array([x + rng.uniform(-params.start_spread_m, params.start_spread_m),
-                           y + rng.normal(0.0, 0.02), th + rng.normal(0.0, math.radians(8.0))])
-    lums, action, prob, post = [], 1, 1.0 / 3.0, None
-    for k in range(params.steps):
-        if k % hold == 0:
-            post = bm.posterior(world.proximity())
-            p = bm.action_distribution("wall_left", post)
-            action = int(rng.choice(3, p=p))
-            prob = float(p[action])
-        lum = np.nan
-        if k % params.lum_every == 0:
-            lum = int(lum_of(world.light(), sectors))
-            lums.append(lum)
-        if trace is not None:
-            best = int(np.argmax(post))
-            for key, value in (("pose", world.pose.copy()), ("Dir", best // 3 - 5),
-                               ("Prox", best % 3), ("Lum", lum), ("action_probability", prob),
-                               ("Rot", action - 1)):
-                trace.setdefault(key, []).append(value)
-        world.step(drive.v, (action - 1) * drive.omega, drive.dt)
-    return np.asarray(lums, dtype=np.int64)
-
-
 def _recording(bm, env: str, members: tuple, term, params: Params, drive: Drive,
                sectors: np.ndarray, hold: int, rng: np.random.Generator) -> bytes:
     """One run in ``env`` with the group's recogniser updating P(Env | Lum so far)."""
+    from pipeline.evaluation.koala_interaction import follow_and_observe
+    from pipeline.sim.koala_scenario import load_koala_scenario
     from pipeline.viz.bayesmap_rrd import bayesmap_run_rrd
 
     trace: dict = {}
-    _drive_and_observe(bm, env, rng, params, drive, sectors, hold, trace)
+    follow_and_observe(bm, env, rng, params.steps, params.lum_every, params.start_spread_m,
+                       drive, sectors, hold, trace)
     lum = np.asarray(trace["Lum"], dtype=np.float64)
     seen = np.isfinite(lum)
     log_post = np.zeros(len(members))
@@ -124,8 +97,11 @@ def _rates(m: np.ndarray) -> list[float]:
 def run(inputs: dict, params: Params) -> dict:
     import json
 
+    from pipeline.evaluation.koala_interaction import follow_and_observe
     from pipeline.models.bayesmap.interaction import N_LUM, LumGivenEnv, confusion, lum_sectors
     from pipeline.models.bayesmap.prox_map import BMProx
+    from pipeline.sim.koala import SENSOR_ANGLES_DEG
+    from pipeline.sim.koala_runs import Drive
 
     bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
     drive = Drive()
@@ -136,7 +112,8 @@ def run(inputs: dict, params: Params) -> dict:
     runs: dict[str, dict[str, list[np.ndarray]]] = {}
     for env, seq in zip(envs, seeds[:-1], strict=True):
         rng = np.random.default_rng(seq)
-        runs[env] = {part: [_drive_and_observe(bm, env, rng, params, drive, sectors, hold)
+        runs[env] = {part: [follow_and_observe(bm, env, rng, params.steps, params.lum_every,
+                                               params.start_spread_m, drive, sectors, hold)
                             for _ in range(n)]
                      for part, n in (("train", params.train_runs), ("test", params.test_runs))}
     draw_rng = np.random.default_rng(seeds[-1])
