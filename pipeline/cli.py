@@ -22,7 +22,8 @@ EXIT_FAILED, EXIT_USAGE, EXIT_REGRESSION, EXIT_BAD_INPUT = 1, 2, 3, 4
 BAD_INPUT_ERRORS = (("pipeline.io.uci", "UciFormatError"), ("pipeline.params", "ParamsError"),
                     ("pipeline.io.carmen", "CarmenFormatError"),
                     ("pipeline.io.laserscan_cdr", "CdrError"),
-                    ("pipeline.io.mcap_stream", "McapLogError"))
+                    ("pipeline.io.mcap_stream", "McapLogError"),
+                    ("pipeline.io.errors", "BadLogError"))
 DEFAULT_PARAMS = ROOT / "params.toml"
 DEFAULT_METRICS = ROOT / "reports" / "metrics.json"
 DEFAULT_BASELINE = ROOT / "reports" / "baseline.json"
@@ -42,7 +43,7 @@ def _is_bad_input(err: BaseException) -> bool:
 def _cmd_run(args: argparse.Namespace) -> int:
     graph = Graph(args.params)
     targets = [] if args.stages in ([], ["all"]) else args.stages
-    graph.run(targets, force=args.force)
+    graph.run(targets, force=args.force, jobs=args.jobs)
     return 0
 
 
@@ -145,8 +146,9 @@ def _cmd_import(args: argparse.Namespace) -> int:
     report = import_log(args.source, args.output, compression=args.compression)
     counts = ", ".join(f"{t}: {i['count']}" for t, i in report.get("topics", {}).items())
     log.info("wrote %s (%s)", args.output, counts)
-    for topic, info in report.get("skipped", {}).items():
-        log.warning("skipped %s: %s", topic, info)
+    unit = "lines" if report.get("kind") == "carmen" else "messages"
+    for name, info in report.get("skipped", {}).items():
+        log.info("skipped %d %s %s: %s", info["count"], name, unit, info["reason"])
     return 0
 
 
@@ -187,6 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run stages (and what they need) that are not up to date")
     p.add_argument("stages", nargs="*", metavar="STAGE", help="stage names, or 'all' (default)")
     p.add_argument("--force", action="store_true", help="re-run even if up to date")
+    p.add_argument("-j", "--jobs", type=int, default=1,
+                   help="stages run side by side when their inputs allow (default 1)")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("list", help="stages, their inputs/outputs and whether up to date")
@@ -219,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_uci_coarse_code)
 
     p = sub.add_parser("import", help="convert a ROS 1 .bag, ROS 2 .db3/bag folder or CARMEN "
-                                      ".clf(.bz2) log to ROS 2 MCAP")
+                                      ".clf/.log (.bz2, .gz) log to ROS 2 MCAP")
     p.add_argument("source")
     p.add_argument("-o", "--output", required=True, help="the .mcap file to write")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
@@ -239,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--odom-topic")
     p.add_argument("--pair-tolerance", type=float, default=0.25, help="seconds")
     p.set_defaults(func=_cmd_ingest)
+
+    from pipeline.narmax_cli import add_narmax_parser
+
+    add_narmax_parser(sub)
     return parser
 
 

@@ -22,12 +22,15 @@ PARAMS = REPO / "params.toml"
 CHEAP = ["ingest_uci", "coarse_code", "discretise"]
 ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_knn", "validate",
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
-              "replay_open_loop", "simulate_demos", "report",
+              "replay_open_loop", "simulate_demos", "narmax_demos", "ingest_narmax_demos",
+              "fit_narmax", "validate_narmax", "narmax_closed_loop", "report",
               "bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena"]
-#: Inputs no stage produces: the bundled logs.
+#: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
+#: targets) and the params file itself (the gate's known failures, the provenance's hash).
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.
 CACHES = ("files.json", "stages.json")
-RAW_LOGS = ("uci_log_24", "uci_log_4", "uci_log_2", "ros_bags", "carmen_logs", "mcap_logs")
+RAW_LOGS = ("uci_log_24", "uci_log_4", "uci_log_2", "ros_bags", "carmen_logs", "mcap_logs",
+            "baseline", "targets", "params_file")
 
 
 class Project:
