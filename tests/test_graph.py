@@ -24,7 +24,7 @@ ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_kn
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
               "replay_open_loop", "simulate_demos", "narmax_demos", "ingest_narmax_demos",
               "fit_narmax", "validate_narmax", "narmax_closed_loop", "boolnet_sweep", "dagger",
-              "report"]
+              "bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena", "report"]
 #: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
 #: targets) and the params file itself (the gate's known failures, the provenance's hash).
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.
@@ -318,7 +318,8 @@ def real_graph() -> Graph:
 
 def test_real_graph_order(real_graph):
     order = real_graph.order
-    assert order[0] in ("boolnet_sweep", "ingest_uci")  # stages without inputs lead
+    # The first stage needs nothing another stage makes (ingest_uci, or a simulation stage).
+    assert all(a in RAW_LOGS for a in real_graph.by_name[order[0]].inputs)
     assert order[-1] == "report"
     assert sorted(order) == sorted(ALL_STAGES)
     assert len(set(order)) == len(order)

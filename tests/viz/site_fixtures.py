@@ -82,29 +82,12 @@ def danger_inputs() -> dict:
 
 
 def closed_loop_inputs(folder: Path) -> dict:
-    def summary(rate: float, band: float) -> dict:
-        q = {"median": band, "q1": band - 0.01, "q3": band + 0.01, "n": 20}
-        zero = {"median": 0.0, "q1": 0.0, "q3": 0.0, "n": 20}
-        return {"summary": {"n_runs": 20, "n_success": round(20 * rate), "success_rate": rate,
-                            "success_ci": [max(rate - 0.1, 0.0), min(rate + 0.05, 1.0)],
-                            "metrics": {"wall_in_band_fraction": q, "collisions": zero,
-                                        "laps": zero, "contact_time_s": zero,
-                                        "wall_distance_mean": q, "distance_m": q,
-                                        "fitness": q}}}
-
-    closed = {"order": {"controllers": ["scripted_rule", "bayesnet_4"],
-                        "scenarios": ["uci_room"]},
-              "results": {"scripted_rule": {"uci_room": summary(1.0, 0.93)},
-                          "bayesnet_4": {"uci_room": summary(0.85, 0.8)}},
-              "n_steps": 100, "min_laps": 3, "dt": 0.1, "actions": {}}
-    open_loop = {"recording": "scripted_rule_uci_room_run0.mcap",
-                 "results": {"bayesnet_4": {"uci": {
-                     "n": 100, "agreement": 0.97, "n_disagreement_stretches": 1,
-                     "longest_disagreements": [{"start_s": 1.0, "samples": 3,
-                                                "logged": ACTIONS[0],
-                                                "predicted": ACTIONS[1]}]}}}}
+    """closed_loop.json and open_loop.json of a real reduced run (3 runs kept per entry)."""
+    fixtures = Path(__file__).resolve().parent / "fixtures" / "closed_loop"
+    closed = json.loads((fixtures / "closed_loop.json").read_text())
+    open_loop = json.loads((fixtures / "open_loop.json").read_text())
     demos = folder / "demos"
-    demos.mkdir(parents=True)
+    demos.mkdir(parents=True, exist_ok=True)
     (demos / "demos.json").write_text(json.dumps({"uci_rule_room": {
         "controller": "uci_rule", "scenario": "uci_room", "sensor": "sonar", "n_steps": 10,
         "distance_m": 1.0, "collisions": 0, "contact_time_s": 0.0}}))
@@ -114,8 +97,10 @@ def closed_loop_inputs(folder: Path) -> dict:
 
 def other_stages_files(site: Path) -> None:
     """Files the site links to that other stages write beside it."""
-    for rel in ("closed_loop/scripted_rule_uci_room.png", "closed_loop/bayesnet_4_uci_room.png",
-                "open_loop/agreement_uci.png"):
+    closed = closed_loop_inputs(site.parent / "scratch")["closed_loop"]
+    trajectories = [f"closed_loop/{name}_{scenario}.png" for name, scenarios in
+                    closed["results"].items() for scenario in scenarios]
+    for rel in (*trajectories, "open_loop/agreement_uci.png"):
         (site / rel).parent.mkdir(parents=True, exist_ok=True)
         (site / rel).write_bytes(PNG)
     recordings = site / "recordings"
@@ -144,3 +129,10 @@ def boolnet_inputs() -> dict:
     """The full N = 25 sweep's artifact (its per-robot records cut to three)."""
     path = Path(__file__).resolve().parent / "fixtures" / "boolnet" / "sweep.json"
     return {"boolnet_sweep": json.loads(path.read_text())}
+
+
+def bayesmap_inputs() -> dict:
+    """The four Bayesian-map artifacts of a real reduced run."""
+    folder = Path(__file__).resolve().parent / "fixtures" / "bayesmap"
+    return {name: json.loads((folder / f"{name}.json").read_text())
+            for name in ("bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena")}

@@ -29,7 +29,7 @@ A section handed over as ``(html, metrics)`` wraps as
 
 from __future__ import annotations
 
-from pipeline.viz.pages import boolnet, closed_loop, danger, narmax, uci
+from pipeline.viz.pages import bayesmap, boolnet, closed_loop, danger, narmax, uci
 from pipeline.viz.pages.base import Family, FamilyPage, Number
 
 __all__ = ["FAMILIES", "Family", "FamilyPage", "Number", "family_inputs"]
@@ -40,6 +40,7 @@ FAMILIES: tuple[Family, ...] = (
     Family("closed_loop", "Closed and open loop", closed_loop.INPUTS, closed_loop.build),
     Family("narmax", "NARMAX and k-means regions", narmax.INPUTS, narmax.build),
     Family("boolnet", "Boolean-network controllers", boolnet.INPUTS, boolnet.build),
+    Family("bayesmap", "Bayesian Maps", bayesmap.INPUTS, bayesmap.build),
 )
 
 

@@ -1,0 +1,284 @@
+"""The Bayesian-maps section of the report: an HTML fragment (figures inline as SVG, so the
+fragment is one string with no files beside it) and the headline metrics, from the
+``bayes_maps`` artifact. The lead wires it into the report; nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+MEASURES = {
+    "ball_pushing": "ball within ±45° ahead and ≤ 12 cm from the body",
+    "wall_left": "nearest wall on the left (30°–150°) at 25–45 cm, from first reaching it",
+    "wall_right": "nearest wall on the right (30°–150°) at 25–45 cm, from first reaching it",
+    "avoidance": "steps without contact (success: no contact at all)",
+}
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>"
+                   for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1e-3 and v != 0 else f"{v:.3f}".rstrip("0").rstrip(".")
+    return str(v)
+
+
+def _pct(v: float) -> str:
+    return f"{100 * v:.0f} %"
+
+
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    # No date or software stamp: the same curve gives the same bytes.
+    fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+#: The report's figure of the time-step curve (the site stores it under figures/).
+DT_CURVE_PNG = "bayesmap_dt_curve.png"
+
+
+def bayesmap_figures(result: dict) -> dict[str, bytes]:
+    """PNG figures the fragment shows, by file name."""
+    dt = result["bm_prox"]["dt"]
+    return {DT_CURVE_PNG: mi_curve_png(dt["curve"], dt["chosen_dt_s"])}
+
+
+def mi_curve_png(curve: Sequence[dict], chosen_dt: float) -> bytes:
+    """I(L_t+dt; A | L_t) against dt, bias-corrected and plug-in, the chosen dt and the two
+    published values (100 ms in the text, 900 ms in a figure caption)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dt = [r["dt_s"] for r in curve]
+    fig, ax = plt.subplots(figsize=(5.5, 3.0))
+    ax.plot(dt, [r["cmi_bits"] for r in curve], "o-", label="Miller–Madow corrected")
+    ax.plot(dt, [r["cmi_plugin_bits"] for r in curve], ".--", lw=0.8, label="plug-in")
+    ax.axvline(chosen_dt, color="k", lw=1.0, label=f"chosen dt = {chosen_dt:g} s")
+    for x, name in ((0.1, "paper text"), (0.9, "paper caption")):
+        ax.axvline(x, color="grey", ls=":", lw=1.0)
+        ax.text(x, 0.02, name, rotation=90, fontsize=7, color="grey", va="bottom")
+    ax.set_xlabel("dt (s)")
+    ax.set_ylabel("I(L_t+dt; A | L_t) (bits)")
+    ax.grid(lw=0.3, alpha=0.6)
+    ax.legend(fontsize=7)
+    return _png(fig)
+
+
+def _bm_prox_html(bm: dict) -> tuple[str, dict]:
+    sm, dt, pred, chk = bm["sensor_model"], bm["dt"], bm["prediction"], bm["pgmpy_check"]
+    metrics = {"bm_prox.localisation.prox_accuracy": sm["prox_accuracy"],
+               "bm_prox.localisation.dir_accuracy_prox_1_2": sm["dir_accuracy_prox_1_2"],
+               "bm_prox.dt_s": dt["chosen_dt_s"],
+               "bm_prox.pgmpy_max_abs_diff": max(chk["max_abs_diff_perception"],
+                                                 chk["max_abs_diff_known_location"])}
+    rows = []
+    for name, b in bm["behaviours"].items():
+        metrics[f"bm_prox.{name}.success_rate"] = b["success_rate"]
+        metrics[f"bm_prox.{name}.fraction_mean"] = b["fraction_mean"]
+        acquired = "–"
+        if "acquired_wall" in b:
+            acquired = (f"{b['acquired_wall']}/{b['n_runs']}, then "
+                        f"{_pct(b['fraction_mean_once_acquired'])}")
+        rows.append((name, MEASURES.get(name, ""), f"{b['successes']}/{b['n_runs']}",
+                     _pct(b["fraction_mean"]), acquired, b["runs_with_contact"]))
+    parts = [
+        "<h3>BM_prox: the proximity map</h3>",
+        "<p>Location (Dir, Prox) of the nearest obstacle, 12 × 3 values; action Rot ∈"
+        f" {{−1, 0, +1}}. Sensor model: one Gaussian per sensor per location from"
+        f" {sm['n_train']} readings at known placements; on {sm['n_test']} fresh placements"
+        f" Prox is right {_pct(sm['prox_accuracy'])}"
+        f" of the time and Dir {_pct(sm['dir_accuracy_prox_1_2'])} at Prox 1–2 (at Prox 0, 44 cm,"
+        f" nothing is in the sensors' range, so Dir cannot be told: overall"
+        f" {_pct(sm['accuracy'])}).</p>",
+        f"<p><b>Time step.</b> dt = {dt['chosen_dt_s']:g} s, the maximum of the conditional"
+        f" mutual information I(L_t+dt; A | L_t) over the random-behaviour log (rule:"
+        f" {html.escape(dt['rule'])}). The paper's text gives 100 ms and a figure caption 900 ms;"
+        f" at 100 ms the robot hardly moves between steps, so the prediction is nearly a Dirac"
+        f" and the map's questions barely depend on the action.</p>",
+        f'<figure><img src="figures/{DT_CURVE_PNG}" alt="I(L_t+dt; A | L_t) against dt">'
+        "<figcaption>the time step chosen by conditional mutual information</figcaption>"
+        "</figure>",
+        f"<p>Prediction term: {html.escape(pred['kind'])} per (location, action) from"
+        f" {pred['n_pairs']} transitions ({pred['cells_seen']}/{pred['cells']} (location,"
+        f" action) cases seen). Checks: the counted CPT equals pgmpy's learner to"
+        f" {pred['cpt_max_abs_diff_vs_pgmpy_learner']:.1e}; the behaviours' table answers equal"
+        f" pgmpy variable elimination on the same DiscreteBayesianNetwork to"
+        f" {metrics['bm_prox.pgmpy_max_abs_diff']:.1e} over {chk['n_queries']} queries"
+        f" (pgmpy {chk['pgmpy_query_ms']:.2f} ms a query, the table"
+        f" {chk['table_answer_us']:.0f} µs).</p>",
+        "<p>Behaviours by inversion, the action drawn from P(Rot | p, goal) and held for dt,"
+        " measured on the true poses. The paper reports these behaviours qualitatively (no rates"
+        " to compare).</p>",
+        _table(("behaviour", "measure", "successful runs", "mean fraction",
+                "wall reached, then", "runs touching"), rows),
+    ]
+    return "\n".join(parts), metrics
+
+
+EXPLAIN = {
+    "E": "E0–E2 put the lamp ahead, ahead-right and right: Lum peaks at 4, 3 and 2, one sector"
+         " apart, so wall-following wobble moves observations into the neighbour's peak (the"
+         " paper's 70 % has the same cause; our 16 sensors are symmetric, the Koala has only two"
+         " on its right).",
+    "EF": "F (the robot in the board's shadow) sees only noise and dim reflections: Lum is"
+          " nearly uniform, so F loses every observation that falls in another type's peak,"
+          " and the other types lose to F only the observations outside their own peaks. In the"
+          " paper E2 was confused with F (45 %), probably because its E2 lamp was dim on the"
+          " Koala's only two right-hand sensors; our robot sees E2's lamp on several.",
+    "H": "H0's low wall leaves the robot lit (Lum like E2); H1's tall wall puts it in full"
+         " shadow (Lum uniform): a uniform Lum falls in H0's peak about one observation in"
+         " eight, so single observations miss where the paper's did not (its shadow was not"
+         " pure noise); whole runs separate them.",
+    "I": "A spot lamp ahead-right aimed at the board (a point lamp seen directly always"
+         " outshines its own mirror image from between lamp and wall): the white board's image"
+         " is often the brightest source (Lum 5), carpet shows mostly the lamp itself (Lum 3),"
+         " and the blue boxes' weaker image gives Lum 3–5 in between, so I1's term rarely or"
+         " never wins an observation, as published — with the histogram too, since each of its"
+         " Lum values is more likely under I0 or I2. Runs differ by where they pass the beam,"
+         " which limits per-run recognition of I0 and I1.",
+}
+
+
+def _confusion_table(types: Sequence[str], m: Sequence[Sequence[int]]) -> str:
+    rows = []
+    for t, row in zip(types, m, strict=True):
+        total = max(sum(row), 1)
+        rows.append((t, *[f"{100 * v / total:.0f} %" for v in row]))
+    return _table(("truth \\ recognised", *types), rows)
+
+
+def _recognition_html(rec: dict) -> tuple[str, dict]:
+    metrics: dict[str, float] = {}
+    p = rec["params"]
+    parts = ["<h3>Environment recognition (BM_prox drives, BM_light observes)</h3>",
+             f"<p>BM_prox follows the board on its left (FWLeft) in each environment type;"
+             f" Lum is observed every {p['lum_every'] / 10:g} s ({p['observations_per_run']}"
+             f" observations a run, {p['train_runs']} training and {p['test_runs']} test runs"
+             " per type). Rates per observation: the type drawn from P(Env | Lum, FWLeft) (the"
+             " published rule), its argmax, and per run from all its observations.</p>"]
+    if "recording" in rec:
+        r = rec["recording"]
+        parts.append(f"<p>A rerun recording of one test run in {html.escape(r['environment'])}"
+                     f" (group {html.escape(r['group'])}): the robot, Dir, Prox, Lum, the"
+                     " recognised Env and its probability, the behaviour and the probability of"
+                     " each drawn action over time — artifact <code>bayes_recording</code>"
+                     " (reports/bayesmap/recognition_run.rrd).</p>")
+    for group, res in rec["groups"].items():
+        types = res["types"]
+        published = rec["published"].get(group, {})
+        rows = []
+        for i, t in enumerate(types):
+            g, h = res["gaussian"], res["histogram"]
+            rows.append((t, _pct(published[t]) if t in published else "–",
+                         _pct(g["drawn"]["rates"][i]), _pct(g["argmax"]["rates"][i]),
+                         _pct(h["argmax"]["rates"][i]), _pct(g["per_run"]["rates"][i])))
+            metrics[f"recognition.{group}.{t}.drawn"] = g["drawn"]["rates"][i]
+            metrics[f"recognition.{group}.{t}.argmax"] = g["argmax"]["rates"][i]
+        parts += [f"<h4>Group {html.escape(group)}: {', '.join(types)}</h4>",
+                  _table(("type", "published", "drawn (Gaussian)", "argmax (Gaussian)",
+                          "argmax (histogram)", "per run (Gaussian)"), rows),
+                  "<p>Confusion (Gaussian term, drawn):</p>",
+                  _confusion_table(types, res["gaussian"]["drawn"]["confusion"]),
+                  f"<p>{html.escape(EXPLAIN.get(group, ''))}</p>"]
+    return "\n".join(parts), metrics
+
+
+def _light_html(light: dict) -> tuple[str, dict]:
+    p, learn = light["params"], light["learning"]
+    ph, pp = light["behaviours"]["phototaxis"], light["behaviours"]["photophobia"]
+    metrics = {"bm_light.phototaxis.reached_rate": ph["reached"] / ph["n_runs"],
+               "bm_light.photophobia.light_behind_fraction": pp["light_behind_fraction_mean"]}
+    rows = [("phototaxis (goal Lum 4, light ahead)",
+             f"lamp within {p['reach_m']:g} m: {ph['reached']}/{ph['n_runs']}",
+             f"{ph['distance_gain_m_mean']:+.2f} m", _pct(ph["light_behind_fraction_mean"]),
+             ph["runs_with_contact"]),
+            ("photophobia (goal Lum 0, light behind)", "–",
+             f"{pp['distance_gain_m_mean']:+.2f} m", _pct(pp["light_behind_fraction_mean"]),
+             pp["runs_with_contact"])]
+    parts = ["<h3>BM_light: the light map</h3>",
+             f"<p>Lum = the sector (8 × 45°, 4 ahead, 0 behind) of the brightest of the 16 light"
+             f" sensors. Prediction term P(Lum_t+dt | Lum_t Rot), dt = {p['light_dt']:g} s, a"
+             f" Gaussian over the change of Lum, learned from {learn['samples']} transitions while"
+             " BM_prox's obstacle avoidance drove. The light behaviours answer only while"
+             " BM_prox sees nothing near (Prox 0); otherwise obstacle avoidance drives."
+             f" {p['runs']} runs of {p['steps'] / 10:g} s from random starts ≥ 1.5 m from the"
+             " lamp; the paper gives no rates for these behaviours.</p>",
+             _table(("behaviour", "reached", "mean change of distance to the lamp",
+                     "time with the light behind", "runs touching"), rows)]
+    return "\n".join(parts), metrics
+
+
+PUBLISHED_ARENA = {  # Diard et al. 2010, Tables 1-2 (dt = 900 ms): rows E0, E1, E2, J
+    "FWLeft": [[71, 2, 0, 7], [10, 309, 12, 5], [0, 21, 193, 4], [0, 4, 12, 149]],
+    "FWRight": [[93, 8, 0, 4], [0, 263, 5, 6], [0, 1, 196, 15], [12, 3, 10, 183]],
+}
+
+
+def _arena_html(arena: dict) -> tuple[str, dict]:
+    types, behs = arena["types"], arena["behaviours"]
+    counts = arena["transition_counts"]
+    g = arena["goal_reaching"]
+    metrics = {"bm_arena.goal_success_rate": g["success_rate"],
+               "bm_arena.switches_per_minute": g["switches_per_minute"]}
+    if g["median_time_s"] is not None:
+        metrics["bm_arena.goal_median_time_s"] = g["median_time_s"]
+    parts = ["<h3>BM_arena: the large-scale map</h3>",
+             f"<p>Env ∈ {{{', '.join(types)}}} recognised from Lum (forgetting posterior), Beh ∈"
+             f" {{FWLeft, FWRight}}, dt = {arena['params']['dt']:g} s. Under FWRight the view is"
+             " mirrored before recognition, so a type is the light's place relative to the wall"
+             " followed. Transition counts, ours beside the paper's (rows Env_t, columns"
+             " Env_t+dt):</p>"]
+    for b, beh in enumerate(behs):
+        rows = [(t, *[f"{counts[i][b][j]} | {PUBLISHED_ARENA[beh][i][j]}"
+                      for j in range(len(types))]) for i, t in enumerate(types)]
+        parts += [f"<p>{beh} (ours | published)</p>", _table(("Env_t", *types), rows)]
+    pol = arena["policy"]
+    rows = [(t, *[f"{pol[i][j][0]:.2f} / {pol[i][j][1]:.2f}" for j in range(len(types))])
+            for i, t in enumerate(types)]
+    parts += ["<p>Behaviour chosen, P(FWLeft) / P(FWRight | Env_t, Env_t+dt = goal) (rows"
+              " Env_t, columns goal):</p>", _table(("Env_t \\ goal", *types), rows),
+              f"<p>Goal reaching from {g['n_runs']} random starts near a wall (goal types in"
+              f" turn, the goal recognised {arena['params'].get('confirm', 3)} decisions in a"
+              f" row): {g['successes']}/{g['n_runs']} reached, median"
+              f" {_fmt(g['median_time_s']) if g['median_time_s'] is not None else '–'} s;"
+              f" {g['switches_per_minute']:.2f} behaviour switches a minute with hysteresis"
+              f" {arena['params']['hysteresis']:g}. In our arena both behaviours meet the types in"
+              " the same cyclic order (E0 → E1 → E2 → J), so the learned policy is close to"
+              " even and goals are reached by going round; the paper's types were tied to"
+              " absolute wall orientations, which made the two behaviours differ.</p>"]
+    return "\n".join(parts), metrics
+
+
+def bayesmap_fragment(result: dict, recognition: dict | None = None,
+                      light: dict | None = None, arena: dict | None = None
+                      ) -> tuple[str, dict[str, float]]:
+    """(HTML fragment, {metric name: value}) of the ``bayes_maps`` artifact and, when given,
+    the ``bayes_recognition``, ``bayes_light`` and ``bayes_arena`` ones."""
+    html_bm, metrics = _bm_prox_html(result["bm_prox"])
+    if light is not None:
+        html_light, light_metrics = _light_html(light)
+        html_bm += "\n" + html_light
+        metrics |= light_metrics
+    if recognition is not None:
+        html_rec, rec_metrics = _recognition_html(recognition)
+        html_bm += "\n" + html_rec
+        metrics |= rec_metrics
+    if arena is not None:
+        html_arena, arena_metrics = _arena_html(arena)
+        html_bm += "\n" + html_arena
+        metrics |= arena_metrics
+    return f'<section id="bayes-maps"><h2>Bayesian maps</h2>\n{html_bm}\n</section>', metrics
