@@ -86,7 +86,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from pipeline.params import read_toml
 
     known = gate.known_failures_from(read_toml(args.params))
-    rows = gate.compare(metrics, artifacts.read_json(args.baseline), known)
+    # The reduced closed loop is recomputed by `make test`, not by the pipeline run.
+    exclude = () if "closed_loop_ci" in metrics else gate.TEST_ONLY_GROUPS
+    rows = gate.compare(metrics, artifacts.read_json(args.baseline), known, exclude=exclude)
     # Known failures stay out of the default listing (the report lists them with reasons).
     shown = rows if args.all else [r for r in gate.changed(rows) if r.status != "known failure"]
     bad = gate.failures(rows)
@@ -114,14 +116,46 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
               f"{args.baseline} with the numbers in {args.metrics}")
         return EXIT_USAGE
     gate, metrics = _gate(args)
+    old = artifacts.read_json(args.baseline) if Path(args.baseline).exists() else {}
+    if args.skip_closed_loop:
+        metrics = {**metrics, "closed_loop_ci": _closed_loop_rows_of(old)}
+    else:
+        metrics = {**metrics, **_closed_loop_ci(args)}
     floor = args.tolerance
-    if floor is None and Path(args.baseline).exists():
-        floor = artifacts.read_json(args.baseline).get("tolerance_floor")
+    if floor is None:
+        floor = old.get("tolerance_floor")
     baseline = gate.make_baseline(metrics, gate.DEFAULT_FLOOR if floor is None else floor)
     artifacts.write_json(args.baseline, baseline)
     log.info("wrote baseline %s (%d rows, tolerance floor %.3f) from %s", args.baseline,
              len(baseline["rows"]), baseline["tolerance_floor"], args.metrics)
     return 0
+
+
+def _closed_loop_ci(args: argparse.Namespace) -> dict:
+    """The reduced closed loop `make test` gates, run on the models of the last `make all`."""
+    from pipeline.evaluation import regression_gate as gate
+    from stages import replay_closed_loop
+
+    graph = Graph(args.params)
+    inputs = {}
+    for name in ("bayesnet_models", "knn_models"):
+        if not graph.path(name).exists():
+            raise FileNotFoundError(f"{graph.path(name)}: no {name}; run `make all` first")
+        inputs[name] = artifacts.load(graph.path(name))
+    log.info("running the reduced closed loop the CI gate recomputes (about a minute)")
+    results = replay_closed_loop.gate_results(inputs, graph.params["replay_closed_loop"])
+    return gate.closed_loop_section(results)
+
+
+def _closed_loop_rows_of(baseline: dict) -> dict:
+    """The closed_loop_ci section back from a baseline's rows (to keep them unchanged)."""
+    section: dict = {}
+    for row in baseline.get("rows", []):
+        if row["group"].startswith("closed_loop_ci/"):
+            entry = {"value": row["value"], **{k: row[k] for k in ("n", "se") if k in row}}
+            section.setdefault(row["group"].split("/", 1)[1], {}).setdefault(
+                row["model"], {})[row["key"]] = entry
+    return section
 
 
 def _cmd_uci_coarse_code(args: argparse.Namespace) -> int:
@@ -206,6 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.choices["check"].add_argument("--json", action="store_true",
                                       help="machine-readable rows (old, new, delta, status)")
     sub.choices["baseline"].add_argument("--update", action="store_true")
+    sub.choices["baseline"].add_argument(
+        "--skip-closed-loop", action="store_true",
+        help="keep the baseline's reduced closed-loop rows instead of re-running it (~1 min)")
     sub.choices["baseline"].add_argument(
         "--tolerance", type=float, default=None,
         help="floor of every row's tolerance (default: keep the baseline's, else 0.005); the "

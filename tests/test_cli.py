@@ -142,7 +142,8 @@ def test_baseline_without_update_is_a_usage_error_and_writes_nothing(tmp_path):
 def test_baseline_with_update_writes_the_numbers(tmp_path):
     metrics = write_json(tmp_path / "metrics.json", metrics_doc(0.91234567))
     baseline = tmp_path / "baseline.json"
-    result = cli("baseline", "--update", "--metrics", metrics, "--baseline", baseline)
+    result = cli("baseline", "--update", "--skip-closed-loop", "--metrics", metrics,
+                 "--baseline", baseline)
     assert result.returncode == 0, result.stderr
     expected = baseline_doc(0.912346)
     assert json.loads(baseline.read_text()) == expected

@@ -28,6 +28,9 @@ from dataclasses import asdict, dataclass
 DEFAULT_FLOOR = 0.005  # half a percentage point
 #: Standard errors a row may move before it counts as changed.
 Z = 2.0
+#: Groups only ``make test`` recomputes (the reduced closed loop of
+#: ``stages.replay_closed_loop.gate_results``): ``check`` on metrics.json leaves them out.
+TEST_ONLY_GROUPS = ("closed_loop_ci/",)
 #: Statuses that fail the gate.
 FAILING = ("DROP", "ROSE", "MISSING", "ZERO", "new")
 STATUS_TEXT = {
@@ -142,13 +145,34 @@ def gated_numbers(metrics: Mapping) -> dict[tuple[str, str, str], Gated]:
         for model, entry in models.items():
             for key, gated in _classifier_rows(entry, "accuracy", "").items():
                 out[(f"danger/{variant}", model, key)] = gated
-    for scenario, controllers in metrics.get("closed_loop_gate", {}).items():
+    for scenario, controllers in metrics.get("closed_loop_ci", {}).items():
         for controller, entry in controllers.items():
             for key, value in entry.items():
                 if isinstance(value, Mapping):
-                    out[(f"closed_loop/{scenario}", controller, key)] = Gated(
+                    out[(f"closed_loop_ci/{scenario}", controller, key)] = Gated(
                         float(value["value"]), value.get("n"), value.get("se"))
     return out
+
+
+def closed_loop_section(results: Mapping) -> dict:
+    """The ``closed_loop_ci`` section from the reduced closed loop's results (controller ->
+    scenario -> {n_runs, success_rate, median_in_band, in_band_fractions}): the success rate
+    is a proportion of the runs; the median in-band fraction carries its own standard error
+    (1.2533 s / sqrt(n), the normal approximation for a median), since its spread is not a
+    binomial one."""
+    section: dict = {}
+    for controller, scenarios in results.items():
+        for scenario, entry in scenarios.items():
+            n = int(entry["n_runs"])
+            fractions = [float(f) for f in entry["in_band_fractions"]]
+            mean = sum(fractions) / n
+            sd = math.sqrt(sum((f - mean) ** 2 for f in fractions) / max(n - 1, 1))
+            section.setdefault(scenario, {})[controller] = {
+                "success_rate": {"value": float(entry["success_rate"]), "n": n},
+                "median_in_band": {"value": float(entry["median_in_band"]),
+                                   "se": 1.2533 * sd / math.sqrt(n)},
+            }
+    return {"closed_loop_ci": section}
 
 
 # --- baseline ------------------------------------------------------------------------------------
@@ -159,7 +183,7 @@ def make_baseline(metrics: Mapping, floor: float = DEFAULT_FLOOR) -> dict:
     numbers = gated_numbers(metrics)
     if not numbers:
         raise ValueError("no gated numbers found (expected 'uci', 'danger' or "
-                         "'closed_loop_gate' sections)")
+                         "'closed_loop_ci' sections)")
     rows = []
     for (group, model, key), g in sorted(numbers.items()):
         row = {"group": group, "model": model, "key": key, "value": round(g.value, 6)}
@@ -191,14 +215,19 @@ def _reason(name: str, known_failures: Mapping[str, str]) -> str:
 
 def compare(metrics: Mapping, baseline: Mapping,
             known_failures: Mapping[str, str] | None = None,
-            groups: Iterable[str] | None = None) -> list[GateRow]:
+            groups: Iterable[str] | None = None,
+            exclude: Iterable[str] = ()) -> list[GateRow]:
     """Every row of the baseline and of the metrics, compared; ``groups`` (prefixes such as
-    "danger/") limits both sides to the sections a caller recomputed."""
+    "danger/") limits both sides to the sections a caller recomputed, ``exclude`` drops
+    sections it did not."""
     current, base = gated_numbers(metrics), baseline_numbers(baseline)
     if groups is not None:
         prefixes = tuple(groups)
         current = {k: v for k, v in current.items() if k[0].startswith(prefixes)}
         base = {k: v for k, v in base.items() if k[0].startswith(prefixes)}
+    if exclude := tuple(exclude):
+        current = {k: v for k, v in current.items() if not k[0].startswith(exclude)}
+        base = {k: v for k, v in base.items() if not k[0].startswith(exclude)}
     floor = float(baseline.get("tolerance_floor", DEFAULT_FLOOR))
     known = dict(known_failures or {})
     rows = []

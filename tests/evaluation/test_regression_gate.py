@@ -101,14 +101,29 @@ def test_absent_classes_are_not_gated():
 
 
 def test_closed_loop_rows_carry_their_own_spread():
-    current = {"closed_loop_gate": {"uci_room": {"bn": {
+    current = {"closed_loop_ci": {"uci_room": {"bn": {
         "success_rate": {"value": 0.95, "n": 20},
         "median_in_band": {"value": 0.9, "se": 0.01}}}}}
     base = gate.make_baseline(current)
-    current["closed_loop_gate"]["uci_room"]["bn"]["median_in_band"]["value"] = 0.85
+    current["closed_loop_ci"]["uci_room"]["bn"]["median_in_band"]["value"] = 0.85
     got = statuses(current, base)
-    assert got["closed_loop/uci_room/bn/median_in_band"] == "DROP"  # 5 points > 2 SE of 1
-    assert got["closed_loop/uci_room/bn/success_rate"] == "ok"
+    assert got["closed_loop_ci/uci_room/bn/median_in_band"] == "DROP"  # 5 points > 2 SE of 1
+    assert got["closed_loop_ci/uci_room/bn/success_rate"] == "ok"
+
+
+def test_closed_loop_section_from_runs():
+    runs = {"bn": {"uci_room": {"n_runs": 4, "success_rate": 0.75, "median_in_band": 0.9,
+                                "in_band_fractions": [0.9, 0.9, 0.9, 0.9]},
+                   "held_out_rooms": {"n_runs": 4, "success_rate": 0.5, "median_in_band": 0.8,
+                                      "in_band_fractions": [0.6, 0.8, 0.8, 1.0]}}}
+    section = gate.closed_loop_section(runs)["closed_loop_ci"]
+    assert section["uci_room"]["bn"]["success_rate"] == {"value": 0.75, "n": 4}
+    assert section["uci_room"]["bn"]["median_in_band"]["se"] == 0.0  # the floor applies
+    spread = section["held_out_rooms"]["bn"]["median_in_band"]["se"]
+    assert spread == pytest.approx(1.2533 * 0.163299 / 2, rel=1e-4)
+    rows = gate.compare(gate.closed_loop_section(runs), gate.make_baseline(
+        gate.closed_loop_section(runs)), exclude=gate.TEST_ONLY_GROUPS)
+    assert rows == []  # check on metrics.json leaves the make-test-only rows out
 
 
 def test_old_baseline_format_is_refused_with_the_fix():
@@ -144,7 +159,7 @@ def check(files, *extra: str) -> int:
 def test_check_cli_both_ways(files, capsys):
     params, metrics_path, baseline_path = files
     assert cli.main(["--params", str(params), "baseline", "--metrics", str(metrics_path),
-                     "--baseline", str(baseline_path), "--update"]) == 0
+                     "--baseline", str(baseline_path), "--update", "--skip-closed-loop"]) == 0
     assert json.loads(baseline_path.read_text())["tolerance_floor"] == gate.DEFAULT_FLOOR
     capsys.readouterr()
     assert check(files) == 0
@@ -167,7 +182,7 @@ def test_check_cli_both_ways(files, capsys):
 def test_baseline_floor_is_kept_unless_given(files):
     params, metrics_path, baseline_path = files
     base = ["--params", str(params), "baseline", "--metrics", str(metrics_path),
-            "--baseline", str(baseline_path), "--update"]
+            "--baseline", str(baseline_path), "--update", "--skip-closed-loop"]
     assert cli.main([*base, "--tolerance", "0.02"]) == 0
     assert cli.main(base) == 0
     assert json.loads(baseline_path.read_text())["tolerance_floor"] == 0.02

@@ -4,11 +4,14 @@ held-out rooms, judged along the wall; a controller that stops following the wal
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from pipeline.io import artifacts
 from stages import discretise, fit_bayesnet, fit_knn, replay_closed_loop
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -22,9 +25,27 @@ def stored_models(repo_graph, uci_inputs, tmp_path_factory) -> dict:
     return {"bayesnet_models": networks, "knn_models": folder}
 
 
-def test_reduced_closed_loop_gate(repo_graph, stored_models):
+@pytest.fixture(scope="module")
+def gate_run(repo_graph, stored_models) -> dict:
+    return replay_closed_loop.gate_results(stored_models, repo_graph.params["replay_closed_loop"])
+
+
+def test_closed_loop_numbers_match_baseline(gate_run):
+    """The CI gate on the closed loop: success rates and median in-band fractions of every
+    controller in uci_room and the held-out rooms against reports/baseline.json, both ways."""
+    from pipeline.evaluation import regression_gate as gate
+
+    baseline = artifacts.read_json(ROOT / "reports" / "baseline.json")
+    rows = gate.compare(gate.closed_loop_section(gate_run), baseline,
+                        groups=("closed_loop_ci/",))
+    assert sum(r.current is not None for r in rows) >= 2 * 2 * 5  # 5 controllers, 2 numbers
+    bad = gate.failures(rows)
+    assert not bad, "closed-loop numbers changed:\n" + gate.format_rows(bad)
+
+
+def test_reduced_closed_loop_gate(repo_graph, gate_run):
     params = repo_graph.params["replay_closed_loop"]
-    got = replay_closed_loop.gate_results(stored_models, params)
+    got = gate_run
     assert set(got) == {k for k, v in params.controllers.items() if v["kind"] != "dagger"}
     for scenarios in got.values():
         for entry in scenarios.values():

@@ -34,7 +34,9 @@ def gate_changes(metrics: Mapping[str, Any], baseline: Mapping[str, Any],
                  known_failures: Mapping[str, str] | None = None) -> tuple[int, list[Change]]:
     """(rows compared, rows the gate calls changed: outside tolerance, missing, new, a present
     class never recalled, or a known failure), in the gate's own terms."""
-    rows = gate.compare(metrics, baseline, known_failures)
+    # The reduced closed loop is recomputed by `make test`, not by the run this report shows.
+    exclude = () if "closed_loop_ci" in metrics else gate.TEST_ONLY_GROUPS
+    rows = gate.compare(metrics, baseline, known_failures, exclude=exclude)
     return len(rows), [
         Change(group=r.group, model=r.model, key=r.key, baseline=r.baseline, current=r.current,
                delta=r.delta, n=r.n, tolerance=r.tolerance, status=r.status, reason=r.reason)
