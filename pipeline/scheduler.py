@@ -14,6 +14,7 @@ import contextlib
 import logging
 import multiprocessing
 import pickle
+import sys
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -46,7 +47,20 @@ def _run_in_worker(params_path: str, root: str, name: str) -> BaseException | No
         Graph(params_path, root=root).run_stage(name)
     except BaseException as err:  # reported to the parent, which raises it
         return _portable(err)
+    finally:
+        _stop_joblib_workers()
     return None
+
+
+def _stop_joblib_workers() -> None:
+    """Stop the worker processes a stage's joblib calls left waiting for more work.
+
+    A process-pool worker joins its children when it exits, and loky's idle workers never
+    exit on their own: left running, they would keep the pool from shutting down."""
+    reusable = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(reusable, "_executor", None) if reusable is not None else None
+    if executor is not None:
+        executor.shutdown(wait=True, kill_workers=True)
 
 
 def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:

@@ -280,3 +280,20 @@ def test_parallel_run_raises_the_stage_error_and_writes_nothing(project):
         project.graph().run(["discretise"], jobs=2)
     assert project.build_files() == {}
     assert project.leftovers() == []
+
+
+def test_parallel_run_of_joblib_stages_finishes(tmp_path):
+    """import_logs converts the logs with joblib (loky) workers: left idle inside a run's
+    worker process, they once kept the run from ever returning."""
+    text = PARAMS.read_text()
+    for old, new in (('"logs/', f'"{REPO.as_posix()}/logs/'),
+                     ('"build/', f'"{tmp_path.as_posix()}/build/'),
+                     ('"reports/', f'"{tmp_path.as_posix()}/reports/')):
+        text = text.replace(old, new)
+    params = tmp_path / "params.toml"
+    params.write_text(text)
+    result = subprocess.run(
+        [sys.executable, "-m", "pipeline", "--params", str(params), "run", "import_logs",
+         "coarse_code", "--jobs", "2"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "import_logs: done" in result.stderr and "coarse_code: done" in result.stderr
