@@ -48,5 +48,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 clean:
-	rm -rf build reports/index.html reports/pages reports/figures reports/metrics.json reports/bench.json
+	rm -rf build params.boolnet-full.toml
+	# Everything the pipeline wrote under reports/ (recordings included), not the committed files.
+	find reports -mindepth 1 -maxdepth 1 ! -name baseline.json ! -name targets.toml -exec rm -rf {} +
 	find . -name __pycache__ -not -path './$(VENV)/*' -prune -exec rm -rf {} +
