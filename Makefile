@@ -27,7 +27,7 @@ boolnet-full: $(STAMP)
 # The closed loop at full size (20 held-out rooms x 5 starts, 400 s; see params.toml
 # [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
 closed-loop-full: $(STAMP)
-	$(BIN)/python -m stages.replay_closed_loop
+	$(BIN)/python -m pipeline.closed_loop_full
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

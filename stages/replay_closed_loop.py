@@ -21,7 +21,6 @@ import functools
 import json
 import logging
 import tempfile
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -276,23 +275,6 @@ def dagger_history(inputs: dict) -> dict:
             "models": {name: m["history"] for name, m in meta["models"].items()}}
 
 
-def run_full(params_path: str = "params.toml", out: str = "build/closed_loop_full.json") -> None:
-    """The closed loop at the full sizes of ``[replay_closed_loop.full]`` (``make
-    closed-loop-full``), from the stored models of the last ``make all``; writes ``out``."""
-    from pipeline.graph import Graph
-    from pipeline.io import artifacts
-
-    graph = Graph(params_path)
-    params = graph.params[STAGE.name]
-    full = dataclasses.replace(params, **params.full)
-    inputs = {a: artifacts.load(graph.path(a)) for a in STAGE.inputs}
-    started = time.perf_counter()
-    outputs = run(inputs, full)
-    artifacts.write_json(out, outputs["closed_loop"])
-    log.info("replay_closed_loop (full size: %s) -> %s in %.0f s", params.full, out,
-             time.perf_counter() - started)
-
-
 STAGE = Stage(
     name="replay_closed_loop",
     run=run,
@@ -302,9 +284,3 @@ STAGE = Stage(
     description="trained controllers drive simulated robots (50 runs per scenario)",
 )
 
-
-if __name__ == "__main__":
-    import sys
-
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    run_full(*sys.argv[1:])
