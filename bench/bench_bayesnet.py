@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from sklearn.tree import DecisionTreeClassifier
 
+from bench.timing import best_of
 from pipeline.models.bayesnet import BayesNetClassifier
 
 DATA = Path(__file__).resolve().parents[1] / "logs" / "uci" / "sensor_readings_4.data"
@@ -34,15 +35,6 @@ def _discretise(values: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.column_stack(codes)
 
 
-def _best_time(fn, repeats: int) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
 def run() -> list[dict]:
     raw = pd.read_csv(DATA, header=None)
     y = np.asarray(raw[4].to_numpy(dtype=str))
@@ -56,7 +48,7 @@ def run() -> list[dict]:
     rel = clf.relevant_evidence_
     n_rows, n_unique = len(X_test), len(X_test[rel].drop_duplicates())
 
-    ours_s = _best_time(lambda: clf.predict(X_test), repeats=20)
+    ours_s = best_of(lambda: clf.predict(X_test), repeats=20)[0]
     # pgmpy_predict = DiscreteBayesianNetwork.predict on the R columns (all sensors are evidence,
     # so the class posterior factorises; see its docstring). One inference per unique row: once.
     start = time.perf_counter()

@@ -9,33 +9,11 @@ thread each. sysidentpy is a bench-only extra; without it the benchmark is skipp
 
 from __future__ import annotations
 
-import time
 import warnings
 
-import numpy as np
-
+from bench.timing import best_of
 from pipeline.models.narmax import NarmaxRegressor
-
-
-def _data(n: int = 5000, seed: int = 1):
-    rng = np.random.default_rng(seed)
-    X = rng.uniform(-1, 1, (n, 3))
-    e = rng.normal(0, 0.01, n)
-    y = np.zeros(n)
-    for t in range(2, n):
-        y[t] = (0.5 * y[t - 1] - 0.2 * y[t - 2] + 0.8 * X[t - 1, 0]
-                + 0.3 * X[t - 2, 1] * X[t - 1, 0] - 0.4 * X[t - 1, 2] ** 2
-                + 0.1 * y[t - 1] * X[t - 2, 2] + e[t])
-    return X, y
-
-
-def _best(fn, repeats: int) -> tuple[float, object]:
-    best, out = np.inf, None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, out
+from pipeline.models.narmax.examples import narx_example
 
 
 def _ref_terms(model) -> list[tuple]:
@@ -65,7 +43,7 @@ def run() -> list[dict]:
         return []
     from threadpoolctl import threadpool_limits
 
-    X, y = _data()
+    X, y = narx_example(n=5000)
     cases = [
         ("frols_fixed_15_terms", "15 terms fixed",
          {"order_selection": False, "n_terms": 15}, {"n_terms": 15}, 20, 10),
@@ -86,8 +64,8 @@ def run() -> list[dict]:
                 return NarmaxRegressor(degree=2, input_lags=(1, 2), output_lags=(1, 2),
                                        input_names=["x1", "x2", "x3"], **kw).fit(X, y)
 
-            t_ref, ref_model = _best(reference, ref_repeats)
-            t_ours, our_model = _best(ours, our_repeats)
+            t_ref, ref_model = best_of(reference, ref_repeats)
+            t_ours, our_model = best_of(ours, our_repeats)
             same = _ref_terms(ref_model) == _our_terms(our_model)
             entries.append({
                 "name": name,

@@ -10,19 +10,16 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from bench.timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _seconds(args: list[str], repeats: int = 3) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        subprocess.run(args, cwd=ROOT, check=True, capture_output=True)
-        best = min(best, time.perf_counter() - start)
-    return best
+    return best_of(lambda: subprocess.run(args, cwd=ROOT, check=True, capture_output=True),
+                   repeats)[0]
 
 
 def run() -> list[dict]:

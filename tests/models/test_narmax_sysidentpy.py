@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.models.narmax import NarmaxRegressor
+from pipeline.models.narmax.examples import narx_example
 from tests.models.narmax_systems import (
     COLOUR_NAMES,
     COLOUR_TURNING,
@@ -42,21 +43,9 @@ def _reference_terms(model, names: list[str], output: str) -> list[tuple]:
     return out
 
 
-def _narx_data(n: int = 1500, seed: int = 1):
-    rng = np.random.default_rng(seed)
-    X = rng.uniform(-1, 1, (n, 3))
-    e = rng.normal(0, 0.01, n)
-    y = np.zeros(n)
-    for t in range(2, n):
-        y[t] = (0.5 * y[t - 1] - 0.2 * y[t - 2] + 0.8 * X[t - 1, 0]
-                + 0.3 * X[t - 2, 1] * X[t - 1, 0] - 0.4 * X[t - 1, 2] ** 2
-                + 0.1 * y[t - 1] * X[t - 2, 2] + e[t])
-    return X, y
-
-
 @pytest.mark.parametrize("mode", ["fixed", "aic"])
 def test_same_terms_order_and_err_as_sysidentpy(mode):
-    X, y = _narx_data()
+    X, y = narx_example(n=1500)
     kw = ({"order_selection": False, "n_terms": 12} if mode == "fixed" else
           {"order_selection": True, "n_info_values": 20, "info_criteria": "aic"})
     ref = FROLS(ylag=2, xlag=[[1, 2]] * 3, basis_function=Polynomial(degree=2),
