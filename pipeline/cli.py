@@ -87,8 +87,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     known = gate.known_failures_from(read_toml(args.params))
     # The reduced closed loop is recomputed by `make test`, not by the pipeline run.
-    exclude = () if "closed_loop_ci" in metrics else gate.TEST_ONLY_GROUPS
-    rows = gate.compare(metrics, artifacts.read_json(args.baseline), known, exclude=exclude)
+    rows = gate.compare(metrics, artifacts.read_json(args.baseline), known,
+                        exclude=gate.not_measured_in(metrics))
     # Known failures stay out of the default listing (the report lists them with reasons).
     shown = rows if args.all else [r for r in gate.changed(rows) if r.status != "known failure"]
     bad = gate.failures(rows)

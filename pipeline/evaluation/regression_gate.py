@@ -31,6 +31,14 @@ Z = 2.0
 #: Groups only ``make test`` recomputes (the reduced closed loop of
 #: ``stages.replay_closed_loop.gate_results``): ``check`` on metrics.json leaves them out.
 TEST_ONLY_GROUPS = ("closed_loop_ci/",)
+
+
+def not_measured_in(metrics: Mapping) -> tuple[str, ...]:
+    """The test-only groups a metrics document does not carry (metrics.json of a pipeline
+    run has no reduced closed loop): pass as ``compare(..., exclude=...)``."""
+    return () if "closed_loop_ci" in metrics else TEST_ONLY_GROUPS
+
+
 #: Statuses that fail the gate.
 FAILING = ("DROP", "ROSE", "MISSING", "ZERO", "new")
 STATUS_TEXT = {

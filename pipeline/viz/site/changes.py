@@ -35,8 +35,7 @@ def gate_changes(metrics: Mapping[str, Any], baseline: Mapping[str, Any],
     """(rows compared, rows the gate calls changed: outside tolerance, missing, new, a present
     class never recalled, or a known failure), in the gate's own terms."""
     # The reduced closed loop is recomputed by `make test`, not by the run this report shows.
-    exclude = () if "closed_loop_ci" in metrics else gate.TEST_ONLY_GROUPS
-    rows = gate.compare(metrics, baseline, known_failures, exclude=exclude)
+    rows = gate.compare(metrics, baseline, known_failures, exclude=gate.not_measured_in(metrics))
     return len(rows), [
         Change(group=r.group, model=r.model, key=r.key, baseline=r.baseline, current=r.current,
                delta=r.delta, n=r.n, tolerance=r.tolerance, status=r.status, reason=r.reason)
