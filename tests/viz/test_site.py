@@ -62,7 +62,7 @@ def test_committed_targets_cover_every_registered_family_in_one_screen():
     for family in FAMILIES:
         assert targets[family.name].rows, family.name
     assert {"narmax", "bayesmap", "boolnet", "wayfinding"} <= set(targets)
-    assert sum(len(t.rows) for t in targets.values()) <= 40
+    assert sum(r.summary for t in targets.values() for r in t.rows) <= 40
 
 
 def test_a_family_added_by_registration_gets_its_page_row_and_nav(tmp_path):
@@ -92,6 +92,23 @@ def test_a_family_added_by_registration_gets_its_page_row_and_nav(tmp_path):
         assert "pages/narmax.html" in [link.removeprefix("../") for link in parsed.links]
     text = (tmp_path / "pages" / "narmax.html").read_text()
     assert text.index("ERR table") < text.index("<details><summary>Terms")
+
+
+def test_a_row_kept_off_the_summary_is_still_on_its_family_page(tmp_path):
+    family = Family("narmax", "NARMAX", (), lambda inputs: FamilyPage(
+        headline="<p>h</p>", metrics={"e1/a": 0.5, "e1/b": 0.25}))
+    targets = {"narmax": FamilyTargets("NARMAX", (
+        Target("e1/a", "A", "p", goal=0.4),
+        Target("e1/b", "B", "p", goal=0.4, summary=False)))}
+    site = build_site("T", [(family, family.build({}))], targets, 0, [], [], PROVENANCE)
+    (tmp_path / "pages").mkdir()
+    (tmp_path / "index.html").write_text(site.index)
+    (tmp_path / "pages" / "narmax.html").write_bytes(site.pages["narmax.html"])
+    index = html_check.parse(tmp_path / "index.html")
+    page = html_check.parse(tmp_path / "pages" / "narmax.html")
+    assert "narmax/e1/a" in index.values and "narmax/e1/b" not in index.values
+    assert "1 of 1" in site.index
+    assert page.cell_text["narmax/e1/b"] == "25.0 %"
 
 
 def test_two_families_cannot_write_the_same_figure():

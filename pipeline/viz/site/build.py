@@ -119,6 +119,7 @@ def build_site(title: str, families: Sequence[tuple[Family, FamilyPage]],
     numbers = {f.name: dict(p.metrics) for f, p in families}
     titles = {f.name: f.title for f, _ in families}
     rows = summary_rows(targets, numbers, titles)
+    headline = [r for r in rows if r.target.summary]
     nav_items = [("Summary", "index.html"),
                  *[(f.title.split(":")[0], page_path(f.name)) for f, _ in families],
                  ("What changed", "pages/changes.html"),
@@ -129,8 +130,8 @@ def build_site(title: str, families: Sequence[tuple[Family, FamilyPage]],
 
     index = render(
         SUMMARY_TITLE,
-        f'<p class="note">{_counts_line(rows)} {changes_summary(n_compared, changes)}</p>'
-        + rows_table(rows, with_family=True)
+        f'<p class="note">{_counts_line(headline)} {changes_summary(n_compared, changes)}</p>'
+        + rows_table(headline, with_family=True)
         + note(f"{escape(title)}. Values from <code>metrics.json</code> (<code>families</code>);"
                " goals and published figures from <code>reports/targets.toml</code>; † a note "
                "(hover, or on the family's page). Each family's page has the detail one click "

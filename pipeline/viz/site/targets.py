@@ -2,8 +2,10 @@
 
 The targets file holds one table per family: ``title`` and ``[[<family>.rows]]``, each row
 naming a headline number by its key under ``metrics.json`` ``families.<family>``. A value is
-looked up, never typed in; a key that is absent (a family not built yet, a number not measured)
-shows as "not yet measured", never as 0.
+looked up, never typed in. Every row is on its family's page; rows with ``summary = false`` are
+left off the summary, which stays one screen (about 40 rows) however many families there are.
+A key that is absent (a family not built yet, a number not measured) shows as "not yet
+measured", never as 0.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ class Target:
     published: float | None = None
     source: str = ""  # the study and its table or figure, for the published number
     note: str = ""
+    summary: bool = True  # false: on the family's page only, not on the one-screen summary
 
 
 @dataclass(frozen=True)
