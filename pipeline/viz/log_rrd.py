@@ -1,0 +1,315 @@
+"""The inspection recording of one log (a :class:`~pipeline.record.log.ScanLog`) as a rerun
+.rrd: map, robot, scans coloured by danger band, point of view, safety states, commands.
+
+Everything bulk goes through ``send_columns`` (one call per entity and column set); only static
+things (map, styling, notes) use ``log``. Entities (all optional but the ego scan):
+
+- ``world/map/walls``, ``world/map/obstacles`` (simulated), ``world/map/grid`` (occupancy image
+  placed by a transform: cell (i, j) at x0 + j*cell, y0 + i*cell), ``world/route``,
+  ``world/trajectory`` (the whole path, static), ``world/robot`` (footprint disc per scan),
+  ``world/heading``, ``world/scan`` (hits in the world frame), ``world/movers``;
+- ``ego/scan`` (hits in the robot frame), ``ego/invalid`` (REP 117 invalid readings, magenta,
+  on a 0.15 m circle round the scanner), ``ego/body``;
+- ``pov/image`` (rendered first person, or for real logs the scan strip over the same 54
+  degrees), with the per-column danger band in its bottom rows;
+- ``state/left``, ``state/right``, ``state/fused`` (StateChange at every change), ``events``
+  (text log: state changes with side and distance, actions, collisions);
+- ``commands/v``, ``commands/omega``, ``series/*`` (e.g. the network's belief per action).
+
+rerun is imported inside the functions: it is heavy and only needed when writing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.features.laser_sectors import wrap_angle
+from pipeline.features.occupancy import OccupancyGrid
+from pipeline.record.log import (
+    BAND_RGB,
+    BAND_TABLE,
+    INVALID_RGB,
+    STATE_LABELS,
+    ScanLog,
+    beam_bands,
+    invalid_readings,
+    state_changes,
+)
+from pipeline.sim.camera import PALETTE, ColumnCamera
+from pipeline.sim.geometry import NO_HIT
+
+APP = "robot-behaviour-pipeline"
+STRIP_ROWS = 6  # rows of the danger band under the point-of-view image
+
+
+@dataclass(frozen=True)
+class Detail:
+    """How much of a log goes into its recording: every ``scan_every``-th scan's points, the
+    point of view every ``pov_every``-th scan (``camera`` None: none)."""
+
+    scan_every: int = 1
+    pov_every: int = 1
+    camera: ColumnCamera | None = ColumnCamera()
+
+
+def _indexes(log: ScanLog, rows: np.ndarray) -> list:
+    import rerun as rr
+
+    if log.step is not None:
+        return [rr.TimeColumn("step", sequence=log.step[rows]),
+                rr.TimeColumn("sim_time", duration=log.t[rows])]
+    if log.log_time_ns is not None:
+        return [rr.TimeColumn("log_time", timestamp=log.log_time_ns[rows].astype("datetime64[ns]"))]
+    return [rr.TimeColumn("log_time_s", duration=log.t[rows])]
+
+
+def timeline_name(log: ScanLog) -> str:
+    return "step" if log.step is not None else "log_time" if log.log_time_ns is not None \
+        else "log_time_s"
+
+
+def _points_columns(rec, path: str, log: ScanLog, rows: np.ndarray, xy: np.ndarray,
+                    keep: np.ndarray, colours: np.ndarray) -> int:
+    """One Points2D row per scan in ``rows``: the kept readings of each (partitioned)."""
+    import rerun as rr
+
+    lengths = keep[rows].sum(axis=1)
+    pts = xy[rows][keep[rows]]
+    cols = colours[rows][keep[rows]]
+    rec.send_columns(path, indexes=_indexes(log, rows),
+                     columns=rr.Points2D.columns(positions=pts, colors=cols).partition(lengths))
+    return int(lengths.sum())
+
+
+def _scan_points(rec, log: ScanLog, rows: np.ndarray) -> dict[str, int]:
+    """Scan hits coloured by band, in the robot frame and (with poses) the world frame."""
+    bands = beam_bands(log)
+    colours = BAND_TABLE[bands]
+    r = log.ranges.astype(np.float64)
+    valid = np.isfinite(r) & ~invalid_readings(log)
+    r = np.where(valid, r, 0.0)
+    cos, sin = np.cos(log.angles), np.sin(log.angles)
+    ego = np.stack([log.laser_xy[0] + r * cos, log.laser_xy[1] + r * sin], axis=-1)
+    counts = {"ego/scan": _points_columns(rec, "ego/scan", log, rows, ego.astype(np.float32),
+                                          valid, colours)}
+    bad = invalid_readings(log)
+    if bad[rows].any():
+        ring = np.stack([log.laser_xy[0] + 0.15 * np.broadcast_to(cos, r.shape),
+                         log.laser_xy[1] + 0.15 * np.broadcast_to(sin, r.shape)], axis=-1)
+        magenta = np.broadcast_to(np.array(INVALID_RGB, np.uint8), r.shape + (3,))
+        with_bad = rows[bad[rows].any(axis=1)]
+        counts["ego/invalid"] = _points_columns(rec, "ego/invalid", log, with_bad,
+                                                ring.astype(np.float32), bad, magenta)
+    if log.has_poses:
+        p = log.poses
+        c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
+        world = np.stack([p[:, 0:1] + c * ego[..., 0] - s * ego[..., 1],
+                          p[:, 1:2] + s * ego[..., 0] + c * ego[..., 1]], axis=-1)
+        posed = rows[np.isfinite(p[rows]).all(axis=1)]
+        counts["world/scan"] = _points_columns(rec, "world/scan", log, posed,
+                                               world.astype(np.float32), valid, colours)
+    return counts
+
+
+def _map(rec, log: ScanLog, grid: OccupancyGrid | None) -> None:
+    import rerun as rr
+
+    if log.scene is not None:
+        walls = log.scene.segments.reshape(-1, 2, 2)
+        rec.log("world/map/walls", rr.LineStrips2D(
+            walls, colors=PALETTE[log.scene.segment_colours % len(PALETTE)], radii=0.02),
+            static=True)
+        if len(log.scene.circles):
+            rec.log("world/map/obstacles", rr.Points2D(
+                log.scene.circles[:, :2], radii=log.scene.circles[:, 2],
+                colors=PALETTE[log.scene.circle_colours % len(PALETTE)]), static=True)
+    if grid is not None:
+        p = grid.probability()
+        image = np.rint(255 * (1 - p)).astype(np.uint8)  # white free, black occupied
+        rec.log("world/map/grid", rr.Transform3D(
+            translation=[grid.origin[0], grid.origin[1], 0.0], scale=[grid.cell, grid.cell, 1]),
+            static=True)
+        rec.log("world/map/grid", rr.Image(image, color_model="L", draw_order=-10.0),
+                static=True)
+    if log.route is not None:
+        rec.log("world/route", rr.LineStrips2D([np.vstack([log.route, log.route[:1]])],
+                                               colors=(60, 110, 230), radii=0.03), static=True)
+
+
+def _robot(rec, log: ScanLog, every: int) -> dict[str, int]:
+    import rerun as rr
+
+    if not log.has_poses:
+        return {}
+    p = log.poses
+    rows = np.flatnonzero(np.isfinite(p).all(axis=1))
+    xy = p[rows, :2]
+    rec.log("world/trajectory", rr.LineStrips2D([xy[::max(1, every)]], colors=(30, 30, 160),
+                                                radii=0.01), static=True)
+    n = len(rows)
+    rec.send_columns("world/robot", indexes=_indexes(log, rows), columns=rr.Points2D.columns(
+        positions=xy, radii=np.full(n, log.robot_radius, np.float32),
+        colors=np.tile(np.array([[60, 140, 230, 120]], np.uint8), (n, 1))))
+    heading = np.column_stack([np.cos(p[rows, 2]), np.sin(p[rows, 2])]) * 2 * log.robot_radius
+    rec.send_columns("world/heading", indexes=_indexes(log, rows),
+                     columns=rr.Arrows2D.columns(origins=xy, vectors=heading))
+    counts = {"world/robot": n, "world/heading": n}
+    if log.movers is not None:
+        k = log.movers.shape[1]
+        rec.send_columns("world/movers", indexes=_indexes(log, np.arange(log.n)),
+                         columns=rr.Points2D.columns(
+                             positions=log.movers[..., :2].reshape(-1, 2),
+                             radii=log.movers[..., 2].reshape(-1),
+                             colors=np.tile(PALETTE[log.mover_colours % len(PALETTE)],
+                                            (log.n, 1))).partition(np.full(log.n, k)))
+        counts["world/movers"] = log.n
+    return counts
+
+
+def _column_beams(log: ScanLog, camera: ColumnCamera) -> np.ndarray:
+    """Per image column, the index of the beam nearest its bearing."""
+    diff = np.abs(wrap_angle(camera.column_angles()[:, None] - log.angles[None, :]))
+    return np.argmin(diff, axis=1)
+
+
+def _pov(rec, log: ScanLog, rows: np.ndarray, camera: ColumnCamera) -> int:
+    """First-person frames with the danger band of the nearest beam under each column."""
+    import rerun as rr
+    from rerun.encodings import ImageFormat
+
+    beams = _column_beams(log, camera)
+    bands = beam_bands(log)[:, beams]  # (N, W)
+    frames = np.empty((len(rows), camera.height + STRIP_ROWS, camera.width, 3), np.uint8)
+    for i, k in enumerate(rows):
+        if log.scene is not None and log.has_poses and np.isfinite(log.poses[k]).all():
+            scene = log.scene
+            if log.movers is not None:
+                scene = ColumnCamera.scene_with(scene, log.movers[k], log.mover_colours)
+            image, _, _ = camera.image(scene, log.poses[k])
+        else:  # real logs: the scan itself over the camera's field of view
+            d = log.ranges[k, beams].astype(np.float64)
+            d = np.where(np.isfinite(d) & (d > 0), d, np.inf)
+            image = camera.render(d, BAND_TABLE[bands[k]])
+        frames[i, :camera.height] = image
+        frames[i, camera.height:] = BAND_TABLE[bands[k]][None, :, :]
+    fmt = ImageFormat(width=camera.width, height=camera.height + STRIP_ROWS,
+                      color_model="RGB", channel_datatype="U8")
+    rec.log("pov/image", rr.Image.from_fields(format=fmt), static=True)
+    rec.send_columns("pov/image", indexes=_indexes(log, rows),
+                     columns=rr.Image.columns(buffer=frames.reshape(len(rows), -1)))
+    return len(rows)
+
+
+def side_distances(log: ScanLog) -> dict[str, np.ndarray]:
+    """Nearest valid reading (m) on each side of the front half, per scan (inf if none)."""
+    a = wrap_angle(log.angles)
+    r = np.where(np.isfinite(log.ranges) & ~invalid_readings(log), log.ranges, np.inf)
+    r = np.where(np.isneginf(log.ranges), 0.0, r)
+    out = {}
+    for side, member in (("left", (a >= 0) & (a <= np.pi / 2 + 1e-6)),
+                         ("right", (a <= 0) & (a >= -np.pi / 2 - 1e-6))):
+        out[side] = r[:, member].min(axis=1) if member.any() else np.full(log.n, np.inf)
+    out["fused"] = np.minimum(out["left"], out["right"])
+    return out
+
+
+def _states(rec, log: ScanLog) -> tuple[dict[str, int], list[tuple[int, str]]]:
+    import rerun as rr
+
+    counts, events = {}, []
+    nearest = side_distances(log)
+    config = rr.StateConfiguration(values=[STATE_LABELS[k] for k in sorted(STATE_LABELS)],
+                                   labels=[STATE_LABELS[k] for k in sorted(STATE_LABELS)],
+                                   colors=[BAND_RGB[k] for k in sorted(STATE_LABELS)])
+    for side, states in log.states.items():
+        change = state_changes(states)
+        rec.log(f"state/{side}", config, static=True)
+        rec.send_columns(f"state/{side}", indexes=_indexes(log, change),
+                         columns=rr.StateChange.columns(
+                             state=[STATE_LABELS[int(s)] for s in states[change]]))
+        counts[f"state/{side}"] = len(change)
+        if side == "fused":
+            continue
+        for k in change[1:]:
+            d = nearest[side][k]
+            where = f"{d:.2f} m" if np.isfinite(d) else "nothing in view"
+            events.append((int(k), f"{STATE_LABELS[int(states[k - 1])]} → "
+                                   f"{STATE_LABELS[int(states[k])]}, {side}, {where}"))
+    return counts, events
+
+
+def _series(rec, log: ScanLog) -> dict[str, int]:
+    import rerun as rr
+
+    counts = {}
+    named = {"commands/v": log.v, "commands/omega": log.omega,
+             **{f"series/{k}": v for k, v in log.series.items()}}
+    for path, values in named.items():
+        if values is None:
+            continue
+        rows = np.flatnonzero(np.isfinite(values))
+        rec.send_columns(path, indexes=_indexes(log, rows),
+                         columns=rr.Scalars.columns(scalars=np.asarray(values)[rows]))
+        counts[path] = len(rows)
+    return counts
+
+
+def _events(rec, log: ScanLog, events: Sequence[tuple[int, str]]) -> int:
+    import rerun as rr
+
+    lines = list(events) + list(log.events)
+    for key, texts in log.labels.items():
+        values = np.asarray(texts)
+        for k in state_changes(values):
+            lines.append((int(k), f"{key}: {values[k]}"))
+    if not lines:
+        return 0
+    lines.sort(key=lambda e: e[0])
+    rows = np.array([k for k, _ in lines], dtype=np.int64)
+    rec.send_columns("events", indexes=_indexes(log, rows),
+                     columns=rr.TextLog.columns(text=[text for _, text in lines],
+                                                level=["INFO"] * len(lines)))
+    return len(lines)
+
+
+def write_log_rrd(path: str | Path, log: ScanLog, grid: OccupancyGrid | None = None,
+                  detail: Detail = Detail()) -> dict[str, int]:
+    """Write the recording to ``path`` (the caller makes it atomic); returns the rows per
+    entity (scan entities: points)."""
+    import rerun as rr
+
+    from pipeline.viz.blueprints import log_blueprint
+
+    rec = rr.RecordingStream(APP, recording_id=log.name)
+    notes = list(log.notes)
+    if detail.scan_every > 1:
+        notes.append(f"decimated: scan points of every {detail.scan_every}th scan (states, "
+                     "poses and commands of every scan)")
+    if detail.camera is not None and detail.pov_every > 1:
+        notes.append(f"decimated: the point of view every {detail.pov_every}th scan")
+    rec.save(str(path), default_blueprint=log_blueprint(log, grid is not None,
+                                                        detail.camera is not None))
+    rec.log("notes", rr.TextDocument("\n".join(f"- {n}" for n in notes) or "- complete",
+                                     media_type="text/markdown"), static=True)
+    rec.log("ego/body", rr.Points2D([[0.0, 0.0]], radii=log.robot_radius,
+                                    colors=(60, 140, 230, 80)), static=True)
+    _map(rec, log, grid)
+    counts = _robot(rec, log, detail.scan_every)
+    counts.update(_scan_points(rec, log, np.arange(0, log.n, max(1, detail.scan_every))))
+    if detail.camera is not None:
+        counts["pov/image"] = _pov(rec, log, np.arange(0, log.n, max(1, detail.pov_every)),
+                                   detail.camera)
+    state_counts, events = _states(rec, log)
+    counts.update(state_counts)
+    counts.update(_series(rec, log))
+    counts["events"] = _events(rec, log, events)
+    rec.flush()
+    rec.disconnect()
+    return counts
+
+
+__all__ = ["Detail", "NO_HIT", "write_log_rrd", "timeline_name", "side_distances"]
