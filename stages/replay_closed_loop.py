@@ -9,9 +9,9 @@ when ``scheduler`` (or the environment variable PIPELINE_DASK_SCHEDULER) names o
 Verdicts come from :mod:`pipeline.evaluation.closed_loop` (laps along the followed wall, time in
 band from the geometry, stuck detection). Outputs: ``closed_loop`` (JSON: per controller and
 scenario the summary, every run's metrics, and the gated keys of :func:`gate_entry`),
-figures, ``closed_loop_runs`` (MCAP logs of recorded runs: an input of replay_open_loop) and
-``closed_loop_recordings`` (rerun .rrd overviews: terminal, no stage reads them, since their
-bytes differ on every write).
+figures and ``closed_loop_runs``: MCAP logs of recorded runs (an input of replay_open_loop)
+and every run's path per controller and scenario (``*_paths.npz``), from which the ``record``
+stage draws the rerun recordings.
 """
 
 from __future__ import annotations
@@ -210,14 +210,12 @@ def gate_results(inputs: dict, params: Params, n_runs: int = 20, n_steps: int = 
 
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.viz import figures
-    from pipeline.viz import rrd as rrd_files
 
     jobs = make_jobs(inputs, params)
     results = run_jobs(jobs + held_out_jobs(inputs, params), params)
     summary: dict = {}
     figure_files: dict = {}
     scratch = Path(tempfile.mkdtemp(prefix="replay."))
-    recordings: dict = {}
     run_logs: dict = {}
     for result in results[len(jobs):]:
         s = result["summary"]
@@ -239,11 +237,9 @@ def run(inputs: dict, params: Params) -> dict:
         figure_files[f"{name}_{scenario}.png"] = figures.trajectories(
             world.segments, world.circles, result["paths"], [r["success"] for r in result["runs"]],
             f"{name} in {scenario}: {s['n_success']}/{s['n_runs']} successful")
-        rrd = scratch / f"{name}_{scenario}.rrd"
-        rrd_files.write_runs_rrd(rrd, f"{name}_{scenario}", world.segments, result["t"],
-                                 result["paths"], [r["success"] for r in result["runs"]],
-                                 radius=0.29)
-        recordings[rrd.name] = rrd
+        paths = scratch / f"{name}_{scenario}_paths.npz"
+        np.savez_compressed(paths, t=result["t"], paths=np.stack(result["paths"], axis=1))
+        run_logs[paths.name] = paths
         for i, run_log in enumerate(result["recorded"]):
             path = scratch / f"{name}_{scenario}_run{i}.mcap"
             write_run_mcap(path, run_log["t"], run_log["poses"], run_log["commands"],
@@ -261,8 +257,7 @@ def run(inputs: dict, params: Params) -> dict:
                 "min_in_band": params.min_in_band,
                 "actions": {a: list(c) for a, c in params.actions.items()}},
             "closed_loop_figures": figure_files,
-            "closed_loop_runs": run_logs,
-            "closed_loop_recordings": recordings}
+            "closed_loop_runs": run_logs}
 
 
 def dagger_history(inputs: dict) -> dict:
@@ -279,7 +274,7 @@ STAGE = Stage(
     name="replay_closed_loop",
     run=run,
     inputs=("bayesnet_models", "knn_models", "dagger_models"),
-    outputs=("closed_loop", "closed_loop_figures", "closed_loop_runs", "closed_loop_recordings"),
+    outputs=("closed_loop", "closed_loop_figures", "closed_loop_runs"),
     params_type=Params,
     description="trained controllers drive simulated robots (50 runs per scenario)",
 )

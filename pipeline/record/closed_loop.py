@@ -1,0 +1,77 @@
+"""Closed-loop runs to record in full detail: the first, the best and the worst per controller
+and scenario, and the logs of the ones that were not written as MCAP.
+
+Ranking: by the closed-loop verdict (success first), then the in-band fraction; ties go to the
+lower run index, so the choice is deterministic.
+
+The sweep writes the MCAP log of its first run only, and every run's path (x, y per step). A
+best or worst run other than the first is re-sensed along its path: the heading is the direction
+of motion (kept while the robot stands still), the sonar readings are cast noise-free from the
+scenario at those poses, and v, ω come from consecutive poses. The recording says so.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from pipeline.record.log import ScanLog, label_states
+from pipeline.sim import SonarRing
+from pipeline.sim.batch_numpy import sense
+from pipeline.sim.recording import body_velocities
+from pipeline.sim.scenario import Scenario
+
+CHOICES = ("first", "best", "worst")
+
+
+def rank_runs(runs: Sequence[Mapping]) -> dict[str, int]:
+    """{"first", "best", "worst"} -> run index."""
+    key = [(bool(r["success"]), float(r.get("in_band_fraction") or 0.0)) for r in runs]
+    order = sorted(range(len(runs)), key=lambda i: (key[i][0], key[i][1], -i))
+    return {"first": 0, "best": order[-1], "worst": min(
+        range(len(runs)), key=lambda i: (key[i][0], key[i][1], i))}
+
+
+def headings(xy: np.ndarray, start: float = 0.0, min_step: float = 1e-4) -> np.ndarray:
+    """(T,) direction of motion from each position to the next, the last repeated; steps
+    shorter than ``min_step`` keep the heading before (``start`` at the beginning)."""
+    d = np.diff(xy, axis=0)
+    moving = np.hypot(d[:, 0], d[:, 1]) >= min_step
+    raw = np.arctan2(d[:, 1], d[:, 0])
+    out = np.empty(len(xy))
+    last = start
+    for k in range(len(d)):  # short loop (T steps), carries the last heading
+        last = raw[k] if moving[k] else last
+        out[k] = last
+    out[-1] = out[-2] if len(xy) > 1 else start
+    return out
+
+
+def resensed_run(name: str, scenario: Scenario, t: np.ndarray, xy: np.ndarray,
+                 robot_radius: float = 0.29, sensor: SonarRing | None = None,
+                 start_heading: float = 0.0, chunk: int = 512) -> ScanLog:
+    """A ScanLog of one run re-sensed along its path (see the module docstring)."""
+    sensor = sensor or SonarRing()
+    poses = np.column_stack([xy, headings(xy, start_heading)])
+    origins, directions = sensor.rays()
+    ranges = np.empty((len(poses), sensor.n_beams))
+    empty = np.zeros((1, 0, 2))
+    for lo in range(0, len(poses), chunk):
+        p = poses[lo:lo + chunk]
+        beam, _ = sense(p, np.zeros(len(p), np.int64), origins, directions,
+                        sensor.rays_per_beam, sensor.max_range, scenario.scene, empty,
+                        np.zeros(0), np.zeros(0, np.int64), False, robot_radius, 0)
+        ranges[lo:lo + chunk] = sensor.readings(beam)
+    vel = body_velocities(t, poses)
+    scan = sensor.scan
+    log = ScanLog(name=name, kind="sim", t=t, ranges=ranges.astype(np.float32),
+                  angles=scan.angle_min + scan.angle_increment * np.arange(scan.n_beams),
+                  range_min=scan.range_min, range_max=scan.range_max, step=np.arange(len(t)),
+                  poses=poses, v=vel[:, 0], omega=vel[:, 1], scene=scenario.scene,
+                  route=scenario.route, robot_radius=robot_radius,
+                  notes=["re-sensed from the run's path: heading = direction of motion, sonar "
+                         "readings cast noise-free from the scenario, v and ω from consecutive "
+                         "poses (the sweep logs the first run only)"])
+    log.states = label_states(log)
+    return log

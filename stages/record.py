@@ -1,0 +1,260 @@
+"""Stage record: a rerun recording (reports/recordings/NAME.rrd) of every log and run.
+
+Real logs (scan tables and their danger states, occupancy grid from the logged poses), the UCI
+sonar log (ring, action, the Bayesian network's belief), the simulated demonstrations (scenario,
+movers, first-person camera), and per controller and scenario of the closed-loop sweep the
+first, best and worst run in full detail beside the all-runs overview. The stage owns every
+closed-loop .rrd; nothing reads them (their bytes differ on every write), so the index
+(``recording_index``: what each shows, rows per entity, notes) is what the report reads.
+
+Sizes: scan points are decimated evenly to at most ``max_scan_points`` per frame (world, robot)
+and recording, the point of view is one frame per ``pov_every_s``; both are said in the
+recording's notes.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.features.danger import DangerParams
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+
+
+@dataclass(frozen=True)
+class Params:
+    # the label_danger stage's thresholds (its defaults are params.toml's [label_danger.danger])
+    danger: DangerParams = field(default_factory=DangerParams)
+    max_scan_points: int = 1_000_000  # per frame and recording; more: every k-th scan
+    pov_every_s: float = 1.0           # one point-of-view frame per this many seconds
+    camera_width: int = 96
+    camera_height: int = 64
+    camera_fov_deg: float = 54.0       # the monitoring study's camera
+    grid_cell: float = 0.05            # m
+    grid_step: float = 0.1             # m between free-space samples along a beam
+    grid_beam_every: int = 2           # beams used for free space (hits use every beam)
+    grid_max_range: float = 10.0       # m; farther readings are left out of the grid
+    closed_loop_runs: list[str] = field(default_factory=lambda: ["first", "best", "worst"])
+    overview_every: int = 9            # steps between robot positions in the overviews
+    uci_model: list[str] = field(default_factory=lambda: ["4", "hill_climb"])  # config, variant
+
+    def __post_init__(self) -> None:
+        from pipeline.params import ParamsError
+        from pipeline.record.closed_loop import CHOICES
+
+        unknown = set(self.closed_loop_runs) - set(CHOICES)
+        if unknown:
+            raise ParamsError(f"closed_loop_runs: {sorted(unknown)} not among {CHOICES}")
+        if self.max_scan_points < 1 or self.pov_every_s <= 0 or self.overview_every < 1:
+            raise ParamsError("need max_scan_points >= 1, pov_every_s > 0, overview_every >= 1")
+
+
+def detail_for(scan_log: Any, params: Params) -> Any:
+    """How much of ``scan_log`` to record under the size limits."""
+    from pipeline.sim.camera import ColumnCamera
+    from pipeline.viz.log_rrd import Detail
+
+    points = int(np.isfinite(scan_log.ranges).sum())
+    dt = float(np.median(np.diff(scan_log.t))) if scan_log.n > 1 else 1.0
+    camera = ColumnCamera(width=params.camera_width, height=params.camera_height,
+                          fov_deg=params.camera_fov_deg)
+    return Detail(scan_every=max(1, math.ceil(points / params.max_scan_points)),
+                  pov_every=max(1, round(params.pov_every_s / dt)) if dt > 0 else 1,
+                  camera=camera)
+
+
+def grid_for(scan_log: Any, params: Params) -> Any:
+    from pipeline.features.occupancy import occupancy_grid
+
+    if not scan_log.has_poses or scan_log.kind != "real":
+        return None
+    return occupancy_grid(scan_log.ranges, scan_log.angles, scan_log.poses,
+                          laser_xy=scan_log.laser_xy, range_min=scan_log.range_min,
+                          range_max=scan_log.range_max, cell=params.grid_cell,
+                          step=params.grid_step, beam_every=params.grid_beam_every,
+                          max_range=params.grid_max_range)
+
+
+class _Writer:
+    """Writes recordings into a scratch folder and keeps the index."""
+
+    def __init__(self, params: Params):
+        self.params = params
+        self.scratch = Path(tempfile.mkdtemp(prefix="record."))
+        self.files: dict[str, Path] = {}
+        self.index: dict[str, dict] = {}
+
+    def log(self, scan_log: Any, what: str, source: str) -> None:
+        from pipeline.viz.log_rrd import timeline_name, write_log_rrd
+
+        started = time.perf_counter()
+        grid = grid_for(scan_log, self.params)
+        detail = detail_for(scan_log, self.params)
+        path = self.scratch / f"{scan_log.name}.rrd"
+        rows = write_log_rrd(path, scan_log, grid, detail)
+        notes = list(scan_log.notes)
+        if grid is not None:
+            notes.append(f"map: occupancy grid ({self.params.grid_cell:g} m cells) from the "
+                         "logged poses: odometry drift shows as smeared or doubled walls")
+        if detail.scan_every > 1:
+            notes.append(f"scan points of every {detail.scan_every}th scan")
+        self._add(path, {"what": what, "kind": scan_log.kind, "source": source, "rows": rows,
+                         "timeline": timeline_name(scan_log), "n_scans": scan_log.n,
+                         "notes": notes}, started)
+
+    def _add(self, path: Path, entry: dict, started: float) -> None:
+        self.files[path.name] = path
+        self.index[path.stem] = entry
+        log.info("record: %s (%.1f s, %.1f MB)", path.name, time.perf_counter() - started,
+                 path.stat().st_size / 1e6)
+
+
+def _real_logs(writer: _Writer, inputs: dict, params: Params) -> None:
+    from pipeline.io.artifacts import read_json, read_parquet
+    from pipeline.io.mcap_reader import read_scan_table
+    from pipeline.record.sources import from_scan_table
+
+    tables = Path(inputs["scan_tables"])
+    report_file = tables / "ingest_report.json"
+    reports = read_json(report_file) if report_file.exists() else {}
+    for path in sorted(tables.glob("*.parquet")):
+        danger_file = Path(inputs["danger_tables"]) / path.name
+        scalars, ranges = read_scan_table(path)
+        if len(scalars) == 0:
+            log.warning("record: %s has no scans; no recording", path.stem)
+            continue
+        danger = read_parquet(danger_file) if danger_file.exists() else None
+        scan_log = from_scan_table(path.stem, scalars, ranges, danger, reports.get(path.stem),
+                                   params.danger)
+        writer.log(scan_log, f"real log {path.stem}: scans by danger band, safety states, "
+                   + ("occupancy grid and trajectory from the logged poses" if scan_log.has_poses
+                      else "no poses (ego views only)"), f"scan table {path.name}")
+
+
+def _uci(writer: _Writer, inputs: dict, params: Params) -> None:
+    from pipeline.models.stored import StoredBayesNet
+    from pipeline.record.sources import uci_log
+
+    config, variant = params.uci_model
+    model = StoredBayesNet(inputs["bayesnet_models"][config][variant])
+    arcs = inputs["uci_readings_4"]
+    belief = model.predict_proba(arcs[model.feature_names])
+    scan_log = uci_log(inputs["uci_readings_24"], belief, list(model.network.classes_),
+                       params=params.danger)
+    writer.log(scan_log, f"UCI sonar log: 24 sonars as a ring, the action taken, the Bayesian "
+               f"network's belief per action ({config} sensors, {variant})",
+               "logs/uci/sensor_readings_24.data")
+
+
+def _demos(writer: _Writer, inputs: dict, params: Params) -> None:
+    from pipeline.io.artifacts import read_json
+    from pipeline.record.sources import read_sim_log
+    from pipeline.sim import load_scenario
+    from pipeline.sim.robot import FOOTBOT, SCITOS_G5
+
+    folder = Path(inputs["demo_logs"])
+    index = folder / "demos.json"
+    demos = read_json(index) if index.exists() else {}
+    radius = {"footbot": FOOTBOT.radius, "scitos_g5": SCITOS_G5.radius}
+    for name, demo in sorted(demos.items()):
+        scan_log = read_sim_log(folder / f"{name}.mcap", load_scenario(demo["scenario"]),
+                                radius[demo.get("robot", "scitos_g5")], params=params.danger)
+        scan_log.name = f"demo_{name}"
+        scan_log.events += [(int(k), "collision") for k in _contacts(scan_log)]
+        writer.log(scan_log, f"simulated demonstration: {demo['controller']} in "
+                   f"{demo['scenario']} ({demo['sensor']}), point of view rendered",
+                   f"{folder.name}/{name}.mcap")
+
+
+def _contacts(scan_log: Any) -> np.ndarray:
+    """Scans where the body touches something (its centre within its radius of a surface):
+    the start of each contact."""
+    from pipeline.sim.geometry import point_clearance_numpy
+
+    if scan_log.scene is None or not scan_log.has_poses:
+        return np.zeros(0, dtype=np.int64)
+    gap, _ = point_clearance_numpy(scan_log.poses[:, :2], scan_log.scene)
+    touching = gap <= scan_log.robot_radius + 1e-9
+    return np.flatnonzero(touching & ~np.r_[False, touching[:-1]])
+
+
+def _closed_loop(writer: _Writer, inputs: dict, params: Params) -> None:
+    from pipeline.record.closed_loop import rank_runs, resensed_run
+    from pipeline.record.sources import read_sim_log
+    from pipeline.sim import load_scenario
+    from pipeline.viz.rrd import write_runs_rrd
+
+    closed = inputs["closed_loop"]
+    folder = Path(inputs["closed_loop_runs"])
+    for name in closed["order"]["controllers"]:
+        for scenario_name in closed["order"]["scenarios"]:
+            entry = closed["results"].get(name, {}).get(scenario_name)
+            paths_file = folder / f"{name}_{scenario_name}_paths.npz"
+            if entry is None or not paths_file.exists():
+                continue
+            started = time.perf_counter()
+            scenario = load_scenario(scenario_name)
+            with np.load(paths_file) as data:
+                t, paths = data["t"], data["paths"]
+            runs = entry["runs"]
+            stem = f"{name}_{scenario_name}"
+            overview = write_runs_rrd(writer.scratch / f"{stem}.rrd", stem,
+                                      scenario.scene.segments, t, paths,
+                                      [r["success"] for r in runs], radius=0.29,
+                                      every=params.overview_every)
+            writer._add(overview, {"what": f"every closed-loop run of {name} in "
+                                   f"{scenario_name}: robots over time, paths coloured by "
+                                   "success", "kind": "overview", "source": paths_file.name,
+                                   "rows": {"world/robots": len(range(0, len(t),
+                                                                      params.overview_every))},
+                                   "timeline": "step", "n_scans": len(t), "notes": []},
+                        started)
+            chosen = rank_runs(runs)
+            for which in params.closed_loop_runs:
+                i = chosen[which]
+                mcap = folder / f"{stem}_run{i}.mcap"
+                if mcap.exists():
+                    scan_log = read_sim_log(mcap, scenario, 0.29, dt=closed.get("dt"),
+                                            params=params.danger)
+                else:
+                    scan_log = resensed_run(stem, scenario, t, paths[:, i].astype(np.float64),
+                                            start_heading=float(runs[i]["start_pose"][2]))
+                scan_log.name = f"{stem}_{which}"
+                verdict = "success" if runs[i]["success"] else "failure"
+                band = runs[i].get("in_band_fraction")
+                scan_log.notes.insert(0, f"run {i} of {len(runs)} ({which}): {verdict}, in band "
+                                      f"{0.0 if band is None else band:.0%} of the run")
+                writer.log(scan_log, f"the {which} run (run {i}, {verdict}) of {name} in "
+                           f"{scenario_name}: sonar ring by danger band, safety states, point "
+                           "of view", mcap.name if mcap.exists() else paths_file.name)
+
+
+def run(inputs: dict, params: Params) -> dict:
+    writer = _Writer(params)
+    _real_logs(writer, inputs, params)
+    _uci(writer, inputs, params)
+    _demos(writer, inputs, params)
+    _closed_loop(writer, inputs, params)
+    total = sum(p.stat().st_size for p in writer.files.values())
+    log.info("record: %d recordings, %.1f MB in all", len(writer.files), total / 1e6)
+    return {"recordings": writer.files, "recording_index": writer.index}
+
+
+STAGE = Stage(
+    name="record",
+    run=run,
+    inputs=("scan_tables", "danger_tables", "demo_logs", "closed_loop", "closed_loop_runs",
+            "uci_readings_24", "uci_readings_4", "bayesnet_models"),
+    outputs=("recordings", "recording_index"),
+    params_type=Params,
+    description="rerun recordings of every log and run (reports/recordings/*.rrd)",
+)
