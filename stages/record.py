@@ -98,6 +98,7 @@ class _Writer:
 
         started = time.perf_counter()
         grid = grid_for(scan_log, self.params)
+        grid_s = time.perf_counter() - started
         detail = detail_for(scan_log, self.params)
         path = self.scratch / f"{scan_log.name}.rrd"
         rows = write_log_rrd(path, scan_log, grid, detail)
@@ -107,9 +108,13 @@ class _Writer:
                          "logged poses: odometry drift shows as smeared or doubled walls")
         if detail.scan_every > 1:
             notes.append(f"scan points of every {detail.scan_every}th scan")
-        self._add(path, {"what": what, "kind": scan_log.kind, "source": source, "rows": rows,
-                         "timeline": timeline_name(scan_log), "n_scans": scan_log.n,
-                         "notes": notes}, started)
+        entry = {"what": what, "kind": scan_log.kind, "source": source, "rows": rows,
+                 "timeline": timeline_name(scan_log), "n_scans": scan_log.n, "notes": notes}
+        if grid is not None:  # the grid's build time: a target of the issue (Intel <= 5 s)
+            entry["grid"] = {"shape": list(grid.log_odds.shape), "cell_m": grid.cell,
+                             "occupied_cells": int((grid.log_odds > 0).sum()),
+                             "seconds": round(grid_s, 2)}
+        self._add(path, entry, started)
 
     def _add(self, path: Path, entry: dict, started: float) -> None:
         self.files[path.name] = path

@@ -26,15 +26,16 @@ METRIC_KEYS = ("accuracy", "macro_f1", "per_class_recall", "per_class_precision"
                "confusion_matrix", "labels")
 #: Inputs of the stage apart from the family pages' own. The params file itself is one: the
 #: gate's known failures live in it, and the provenance footer names its hash.
-OWN_INPUTS = ("targets", "baseline", "params_file", "imported_logs", "mcap_logs")
+OWN_INPUTS = ("targets", "baseline", "params_file", "imported_logs", "mcap_logs",
+              "recording_index")
 ROOT = Path(__file__).resolve().parents[1]  # the project folder: paths are shown relative to it
 
 
 @dataclass(frozen=True)
 class Params:
     title: str = "Robot behaviour models"
-    # The closed-loop recordings, as a folder of the site (the folder of targets.toml): the
-    # same place as [artifacts] closed_loop_recordings (a test checks). Listed by name and
+    # The recordings (stage record), as a folder of the site (the folder of targets.toml): the
+    # same place as [artifacts] recordings (a test checks). Listed by name and
     # size only, so the report never depends on .rrd bytes.
     recordings: str = "recordings"
 
@@ -72,11 +73,11 @@ def metrics_document(inputs: dict) -> dict:
 def recording_folders(inputs: dict, site: Path, params: Params) -> list[Folder]:
     """Where the run's recordings and logs are, and what each folder's files show."""
     closed = inputs["closed_loop"]
-    what = {}
+    # what each recording shows: the record stage's index
+    what = {name: entry["what"] + "".join(f"; {n}" for n in entry["notes"])
+            for name, entry in inputs["recording_index"].items()}
     for name in closed["order"]["controllers"]:
         for scenario in closed["order"]["scenarios"]:
-            what[f"{name}_{scenario}"] = (f"every closed-loop run of {name} in {scenario}: "
-                                          "robots over time, paths coloured by success")
             what[f"{name}_{scenario}_run0"] = (f"run 0 of {name} in {scenario} as a ROS 2 log "
                                                "(sonar scan, pose, commands)")
     demos = {}
@@ -87,7 +88,7 @@ def recording_folders(inputs: dict, site: Path, params: Params) -> list[Folder]:
         demos = {name: f"simulated demonstration: {d['controller']} in {d['scenario']} "
                        f"({d['sensor']})" for name, d in read_json(demo_index).items()}
     return [
-        Folder(site / params.recordings, "closed-loop recording {stem}", what),
+        Folder(site / params.recordings, "recording {stem}", what),
         Folder(inputs["demo_logs"], "simulated demonstration {stem}", demos),
         Folder(inputs["imported_logs"], "real log {stem}, imported to MCAP from logs/"),
         Folder(inputs["mcap_logs"], "real log {stem}, bundled as MCAP"),

@@ -38,6 +38,9 @@ def built(tmp_path_factory) -> tuple[Path, dict]:
               **site_fixtures.boolnet_inputs(), **site_fixtures.bayesmap_inputs(),
               "targets": site / "targets.toml", "imported_logs": tmp / "imported",
               "mcap_logs": ROOT / "logs" / "mcap",
+              "recording_index": {"bayesnet_4_uci_room": {
+                  "what": "every closed-loop run of bayesnet_4 in uci_room", "kind": "overview",
+                  "notes": ["decimated: robot positions every 9th step"]}},
               # the gated 4-sensor BN dropped 2 points since the baseline:
               "params_file": ROOT / "params.toml",
               "baseline": {"tolerance_floor": 0.005, "rows": [
@@ -129,6 +132,7 @@ def test_recordings_page_links_site_files_and_names_others_by_path(built):
     parsed = html_check.parse(page)
     assert "../recordings/bayesnet_4_uci_room.rrd" in parsed.links
     assert "rerun" in parsed.text and "bayesnet_4 in uci_room" in parsed.text
+    assert "decimated: robot positions every 9th step" in parsed.text  # the recording's notes
     assert "logs/mcap/leg_tracker_demo_stationary.mcap" in parsed.text  # bundled log, by path
     assert not any(link.endswith(".mcap") for link in parsed.links)  # outside the site folder
     assert "simulated demonstration: uci_rule in uci_room" in parsed.text
@@ -143,9 +147,10 @@ def test_provenance_footer(built):
     assert f"scikit-learn {sklearn}" in text
 
 
-def test_params_recordings_folder_is_the_closed_loop_artifact():
+def test_params_recordings_folder_is_the_record_stages_artifact():
     raw = read_toml(ROOT / "params.toml")
     paths = raw["artifacts"]
     assert (Path(paths["targets"]).parent / raw["report"]["recordings"]
-            == Path(paths["closed_loop_recordings"]))
-    assert "closed_loop_recordings" not in report.STAGE.inputs  # .rrd bytes are never hashed
+            == Path(paths["recordings"]))
+    assert "recordings" not in report.STAGE.inputs  # .rrd bytes are never hashed
+    assert "recording_index" in report.STAGE.inputs  # what each shows: the stage's index
