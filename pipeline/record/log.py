@@ -37,6 +37,7 @@ BAND_TABLE = np.array([BAND_RGB[k] for k in sorted(BAND_RGB)], dtype=np.uint8)
 INVALID_RGB = (220, 40, 200)
 STATE_LABELS = {k: name.replace("_", " ") for k, name in STATE_NAMES.items()}
 SIDES = ("left", "right", "fused")
+DEFAULT_DANGER = DangerParams()  # the label_danger stage's defaults
 
 
 @dataclass
@@ -98,7 +99,7 @@ class ScanLog:
         return self.poses is not None and bool(np.isfinite(self.poses).all(axis=1).any())
 
 
-def label_states(log: ScanLog, params: DangerParams = DangerParams()) -> dict[str, np.ndarray]:
+def label_states(log: ScanLog, params: DangerParams = DEFAULT_DANGER) -> dict[str, np.ndarray]:
     """The danger labeller's left, right and fused states of the log's scans (the labeller
     reads evenly spaced beams: angle_min and increment of the log's first two beams)."""
     increment = float(log.angles[1] - log.angles[0]) if len(log.angles) > 1 else 1.0
@@ -109,7 +110,7 @@ def label_states(log: ScanLog, params: DangerParams = DangerParams()) -> dict[st
             "fused": labels["state"].to_numpy(np.int8)}
 
 
-def beam_bands(log: ScanLog, params: DangerParams = DangerParams()) -> np.ndarray:
+def beam_bands(log: ScanLog, params: DangerParams = DEFAULT_DANGER) -> np.ndarray:
     """(N, B) int8 danger band of every reading by itself: the state its part would have if it
     were the part's nearest reading; beams outside the front half are 'not in view'."""
     d = rep117_distances(log.ranges, log.range_min, log.range_max, invalid="ignore")

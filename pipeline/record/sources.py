@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.features.danger import DangerParams
-from pipeline.record.log import ScanLog, label_states
+from pipeline.record.log import DEFAULT_DANGER, ScanLog, label_states
 from pipeline.sim.geometry import colour_id
 from pipeline.sim.movers import PathMover
 from pipeline.sim.scenario import Scenario
@@ -44,7 +44,7 @@ def _laser_pose(scalars: pd.DataFrame) -> tuple[float, float, float]:
 
 def from_scan_table(name: str, scalars: pd.DataFrame, ranges: np.ndarray,
                     danger: pd.DataFrame | None = None, report: Mapping | None = None,
-                    params: DangerParams = DangerParams(), kind: str = "real") -> ScanLog:
+                    params: DangerParams = DEFAULT_DANGER, kind: str = "real") -> ScanLog:
     """A real log: scans on log time, logged poses and velocities where paired, danger states
     from ``danger`` (the label_danger table of the same scans) or labelled here."""
     if len(scalars) == 0:
@@ -92,7 +92,7 @@ def _column(table: pd.DataFrame, key: str) -> np.ndarray | None:
 
 
 def read_log(path: str | Path, *, odom_topic: str | None = None,
-             params: DangerParams = DangerParams()) -> ScanLog:
+             params: DangerParams = DEFAULT_DANGER) -> ScanLog:
     """Any MCAP log, ingested as the pipeline does (``ingest_scans``)."""
     from pipeline.io.mcap_reader import ingest_scans, read_scan_table
 
@@ -126,7 +126,7 @@ def simulated(log: ScanLog, scenario: Scenario, robot_radius: float,
 
 
 def read_sim_log(path: str | Path, scenario: Scenario, robot_radius: float,
-                 dt: float | None = None, params: DangerParams = DangerParams()) -> ScanLog:
+                 dt: float | None = None, params: DangerParams = DEFAULT_DANGER) -> ScanLog:
     """A simulated run's MCAP (pipeline.sim.recording): true poses from /ground_truth."""
     log = read_log(path, odom_topic="/ground_truth", params=params)
     return simulated(log, scenario, robot_radius, dt)
@@ -134,7 +134,7 @@ def read_sim_log(path: str | Path, scenario: Scenario, robot_radius: float,
 
 def uci_log(readings: pd.DataFrame, belief: np.ndarray | None = None,
             classes: Sequence[str] = (), dt: float = 1 / 9, name: str = "uci_sensor_readings_24",
-            params: DangerParams = DangerParams()) -> ScanLog:
+            params: DangerParams = DEFAULT_DANGER) -> ScanLog:
     """The UCI log: sonars S1 (behind) .. S24 anticlockwise, 15 degrees apart, S13 ahead; the
     action taken per sample; ``belief`` (N, A) the Bayesian network's P(action | readings)."""
     sonars = [f"S{i}" for i in range(1, 25)]

@@ -4,7 +4,8 @@ Why: the robot-monitoring view shows what the robot sees, with the laser's dange
 it. A column ray-cast (as old first-person games drew walls) is enough for a flat world of
 walls, boxes and cylinders: each column's ray gives the distance and the colour id of the first
 surface, the wall's drawn height is inversely proportional to the distance along the view axis
-(no fish-eye), and farther surfaces are dimmed, so depth reads at a glance. The default field of view, 54 degrees, is the monitoring study's camera.
+(no fish-eye), and farther surfaces are dimmed, so depth reads at a glance. The default field
+of view, 54 degrees, is the monitoring study's camera.
 
 Column 0 is the LEFT edge of the image (the most anticlockwise ray), as a camera image is seen.
 """
@@ -59,6 +60,19 @@ class ColumnCamera:
         return cast_rays_numpy(np.asarray(pose[:2], dtype=np.float64), unit_directions(angles),
                                scene, self.max_range)
 
+    def cast_many(self, scene: Scene, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`cast` for many poses (F, 3) at once: (F, W) distances and colour ids."""
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        angles = self.column_angles()[None, :] + poses[:, 2:3]
+        return cast_rays_numpy(poses[:, None, :2], unit_directions(angles), scene,
+                               self.max_range)
+
+    @staticmethod
+    def colours(ids: np.ndarray) -> np.ndarray:
+        """RGB (W, 3) of colour ids (no hit: grey, never drawn)."""
+        ids = np.asarray(ids)
+        return PALETTE[np.where(ids == NO_HIT, 0, ids) % len(PALETTE)]
+
     @staticmethod
     def scene_with(scene: Scene, movers: np.ndarray, colours: np.ndarray) -> Scene:
         """The static scene plus circles (K, 3) (the movers at one instant)."""
@@ -86,5 +100,4 @@ class ColumnCamera:
     def image(self, scene: Scene, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(image (H, W, 3), distance (W,), colour id (W,)) of the scene from ``pose``."""
         distances, ids = self.cast(scene, pose)
-        rgb = PALETTE[np.where(ids == NO_HIT, 0, ids) % len(PALETTE)]
-        return self.render(distances, rgb), distances, ids
+        return self.render(distances, self.colours(ids)), distances, ids

@@ -85,18 +85,17 @@ def _points_columns(rec, path: str, log: ScanLog, rows: np.ndarray, xy: np.ndarr
     return int(lengths.sum())
 
 
-def _scan_points(rec, log: ScanLog, rows: np.ndarray) -> dict[str, int]:
+def _scan_points(rec, log: ScanLog, rows: np.ndarray, bands: np.ndarray) -> dict[str, int]:
     """Scan hits coloured by band, in the robot frame and (with poses) the world frame."""
-    bands = beam_bands(log)
     colours = BAND_TABLE[bands]
     r = log.ranges.astype(np.float64)
-    valid = np.isfinite(r) & ~invalid_readings(log)
+    bad = invalid_readings(log)
+    valid = np.isfinite(r) & ~bad
     r = np.where(valid, r, 0.0)
     cos, sin = np.cos(log.angles), np.sin(log.angles)
     ego = np.stack([log.laser_xy[0] + r * cos, log.laser_xy[1] + r * sin], axis=-1)
     counts = {"ego/scan": _points_columns(rec, "ego/scan", log, rows, ego.astype(np.float32),
                                           valid, colours)}
-    bad = invalid_readings(log)
     if bad[rows].any():
         ring = np.stack([log.laser_xy[0] + 0.15 * np.broadcast_to(cos, r.shape),
                          log.laser_xy[1] + 0.15 * np.broadcast_to(sin, r.shape)], axis=-1)
@@ -176,19 +175,22 @@ def _column_beams(log: ScanLog, camera: ColumnCamera) -> np.ndarray:
     return np.argmin(diff, axis=1)
 
 
-def _pov(rec, log: ScanLog, rows: np.ndarray, camera: ColumnCamera) -> int:
+def _pov(rec, log: ScanLog, rows: np.ndarray, camera: ColumnCamera, bands: np.ndarray) -> int:
     """First-person frames with the danger band of the nearest beam under each column."""
     import rerun as rr
     from rerun.encodings import ImageFormat
 
     beams = _column_beams(log, camera)
-    bands = beam_bands(log)[:, beams]  # (N, W)
+    bands = bands[:, beams]  # (N, W)
     frames = np.empty((len(rows), camera.height + STRIP_ROWS, camera.width, 3), np.uint8)
+    rendered = log.scene is not None and log.has_poses
+    if rendered and log.movers is None:  # a static world: every frame's rays in one cast
+        distances, ids = camera.cast_many(log.scene, log.poses[rows])
     for i, k in enumerate(rows):
-        if log.scene is not None and log.has_poses and np.isfinite(log.poses[k]).all():
-            scene = log.scene
-            if log.movers is not None:
-                scene = ColumnCamera.scene_with(scene, log.movers[k], log.mover_colours)
+        if rendered and log.movers is None:
+            image = camera.render(distances[i], camera.colours(ids[i]))
+        elif rendered:
+            scene = ColumnCamera.scene_with(log.scene, log.movers[k], log.mover_colours)
             image, _, _ = camera.image(scene, log.poses[k])
         else:  # real logs: the scan itself over the camera's field of view
             d = log.ranges[k, beams].astype(np.float64)
@@ -299,10 +301,11 @@ def write_log_rrd(path: str | Path, log: ScanLog, grid: OccupancyGrid | None = N
                                     colors=(60, 140, 230, 80)), static=True)
     _map(rec, log, grid)
     counts = _robot(rec, log, detail.scan_every)
-    counts.update(_scan_points(rec, log, np.arange(0, log.n, max(1, detail.scan_every))))
+    bands = beam_bands(log)
+    counts.update(_scan_points(rec, log, np.arange(0, log.n, max(1, detail.scan_every)), bands))
     if detail.camera is not None:
         counts["pov/image"] = _pov(rec, log, np.arange(0, log.n, max(1, detail.pov_every)),
-                                   detail.camera)
+                                   detail.camera, bands)
     state_counts, events = _states(rec, log)
     counts.update(state_counts)
     counts.update(_series(rec, log))

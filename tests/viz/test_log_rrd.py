@@ -10,7 +10,7 @@ import pytest
 from pipeline.features.danger import DangerParams
 from pipeline.record.log import BAND_TABLE, STATE_LABELS, beam_bands
 from pipeline.record.sources import from_scan_table, read_sim_log
-from pipeline.sim import BatchSim, load_scenario, lds_360
+from pipeline.sim import BatchSim, lds_360, load_scenario
 from pipeline.sim.camera import PALETTE, ColumnCamera
 from pipeline.sim.recording import write_run_mcap
 from pipeline.viz.log_rrd import STRIP_ROWS, Detail, write_log_rrd
