@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full closed-loop-full
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full view
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -28,6 +28,16 @@ boolnet-full: $(STAMP)
 # [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
 closed-loop-full: $(STAMP)
 	$(BIN)/python -m pipeline.closed_loop_full
+
+# A recording in the project's own rerun viewer (a recording opens only in the viewer of the
+# same rerun version): `make view` (the Intel log) or `make view REC=NAME` for
+# reports/recordings/NAME.rrd. Without a display, prints the command to run where there is one.
+REC ?= intel
+view: $(STAMP)
+	@f=reports/recordings/$(REC).rrd; \
+	if [ ! -f "$$f" ]; then echo "no $$f: run 'make all' (recordings: $$(ls reports/recordings 2>/dev/null | sed 's/\.rrd$$//' | head -5 | tr '\n' ' ')...)"; exit 1; fi; \
+	if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(BIN)/rerun "$$f"; \
+	else echo "no display here; open it with: $(BIN)/rerun $$f"; fi
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -284,6 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     from pipeline.narmax_cli import add_narmax_parser
 
     add_narmax_parser(sub)
+    from pipeline.record_cli import add_record_parser
+
+    add_record_parser(sub)
     return parser
 
 

@@ -80,10 +80,13 @@ class ColumnCamera:
         return scene.merged(extra)
 
     def render(self, distances: np.ndarray, colours_rgb: np.ndarray) -> np.ndarray:
-        """(H, W, 3) uint8 image of columns at ``distances`` (W,) with RGB ``colours_rgb``
-        (W, 3): wall strips centred on the horizon, sky above, floor below."""
+        """(..., H, W, 3) uint8 images of columns at ``distances`` (..., W) with RGB
+        ``colours_rgb`` (..., W, 3): wall strips centred on the horizon, sky above, floor
+        below. Leading dimensions are frames, rendered at once."""
         h, w = self.height, self.width
-        d = np.asarray(distances, dtype=np.float64).reshape(w)
+        d = np.asarray(distances, dtype=np.float64)
+        if d.shape[-1] != w:
+            raise ValueError(f"distances have {d.shape[-1]} columns, the camera {w}")
         # distance along the view axis: equal-height walls stay straight across the image
         axial = d * np.cos(self.column_angles())
         focal = (w / 2) / np.tan(np.radians(self.fov_deg) / 2)
@@ -91,11 +94,12 @@ class ColumnCamera:
             top = h / 2 - focal * (self.wall_height - self.eye_height) / axial
             bottom = h / 2 + focal * self.eye_height / axial
         rows = np.arange(h)[:, None] + 0.5
-        wall = np.isfinite(d)[None, :] & (rows >= top[None, :]) & (rows <= bottom[None, :])
-        image = np.where(rows < h / 2, SKY, FLOOR)[..., None, :].repeat(w, axis=1)
+        wall = (np.isfinite(d)[..., None, :] & (rows >= top[..., None, :])
+                & (rows <= bottom[..., None, :]))
+        background = np.where((rows < h / 2)[..., None], SKY, FLOOR)  # (H, 1, 3)
         fade = 1.0 / (1.0 + np.where(np.isfinite(d), d, 0.0) / self.dim_range)
-        shaded = (np.asarray(colours_rgb, dtype=np.float64) * fade[:, None]).astype(np.uint8)
-        return np.where(wall[..., None], shaded[None, :, :], image).astype(np.uint8)
+        shaded = (np.asarray(colours_rgb, dtype=np.float64) * fade[..., None]).astype(np.uint8)
+        return np.where(wall[..., None], shaded[..., None, :, :], background).astype(np.uint8)
 
     def image(self, scene: Scene, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(image (H, W, 3), distance (W,), colour id (W,)) of the scene from ``pose``."""

@@ -72,45 +72,61 @@ def timeline_name(log: ScanLog) -> str:
         else "log_time_s"
 
 
-def _points_columns(rec, path: str, log: ScanLog, rows: np.ndarray, xy: np.ndarray,
-                    keep: np.ndarray, colours: np.ndarray) -> int:
-    """One Points2D row per scan in ``rows``: the kept readings of each (partitioned)."""
+def _packed(rgb: np.ndarray) -> np.ndarray:
+    """RGB rows (..., 3) uint8 as rerun's packed 0xRRGGBBAA uint32 (opaque): rerun takes these
+    as they are, where (N, 3) arrays are converted row by row."""
+    c = np.asarray(rgb, dtype=np.uint32)
+    return (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | np.uint32(255)
+
+
+def _points_columns(rec, path: str, log: ScanLog, rows: np.ndarray, keep: np.ndarray,
+                    x: np.ndarray, y: np.ndarray, colours: np.ndarray) -> int:
+    """One Points2D row per scan in ``rows`` holding its kept readings: ``keep`` (len(rows), B)
+    and the flat kept values ``x``, ``y``, ``colours`` (packed), in row order."""
     import rerun as rr
 
-    lengths = keep[rows].sum(axis=1)
-    pts = xy[rows][keep[rows]]
-    cols = colours[rows][keep[rows]]
-    rec.send_columns(path, indexes=_indexes(log, rows),
-                     columns=rr.Points2D.columns(positions=pts, colors=cols).partition(lengths))
+    lengths = keep.sum(axis=1)
+    positions = np.empty((len(x), 2), np.float32)
+    positions[:, 0], positions[:, 1] = x, y
+    rec.send_columns(path, indexes=_indexes(log, rows), columns=rr.Points2D.columns(
+        positions=positions, colors=colours).partition(lengths))
     return int(lengths.sum())
 
 
 def _scan_points(rec, log: ScanLog, rows: np.ndarray, bands: np.ndarray) -> dict[str, int]:
-    """Scan hits coloured by band, in the robot frame and (with poses) the world frame."""
-    colours = BAND_TABLE[bands]
-    r = log.ranges.astype(np.float64)
-    bad = invalid_readings(log)
-    valid = np.isfinite(r) & ~bad
-    r = np.where(valid, r, 0.0)
-    cos, sin = np.cos(log.angles), np.sin(log.angles)
-    ego = np.stack([log.laser_xy[0] + r * cos, log.laser_xy[1] + r * sin], axis=-1)
-    counts = {"ego/scan": _points_columns(rec, "ego/scan", log, rows, ego.astype(np.float32),
-                                          valid, colours)}
-    if bad[rows].any():
-        ring = np.stack([log.laser_xy[0] + 0.15 * np.broadcast_to(cos, r.shape),
-                         log.laser_xy[1] + 0.15 * np.broadcast_to(sin, r.shape)], axis=-1)
-        magenta = np.broadcast_to(np.array(INVALID_RGB, np.uint8), r.shape + (3,))
-        with_bad = rows[bad[rows].any(axis=1)]
-        counts["ego/invalid"] = _points_columns(rec, "ego/invalid", log, with_bad,
-                                                ring.astype(np.float32), bad, magenta)
+    """Scan hits coloured by band, in the robot frame and (with poses) the world frame; only
+    the kept readings of the recorded rows are ever expanded into points (float32)."""
+    ranges = log.ranges[rows]
+    bad = invalid_readings(log)[rows]
+    valid = np.isfinite(ranges) & ~bad
+    scan, beam = np.nonzero(valid)
+    r = ranges[valid]
+    cos, sin = np.cos(log.angles).astype(np.float32), np.sin(log.angles).astype(np.float32)
+    ex = np.float32(log.laser_xy[0]) + r * cos[beam]
+    ey = np.float32(log.laser_xy[1]) + r * sin[beam]
+    colours = _packed(BAND_TABLE)[bands[rows][valid]]
+    counts = {"ego/scan": _points_columns(rec, "ego/scan", log, rows, valid, ex, ey, colours)}
+    if bad.any():
+        with_bad = bad.any(axis=1)
+        _, bad_beam = np.nonzero(bad[with_bad])
+        magenta = np.full(len(bad_beam), _packed(np.array(INVALID_RGB)), np.uint32)
+        counts["ego/invalid"] = _points_columns(
+            rec, "ego/invalid", log, rows[with_bad], bad[with_bad],
+            log.laser_xy[0] + 0.15 * cos[bad_beam], log.laser_xy[1] + 0.15 * sin[bad_beam],
+            magenta)
     if log.has_poses:
-        p = log.poses
-        c, s = np.cos(p[:, 2:3]), np.sin(p[:, 2:3])
-        world = np.stack([p[:, 0:1] + c * ego[..., 0] - s * ego[..., 1],
-                          p[:, 1:2] + s * ego[..., 0] + c * ego[..., 1]], axis=-1)
-        posed = rows[np.isfinite(p[rows]).all(axis=1)]
-        counts["world/scan"] = _points_columns(rec, "world/scan", log, posed,
-                                               world.astype(np.float32), valid, colours)
+        p = log.poses[rows]
+        posed = np.isfinite(p).all(axis=1)
+        keep = valid & posed[:, None]
+        inside = posed[scan]
+        # per scan first, then spread to its readings (one gather, not one sine, per reading)
+        c = np.cos(p[:, 2]).astype(np.float32)[scan]
+        s = np.sin(p[:, 2]).astype(np.float32)[scan]
+        wx = p[:, 0].astype(np.float32)[scan] + c * ex - s * ey
+        wy = p[:, 1].astype(np.float32)[scan] + s * ex + c * ey
+        counts["world/scan"] = _points_columns(rec, "world/scan", log, rows[posed],
+                                               keep[posed], wx[inside], wy[inside],
+                                               colours[inside])
     return counts
 
 
@@ -183,21 +199,18 @@ def _pov(rec, log: ScanLog, rows: np.ndarray, camera: ColumnCamera, bands: np.nd
     beams = _column_beams(log, camera)
     bands = bands[:, beams]  # (N, W)
     frames = np.empty((len(rows), camera.height + STRIP_ROWS, camera.width, 3), np.uint8)
-    rendered = log.scene is not None and log.has_poses
-    if rendered and log.movers is None:  # a static world: every frame's rays in one cast
-        distances, ids = camera.cast_many(log.scene, log.poses[rows])
-    for i, k in enumerate(rows):
-        if rendered and log.movers is None:
-            image = camera.render(distances[i], camera.colours(ids[i]))
-        elif rendered:
+    if log.scene is not None and log.has_poses and log.movers is not None:
+        for i, k in enumerate(rows):  # moving obstacles: a scene per frame
             scene = ColumnCamera.scene_with(log.scene, log.movers[k], log.mover_colours)
-            image, _, _ = camera.image(scene, log.poses[k])
-        else:  # real logs: the scan itself over the camera's field of view
-            d = log.ranges[k, beams].astype(np.float64)
-            d = np.where(np.isfinite(d) & (d > 0), d, np.inf)
-            image = camera.render(d, BAND_TABLE[bands[k]])
-        frames[i, :camera.height] = image
-        frames[i, camera.height:] = BAND_TABLE[bands[k]][None, :, :]
+            frames[i, :camera.height] = camera.image(scene, log.poses[k])[0]
+    elif log.scene is not None and log.has_poses:  # a static world: every frame in one cast
+        distances, ids = camera.cast_many(log.scene, log.poses[rows])
+        frames[:, :camera.height] = camera.render(distances, camera.colours(ids))
+    else:  # real logs: the scan itself over the camera's field of view, coloured by band
+        d = log.ranges[rows][:, beams].astype(np.float64)
+        d = np.where(np.isfinite(d) & (d > 0), d, np.inf)
+        frames[:, :camera.height] = camera.render(d, BAND_TABLE[bands[rows]])
+    frames[:, camera.height:] = BAND_TABLE[bands[rows]][:, None, :, :]
     fmt = ImageFormat(width=camera.width, height=camera.height + STRIP_ROWS,
                       color_model="RGB", channel_datatype="U8")
     rec.log("pov/image", rr.Image.from_fields(format=fmt), static=True)

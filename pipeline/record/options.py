@@ -1,0 +1,68 @@
+"""The record stage's parameters, and what they mean for one log: how much of it to record
+(decimation under the size budget) and its occupancy grid. Shared by the stage and by
+``python -m pipeline record``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline.features.danger import DangerParams
+
+
+@dataclass(frozen=True)
+class RecordParams:
+    # the label_danger stage's thresholds (its defaults are params.toml's [label_danger.danger])
+    danger: DangerParams = field(default_factory=DangerParams)
+    max_scan_points: int = 1_000_000  # per frame and recording; more: every k-th scan
+    pov_every_s: float = 1.0           # one point-of-view frame per this many seconds
+    camera_width: int = 96
+    camera_height: int = 64
+    camera_fov_deg: float = 54.0       # the monitoring study's camera
+    grid_cell: float = 0.05            # m
+    grid_step: float = 0.1             # m between free-space samples along a beam
+    grid_beam_every: int = 2           # beams used for free space (hits use every beam)
+    grid_max_range: float = 10.0       # m; farther readings are left out of the grid
+    closed_loop_runs: list[str] = field(default_factory=lambda: ["first", "best", "worst"])
+    overview_every: int = 9            # steps between robot positions in the overviews
+    uci_model: list[str] = field(default_factory=lambda: ["4", "hill_climb"])  # config, variant
+
+    def __post_init__(self) -> None:
+        from pipeline.params import ParamsError
+        from pipeline.record.closed_loop import CHOICES
+
+        unknown = set(self.closed_loop_runs) - set(CHOICES)
+        if unknown:
+            raise ParamsError(f"closed_loop_runs: {sorted(unknown)} not among {CHOICES}")
+        if self.max_scan_points < 1 or self.pov_every_s <= 0 or self.overview_every < 1:
+            raise ParamsError("need max_scan_points >= 1, pov_every_s > 0, overview_every >= 1")
+
+
+def detail_for(scan_log: Any, params: RecordParams) -> Any:
+    """How much of ``scan_log`` to record under the size limits."""
+    from pipeline.sim.camera import ColumnCamera
+    from pipeline.viz.log_rrd import Detail
+
+    points = int(np.isfinite(scan_log.ranges).sum())
+    dt = float(np.median(np.diff(scan_log.t))) if scan_log.n > 1 else 1.0
+    camera = ColumnCamera(width=params.camera_width, height=params.camera_height,
+                          fov_deg=params.camera_fov_deg)
+    return Detail(scan_every=max(1, math.ceil(points / params.max_scan_points)),
+                  pov_every=max(1, round(params.pov_every_s / dt)) if dt > 0 else 1,
+                  camera=camera)
+
+
+def grid_for(scan_log: Any, params: RecordParams) -> Any:
+    from pipeline.features.occupancy import occupancy_grid
+
+    if not scan_log.has_poses or scan_log.kind != "real":
+        return None
+    return occupancy_grid(scan_log.ranges, scan_log.angles, scan_log.poses,
+                          laser_xy=scan_log.laser_xy, range_min=scan_log.range_min,
+                          range_max=scan_log.range_max, cell=params.grid_cell,
+                          step=params.grid_step, beam_every=params.grid_beam_every,
+                          max_range=params.grid_max_range)
