@@ -179,6 +179,7 @@ def _closed_loop(writer: _Writer, inputs: dict, params: Params) -> None:
                     scan_log = resensed_run(stem, scenario, t, paths[:, i].astype(np.float64),
                                             start_heading=float(runs[i]["start_pose"][2]))
                 scan_log.name = f"{stem}_{which}"
+                scan_log.events += [(int(k), "collision") for k in _contacts(scan_log)]
                 verdict = "success" if runs[i]["success"] else "failure"
                 band = runs[i].get("in_band_fraction")
                 scan_log.notes.insert(0, f"run {i} of {len(runs)} ({which}): {verdict}, in band "
