@@ -19,6 +19,8 @@ import numpy as np
 from pipeline.record.log import ScanLog, label_states
 from pipeline.sim import SonarRing
 from pipeline.sim.batch_numpy import sense
+from pipeline.sim.geometry import colour_id
+from pipeline.sim.movers import PathMover
 from pipeline.sim.recording import body_velocities
 from pipeline.sim.scenario import Scenario
 
@@ -56,12 +58,15 @@ def resensed_run(name: str, scenario: Scenario, t: np.ndarray, xy: np.ndarray,
     poses = np.column_stack([xy, headings(xy, start_heading)])
     origins, directions = sensor.rays()
     ranges = np.empty((len(poses), sensor.n_beams))
-    empty = np.zeros((1, 0, 2))
+    # scripted movers where they were at each step: every pose is a world of its own
+    movers = mover_positions(scenario, t)
+    radii = np.array([m.radius for m in path_movers(scenario)], dtype=np.float64)
+    colours = np.array([colour_id(m.colour) for m in path_movers(scenario)], dtype=np.int64)
     for lo in range(0, len(poses), chunk):
         p = poses[lo:lo + chunk]
-        beam, _ = sense(p, np.zeros(len(p), np.int64), origins, directions,
-                        sensor.rays_per_beam, sensor.max_range, scenario.scene, empty,
-                        np.zeros(0), np.zeros(0, np.int64), False, robot_radius, 0)
+        beam, _ = sense(p, np.arange(len(p)), origins, directions, sensor.rays_per_beam,
+                        sensor.max_range, scenario.scene, movers[lo:lo + chunk, :, :2], radii,
+                        colours, False, robot_radius, 0)
         ranges[lo:lo + chunk] = sensor.readings(beam)
     vel = body_velocities(t, poses)
     scan = sensor.scan
@@ -73,5 +78,23 @@ def resensed_run(name: str, scenario: Scenario, t: np.ndarray, xy: np.ndarray,
                   notes=["re-sensed from the run's path: heading = direction of motion, sonar "
                          "readings cast noise-free from the scenario, v and ω from consecutive "
                          "poses (the sweep logs the first run only)"])
+    if radii.size:
+        log.movers, log.mover_colours = movers, colours
+    if len(path_movers(scenario)) < len(scenario.movers):
+        log.notes.append("the scenario's random walkers are not re-sensed (their paths are "
+                         "drawn in the run): not shown")
     log.states = label_states(log)
     return log
+
+
+def path_movers(scenario: Scenario) -> list[PathMover]:
+    return [m for m in scenario.movers if isinstance(m, PathMover)]
+
+
+def mover_positions(scenario: Scenario, t: np.ndarray) -> np.ndarray:
+    """(T, K, 3) x, y, radius of the scenario's scripted movers at times ``t``."""
+    movers = path_movers(scenario)
+    if not movers:
+        return np.zeros((len(t), 0, 3))
+    return np.stack([np.column_stack([np.array([m.position(s) for s in t]),
+                                      np.full(len(t), m.radius)]) for m in movers], axis=1)

@@ -18,9 +18,9 @@ import numpy as np
 import pandas as pd
 
 from pipeline.features.danger import DangerParams
+from pipeline.record.closed_loop import mover_positions, path_movers
 from pipeline.record.log import DEFAULT_DANGER, ScanLog, label_states
 from pipeline.sim.geometry import colour_id
-from pipeline.sim.movers import PathMover
 from pipeline.sim.scenario import Scenario
 
 GEOMETRY = ("angle_min", "angle_increment", "range_min", "range_max")
@@ -113,11 +113,9 @@ def simulated(log: ScanLog, scenario: Scenario, robot_radius: float,
     log.scene = scenario.scene
     log.route = scenario.route
     log.robot_radius = robot_radius
-    paths = [m for m in scenario.movers if isinstance(m, PathMover)]
+    paths = path_movers(scenario)
     if paths:
-        log.movers = np.stack([np.column_stack([np.array([m.position(t) for t in log.t]),
-                                                np.full(log.n, m.radius)]) for m in paths],
-                              axis=1)
+        log.movers = mover_positions(scenario, log.t)
         log.mover_colours = np.array([colour_id(m.colour) for m in paths], dtype=np.int64)
     if len(paths) < len(scenario.movers):
         log.notes.append(f"{len(scenario.movers) - len(paths)} random walkers of the scenario "
