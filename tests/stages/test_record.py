@@ -55,3 +55,20 @@ def test_record_command_writes_a_recording_and_nothing_on_bad_input(tmp_path):
     bad.write_bytes(b"not an mcap file at all")
     assert main(["-q", "record", str(bad), "-o", str(tmp_path / "bad.rrd")]) == 4
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap", "out", "run.mcap"]
+
+
+def test_scans_ingest_skipped_are_named_in_the_notes():
+    import pandas as pd
+
+    from pipeline.record.sources import from_scan_table
+
+    n = 4
+    scalars = pd.DataFrame({"t": np.arange(n) * 0.1, "log_time_ns": np.arange(n) * 10**8,
+                            "angle_min": -np.pi / 2, "angle_increment": np.pi / 180,
+                            "range_min": 0.05, "range_max": 10.0, "x": 0.0, "y": 0.0,
+                            "theta": 0.0})
+    report = {"skipped_scans": [{"sequence": 5, "reason": "256 beams; the log's first scan has "
+                                 "180"}, {"sequence": 9, "reason": "256 beams; ..."}]}
+    log = from_scan_table("changes", scalars, np.full((n, 180), 2.0, np.float32), report=report)
+    note = [line for line in log.notes if "skipped" in line]
+    assert note and "sequence numbers 5, 9" in note[0] and "256 beams" in note[0]
