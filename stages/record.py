@@ -52,7 +52,7 @@ class _Writer:
             notes.append(f"map: occupancy grid ({self.params.grid_cell:g} m cells) from the "
                          "logged poses: odometry drift shows as smeared or doubled walls")
         if detail.scan_every > 1:
-            notes.append(f"scan points of every {detail.scan_every}th scan")
+            notes.append(f"decimated: scan points of one scan in {detail.scan_every}")
         entry = {"what": what, "kind": scan_log.kind, "source": source, "rows": rows,
                  "timeline": timeline_name(scan_log), "n_scans": scan_log.n, "notes": notes}
         if grid is not None:  # the grid's build time: a target of the issue (Intel <= 5 s)

@@ -302,10 +302,10 @@ def write_log_rrd(path: str | Path, log: ScanLog, grid: OccupancyGrid | None = N
     rec = rr.RecordingStream(APP, recording_id=log.name)
     notes = list(log.notes)
     if detail.scan_every > 1:
-        notes.append(f"decimated: scan points of every {detail.scan_every}th scan (states, "
+        notes.append(f"decimated: scan points of one scan in {detail.scan_every} (states, "
                      "poses and commands of every scan)")
     if detail.camera is not None and detail.pov_every > 1:
-        notes.append(f"decimated: the point of view every {detail.pov_every}th scan")
+        notes.append(f"decimated: the point of view of one scan in {detail.pov_every}")
     rec.save(str(path), default_blueprint=log_blueprint(log, grid is not None,
                                                         detail.camera is not None))
     rec.log("notes", rr.TextDocument("\n".join(f"- {n}" for n in notes) or "- complete",

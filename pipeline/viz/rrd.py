@@ -38,7 +38,7 @@ def write_runs_rrd(path: str | Path, name: str, segments: np.ndarray, t: np.ndar
     lines = [f"{len(success)} runs, {int(np.sum(success))} successful (green paths); red: failed",
              *notes]
     if every > 1:
-        lines.append(f"decimated: robot positions every {every}th step")
+        lines.append(f"decimated: robot positions of one step in {every}")
     rec.log("notes", rr.TextDocument("\n".join(f"- {line}" for line in lines),
                                      media_type="text/markdown"), static=True)
     steps = np.arange(0, len(t), max(1, every))

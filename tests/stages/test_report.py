@@ -40,7 +40,7 @@ def built(tmp_path_factory) -> tuple[Path, dict]:
               "mcap_logs": ROOT / "logs" / "mcap",
               "recording_index": {"bayesnet_4_uci_room": {
                   "what": "every closed-loop run of bayesnet_4 in uci_room", "kind": "overview",
-                  "notes": ["decimated: robot positions every 9th step"]}},
+                  "notes": ["decimated: robot positions of one step in 9"]}},
               # the gated 4-sensor BN dropped 2 points since the baseline:
               "params_file": ROOT / "params.toml",
               "baseline": {"tolerance_floor": 0.005, "rows": [
@@ -132,7 +132,7 @@ def test_recordings_page_links_site_files_and_names_others_by_path(built):
     parsed = html_check.parse(page)
     assert "../recordings/bayesnet_4_uci_room.rrd" in parsed.links
     assert "rerun" in parsed.text and "bayesnet_4 in uci_room" in parsed.text
-    assert "decimated: robot positions every 9th step" in parsed.text  # the recording's notes
+    assert "decimated: robot positions of one step in 9" in parsed.text  # the recording's notes
     assert "logs/mcap/leg_tracker_demo_stationary.mcap" in parsed.text  # bundled log, by path
     assert not any(link.endswith(".mcap") for link in parsed.links)  # outside the site folder
     assert "simulated demonstration: uci_rule in uci_room" in parsed.text
