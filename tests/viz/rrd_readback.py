@@ -32,3 +32,14 @@ def column(path: str | Path, entity: str, component: str, index: str) -> tuple[n
     t = np.concatenate(times)
     order = np.argsort(t, kind="stable")
     return t[order], [values[i] for i in order]
+
+
+def contents(path: str | Path) -> dict[str, list]:
+    """Every entity's rows (without rerun's row ids, which are new on every write), sorted."""
+    out: dict[str, list] = {}
+    for chunk in RrdReader(path).stream().collect().stream():
+        batch = chunk.to_record_batch()
+        keep = [n for n in batch.schema.names if n != "rerun.controls.RowId"]
+        rows = batch.select(keep).to_pylist()
+        out.setdefault(str(chunk.entity_path), []).extend(rows)
+    return {k: sorted(v, key=repr) for k, v in out.items()}

@@ -16,7 +16,7 @@ from pipeline.sim.recording import write_run_mcap
 from pipeline.viz.log_rrd import STRIP_ROWS, Detail, write_log_rrd
 from stages.label_danger import Params as LabelParams
 from stages.label_danger import label_log
-from tests.viz.rrd_readback import column, rows_per_entity
+from tests.viz.rrd_readback import column, contents, rows_per_entity
 
 N_STEPS = 90
 
@@ -135,3 +135,13 @@ def test_log_without_poses_gets_ego_views_and_a_note(tmp_path):
     _, events = column(out, "/events", "TextLog:text", "log_time")
     first = float(ranges[:, 90][ranges[:, 90] <= 0.5][0])  # the first dangerous reading
     assert f"avoidance needed → dangerous, left, {first:.2f} m" in [e[0] for e in events]
+
+
+def test_the_same_log_gives_the_same_recording_contents(sim_recording, tmp_path):
+    out, log, _ = sim_recording
+    again = tmp_path / "again.rrd"
+    write_log_rrd(again, log, None, Detail(scan_every=1, pov_every=10))
+    first, second = contents(out), contents(again)
+    assert set(first) == set(second) and "/world/scan" in first
+    for entity in set(first) - {"/__properties"}:  # properties: the wall-clock start time
+        assert first[entity] == second[entity], entity
