@@ -29,6 +29,7 @@ class RecordParams:
     grid_max_range: float = 10.0       # m; farther readings are left out of the grid
     closed_loop_runs: list[str] = field(default_factory=lambda: ["first", "best", "worst"])
     overview_every: int = 9            # steps between robot positions in the overviews
+    route_tolerance_m: float = 0.3     # farther from a scenario's route: it left the route
     uci_model: list[str] = field(default_factory=lambda: ["4", "hill_climb"])  # config, variant
 
     def __post_init__(self) -> None:
@@ -53,7 +54,7 @@ def detail_for(scan_log: Any, params: RecordParams) -> Any:
                           fov_deg=params.camera_fov_deg)
     return Detail(scan_every=max(1, math.ceil(points / params.max_scan_points)),
                   pov_every=max(1, round(params.pov_every_s / dt)) if dt > 0 else 1,
-                  camera=camera)
+                  camera=camera, route_tolerance_m=params.route_tolerance_m)
 
 
 def grid_for(scan_log: Any, params: RecordParams) -> Any:

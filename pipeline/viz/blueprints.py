@@ -27,6 +27,8 @@ def log_blueprint(log: Any, has_grid: bool, has_pov: bool) -> Any:
         log.v is not None or log.omega is not None) else []
     if log.series:
         series.append(rrb.TimeSeriesView(origin="series", name="model outputs"))
+    if log.route is not None and log.has_poses:
+        series.append(rrb.TimeSeriesView(origin="route", name="distance to the route"))
     rows.append(rrb.Horizontal(rrb.StateTimelineView(origin="state", name="safety state"),
                                *series, rrb.TextLogView(origin="events", name="events"),
                                rrb.TextDocumentView(origin="notes", name="notes")))

@@ -54,6 +54,7 @@ class Detail:
     scan_every: int = 1
     pov_every: int = 1
     camera: ColumnCamera | None = ColumnCamera()
+    route_tolerance_m: float = 0.3  # farther from the route than this: it left the route
 
 
 def _indexes(log: ScanLog, rows: np.ndarray) -> list:
@@ -273,6 +274,30 @@ def _series(rec, log: ScanLog) -> dict[str, int]:
     return counts
 
 
+def _route(rec, log: ScanLog, tolerance: float) -> tuple[dict[str, int], list]:
+    """Distance to the route over time, and where the robot left it and rejoined it (text
+    events and static marks: red left, green rejoined)."""
+    import rerun as rr
+
+    from pipeline.record.route import excursions, route_distance
+
+    if log.route is None or not log.has_poses:
+        return {}, []
+    rows = np.flatnonzero(np.isfinite(log.poses).all(axis=1))
+    distance = route_distance(log.poses[rows, :2], log.route)
+    rec.send_columns("route/distance", indexes=_indexes(log, rows),
+                     columns=rr.Scalars.columns(scalars=distance))
+    marks = excursions(distance, tolerance)
+    events = [(int(rows[i]), f"{what} the route ({distance[i]:.2f} m from it)")
+              for i, what in marks]
+    if marks:
+        rec.log("world/route_marks", rr.Points2D(
+            log.poses[[rows[i] for i, _ in marks], :2], radii=0.06,
+            colors=[(220, 40, 40) if what == "left" else (40, 170, 60) for _, what in marks]),
+            static=True)
+    return {"route/distance": len(rows), "world/route_marks": len(marks)}, events
+
+
 def _events(rec, log: ScanLog, events: Sequence[tuple[int, str]]) -> int:
     import rerun as rr
 
@@ -322,7 +347,9 @@ def write_log_rrd(path: str | Path, log: ScanLog, grid: OccupancyGrid | None = N
     state_counts, events = _states(rec, log)
     counts.update(state_counts)
     counts.update(_series(rec, log))
-    counts["events"] = _events(rec, log, events)
+    route_counts, route_events = _route(rec, log, detail.route_tolerance_m)
+    counts.update(route_counts)
+    counts["events"] = _events(rec, log, events + route_events)
     rec.flush()
     rec.disconnect()
     return counts

@@ -3,6 +3,8 @@ labeller, the simulator, the grid and the camera computed."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -145,3 +147,22 @@ def test_the_same_log_gives_the_same_recording_contents(sim_recording, tmp_path)
     assert set(first) == set(second) and "/world/scan" in first
     for entity in set(first) - {"/__properties"}:  # properties: the wall-clock start time
         assert first[entity] == second[entity], entity
+
+
+def test_route_excursions_are_marked_where_the_robot_left_and_rejoined(sim_recording, tmp_path):
+    from pipeline.record.route import excursions, route_distance
+
+    _, log, _ = sim_recording
+    route = np.array([[3.0, 2.3], [6.0, 2.3], [6.0, 3.0], [3.0, 3.0]])  # a loop, y = 2.3 first
+    d = route_distance(log.poses[:, :2], route)
+    np.testing.assert_allclose(d[0], abs(log.poses[0, 1] - 2.3), atol=1e-12)
+    assert excursions(np.array([0.1, 0.5, 0.6, 0.2, 0.1, 0.4]), 0.3) == [
+        (1, "left"), (3, "rejoined"), (5, "left")]
+    out = tmp_path / "route.rrd"
+    counts = write_log_rrd(out, dataclasses.replace(log, route=route), None, Detail(camera=None, route_tolerance_m=0.2))
+    steps, texts = column(out, "/events", "TextLog:text", "step")
+    marks = [(int(k), t[0]) for k, t in zip(steps, texts, strict=True) if "the route" in t[0]]
+    expected = excursions(d, 0.2)
+    assert expected and [k for k, _ in marks] == [k for k, _ in expected]
+    assert counts["route/distance"] == N_STEPS
+    assert rows_per_entity(out)["/world/route_marks"] == 1
