@@ -159,7 +159,8 @@ def test_route_excursions_are_marked_where_the_robot_left_and_rejoined(sim_recor
     assert excursions(np.array([0.1, 0.5, 0.6, 0.2, 0.1, 0.4]), 0.3) == [
         (1, "left"), (3, "rejoined"), (5, "left")]
     out = tmp_path / "route.rrd"
-    counts = write_log_rrd(out, dataclasses.replace(log, route=route), None, Detail(camera=None, route_tolerance_m=0.2))
+    counts = write_log_rrd(out, dataclasses.replace(log, route=route), None,
+                           Detail(camera=None, route_tolerance_m=0.2))
     steps, texts = column(out, "/events", "TextLog:text", "step")
     marks = [(int(k), t[0]) for k, t in zip(steps, texts, strict=True) if "the route" in t[0]]
     expected = excursions(d, 0.2)
