@@ -96,5 +96,24 @@ def mover_positions(scenario: Scenario, t: np.ndarray) -> np.ndarray:
     movers = path_movers(scenario)
     if not movers:
         return np.zeros((len(t), 0, 3))
-    return np.stack([np.column_stack([np.array([m.position(s) for s in t]),
-                                      np.full(len(t), m.radius)]) for m in movers], axis=1)
+    return np.stack([np.column_stack([path_positions(m, t), np.full(len(t), m.radius)])
+                     for m in movers], axis=1)
+
+
+def path_positions(mover: PathMover, t: np.ndarray) -> np.ndarray:
+    """(T, 2): ``mover.position`` at every time of ``t`` at once (same arithmetic)."""
+    t = np.asarray(t, dtype=np.float64)
+    v, lengths, cumulative = mover._walk
+    total = cumulative[-1]
+    if total == 0.0:
+        return np.repeat(v[:1], len(t), axis=0)
+    s = mover.offset + mover.speed * t
+    if mover.loop:
+        s = np.mod(s, total)
+    else:
+        s = np.mod(s, 2.0 * total)
+        s = np.where(s > total, 2.0 * total - s, s)
+    k = np.clip(np.searchsorted(cumulative, s, side="right") - 1, 0, len(lengths) - 1)
+    safe = np.where(lengths[k] > 0.0, lengths[k], 1.0)
+    frac = np.where(lengths[k] > 0.0, (s - cumulative[k]) / safe, 0.0)
+    return v[k] + frac[:, None] * (v[k + 1] - v[k])

@@ -60,12 +60,30 @@ class ColumnCamera:
         return cast_rays_numpy(np.asarray(pose[:2], dtype=np.float64), unit_directions(angles),
                                scene, self.max_range)
 
-    def cast_many(self, scene: Scene, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`cast` for many poses (F, 3) at once: (F, W) distances and colour ids."""
+    def cast_many(self, scene: Scene, poses: np.ndarray, movers: np.ndarray | None = None,
+                  mover_colours: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`cast` for many poses (F, 3) at once: (F, W) distances and colour ids;
+        ``movers`` (F, K, 3) circles x, y, r where they are in each frame (colour ids (K,))."""
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         angles = self.column_angles()[None, :] + poses[:, 2:3]
-        return cast_rays_numpy(poses[:, None, :2], unit_directions(angles), scene,
-                               self.max_range)
+        directions = unit_directions(angles)
+        distances, ids = cast_rays_numpy(poses[:, None, :2], directions, scene, self.max_range)
+        if movers is None or np.asarray(movers).shape[1] == 0:
+            return distances, ids
+        c = np.asarray(movers, dtype=np.float64)  # (F, K, 3)
+        f = poses[:, None, None, :2] - c[:, None, :, :2]  # (F, 1, K, 2)
+        b = (f * directions[:, :, None, :]).sum(axis=-1)  # (F, W, K)
+        q = (f * f).sum(axis=-1) - c[:, None, :, 2] ** 2
+        disc = b * b - q
+        with np.errstate(invalid="ignore"):
+            t = -b - np.sqrt(disc)
+        t = np.where(q <= 0.0, 0.0, np.where((disc >= 0.0) & (t >= 0.0), t, np.inf))
+        t = np.where(t <= self.max_range, t, np.inf)
+        nearest = np.argmin(t, axis=-1)
+        t_min = np.take_along_axis(t, nearest[..., None], axis=-1)[..., 0]
+        closer = t_min < distances  # ties keep the static scene, as the kernels do
+        colours = np.asarray(mover_colours, dtype=np.int64)[nearest]
+        return np.where(closer, t_min, distances), np.where(closer, colours, ids)
 
     @staticmethod
     def colours(ids: np.ndarray) -> np.ndarray:

@@ -200,12 +200,10 @@ def _pov(rec, log: ScanLog, rows: np.ndarray, camera: ColumnCamera, bands: np.nd
     beams = _column_beams(log, camera)
     bands = bands[:, beams]  # (N, W)
     frames = np.empty((len(rows), camera.height + STRIP_ROWS, camera.width, 3), np.uint8)
-    if log.scene is not None and log.has_poses and log.movers is not None:
-        for i, k in enumerate(rows):  # moving obstacles: a scene per frame
-            scene = ColumnCamera.scene_with(log.scene, log.movers[k], log.mover_colours)
-            frames[i, :camera.height] = camera.image(scene, log.poses[k])[0]
-    elif log.scene is not None and log.has_poses:  # a static world: every frame in one cast
-        distances, ids = camera.cast_many(log.scene, log.poses[rows])
+    if log.scene is not None and log.has_poses:  # every frame in one cast, movers included
+        distances, ids = camera.cast_many(
+            log.scene, log.poses[rows], None if log.movers is None else log.movers[rows],
+            log.mover_colours)
         frames[:, :camera.height] = camera.render(distances, camera.colours(ids))
     else:  # real logs: the scan itself over the camera's field of view, coloured by band
         d = log.ranges[rows][:, beams].astype(np.float64)

@@ -72,3 +72,28 @@ def test_scans_ingest_skipped_are_named_in_the_notes():
     log = from_scan_table("changes", scalars, np.full((n, 180), 2.0, np.float32), report=report)
     note = [line for line in log.notes if "skipped" in line]
     assert note and "sequence numbers 5, 9" in note[0] and "256 beams" in note[0]
+
+
+def test_vectorised_mover_positions_and_camera_match_the_one_at_a_time_ones():
+    from pipeline.record.closed_loop import path_movers, path_positions
+    from pipeline.sim.camera import ColumnCamera
+
+    scenario = load_scenario("corridor_people")
+    t = np.arange(200) * 0.37
+    movers = path_movers(scenario)
+    assert movers
+    for m in movers:
+        np.testing.assert_allclose(path_positions(m, t), [m.position(s) for s in t], atol=1e-12)
+    camera = ColumnCamera(width=32)
+    circles = np.stack([np.column_stack([path_positions(m, t), np.full(len(t), m.radius)])
+                        for m in movers], axis=1)
+    colours = np.array([5] * len(movers))
+    poses = np.column_stack([np.linspace(1, 8, len(t)), np.full(len(t), 1.5),
+                             np.linspace(-3, 3, len(t))])
+    many_d, many_ids = camera.cast_many(scenario.scene, poses, circles, colours)
+    for k in range(0, len(t), 17):
+        d, ids = camera.cast(ColumnCamera.scene_with(scenario.scene, circles[k], colours),
+                             poses[k])
+        np.testing.assert_allclose(many_d[k], d, atol=1e-9)
+        np.testing.assert_array_equal(many_ids[k], ids)
+    assert (many_ids == 5).any()  # the people are seen
