@@ -190,11 +190,17 @@ def _closed_loop(writer: _Writer, inputs: dict, params: Params) -> None:
 
 
 def run(inputs: dict, params: Params) -> dict:
+    import shutil
+
     writer = _Writer(params)
-    _real_logs(writer, inputs, params)
-    _uci(writer, inputs, params)
-    _demos(writer, inputs, params)
-    _closed_loop(writer, inputs, params)
+    try:
+        _real_logs(writer, inputs, params)
+        _uci(writer, inputs, params)
+        _demos(writer, inputs, params)
+        _closed_loop(writer, inputs, params)
+    except BaseException:  # the runner writes nothing then; leave no scratch behind either
+        shutil.rmtree(writer.scratch, ignore_errors=True)
+        raise
     total = sum(p.stat().st_size for p in writer.files.values())
     log.info("record: %d recordings, %.1f MB in all", len(writer.files), total / 1e6)
     return {"recordings": writer.files, "recording_index": writer.index}

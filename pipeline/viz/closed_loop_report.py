@@ -153,7 +153,8 @@ def closed_loop_section(closed: dict) -> tuple[str, dict[str, Any]]:
         f"9 Hz, {closed['n_steps']} steps) from random start poses, the same poses for every "
         "controller. uci_room is built like the room of the UCI log; second_room is another "
         "shape with people walking. MCAP logs of one run each are in "
-        "<code>build/closed_loop_runs/</code>, rerun overviews in <code>recordings/</code>.</p>",
+        "<code>build/closed_loop_runs/</code>; rerun overviews and the first, best and worst "
+        "run of each in <code>recordings/</code> (stage record).</p>",
         verdict_note(closed), scen_html, held_html, dagger_html]
     for scenario in order["scenarios"]:
         parts.append("<div>" + "".join(
