@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.timing import best_of
+from bench.timing import best_of_wall_and_cpu
 from pipeline.record.log import (
     BAND_TABLE,
     STATE_LABELS,
@@ -108,12 +108,16 @@ def run() -> list[dict]:
     log = bench_log()
     detail = Detail(scan_every=1, pov_every=10)
     with tempfile.TemporaryDirectory() as tmp:
-        ours, _ = best_of(lambda: write_log_rrd(Path(tmp) / "ours.rrd", log, None, detail), 3)
-        reference, _ = best_of(lambda: row_by_row(Path(tmp) / "rows.rrd", log, 10), 1)
-    return [{"name": "rerun_record_10min_360beam",
-             "what": "10-min 10 Hz 360-beam log recorded (no grid): send_columns vs rr.log per "
-                     "row, same content; target <= 2 s and >= 5x",
-             "ours": ours, "reference": reference, "unit": "s", "ratio": reference / ours}]
+        ours = best_of_wall_and_cpu(lambda: write_log_rrd(Path(tmp) / "ours.rrd", log, None, detail), 3)
+        reference = best_of_wall_and_cpu(lambda: row_by_row(Path(tmp) / "rows.rrd", log, 10), 2)
+    what = ("10-min 10 Hz 360-beam log recorded (no grid): send_columns vs rr.log per row, "
+            "same content; target <= 2 s and >= 5x")
+    return [{"name": "rerun_record_10min_360beam", "what": what + " (wall time)",
+             "ours": ours[0], "reference": reference[0], "unit": "s",
+             "ratio": reference[0] / ours[0]},
+            {"name": "rerun_record_10min_360beam_cpu", "what": what + " (CPU time: steadier "
+             "on a shared machine)", "ours": ours[1], "reference": reference[1], "unit": "s",
+             "ratio": reference[1] / ours[1]}]
 
 
 if __name__ == "__main__":
