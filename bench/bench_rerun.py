@@ -108,8 +108,10 @@ def run() -> list[dict]:
     log = bench_log()
     detail = Detail(scan_every=1, pov_every=10)
     with tempfile.TemporaryDirectory() as tmp:
-        ours = best_of_wall_and_cpu(lambda: write_log_rrd(Path(tmp) / "ours.rrd", log, None, detail), 3)
-        reference = best_of_wall_and_cpu(lambda: row_by_row(Path(tmp) / "rows.rrd", log, 10), 2)
+        ours = best_of_wall_and_cpu(
+            lambda: write_log_rrd(Path(tmp) / "ours.rrd", log, None, detail), 3)
+        reference = best_of_wall_and_cpu(
+            lambda: row_by_row(Path(tmp) / "rows.rrd", log, 10), 2)
     what = ("10-min 10 Hz 360-beam log recorded (no grid): send_columns vs rr.log per row, "
             "same content; target <= 2 s and >= 5x")
     return [{"name": "rerun_record_10min_360beam", "what": what + " (wall time)",
