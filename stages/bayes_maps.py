@@ -12,7 +12,9 @@
 5. Each behaviour (ball pushing, left/right wall following, obstacle avoidance) over N runs,
    the action drawn from P(Rot | p, goal) and held for dt (``hold_for_dt``: the prediction term
    means "A held for dt"; redrawing every 100 ms makes the robot dither between left and right
-   when both are good), measured on the true poses.
+   when both are good), measured on the true poses. The wall followers start with a seeking
+   phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
+   P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
 
 Sizes in ``make all`` are reduced (``behaviour_steps``); the full size is one command:
 ``python -m stages.bayes_maps --full`` (outputs under build/full/; see params.toml).
@@ -61,12 +63,15 @@ class Params:
     hold_for_dt: bool = True
     behaviour_runs: int = 20
     wall_start_max_m: float = 0.7
+    wall_seek: bool = True
     behaviour_steps: int = 200
+    wall_steps: int = 300
     pgmpy_checks: int = 25
 
     def __post_init__(self) -> None:
         from pipeline.sim.koala_scenario import load_koala_scenario
-        for name in ("placements_per_location", "behaviour_runs", "behaviour_steps", "max_lag"):
+        for name in ("placements_per_location", "behaviour_runs", "behaviour_steps", "wall_steps",
+                     "max_lag"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.placements_per_location < 2:
@@ -147,9 +152,9 @@ def _prediction(params: Params, log_run, lag: int) -> tuple:
 def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> dict:
     """Largest |table answer − pgmpy answer| over perceptions × behaviours, and over every
     known location; and the cost of each way of answering."""
-    from pipeline.models.bayesmap.inversion import known_location_table
+    from pipeline.models.bayesmap.inversion import action_distribution, known_location_table
     from pipeline.models.bayesmap.network import map_network, pgmpy_action_distribution
-    from pipeline.models.bayesmap.prox_map import behaviour_goals
+    from pipeline.models.bayesmap.prox_map import SEEK_GOAL, behaviour_goals
     from pipeline.sim.koala import N_LOCATIONS
 
     rows = rng.choice(len(readings), size=min(n, len(readings)), replace=False)
@@ -168,6 +173,10 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
             t2 = time.perf_counter()
             t_pgmpy, t_table, n_q = t_pgmpy + t1 - t0, t_table + t2 - t1, n_q + 1
             worst = max(worst, float(np.abs(ref - ours).max()))
+            if b == "wall_left":  # the seeking question: its goal is over (L_t, L_t+dt)
+                seek = map_network(bm.prediction.table_, np.exp(ll - ll.max()), SEEK_GOAL)
+                mine = action_distribution(post, bm.seek_table)
+                worst = max(worst, float(np.abs(pgmpy_action_distribution(seek) - mine).max()))
         model = map_network(bm.prediction.table_, np.ones(N_LOCATIONS), goals[1])
         table = known_location_table(bm.tables[b][1])
         for loc in range(N_LOCATIONS):
@@ -202,17 +211,22 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
                 near = params.wall_start_max_m if b.startswith("wall") else math.inf
                 world.pose = random_start(world, rng, max_clearance=near)
 
-            state = {"k": 0, "a": 1, "p": 1.0 / 3.0}
+            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek}
 
             def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
                 if state["k"] % hold == 0:
-                    p = bm.action_distribution(b, bm.posterior(readings))
+                    post = bm.posterior(readings)
+                    # The seeking phase ends for good once a wall is perceived: a wall lost at
+                    # a corner is turned round by the follower's own goal, not driven away from.
+                    state["found"] = state["found"] or bm.current_prox(post) > 0
+                    p = bm.action_distribution(b, post, seek=not state["found"])
                     state["a"] = int(rng.choice(3, p=p))
                     state["p"] = float(p[state["a"]])
                 state["k"] += 1
                 return state["a"], state["p"]
 
-            run_log = run_policy(world, policy, params.behaviour_steps, drive)
+            steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
+            run_log = run_policy(world, policy, steps, drive)
             runs.append(measure(b, run_log, world.ball_radius))
         out[b] = {**summarise(runs), "runs": runs}
         log.info("bayes_maps: %s: %d/%d runs succeed, mean fraction %.2f, %d runs touched",
@@ -250,7 +264,8 @@ def run(inputs: dict, params: Params) -> dict:
                     "prediction": prediction_report, "pgmpy_check": check,
                     "behaviours": behaviours},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,
-                   "behaviour_steps": params.behaviour_steps,
+                   "behaviour_steps": params.behaviour_steps, "wall_steps": params.wall_steps,
+                   "wall_seek": params.wall_seek,
                    "behaviour_runs": params.behaviour_runs},
     }
     return {"bayes_maps": result, "bayesmap_prox_model": json.loads(bm.to_json())}
@@ -267,7 +282,7 @@ STAGE = Stage(
 )
 
 #: The full (published) size: `python -m stages.bayes_maps --full` (outputs under build/full/).
-FULL = {"behaviour_steps": 600}
+FULL = {"behaviour_steps": 600, "wall_steps": 600}
 
 if __name__ == "__main__":
     from pipeline.full_size import main

@@ -157,3 +157,29 @@ def test_bmprox_json_round_trip(placements, transitions):
                                   bm.action_distribution("wall_left", post))
     with pytest.raises(ValueError, match="not a BMProx/1 model"):
         BMProx.from_json(json.dumps({"format": "x"}))
+
+
+def test_seeking_question_equals_pgmpy_and_drives_straight_on(placements, transitions):
+    """The wall followers' seeking phase asks P(Rot | p, L_t+dt = L_t), a goal over
+    (L_t, L_t+dt): pgmpy's answer (G with both parents) equals the table's; with nothing in
+    range the answer favours Rot 0 (turning changes Dir) where the follower's own goal turns."""
+    from pipeline.models.bayesmap.prox_map import SEEK_GOAL
+
+    X, y = placements
+    lt, a, lt1 = transitions
+    bm = BMProx(GaussianSensorModel().fit(X, y),
+                GaussianTransition().fit(np.c_[lt, a], lt1), dt=0.7)
+    far = X[y % 3 == 0][0]
+    ll = bm.sensor.log_likelihood(far[None])[0]
+    post = bm.posterior(far)
+    assert bm.current_prox(post) == 0
+    seek = bm.action_distribution("wall_left", post, seek=True)
+    model = map_network(bm.prediction.table_, np.exp(ll - ll.max()), SEEK_GOAL)
+    np.testing.assert_allclose(seek, pgmpy_action_distribution(model), atol=1e-12, rtol=0)
+    assert np.argmax(seek) == 1 and seek[1] > 1.2 * max(seek[0], seek[2])
+    assert not np.allclose(seek, bm.action_distribution("wall_left", post))
+    # Near a wall the flag changes nothing: the follower's own goal decides.
+    close = X[y == loc(-3, 1)][0]
+    p = bm.posterior(close)
+    np.testing.assert_array_equal(bm.action_distribution("wall_left", p, seek=True),
+                                  bm.action_distribution("wall_left", p))

@@ -22,6 +22,16 @@ def goal_table(prediction: np.ndarray, goal: np.ndarray) -> np.ndarray:
     return prediction @ goal
 
 
+def pair_goal_table(prediction: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Q (L, A) = Σ_l' G[L_t, l'] P(l' | L_t, A) for a goal G (L, L) over (L_t, L_t+dt) — a goal
+    that depends on where the robot is now (e.g. "stay where you are")."""
+    goal = np.asarray(goal, dtype=np.float64)
+    if goal.shape != (prediction.shape[0], prediction.shape[2]):
+        raise ValueError(f"goal has shape {goal.shape}; expected "
+                         f"{(prediction.shape[0], prediction.shape[2])}")
+    return np.einsum("lak,lk->la", prediction, goal)
+
+
 def action_distribution(posterior: np.ndarray, q: np.ndarray,
                         action_prior: np.ndarray | None = None) -> np.ndarray:
     """P(A | p, goal) from P(L_t | p) (..., L) and Q (L, A); uniform P(A) by default."""

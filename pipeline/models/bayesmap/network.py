@@ -45,7 +45,8 @@ def map_network(prediction: np.ndarray, likelihood: np.ndarray, goal: np.ndarray
     """The map P(Lt) P(A) P(Lt1 | Lt A) P(P | Lt) P(G | Lt1) as a DiscreteBayesianNetwork.
 
     ``prediction`` (L, A, L); ``likelihood`` (L,) P(p | Lt) of the reading asked about (scaled
-    freely: only ratios matter); ``goal`` (L,) in [0, 1]."""
+    freely: only ratios matter); ``goal`` (L,) in [0, 1] over Lt1, or (L, L) over (Lt, Lt1)
+    (then G has both as parents)."""
     from pgmpy.factors.discrete import TabularCPD
     from pgmpy.models import DiscreteBayesianNetwork
 
@@ -54,8 +55,9 @@ def map_network(prediction: np.ndarray, likelihood: np.ndarray, goal: np.ndarray
     lik = lik / lik.max()
     pl = np.full(n_l, 1.0 / n_l) if location_prior is None else np.asarray(location_prior)
     pa = np.full(n_a, 1.0 / n_a) if action_prior is None else np.asarray(action_prior)
-    s_l, s_a, s_2 = _states(n_l), _states(n_a), ["yes", "no"]
-    model = DiscreteBayesianNetwork([("Lt", "Lt1"), ("A", "Lt1"), ("Lt", "P"), ("Lt1", "G")])
+    s_l, s_a = _states(n_l), _states(n_a)
+    edges = [("Lt", "Lt1"), ("A", "Lt1"), ("Lt", "P"), ("Lt1", "G")]
+    model = DiscreteBayesianNetwork(edges + [("Lt", "G")] * (np.ndim(goal) == 2))
     # pgmpy orders the parent configurations with the first evidence variable slowest.
     lt1 = np.transpose(prediction, (2, 0, 1)).reshape(n_l, n_l * n_a)
     with _quiet():
@@ -66,11 +68,22 @@ def map_network(prediction: np.ndarray, likelihood: np.ndarray, goal: np.ndarray
                        state_names={"Lt1": s_l, "Lt": s_l, "A": s_a}),
             TabularCPD("P", 2, np.vstack([lik, 1.0 - lik]), evidence=["Lt"],
                        evidence_card=[n_l], state_names={"P": ["obs", "other"], "Lt": s_l}),
-            TabularCPD("G", 2, np.vstack([goal, 1.0 - np.asarray(goal)]), evidence=["Lt1"],
-                       evidence_card=[n_l], state_names={"G": s_2, "Lt1": s_l}),
+            _goal_cpd(np.asarray(goal, dtype=np.float64), s_l),
         )
         model.check_model()
     return model
+
+
+def _goal_cpd(goal: np.ndarray, s_l: list[str]):
+    from pgmpy.factors.discrete import TabularCPD
+
+    n_l, s_2 = len(s_l), ["yes", "no"]
+    if goal.ndim == 1:
+        return TabularCPD("G", 2, np.vstack([goal, 1.0 - goal]), evidence=["Lt1"],
+                          evidence_card=[n_l], state_names={"G": s_2, "Lt1": s_l})
+    flat = goal.reshape(-1)  # column Lt · L + Lt1: the first evidence variable slowest
+    return TabularCPD("G", 2, np.vstack([flat, 1.0 - flat]), evidence=["Lt", "Lt1"],
+                      evidence_card=[n_l, n_l], state_names={"G": s_2, "Lt": s_l, "Lt1": s_l})
 
 
 def pgmpy_action_distribution(model, known_location: int | None = None) -> np.ndarray:

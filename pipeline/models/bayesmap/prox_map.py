@@ -12,6 +12,15 @@ proximity readings. Its behaviours are goals over L_t+dt:
   within dt, so every action would look alike.)
 
 The current Prox of the wall-following rule is the most probable one under P(L_t | p).
+
+Wall seeking (``seek=True`` for the wall followers, until a wall is first perceived): out of
+sensor range (Prox 0) every Dir reads alike, so the wall-following goal Dir −2 at Prox 1 is
+answered from a nearly flat Dir posterior, and the learned term (one step of dt: only a wall just
+beyond range can be reached, best by turning towards it) makes the robot circle on the spot.
+The seeking question is P(Rot | p, L_t+dt = L_t): "keep what surrounds me as it is" — answered
+by driving straight on (turning changes Dir), so the robot crosses open space until a wall comes
+into range, as the published system combined a go-ahead behaviour with wall following. Its goal
+depends on L_t as well as L_t+dt (``SEEK_GOAL`` is the (L_t, L_t+dt) identity).
 """
 
 from __future__ import annotations
@@ -22,12 +31,16 @@ from typing import Any, Self
 
 import numpy as np
 
-from pipeline.models.bayesmap.inversion import action_distribution, goal_table
+from pipeline.models.bayesmap.inversion import action_distribution, goal_table, pair_goal_table
 from pipeline.models.bayesmap.terms import GaussianSensorModel, GaussianTransition, TransitionCPT
 
 N_DIR, N_PROX, N_ACTIONS = 12, 3, 3
 N_LOCATIONS = N_DIR * N_PROX
 BEHAVIOURS = ("ball_pushing", "wall_left", "wall_right", "avoidance")
+#: The behaviours with a wall-seeking phase.
+SEEKING = ("wall_left", "wall_right")
+#: The seeking goal over (L_t, L_t+dt): the location unchanged.
+SEEK_GOAL = np.eye(N_LOCATIONS)
 _FORMAT = "BMProx/1"
 
 
@@ -79,6 +92,7 @@ class BMProx:
     def __post_init__(self) -> None:
         self.tables = {b: np.stack([goal_table(self.prediction.table_, g)
                                     for g in behaviour_goals(b)]) for b in BEHAVIOURS}
+        self.seek_table = pair_goal_table(self.prediction.table_, SEEK_GOAL)
 
     def posterior(self, readings: np.ndarray) -> np.ndarray:
         """(L,) P(L_t | p) for one reading vector."""
@@ -87,9 +101,14 @@ class BMProx:
     def current_prox(self, posterior: np.ndarray) -> int:
         return int(np.argmax(posterior.reshape(N_DIR, N_PROX).sum(axis=0)))
 
-    def action_distribution(self, behaviour: str, posterior: np.ndarray) -> np.ndarray:
-        """(3,) P(Rot | p, goal of the behaviour)."""
-        return action_distribution(posterior, self.tables[behaviour][self.current_prox(posterior)])
+    def action_distribution(self, behaviour: str, posterior: np.ndarray,
+                            seek: bool = False) -> np.ndarray:
+        """(3,) P(Rot | p, goal of the behaviour); with ``seek`` a wall follower that perceives
+        nothing near (current Prox 0) asks the seeking question instead."""
+        prox = self.current_prox(posterior)
+        if seek and behaviour in SEEKING and prox == 0:
+            return action_distribution(posterior, self.seek_table)
+        return action_distribution(posterior, self.tables[behaviour][prox])
 
     def to_json(self) -> str:
         pred = self.prediction
