@@ -1,7 +1,9 @@
 """Stage bayes_arena: BM_arena, the large-scale map whose locations are environment types.
 
-1. A recogniser P(Lum | FWLeft, Env) for E0, E1, E2 and J, learned as in bayes_recognition
-   (histogram term: runs in the env_* scenarios, BM_prox following the board on its left).
+1. A recogniser P(Lum | Beh, Env) for E0, E1, E2 and J, learned as in bayes_recognition
+   (histogram term: runs in the env_* scenarios, BM_prox following the board on its left, and
+   on its right heading the other way), one table per behaviour (``per_behaviour``; false: the
+   FWLeft table mirrored, which makes both behaviours' transitions alike — see arena.py).
 2. In the arena (a room with a lamp near one corner) the robot follows walls with a behaviour
    drawn at random and held ``hold_s``; every ``dt`` (published: 900 ms) the recognised type
    (a forgetting posterior over recent Lum) gives one (Env_t, Beh, Env_t+dt) sample: the counts
@@ -45,6 +47,7 @@ class Params:
     goal_runs: int = 12
     goal_steps: int = 600
     confirm: int = 3
+    per_behaviour: bool = True
 
     def __post_init__(self) -> None:
         from pipeline.sim.koala_scenario import load_koala_scenario
@@ -60,16 +63,21 @@ def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> n
     from pipeline.evaluation.koala_interaction import follow_and_observe
     from pipeline.models.bayesmap.interaction import LumGivenEnv
 
+    from pipeline.models.bayesmap.arena import mirrored_tables
+
     rng = np.random.default_rng(seed)
-    xs, ys = [], []
-    for i, env in enumerate(TYPES):
-        for _ in range(params.recogniser_runs):
-            lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
-                                      sectors, hold)
-            xs.append(lums)
-            ys.append(np.full(len(lums), i))
-    return LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
-                                                    np.concatenate(ys)).table_
+    tables = []
+    for beh in PROX_BEHAVIOUR[:2 if params.per_behaviour else 1]:
+        xs, ys = [], []
+        for i, env in enumerate(TYPES):
+            for _ in range(params.recogniser_runs):
+                lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
+                                          sectors, hold, behaviour=beh)
+                xs.append(lums)
+                ys.append(np.full(len(lums), i))
+        tables.append(LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
+                                                               np.concatenate(ys)).table_)
+    return np.stack(tables) if params.per_behaviour else mirrored_tables(tables[0])
 
 
 def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, every: int,
@@ -78,7 +86,7 @@ def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, 
     (recognised env, behaviour, P(env)) at each decision."""
     from pipeline.models.bayesmap.interaction import lum_of
 
-    beh, action, p_env, decisions = 0, 1, None, []
+    beh, action, p_env, decisions, found = 0, 1, None, [], False
     for k in range(steps):
         if k % lum_every == 0:
             p_env = posterior.update(int(lum_of(world.light(), sectors)), beh)
@@ -87,7 +95,9 @@ def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, 
             decisions.append((env, beh, float(p_env[env])))
             beh = choose_beh(env, len(decisions))
         if k % hold == 0:
-            p = bm.action_distribution(PROX_BEHAVIOUR[beh], bm.posterior(world.proximity()))
+            post = bm.posterior(world.proximity())
+            found = found or bm.current_prox(post) > 0   # wall seeking until a wall is seen
+            p = bm.action_distribution(PROX_BEHAVIOUR[beh], post, seek=not found)
             action = int(rng.choice(3, p=p))
         world.step(drive.v, (action - 1) * drive.omega, drive.dt)
     return decisions
@@ -172,7 +182,7 @@ def run(inputs: dict, params: Params) -> dict:
                           "runs": runs},
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
-                   "confirm": params.confirm},
+                   "confirm": params.confirm, "per_behaviour": params.per_behaviour},
     }
     log.info("bayes_arena: %d/%d goals reached, median %s s", len(times), len(runs),
              out["goal_reaching"]["median_time_s"])

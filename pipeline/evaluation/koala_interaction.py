@@ -20,11 +20,15 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
                        trace: dict | None = None, behaviour: str = "wall_left") -> np.ndarray:
     """Lum observed every ``lum_every`` steps while BM_prox's ``behaviour`` drives in scenario
     ``env_<env>`` from its start pose jittered along the board; ``trace`` (a dict) collects
-    every step's pose, MAP (Dir, Prox), Lum, Rot and the drawn action's probability."""
+    every step's pose, MAP (Dir, Prox), Lum, Rot and the drawn action's probability.
+
+    ``wall_right`` starts heading the other way along the board (the start faces +x with the
+    board on the left): the same side of the board, the board on the robot's right."""
     from pipeline.models.bayesmap.interaction import lum_of
 
     world = KoalaWorld(load_koala_scenario(f"env_{env}"), rng)
     x, y, th = world.pose
+    th += math.pi if behaviour == "wall_right" else 0.0
     world.pose = np.array([x + rng.uniform(-start_spread_m, start_spread_m),
                            y + rng.normal(0.0, 0.02), th + rng.normal(0.0, math.radians(8.0))])
     lums, action, prob, post = [], 1, 1.0 / 3.0, None

@@ -3,9 +3,13 @@ sensorimotor interaction), action Beh ∈ {FWLeft, FWRight}, prediction term
 P(Env_t+dt | Env_t Beh) as counts (the published tables), and the behaviour question
 P(Beh | Env_t, Env_t+dt = goal) ∝ P(goal | Env_t Beh).
 
-Under FWRight the robot's view is mirrored before recognition (Lum → (8 − Lum) mod 8), so one
-recogniser learned under FWLeft serves both: a type is the light's place relative to the wall
-followed (ahead; ahead on the far side; abeam on the far side; behind).
+The recogniser is P(Lum | Beh, Env), one table per behaviour (``ForgettingPosterior.table``
+(2, n_env, 8)): a type is a place — a board and where the light is — and the same place looks
+different when passed the other way (the light ahead under FWLeft is behind under FWRight). The
+earlier shortcut, one FWLeft table with the view mirrored under FWRight (``mirrored_tables``),
+makes a type the light's place relative to the wall followed; then both behaviours meet the
+types in the same cycle (ahead → far side → abeam → behind) and the learned transitions, hence
+the policy, cannot tell the behaviours apart.
 
 Hysteresis: the behaviour changes only when the other one's probability beats the current one's
 by ``hysteresis`` — the published system, drawing every 900 ms, switched too often.
@@ -24,20 +28,28 @@ def mirror_lum(lum: np.ndarray | int) -> np.ndarray:
     return (8 - np.asarray(lum)) % 8
 
 
+def mirrored_tables(table: np.ndarray) -> np.ndarray:
+    """(2, n_env, 8) from one FWLeft table (n_env, 8): FWRight sees the mirror image."""
+    table = np.asarray(table)
+    return np.stack([table, table[:, mirror_lum(np.arange(table.shape[1]))]])
+
+
 @dataclass
 class ForgettingPosterior:
     """P(Env | recent Lum): log-likelihoods summed with a forgetting factor, so the type can
     change as the robot moves on (``decay`` 0 = the last observation only)."""
 
-    table: np.ndarray  # (n_env, 8) P(Lum | FWLeft, Env)
+    table: np.ndarray  # (2, n_env, 8) P(Lum | Beh, Env)
     decay: float = 0.7
 
     def __post_init__(self) -> None:
-        self.log_post = np.zeros(len(self.table))
+        if np.ndim(self.table) != 3:
+            raise ValueError(f"table must be (n_behaviours, n_env, n_lum), got shape "
+                             f"{np.shape(self.table)}")
+        self.log_post = np.zeros(np.shape(self.table)[1])
 
     def update(self, lum: int, behaviour: int) -> np.ndarray:
-        seen = int(mirror_lum(lum)) if behaviour == 1 else int(lum)
-        self.log_post = self.decay * self.log_post + np.log(self.table[:, seen])
+        self.log_post = self.decay * self.log_post + np.log(self.table[behaviour][:, int(lum)])
         p = np.exp(self.log_post - self.log_post.max())
         return p / p.sum()
 
