@@ -61,9 +61,8 @@ class Params:
 
 def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> np.ndarray:
     from pipeline.evaluation.koala_interaction import follow_and_observe
-    from pipeline.models.bayesmap.interaction import LumGivenEnv
-
     from pipeline.models.bayesmap.arena import mirrored_tables
+    from pipeline.models.bayesmap.interaction import LumGivenEnv
 
     rng = np.random.default_rng(seed)
     tables = []

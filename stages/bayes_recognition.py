@@ -9,6 +9,13 @@ Gaussian over Lum and a histogram (which can represent a two-peaked Lum distribu
 
 The types are compared in the published groups (each group a recogniser of its own): E0–E2;
 E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
+
+Beside the published Lum 0..7, a dark variant (``dark_level``): Lum 8 when no light sensor
+reads above the darkness level. In full shadow (F, H1) the simulated sensors read only noise and
+the argmax is a uniform draw over the eight directions; the published rates for F and H1 need
+darkness to say something, which the dark value makes explicit (histogram term). And what the
+light sensors see in I0–I2 (``light_sources``: the brightest sensor's light split into the lamp
+seen directly, mirror images and diffuse walls) — the check that the three surfaces differ.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ class Params:
     steps: int = 80
     lum_every: int = 2
     start_spread_m: float = 0.5
+    dark_level: float = 40.0
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
 
     def __post_init__(self) -> None:
@@ -94,11 +102,39 @@ def _rates(m: np.ndarray) -> list[float]:
     return (np.diag(m) / np.maximum(m.sum(axis=1), 1)).tolist()
 
 
+def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator) -> dict:
+    """Drawn, argmax and per-run confusion of a fitted term on the test runs."""
+    from pipeline.models.bayesmap.interaction import confusion
+
+    test_x = np.concatenate([np.concatenate(runs[e]["test"]) for e in members])
+    test_y = np.concatenate([np.full(sum(map(len, runs[e]["test"])), i)
+                             for i, e in enumerate(members)])
+    drawn = confusion(test_y, term.draw(test_x[:, None], draw_rng), len(members))
+    argmax = confusion(test_y, term.predict(test_x[:, None]), len(members))
+    per_run = confusion(
+        [i for i, e in enumerate(members) for _ in runs[e]["test"]],
+        [int(np.argmax(term.run_posterior(r))) for e in members for r in runs[e]["test"]],
+        len(members))
+    return {"table": term.table_.tolist(),
+            "drawn": {"confusion": drawn.tolist(), "rates": _rates(drawn)},
+            "argmax": {"confusion": argmax.tolist(), "rates": _rates(argmax)},
+            "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)}}
+
+
+def _fit(runs: dict, members: tuple, kind: str, n_lum: int):
+    from pipeline.models.bayesmap.interaction import LumGivenEnv
+
+    train_x = np.concatenate([np.concatenate(runs[e]["train"]) for e in members])
+    train_y = np.concatenate([np.full(sum(map(len, runs[e]["train"])), i)
+                              for i, e in enumerate(members)])
+    return LumGivenEnv(len(members), kind, n_lum=n_lum).fit(train_x[:, None], train_y)
+
+
 def run(inputs: dict, params: Params) -> dict:
     import json
 
-    from pipeline.evaluation.koala_interaction import follow_and_observe
-    from pipeline.models.bayesmap.interaction import N_LUM, LumGivenEnv, confusion, lum_sectors
+    from pipeline.evaluation.koala_interaction import follow_and_observe, light_sources
+    from pipeline.models.bayesmap.interaction import N_LUM, LumGivenEnv, lum_sectors, with_dark
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import SENSOR_ANGLES_DEG
     from pipeline.sim.koala_runs import Drive
@@ -110,42 +146,44 @@ def run(inputs: dict, params: Params) -> dict:
     envs = sorted({e for g in params.groups.values() for e in g})
     seeds = np.random.SeedSequence(params.seed).spawn(len(envs) + 1)
     runs: dict[str, dict[str, list[np.ndarray]]] = {}
+    dark_runs: dict[str, dict[str, list[np.ndarray]]] = {}
     for env, seq in zip(envs, seeds[:-1], strict=True):
         rng = np.random.default_rng(seq)
-        runs[env] = {part: [follow_and_observe(bm, env, rng, params.steps, params.lum_every,
-                                               params.start_spread_m, drive, sectors, hold)
-                            for _ in range(n)]
-                     for part, n in (("train", params.train_runs), ("test", params.test_runs))}
+        runs[env], dark_runs[env] = {}, {}
+        for part, n in (("train", params.train_runs), ("test", params.test_runs)):
+            runs[env][part], dark_runs[env][part] = [], []
+            for _ in range(n):
+                levels: list[float] = []
+                lums = follow_and_observe(bm, env, rng, params.steps, params.lum_every,
+                                          params.start_spread_m, drive, sectors, hold,
+                                          levels=levels)
+                runs[env][part].append(lums)
+                dark_runs[env][part].append(with_dark(lums, np.asarray(levels),
+                                                      params.dark_level))
     draw_rng = np.random.default_rng(seeds[-1])
+    dark_rng = np.random.default_rng(np.random.SeedSequence(params.seed).spawn(len(envs) + 2)[-1])
     out: dict = {"lum_histograms": {e: np.bincount(np.concatenate(r["train"] + r["test"]),
                                                    minlength=N_LUM).tolist()
                                     for e, r in runs.items()},
                  "groups": {}, "published": PUBLISHED}
     for group, members in params.groups.items():
-        train_x = np.concatenate([np.concatenate(runs[e]["train"]) for e in members])
-        train_y = np.concatenate([np.full(sum(map(len, runs[e]["train"])), i)
-                                  for i, e in enumerate(members)])
-        test_x = np.concatenate([np.concatenate(runs[e]["test"]) for e in members])
-        test_y = np.concatenate([np.full(sum(map(len, runs[e]["test"])), i)
-                                 for i, e in enumerate(members)])
         res = {"types": list(members)}
         for kind in ("gaussian", "histogram"):
-            term = LumGivenEnv(len(members), kind).fit(train_x[:, None], train_y)
-            drawn = confusion(test_y, term.draw(test_x[:, None], draw_rng), len(members))
-            argmax = confusion(test_y, term.predict(test_x[:, None]), len(members))
-            per_run = confusion(
-                [i for i, e in enumerate(members) for _ in runs[e]["test"]],
-                [int(np.argmax(term.run_posterior(r))) for e in members for r in runs[e]["test"]],
-                len(members))
-            res[kind] = {"table": term.table_.tolist(),
-                         "drawn": {"confusion": drawn.tolist(), "rates": _rates(drawn)},
-                         "argmax": {"confusion": argmax.tolist(), "rates": _rates(argmax)},
-                         "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)}}
+            res[kind] = _recognise(_fit(runs, members, kind, N_LUM), runs, members, draw_rng)
+        # The dark variant (Lum 0..8) draws from its own generator: the published variant's
+        # draws stay as they were.
+        res["dark"] = _recognise(_fit(dark_runs, members, "histogram", N_LUM + 1), dark_runs,
+                                 members, dark_rng)
         out["groups"][group] = res
-        log.info("bayes_recognition: %s: drawn %s, argmax %s (gaussian); argmax %s (histogram)",
-                 group, np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
+        log.info("bayes_recognition: %s: drawn %s, argmax %s (gaussian); argmax %s (histogram);"
+                 " drawn %s (dark value)", group,
+                 np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
                  np.round(res["gaussian"]["argmax"]["rates"], 2).tolist(),
-                 np.round(res["histogram"]["argmax"]["rates"], 2).tolist())
+                 np.round(res["histogram"]["argmax"]["rates"], 2).tolist(),
+                 np.round(res["dark"]["drawn"]["rates"], 2).tolist())
+    out["dark_fraction"] = {e: float(np.mean(np.concatenate(r["train"] + r["test"]) == N_LUM))
+                            for e, r in dark_runs.items()}
+    out["light_sources"] = {e: light_sources(e, 11) for e in ("I0", "I1", "I2") if e in runs}
     group, members = next(iter(params.groups.items()))
     term = LumGivenEnv(len(members), "histogram").fit(
         np.concatenate([np.concatenate(runs[e]["train"]) for e in members])[:, None],
@@ -156,7 +194,8 @@ def run(inputs: dict, params: Params) -> dict:
     out["recording"] = {"group": group, "environment": members[0]}
     out["params"] = {"train_runs": params.train_runs, "test_runs": params.test_runs,
                      "steps": params.steps, "lum_every": params.lum_every,
-                     "observations_per_run": math.ceil(params.steps / params.lum_every)}
+                     "observations_per_run": math.ceil(params.steps / params.lum_every),
+                     "dark_level": params.dark_level}
     return {"bayes_recognition": out, "bayes_recording": recording}
 
 

@@ -17,10 +17,14 @@ from pipeline.sim.koala_scenario import load_koala_scenario
 
 def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_every: int,
                        start_spread_m: float, drive: Drive, sectors: np.ndarray, hold: int,
-                       trace: dict | None = None, behaviour: str = "wall_left") -> np.ndarray:
+                       trace: dict | None = None, behaviour: str = "wall_left",
+                       levels: list | None = None) -> np.ndarray:
     """Lum observed every ``lum_every`` steps while BM_prox's ``behaviour`` drives in scenario
     ``env_<env>`` from its start pose jittered along the board; ``trace`` (a dict) collects
     every step's pose, MAP (Dir, Prox), Lum, Rot and the drawn action's probability.
+
+    ``levels`` (a list) collects the brightest light reading of each observation (how dark it
+    is: the Lum of a reading that is only noise says nothing).
 
     ``wall_right`` starts heading the other way along the board (the start faces +x with the
     board on the left): the same side of the board, the board on the robot's right."""
@@ -40,8 +44,11 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
             prob = float(p[action])
         lum = np.nan
         if k % lum_every == 0:
-            lum = int(lum_of(world.light(), sectors))
+            light = world.light()
+            lum = int(lum_of(light, sectors))
             lums.append(lum)
+            if levels is not None:
+                levels.append(float(light.max()))
         if trace is not None:
             best = int(np.argmax(post))
             for key, value in (("pose", world.pose.copy()), ("Dir", best // 3 - 5),
@@ -50,3 +57,37 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
                 trace.setdefault(key, []).append(value)
         world.step(drive.v, (action - 1) * drive.omega, drive.dt)
     return np.asarray(lums, dtype=np.int64)
+
+
+def light_sources(env: str, n_poses: int = 21, along_m: float = 1.0) -> dict:
+    """What the light sensors see in ``env_<env>``, noise-free, at ``n_poses`` poses along the
+    followed board from the start (±``along_m``): for the brightest sensor, the share of its
+    light from the lamp seen directly, from mirror images and from diffuse walls (means over
+    the poses), the fraction of poses where the mirror image outshines the direct light on the
+    brightest sensor, the fraction of poses no light reaches, and how often each Lum value is
+    the brightest direction (lit poses)."""
+    from pipeline.models.bayesmap.interaction import N_LUM, lum_sectors
+    from pipeline.sim.koala import SENSOR_ANGLES_DEG
+    from pipeline.sim.koala_light import diffuse_light, direct_light, mirror_light, wall_patches
+
+    sc = load_koala_scenario(f"env_{env}")
+    world = KoalaWorld(sc, np.random.default_rng(0))
+    patches = wall_patches(sc)
+    sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    x, y, th = sc.start
+    parts, lum, dark = [], np.zeros(N_LUM, dtype=np.int64), 0
+    for dx in np.linspace(-along_m, along_m, n_poses):
+        pos, ang = world.sensor_frames(np.array([x + dx, y, th]))
+        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        e = np.stack([direct_light(pos, dirs, sc), mirror_light(pos, dirs, sc),
+                      diffuse_light(pos, dirs, sc, patches)])          # (3, 16)
+        best = int(np.argmax(e.sum(axis=0)))
+        if e[:, best].sum() <= 0.0:  # no light reaches any sensor: Lum would be noise
+            dark += 1
+            continue
+        parts.append(e[:, best] / e[:, best].sum())
+        lum[sectors[best]] += 1
+    share = np.mean(parts, axis=0) if parts else np.zeros(3)
+    return {"direct": float(share[0]), "mirror": float(share[1]), "diffuse": float(share[2]),
+            "mirror_wins": float(np.mean([p[1] > p[0] for p in parts])) if parts else 0.0,
+            "dark_fraction": dark / n_poses, "lum_counts": lum.tolist()}

@@ -123,10 +123,26 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         "<p>Behaviours by inversion, the action drawn from P(Rot | p, goal) and held for dt,"
         " measured on the true poses. The paper reports these behaviours qualitatively (no rates"
         " to compare).</p>",
+        _wall_following_note(bm.get("wall_following")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
     ]
     return "\n".join(parts), metrics
+
+
+def _wall_following_note(wf: dict | None) -> str:
+    if not wf:
+        return ""
+    seek = ("They start with a seeking phase: until a wall is first perceived (current Prox ≥ 1)"
+            " they ask P(Rot | p, L_t+dt = L_t) — keep the surroundings as they are, i.e. drive"
+            " on, a goal over (L_t, L_t+dt), checked on pgmpy like the others — instead of their"
+            " own goal. Out of range every Dir reads alike, and the one-step question for"
+            " Dir −2 at Prox 1 from a flat Dir posterior made the robot circle on the spot"
+            " (half the runs never reached a wall). Once a wall has been seen, a wall lost at a"
+            " corner is turned round by the follower's own goal."
+            if wf["seek"] else "No seeking phase (wall_seek = false).")
+    return (f"<p><b>Wall following</b> starts 0.45–{wf['start_max_m']:g} m from the"
+            f" nearest wall, runs of {wf['steps'] / 10:g} s. {seek}</p>")
 
 
 EXPLAIN = {
@@ -134,22 +150,34 @@ EXPLAIN = {
          " apart, so wall-following wobble moves observations into the neighbour's peak (the"
          " paper's 70 % has the same cause; our 16 sensors are symmetric, the Koala has only two"
          " on its right).",
-    "EF": "F (the robot in the board's shadow) sees only noise and dim reflections: Lum is"
-          " nearly uniform, so F loses every observation that falls in another type's peak,"
-          " and the other types lose to F only the observations outside their own peaks. In the"
-          " paper E2 was confused with F (45 %), probably because its E2 lamp was dim on the"
-          " Koala's only two right-hand sensors; our robot sees E2's lamp on several.",
-    "H": "H0's low wall leaves the robot lit (Lum like E2); H1's tall wall puts it in full"
-         " shadow (Lum uniform): a uniform Lum falls in H0's peak about one observation in"
-         " eight, so single observations miss where the paper's did not (its shadow was not"
-         " pure noise); whole runs separate them.",
-    "I": "A spot lamp ahead-right aimed at the board (a point lamp seen directly always"
-         " outshines its own mirror image from between lamp and wall): the white board's image"
-         " is often the brightest source (Lum 5), carpet shows mostly the lamp itself (Lum 3),"
-         " and the blue boxes' weaker image gives Lum 3–5 in between, so I1's term rarely or"
-         " never wins an observation, as published — with the histogram too, since each of its"
-         " Lum values is more likely under I0 or I2. Runs differ by where they pass the beam,"
-         " which limits per-run recognition of I0 and I1.",
+    "EF": "F (the robot in the board's shadow) gets no light at all in the simulator: Lum is"
+          " the argmax of 16 noisy zeros, uniform over 0..7, so F wins only the observations"
+          " that fall outside the E types' peaks (Lum 0 and 5–7, about half), and each E type"
+          " loses to F the few of its own that fall outside its peak. The paper's 86 % needs"
+          " darkness to be recognisable: with the dark value (last column) F is recognised"
+          " almost always and E2 is not confused with it. The paper's E2 (45 %, confused with"
+          " F) says its F was not quite dark: light passing over the board and reflected by"
+          " the hall fell on the Koala's right, where E2's lamp is; our hall's walls are black"
+          " (2 % reflected, below the diffuse term's cut) and there is no floor or ceiling.",
+    "H": "H0's low wall leaves the robot lit (Lum peaks at 2, like E2); H1's tall wall, taller"
+         " than the lamp, puts it in full shadow (Lum uniform, as F). A uniform Lum falls in"
+         " H0's peak about one observation in eight, and H0's observations just off its peak"
+         " go to H1, so single observations miss where the paper's did not (100 % / 100 %);"
+         " with the dark value H1 is always dark and H0 never, and both are recognised"
+         " (nearly) always; whole runs separate them either way.",
+    "I": "A spot lamp ahead-right aimed at the board. What the sensors see differs by surface"
+         " (table below): the white board's mirror image lights the brightest sensor at most"
+         " poses, the blue boxes' at about half (a second light), carpet never. But between a"
+         " point lamp and a wall the image is always farther than the lamp, so it wins only"
+         " where the beam favours the wall, and image and lamp fall into neighbouring Lum"
+         " sectors (3–5) along the path. Hence: I1 is never the argmax (as published: each of"
+         " its Lum values is more likely under I0 or I2); I2 keeps nearly all its observations"
+         " by argmax (published 100 %) but fewer when drawn, losing the Lum-4 ones it shares"
+         " with I0 and I1; I0 stays well below the paper's 90 %, because its image is the"
+         " brightest source only part of the way and then at Lum 4–5, where I1 also puts"
+         " mass. In the paper the white board's image was the strongest source throughout;"
+         " our 2-D lamp (no height-dependent beam, no floor) cannot make it so from between"
+         " lamp and wall.",
 }
 
 
@@ -181,20 +209,58 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
         types = res["types"]
         published = rec["published"].get(group, {})
         rows = []
+        dark = res.get("dark")
         for i, t in enumerate(types):
             g, h = res["gaussian"], res["histogram"]
             rows.append((t, _pct(published[t]) if t in published else "–",
                          _pct(g["drawn"]["rates"][i]), _pct(g["argmax"]["rates"][i]),
-                         _pct(h["argmax"]["rates"][i]), _pct(g["per_run"]["rates"][i])))
+                         _pct(h["argmax"]["rates"][i]), _pct(g["per_run"]["rates"][i]),
+                         _pct(dark["drawn"]["rates"][i]) if dark else "–"))
             metrics[f"recognition.{group}.{t}.drawn"] = g["drawn"]["rates"][i]
             metrics[f"recognition.{group}.{t}.argmax"] = g["argmax"]["rates"][i]
+            if dark:
+                metrics[f"recognition.{group}.{t}.dark_drawn"] = dark["drawn"]["rates"][i]
         parts += [f"<h4>Group {html.escape(group)}: {', '.join(types)}</h4>",
                   _table(("type", "published", "drawn (Gaussian)", "argmax (Gaussian)",
-                          "argmax (histogram)", "per run (Gaussian)"), rows),
+                          "argmax (histogram)", "per run (Gaussian)",
+                          "drawn, Lum with a dark value"), rows),
                   "<p>Confusion (Gaussian term, drawn):</p>",
-                  _confusion_table(types, res["gaussian"]["drawn"]["confusion"]),
-                  f"<p>{html.escape(EXPLAIN.get(group, ''))}</p>"]
+                  _confusion_table(types, res["gaussian"]["drawn"]["confusion"])]
+        if dark and group in ("EF", "H"):
+            parts += ["<p>Confusion with the dark value (histogram term, drawn):</p>",
+                      _confusion_table(types, dark["drawn"]["confusion"])]
+        parts.append(f"<p>{html.escape(EXPLAIN.get(group, ''))}</p>")
+        if group == "I" and "light_sources" in rec:
+            parts.append(_light_sources_html(rec["light_sources"]))
+    if "dark_fraction" in rec:
+        level = p.get("dark_level", "–")
+        parts.append("<p><b>Lum with a dark value.</b> Lum 8 when no light sensor reads above"
+                     f" {_fmt(level)} (the noise reaches ~15): observations that dark —"
+                     + ", ".join(f"{html.escape(e)} {_pct(v)}"
+                                 for e, v in rec["dark_fraction"].items())
+                     + ". In full shadow the simulated sensors read only noise, and the"
+                     " published Lum (the brightest of 16 noisy zeros) is a uniform draw over"
+                     " the eight directions: F and H1 can then win only the observations that"
+                     " fall outside the other types' peaks. The paper's 86 % (F) and 100 % (H1)"
+                     " say its darkness was recognisable — a real sensor ring reads a fixed"
+                     " pattern in the dark (each sensor its own dark level), which makes the"
+                     " argmax repeatable; the dark value states that explicitly.</p>")
     return "\n".join(parts), metrics
+
+
+def _light_sources_html(sources: dict) -> str:
+    """What the light sensors see in I0–I2: the check that the surfaces differ."""
+    rows = [(e, _pct(v["direct"]), _pct(v["mirror"]), _pct(v["diffuse"]),
+             _pct(v["mirror_wins"]), " ".join(str(c) for c in v["lum_counts"]))
+            for e, v in sources.items()]
+    return ("<p>What the light sensors see (noise-free, 11 poses along the board from the"
+            " start): the brightest sensor's light split by source, and how often the mirror"
+            " image outshines the lamp on it. The surfaces differ as intended — white mostly"
+            " the mirror image, blue half the time, carpet never — but image and lamp lie only"
+            " 30°–60° apart from the robot's path, often in the same 45° Lum sector, so Lum"
+            " separates them less than the sources do.</p>"
+            + _table(("type", "lamp directly", "mirror image", "diffuse walls",
+                      "poses where the image outshines the lamp", "Lum 0..7 (poses)"), rows))
 
 
 def _light_html(light: dict) -> tuple[str, dict]:
@@ -238,9 +304,15 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
         metrics["bm_arena.goal_median_time_s"] = g["median_time_s"]
     parts = ["<h3>BM_arena: the large-scale map</h3>",
              f"<p>Env ∈ {{{', '.join(types)}}} recognised from Lum (forgetting posterior), Beh ∈"
-             f" {{FWLeft, FWRight}}, dt = {arena['params']['dt']:g} s. Under FWRight the view is"
-             " mirrored before recognition, so a type is the light's place relative to the wall"
-             " followed. Transition counts, ours beside the paper's (rows Env_t, columns"
+             f" {{FWLeft, FWRight}}, dt = {arena['params']['dt']:g} s. "
+             + ("The recogniser is P(Lum | Beh, Env), one table per behaviour, learned with the"
+                " board on the robot's left and, heading the other way, on its right: a type is"
+                " a place (a board and where the lamp is), and the same place passed the other"
+                " way looks different (the lamp ahead under FWLeft is behind under FWRight)."
+                if arena["params"].get("per_behaviour") else
+                "Under FWRight the view is mirrored before recognition, so a type is the"
+                " light's place relative to the wall followed.")
+             + " Transition counts, ours beside the paper's (rows Env_t, columns"
              " Env_t+dt):</p>"]
     for b, beh in enumerate(behs):
         rows = [(t, *[f"{counts[i][b][j]} | {PUBLISHED_ARENA[beh][i][j]}"
@@ -256,11 +328,23 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
               f" row): {g['successes']}/{g['n_runs']} reached, median"
               f" {_fmt(g['median_time_s']) if g['median_time_s'] is not None else '–'} s;"
               f" {g['switches_per_minute']:.2f} behaviour switches a minute with hysteresis"
-              f" {arena['params']['hysteresis']:g}. In our arena both behaviours meet the types in"
-              " the same cyclic order (E0 → E1 → E2 → J), so the learned policy is close to"
-              " even and goals are reached by going round; the paper's types were tied to"
-              " absolute wall orientations, which made the two behaviours differ.</p>"]
+              f" {arena['params']['hysteresis']:g}. " + _arena_types_note(arena) + "</p>"]
     return "\n".join(parts), metrics
+
+
+def _arena_types_note(arena: dict) -> str:
+    if not arena["params"].get("per_behaviour"):
+        return ("In our arena both behaviours meet the types in the same cyclic order"
+                " (E0 → E1 → E2 → J), so the learned policy is close to even and goals are"
+                " reached by going round.")
+    pol = arena["policy"]
+    n = len(arena["types"])
+    decided = sum(max(pol[i][j]) >= 0.75 for i in range(n) for j in range(n) if i != j)
+    return (f"{decided} of the {n * (n - 1)} (current, goal) pairs with a different goal choose"
+            " one behaviour with probability ≥ 0.75: the robot goes round one way or the other"
+            " by where it wants to be, as in the paper's tables. (With the old mirrored view,"
+            " a type is the lamp's place relative to the wall followed, both behaviours meet"
+            " the types in the same cyclic order and every choice was near 50/50.)")
 
 
 def bayesmap_fragment(result: dict, recognition: dict | None = None,

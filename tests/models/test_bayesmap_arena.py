@@ -6,12 +6,14 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from pipeline.io.artifacts import to_json
 from pipeline.models.bayesmap.arena import (
     ForgettingPosterior,
     choose,
     mirror_lum,
+    mirrored_tables,
     policy_table,
     transition_table,
 )
@@ -38,13 +40,28 @@ def test_policy_prefers_the_behaviour_that_leads_to_the_goal_and_hysteresis_hold
 def test_forgetting_posterior_follows_a_change_of_type():
     table = np.full((2, 8), 0.02)
     table[0, 4], table[1, 0] = 0.86, 0.86
-    post = ForgettingPosterior(table, decay=0.5)
+    post = ForgettingPosterior(mirrored_tables(table), decay=0.5)
     for _ in range(5):
         p = post.update(4, behaviour=0)
     assert np.argmax(p) == 0
     for _ in range(3):
         p = post.update(0, behaviour=1)   # mirrored: Lum 0 stays 0
     assert np.argmax(p) == 1
+
+
+def test_per_behaviour_tables_recognise_a_place_seen_the_other_way():
+    """A place with the lamp ahead under FWLeft has it behind under FWRight: with one table
+    per behaviour, Lum 0 under FWRight is that place; the mirrored view calls it the place
+    whose lamp is behind."""
+    left = np.full((2, 8), 0.02)
+    left[0, 4], left[1, 0] = 0.86, 0.86          # type 0: lamp ahead; type 1: lamp behind
+    right = left[::-1].copy()                     # passed the other way: ahead <-> behind
+    per_behaviour = ForgettingPosterior(np.stack([left, right]), decay=0.0)
+    assert np.argmax(per_behaviour.update(0, behaviour=1)) == 0
+    mirrored = ForgettingPosterior(mirrored_tables(left), decay=0.0)
+    assert np.argmax(mirrored.update(0, behaviour=1)) == 1
+    with pytest.raises(ValueError, match=r"\(n_behaviours, n_env, n_lum\)"):
+        ForgettingPosterior(left)
 
 
 def test_arena_stage_tiny():
@@ -57,5 +74,6 @@ def test_arena_stage_tiny():
     out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
     arena = json.loads(to_json(out["bayes_arena"]))
     assert np.asarray(arena["transitions"]).shape == (4, 2, 4)
+    assert np.asarray(arena["recogniser_table"]).shape == (2, 4, 8)
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics

@@ -8,8 +8,16 @@ import json
 import numpy as np
 import pytest
 
+from pipeline.evaluation.koala_interaction import light_sources
 from pipeline.io.artifacts import to_json
-from pipeline.models.bayesmap.interaction import LumGivenEnv, confusion, lum_of, lum_sectors
+from pipeline.models.bayesmap.interaction import (
+    DARK_LUM,
+    LumGivenEnv,
+    confusion,
+    lum_of,
+    lum_sectors,
+    with_dark,
+)
 from pipeline.params import build
 from pipeline.sim.koala import SENSOR_ANGLES_DEG
 from pipeline.viz.bayesmap_report import bayesmap_fragment
@@ -52,6 +60,60 @@ def test_drawn_rule_follows_the_posterior_and_confusion_counts():
         LumGivenEnv(2).fit(np.array([[0], [1]]), np.array([0, 0]))
 
 
+def test_dark_value_makes_full_shadow_recognisable_where_the_argmax_of_noise_cannot():
+    """A lit type (Lum 2) against a dark one whose published Lum is the argmax of noise
+    (uniform): with Lum 0..7 the dark type loses its Lum-2 observations; with the dark value
+    (Lum 8 below the darkness level) both are recognised every time."""
+    rng = np.random.default_rng(0)
+    lit_lum, dark_lum = np.full(400, 2), rng.integers(0, 8, 400)
+    levels = np.concatenate([rng.uniform(200, 600, 400), rng.uniform(0, 15, 400)])
+    lum = np.concatenate([lit_lum, dark_lum])
+    y = np.repeat([0, 1], 400)
+    plain = LumGivenEnv(2, "histogram").fit(lum[:, None], y)
+    assert plain.predict(np.array([[2]]))[0] == 0             # the dark type's Lum 2 is lost
+    dark = with_dark(lum, levels, 40.0)
+    assert dark[400:].tolist() == [DARK_LUM] * 400 and np.all(dark[:400] == 2)
+    term = LumGivenEnv(2, "histogram", n_lum=DARK_LUM + 1).fit(dark[:, None], y)
+    assert confusion(y, term.predict(dark[:, None]), 2).tolist() == [[400, 0], [0, 400]]
+    with pytest.raises(ValueError, match="0..7; got"):
+        LumGivenEnv(2, "histogram").fit(dark[:, None], y)
+    with pytest.raises(ValueError, match="dark value is not a direction"):
+        LumGivenEnv(2, "gaussian", n_lum=9).fit(dark[:, None], y)
+
+
+def test_the_light_sensors_see_the_three_i_surfaces_differently():
+    """I0 (white), I1 (blue boxes), I2 (carpet) share the geometry: the brightest sensor's
+    mirror-image share falls with the surface's specular part, carpet's is zero; F's robot,
+    in the board's shadow, gets no light at all."""
+    i0, i1, i2 = (light_sources(e, 5) for e in ("I0", "I1", "I2"))
+    assert i0["mirror"] > i1["mirror"] > i2["mirror"] == 0.0
+    assert i0["mirror_wins"] > i2["mirror_wins"] == 0.0
+    assert i2["direct"] > 0.8 and i2["diffuse"] > i0["diffuse"]
+    assert light_sources("F", 3)["dark_fraction"] == 1.0
+
+
+def test_following_on_the_right_heads_the_other_way_along_the_board():
+    from pipeline.evaluation.koala_interaction import follow_and_observe
+    from pipeline.sim.koala_runs import Drive
+
+    class Straight:  # any map with posterior / action_distribution drives: here always Rot 0
+        def posterior(self, readings):
+            return np.full(36, 1.0 / 36)
+
+        def action_distribution(self, behaviour, posterior):
+            return np.array([0.0, 1.0, 0.0])
+
+    sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    poses = {}
+    for b in ("wall_left", "wall_right"):
+        trace: dict = {}
+        follow_and_observe(Straight(), "E0", np.random.default_rng(0), 3, 1, 0.0, Drive(),
+                           sectors, 1, trace, behaviour=b)
+        poses[b] = np.asarray(trace["pose"])
+    assert np.cos(poses["wall_left"][0, 2]) > 0.9 and np.cos(poses["wall_right"][0, 2]) < -0.9
+    assert poses["wall_right"][-1, 0] < poses["wall_right"][0, 0]
+
+
 def _entities(rrd: bytes, tmp_path) -> set[str]:
     from rerun.chunk import RrdReader
 
@@ -75,11 +137,14 @@ def test_recognition_stage_tiny(tmp_path):
     group = out["bayes_recognition"]["groups"]["H"]
     assert group["types"] == ["H0", "H1"]
     assert np.sum(group["gaussian"]["drawn"]["confusion"]) == 2 * 5
+    assert np.sum(group["dark"]["drawn"]["confusion"]) == 2 * 5
+    assert np.asarray(group["dark"]["table"]).shape == (2, 9)
     again = bayes_recognition.run({"bayesmap_prox_model": model}, params)
     assert again["bayes_recognition"]["groups"] == out["bayes_recognition"]["groups"]
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])),
                                       json.loads(to_json(out["bayes_recognition"])))
     assert "Group H: H0, H1" in html and "recognition.H.H1.drawn" in metrics
+    assert "recognition.H.H1.dark_drawn" in metrics and "Lum with a dark value" in html
     entities = _entities(out["bayes_recording"], tmp_path)
     assert {"/maps/Dir", "/maps/Prox", "/maps/Lum", "/maps/Env",
             "/maps/action_probability", "/world/robot"} <= entities

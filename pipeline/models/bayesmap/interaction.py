@@ -19,6 +19,8 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
 N_LUM = 8
+#: The extra Lum value of the dark variant: no sensor above the darkness level.
+DARK_LUM = N_LUM
 
 
 def lum_sectors(angles_deg: np.ndarray) -> np.ndarray:
@@ -36,26 +38,30 @@ class LumGivenEnv(ClassifierMixin, BaseEstimator):
     """P(Lum | Env) for one behaviour; X is (n, 1) Lum values, y the environment index."""
 
     def __init__(self, n_env: int, kind: Literal["gaussian", "histogram"] = "gaussian",
-                 min_std: float = 0.5, alpha: float = 0.5):
+                 min_std: float = 0.5, alpha: float = 0.5, n_lum: int = N_LUM):
         self.n_env = n_env
         self.kind = kind
         self.min_std = min_std
         self.alpha = alpha
+        self.n_lum = n_lum
 
     def fit(self, X, y) -> Self:
         lum = np.asarray(X).reshape(-1)
         y = np.asarray(y).reshape(-1)
         if len(lum) != len(y):
             raise ValueError(f"X has {len(lum)} rows, y {len(y)}")
-        if lum.min() < 0 or lum.max() >= N_LUM:
-            raise ValueError(f"Lum values must lie in 0..{N_LUM - 1}; got {np.unique(lum)}")
+        if lum.min() < 0 or lum.max() >= self.n_lum:
+            raise ValueError(f"Lum values must lie in 0..{self.n_lum - 1}; got {np.unique(lum)}")
         missing = sorted(set(range(self.n_env)) - set(y.tolist()))
         if missing:
             raise ValueError(f"environments {missing} have no observations")
         if self.kind not in ("gaussian", "histogram"):
             raise ValueError(f"kind must be 'gaussian' or 'histogram', got {self.kind!r}")
+        if self.kind == "gaussian" and self.n_lum != N_LUM:
+            raise ValueError("a Gaussian over Lum needs the 8 directions (n_lum = 8): the dark "
+                             "value is not a direction")
         self.classes_ = np.arange(self.n_env)
-        table = np.zeros((self.n_env, N_LUM))
+        table = np.zeros((self.n_env, self.n_lum))
         self.means_ = np.zeros(self.n_env)
         self.stds_ = np.zeros(self.n_env)
         for e in self.classes_:
@@ -63,10 +69,11 @@ class LumGivenEnv(ClassifierMixin, BaseEstimator):
             self.means_[e] = v.mean()
             self.stds_[e] = max(v.std(), self.min_std)
             if self.kind == "gaussian":
-                dens = np.exp(-0.5 * ((np.arange(N_LUM) - self.means_[e]) / self.stds_[e]) ** 2)
+                z = (np.arange(self.n_lum) - self.means_[e]) / self.stds_[e]
+                dens = np.exp(-0.5 * z ** 2)
                 table[e] = dens / dens.sum()
             else:
-                counts = np.bincount(lum[y == e], minlength=N_LUM) + self.alpha
+                counts = np.bincount(lum[y == e], minlength=self.n_lum) + self.alpha
                 table[e] = counts / counts.sum()
         self.table_ = table
         return self
@@ -91,6 +98,13 @@ class LumGivenEnv(ClassifierMixin, BaseEstimator):
         ll = np.sum(np.log(self.table_[:, np.asarray(lums).reshape(-1)]), axis=1)
         p = np.exp(ll - ll.max())
         return p / p.sum()
+
+
+def with_dark(lum: np.ndarray, level: np.ndarray, dark_level: float) -> np.ndarray:
+    """Lum with the dark value: ``DARK_LUM`` where the brightest reading is below
+    ``dark_level`` (the argmax of sensors that read only noise is a uniform draw: in the
+    published Lum 0..7 darkness looks like every direction at once)."""
+    return np.where(np.asarray(level) < dark_level, DARK_LUM, np.asarray(lum)).astype(np.int64)
 
 
 def confusion(truth: np.ndarray, predicted: np.ndarray, n: int) -> np.ndarray:
