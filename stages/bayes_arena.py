@@ -9,7 +9,9 @@
    (a forgetting posterior over recent Lum) gives one (Env_t, Beh, Env_t+dt) sample: the counts
    are the published transition tables.
 3. Goal reaching: from random starts near a wall, with a goal type, the behaviour is chosen by
-   P(Beh | Env_t, Env_t+dt = goal) with hysteresis; success when the goal type is recognised
+   P(Beh | Lum so far, Env_t+dt = goal) ∝ Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
+   (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) with
+   hysteresis; success when the goal type is recognised
    for ``confirm`` decisions in a row. Success rate, median time, behaviour switches.
 """
 
@@ -17,7 +19,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -48,6 +50,7 @@ class Params:
     goal_steps: int = 600
     confirm: int = 3
     per_behaviour: bool = True
+    decide_on: Literal["posterior", "argmax"] = "posterior"
 
     def __post_init__(self) -> None:
         from pipeline.sim.koala_scenario import load_koala_scenario
@@ -81,7 +84,7 @@ def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> n
 
 def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, every: int,
            lum_every: int, drive: Drive, rng, sectors) -> list[tuple[int, int, float]]:
-    """Drive; every ``every`` steps ask ``choose_beh(env, k)`` for the behaviour; returns the
+    """Drive; every ``every`` steps ask ``choose_beh(P(Env), k)`` for the behaviour; returns the
     (recognised env, behaviour, P(env)) at each decision."""
     from pipeline.models.bayesmap.interaction import lum_of
 
@@ -92,7 +95,7 @@ def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, 
         if k % every == 0 and p_env is not None:
             env = int(np.argmax(p_env))
             decisions.append((env, beh, float(p_env[env])))
-            beh = choose_beh(env, len(decisions))
+            beh = choose_beh(p_env, len(decisions))
         if k % hold == 0:
             post = bm.posterior(world.proximity())
             found = found or bm.current_prox(post) > 0   # wall seeking until a wall is seen
@@ -107,6 +110,7 @@ def run(inputs: dict, params: Params) -> dict:
 
     from pipeline.models.bayesmap.arena import (
         ForgettingPosterior,
+        behaviour_distribution,
         choose,
         policy_table,
         transition_table,
@@ -130,7 +134,7 @@ def run(inputs: dict, params: Params) -> dict:
     hold_decisions = max(1, round(params.hold_s / params.dt))
     state = {"beh": 0}
 
-    def random_beh(_env: int, n: int) -> int:
+    def random_beh(_p_env: np.ndarray, n: int) -> int:
         if n % hold_decisions == 1:
             state["beh"] = int(rng.integers(0, 2))
         return state["beh"]
@@ -153,8 +157,12 @@ def run(inputs: dict, params: Params) -> dict:
         world.pose = random_start(world, rng, max_clearance=0.6)
         cur = {"beh": int(rng.integers(0, 2)), "switches": 0}
 
-        def goal_beh(env: int, _n: int, goal=goal, cur=cur) -> int:
-            new = choose(policy[env, goal], cur["beh"], params.hysteresis)
+        def goal_beh(p_env: np.ndarray, _n: int, goal=goal, cur=cur) -> int:
+            if params.decide_on == "posterior":  # Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
+                p = behaviour_distribution(transitions, p_env, goal)
+            else:
+                p = policy[int(np.argmax(p_env)), goal]
+            new = choose(p, cur["beh"], params.hysteresis)
             cur["switches"] += int(new != cur["beh"])
             cur["beh"] = new
             return new
@@ -181,7 +189,8 @@ def run(inputs: dict, params: Params) -> dict:
                           "runs": runs},
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
-                   "confirm": params.confirm, "per_behaviour": params.per_behaviour},
+                   "confirm": params.confirm, "per_behaviour": params.per_behaviour,
+                   "decide_on": params.decide_on},
     }
     log.info("bayes_arena: %d/%d goals reached, median %s s", len(times), len(runs),
              out["goal_reaching"]["median_time_s"])

@@ -235,7 +235,7 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
     if "dark_fraction" in rec:
         level = p.get("dark_level", "–")
         parts.append("<p><b>Lum with a dark value.</b> Lum 8 when no light sensor reads above"
-                     f" {_fmt(level)} (the noise reaches ~15): observations that dark —"
+                     f" {_fmt(level)} (noise alone stays below about 20): observations that dark —"
                      + ", ".join(f"{html.escape(e)} {_pct(v)}"
                                  for e, v in rec["dark_fraction"].items())
                      + ". In full shadow the simulated sensors read only noise, and the"
@@ -256,9 +256,9 @@ def _light_sources_html(sources: dict) -> str:
     return ("<p>What the light sensors see (noise-free, 11 poses along the board from the"
             " start): the brightest sensor's light split by source, and how often the mirror"
             " image outshines the lamp on it. The surfaces differ as intended — white mostly"
-            " the mirror image, blue half the time, carpet never — but image and lamp lie only"
-            " 30°–60° apart from the robot's path, often in the same 45° Lum sector, so Lum"
-            " separates them less than the sources do.</p>"
+            " the mirror image, blue about half the time, carpet never — but which source wins"
+            " changes along the path and both fall in Lum 3–5, so Lum separates the surfaces"
+            " less than the sources do.</p>"
             + _table(("type", "lamp directly", "mirror image", "diffuse walls",
                       "poses where the image outshines the lamp", "Lum 0..7 (poses)"), rows))
 
@@ -344,7 +344,7 @@ def _arena_types_note(arena: dict) -> str:
             " one behaviour with probability ≥ 0.75: the robot goes round one way or the other"
             " by where it wants to be, as in the paper's tables. (With the old mirrored view,"
             " a type is the lamp's place relative to the wall followed, both behaviours meet"
-            " the types in the same cyclic order and every choice was near 50/50.)")
+            " the types in the same cyclic order and the choices stay close to even.)")
 
 
 def bayesmap_fragment(result: dict, recognition: dict | None = None,

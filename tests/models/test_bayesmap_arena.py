@@ -11,6 +11,7 @@ import pytest
 from pipeline.io.artifacts import to_json
 from pipeline.models.bayesmap.arena import (
     ForgettingPosterior,
+    behaviour_distribution,
     choose,
     mirror_lum,
     mirrored_tables,
@@ -35,6 +36,19 @@ def test_policy_prefers_the_behaviour_that_leads_to_the_goal_and_hysteresis_hold
     np.testing.assert_allclose(policy.sum(axis=2), 1.0)
     assert choose(np.array([0.45, 0.55]), current=0, hysteresis=0.2) == 0
     assert choose(np.array([0.2, 0.8]), current=0, hysteresis=0.2) == 1
+
+
+def test_behaviour_question_with_an_uncertain_type_weighs_both_rows():
+    counts = np.zeros((4, 2, 4))
+    counts[1, 0, 0] = 10   # from E1, FWLeft leads to E0
+    counts[3, 1, 0] = 10   # from J, FWRight leads to E0
+    t = transition_table(counts)
+    np.testing.assert_allclose(behaviour_distribution(t, np.eye(4)[1], 0),
+                               policy_table(t)[1, 0], atol=1e-12)
+    p = behaviour_distribution(t, np.array([0.0, 0.5, 0.0, 0.5]), 0)
+    assert abs(p[0] - p[1]) < 1e-12          # half E1, half J: no reason to prefer either
+    p = behaviour_distribution(t, np.array([0.0, 0.8, 0.0, 0.2]), 0)
+    assert 0.5 < p[0] < policy_table(t)[1, 0, 0]
 
 
 def test_forgetting_posterior_follows_a_change_of_type():

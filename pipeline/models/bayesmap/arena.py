@@ -66,6 +66,14 @@ def policy_table(transitions: np.ndarray) -> np.ndarray:
     return q / q.sum(axis=2, keepdims=True)
 
 
+def behaviour_distribution(transitions: np.ndarray, env_posterior: np.ndarray,
+                           goal: int) -> np.ndarray:
+    """(2,) P(Beh | Lum so far, Env_t+dt = goal) ∝ Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh),
+    uniform P(Beh): the question asked with the type uncertain, as BM_prox asks with L_t."""
+    w = np.asarray(env_posterior) @ np.asarray(transitions)[:, :, goal]
+    return w / w.sum()
+
+
 def choose(p: np.ndarray, current: int, hysteresis: float) -> int:
     """The behaviour to run: the current one unless the other's probability beats it by more
     than ``hysteresis``."""
