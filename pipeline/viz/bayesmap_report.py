@@ -323,7 +323,11 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
             for i, t in enumerate(types)]
     parts += ["<p>Behaviour chosen, P(FWLeft) / P(FWRight | Env_t, Env_t+dt = goal) (rows"
               " Env_t, columns goal):</p>", _table(("Env_t \\ goal", *types), rows),
-              f"<p>Goal reaching from {g['n_runs']} random starts near a wall (goal types in"
+              f"<p>Goal reaching from {g['n_runs']} random starts near a wall"
+              + (", the behaviour asked with the type uncertain, P(Beh | Lum so far, goal) ∝"
+                 " Σ P(Env_t | Lum) P(goal | Env_t Beh)"
+                 if arena["params"].get("decide_on") == "posterior" else "")
+              + f" (goal types in"
               f" turn, the goal recognised {arena['params'].get('confirm', 3)} decisions in a"
               f" row): {g['successes']}/{g['n_runs']} reached, median"
               f" {_fmt(g['median_time_s']) if g['median_time_s'] is not None else '–'} s;"
