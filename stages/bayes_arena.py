@@ -11,8 +11,8 @@
 3. Goal reaching: from random starts near a wall, with a goal type, the behaviour is chosen by
    P(Beh | Lum so far, Env_t+dt = goal) ∝ Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
    (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) with
-   hysteresis; success when the goal type is recognised
-   for ``confirm`` decisions in a row. Success rate, median time, behaviour switches.
+   hysteresis; success when the goal type is recognised for ``confirm`` decisions in a row
+   (the run stops there). Success rate, median time, behaviour switches a minute driven.
 """
 
 from __future__ import annotations
@@ -83,9 +83,11 @@ def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> n
 
 
 def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, every: int,
-           lum_every: int, drive: Drive, rng, sectors) -> list[tuple[int, int, float]]:
+           lum_every: int, drive: Drive, rng, sectors,
+           until=None) -> list[tuple[int, int, float]]:
     """Drive; every ``every`` steps ask ``choose_beh(P(Env), k)`` for the behaviour; returns the
-    (recognised env, behaviour, P(env)) at each decision."""
+    (recognised env, behaviour, P(env)) at each decision; stops early once ``until(decisions)``
+    is true (a goal run ends when its goal is reached)."""
     from pipeline.models.bayesmap.interaction import lum_of
 
     beh, action, p_env, decisions, found = 0, 1, None, [], False
@@ -95,6 +97,8 @@ def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, 
         if k % every == 0 and p_env is not None:
             env = int(np.argmax(p_env))
             decisions.append((env, beh, float(p_env[env])))
+            if until is not None and until(decisions):
+                break
             beh = choose_beh(p_env, len(decisions))
         if k % hold == 0:
             post = bm.posterior(world.proximity())
@@ -167,8 +171,12 @@ def run(inputs: dict, params: Params) -> dict:
             cur["beh"] = new
             return new
 
+        def reached_goal(d: list, goal=goal) -> bool:
+            return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])
+
         d = _drive(world, bm, ForgettingPosterior(table, params.decay), goal_beh,
-                   params.goal_steps, hold, every, params.lum_every, drive, rng, sectors)
+                   params.goal_steps, hold, every, params.lum_every, drive, rng, sectors,
+                   until=reached_goal)
         envs = np.array([x[0] for x in d])
         hit = np.convolve(envs == goal, np.ones(params.confirm), "valid") >= params.confirm
         reached = int(np.argmax(hit)) + params.confirm if hit.any() else None
@@ -184,8 +192,9 @@ def run(inputs: dict, params: Params) -> dict:
         "goal_reaching": {"n_runs": len(runs), "successes": len(times),
                           "success_rate": len(times) / len(runs),
                           "median_time_s": float(np.median(times)) if times else None,
+                          # Over the time driven: a run stops when its goal is reached.
                           "switches_per_minute": float(sum(x["switches"] for x in runs) / (
-                              len(runs) * params.goal_steps * drive.dt / 60.0)),
+                              sum(x["decisions"] for x in runs) * every * drive.dt / 60.0)),
                           "runs": runs},
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
