@@ -81,7 +81,8 @@ def test_per_behaviour_tables_recognise_a_place_seen_the_other_way():
 def test_arena_stage_tiny():
     prox = bayes_maps.run({}, build(bayes_maps.Params, {
         "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
-        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "pgmpy_checks": 1}, "t"))
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "wall_steps": 5,
+        "pgmpy_checks": 1}, "t"))
     params = build(bayes_arena.Params, {"recogniser_runs": 1, "recogniser_steps": 10,
                                         "learn_minutes": 0.2, "goal_runs": 1,
                                         "goal_steps": 30}, "t")

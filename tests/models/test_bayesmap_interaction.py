@@ -127,7 +127,8 @@ def test_recognition_stage_tiny(tmp_path):
 
     tiny_prox = build(bayes_maps.Params, {
         "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
-        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "pgmpy_checks": 1}, "t")
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "wall_steps": 5,
+        "pgmpy_checks": 1}, "t")
     prox = bayes_maps.run({}, tiny_prox)
     model = prox["bayesmap_prox_model"]
     params = build(bayes_recognition.Params, {

@@ -32,7 +32,8 @@ def test_light_tables_turn_towards_the_light_for_phototaxis_and_away_for_photoph
 def test_light_stage_tiny():
     prox = bayes_maps.run({}, build(bayes_maps.Params, {
         "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
-        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "pgmpy_checks": 1}, "t"))
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "wall_steps": 5,
+        "pgmpy_checks": 1}, "t"))
     params = build(bayes_light.Params, {"learn_minutes": 0.2, "runs": 1, "steps": 10}, "t")
     inputs = {"bayesmap_prox_model": prox["bayesmap_prox_model"]}
     out = bayes_light.run(inputs, params)["bayes_light"]

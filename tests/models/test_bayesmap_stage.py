@@ -13,7 +13,8 @@ from pipeline.viz.bayesmap_report import DT_CURVE_PNG, bayesmap_figures, bayesma
 from stages import bayes_maps
 
 TINY = {"placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
-        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 25, "pgmpy_checks": 1}
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 25, "wall_steps": 25,
+        "pgmpy_checks": 1}
 
 
 @pytest.fixture(scope="module")
