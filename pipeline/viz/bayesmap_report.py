@@ -175,7 +175,9 @@ EXPLAIN = {
          " by argmax (published 100 %) but fewer when drawn, losing the Lum-4 ones it shares"
          " with I0 and I1; I0 stays well below the paper's 90 %, because its image is the"
          " brightest source only part of the way and then at Lum 4–5, where I1 also puts"
-         " mass. In the paper the white board's image was the strongest source throughout;"
+         " mass; whole runs help little, since a run that passes where the lamp outshines the"
+         " image looks like I1 or I2 throughout. In the paper the white board's image was the"
+         " strongest source throughout;"
          " our 2-D lamp (no height-dependent beam, no floor) cannot make it so from between"
          " lamp and wall.",
 }
