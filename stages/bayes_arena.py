@@ -1,21 +1,25 @@
 """Stage bayes_arena: BM_arena, the large-scale map whose locations are environment types.
 
-1. A recogniser P(Lum | FWLeft, Env) for E0, E1, E2 and J, learned as in bayes_recognition
-   (histogram term: runs in the env_* scenarios, BM_prox following the board on its left).
+1. A recogniser P(Lum | Beh, Env) for E0, E1, E2 and J, learned as in bayes_recognition
+   (histogram term: runs in the env_* scenarios, BM_prox following the board on its left, and
+   on its right heading the other way), one table per behaviour (``per_behaviour``; false: the
+   FWLeft table mirrored, which makes both behaviours' transitions alike — see arena.py).
 2. In the arena (a room with a lamp near one corner) the robot follows walls with a behaviour
    drawn at random and held ``hold_s``; every ``dt`` (published: 900 ms) the recognised type
    (a forgetting posterior over recent Lum) gives one (Env_t, Beh, Env_t+dt) sample: the counts
    are the published transition tables.
 3. Goal reaching: from random starts near a wall, with a goal type, the behaviour is chosen by
-   P(Beh | Env_t, Env_t+dt = goal) with hysteresis; success when the goal type is recognised
-   for ``confirm`` decisions in a row. Success rate, median time, behaviour switches.
+   P(Beh | Lum so far, Env_t+dt = goal) ∝ Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
+   (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) with
+   hysteresis; success when the goal type is recognised for ``confirm`` decisions in a row
+   (the run stops there). Success rate, median time, behaviour switches a minute driven.
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -45,6 +49,8 @@ class Params:
     goal_runs: int = 12
     goal_steps: int = 600
     confirm: int = 3
+    per_behaviour: bool = True
+    decide_on: Literal["posterior", "argmax"] = "posterior"
 
     def __post_init__(self) -> None:
         from pipeline.sim.koala_scenario import load_koala_scenario
@@ -58,36 +64,46 @@ class Params:
 
 def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> np.ndarray:
     from pipeline.evaluation.koala_interaction import follow_and_observe
+    from pipeline.models.bayesmap.arena import mirrored_tables
     from pipeline.models.bayesmap.interaction import LumGivenEnv
 
     rng = np.random.default_rng(seed)
-    xs, ys = [], []
-    for i, env in enumerate(TYPES):
-        for _ in range(params.recogniser_runs):
-            lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
-                                      sectors, hold)
-            xs.append(lums)
-            ys.append(np.full(len(lums), i))
-    return LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
-                                                    np.concatenate(ys)).table_
+    tables = []
+    for beh in PROX_BEHAVIOUR[:2 if params.per_behaviour else 1]:
+        xs, ys = [], []
+        for i, env in enumerate(TYPES):
+            for _ in range(params.recogniser_runs):
+                lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
+                                          sectors, hold, behaviour=beh)
+                xs.append(lums)
+                ys.append(np.full(len(lums), i))
+        tables.append(LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
+                                                               np.concatenate(ys)).table_)
+    return np.stack(tables) if params.per_behaviour else mirrored_tables(tables[0])
 
 
 def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, every: int,
-           lum_every: int, drive: Drive, rng, sectors) -> list[tuple[int, int, float]]:
-    """Drive; every ``every`` steps ask ``choose_beh(env, k)`` for the behaviour; returns the
-    (recognised env, behaviour, P(env)) at each decision."""
+           lum_every: int, drive: Drive, rng, sectors,
+           until=None) -> list[tuple[int, int, float]]:
+    """Drive; every ``every`` steps ask ``choose_beh(P(Env), k)`` for the behaviour; returns the
+    (recognised env, behaviour, P(env)) at each decision; stops early once ``until(decisions)``
+    is true (a goal run ends when its goal is reached)."""
     from pipeline.models.bayesmap.interaction import lum_of
 
-    beh, action, p_env, decisions = 0, 1, None, []
+    beh, action, p_env, decisions, found = 0, 1, None, [], False
     for k in range(steps):
         if k % lum_every == 0:
             p_env = posterior.update(int(lum_of(world.light(), sectors)), beh)
         if k % every == 0 and p_env is not None:
             env = int(np.argmax(p_env))
             decisions.append((env, beh, float(p_env[env])))
-            beh = choose_beh(env, len(decisions))
+            if until is not None and until(decisions):
+                break
+            beh = choose_beh(p_env, len(decisions))
         if k % hold == 0:
-            p = bm.action_distribution(PROX_BEHAVIOUR[beh], bm.posterior(world.proximity()))
+            post = bm.posterior(world.proximity())
+            found = found or bm.current_prox(post) > 0   # wall seeking until a wall is seen
+            p = bm.action_distribution(PROX_BEHAVIOUR[beh], post, seek=not found)
             action = int(rng.choice(3, p=p))
         world.step(drive.v, (action - 1) * drive.omega, drive.dt)
     return decisions
@@ -98,6 +114,7 @@ def run(inputs: dict, params: Params) -> dict:
 
     from pipeline.models.bayesmap.arena import (
         ForgettingPosterior,
+        behaviour_distribution,
         choose,
         policy_table,
         transition_table,
@@ -121,7 +138,7 @@ def run(inputs: dict, params: Params) -> dict:
     hold_decisions = max(1, round(params.hold_s / params.dt))
     state = {"beh": 0}
 
-    def random_beh(_env: int, n: int) -> int:
+    def random_beh(_p_env: np.ndarray, n: int) -> int:
         if n % hold_decisions == 1:
             state["beh"] = int(rng.integers(0, 2))
         return state["beh"]
@@ -144,14 +161,22 @@ def run(inputs: dict, params: Params) -> dict:
         world.pose = random_start(world, rng, max_clearance=0.6)
         cur = {"beh": int(rng.integers(0, 2)), "switches": 0}
 
-        def goal_beh(env: int, _n: int, goal=goal, cur=cur) -> int:
-            new = choose(policy[env, goal], cur["beh"], params.hysteresis)
+        def goal_beh(p_env: np.ndarray, _n: int, goal=goal, cur=cur) -> int:
+            if params.decide_on == "posterior":  # Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
+                p = behaviour_distribution(transitions, p_env, goal)
+            else:
+                p = policy[int(np.argmax(p_env)), goal]
+            new = choose(p, cur["beh"], params.hysteresis)
             cur["switches"] += int(new != cur["beh"])
             cur["beh"] = new
             return new
 
+        def reached_goal(d: list, goal=goal) -> bool:
+            return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])
+
         d = _drive(world, bm, ForgettingPosterior(table, params.decay), goal_beh,
-                   params.goal_steps, hold, every, params.lum_every, drive, rng, sectors)
+                   params.goal_steps, hold, every, params.lum_every, drive, rng, sectors,
+                   until=reached_goal)
         envs = np.array([x[0] for x in d])
         hit = np.convolve(envs == goal, np.ones(params.confirm), "valid") >= params.confirm
         reached = int(np.argmax(hit)) + params.confirm if hit.any() else None
@@ -167,12 +192,14 @@ def run(inputs: dict, params: Params) -> dict:
         "goal_reaching": {"n_runs": len(runs), "successes": len(times),
                           "success_rate": len(times) / len(runs),
                           "median_time_s": float(np.median(times)) if times else None,
+                          # Over the time driven: a run stops when its goal is reached.
                           "switches_per_minute": float(sum(x["switches"] for x in runs) / (
-                              len(runs) * params.goal_steps * drive.dt / 60.0)),
+                              sum(x["decisions"] for x in runs) * every * drive.dt / 60.0)),
                           "runs": runs},
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
-                   "confirm": params.confirm},
+                   "confirm": params.confirm, "per_behaviour": params.per_behaviour,
+                   "decide_on": params.decide_on},
     }
     log.info("bayes_arena: %d/%d goals reached, median %s s", len(times), len(runs),
              out["goal_reaching"]["median_time_s"])

@@ -6,12 +6,15 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from pipeline.io.artifacts import to_json
 from pipeline.models.bayesmap.arena import (
     ForgettingPosterior,
+    behaviour_distribution,
     choose,
     mirror_lum,
+    mirrored_tables,
     policy_table,
     transition_table,
 )
@@ -35,10 +38,23 @@ def test_policy_prefers_the_behaviour_that_leads_to_the_goal_and_hysteresis_hold
     assert choose(np.array([0.2, 0.8]), current=0, hysteresis=0.2) == 1
 
 
+def test_behaviour_question_with_an_uncertain_type_weighs_both_rows():
+    counts = np.zeros((4, 2, 4))
+    counts[1, 0, 0] = 10   # from E1, FWLeft leads to E0
+    counts[3, 1, 0] = 10   # from J, FWRight leads to E0
+    t = transition_table(counts)
+    np.testing.assert_allclose(behaviour_distribution(t, np.eye(4)[1], 0),
+                               policy_table(t)[1, 0], atol=1e-12)
+    p = behaviour_distribution(t, np.array([0.0, 0.5, 0.0, 0.5]), 0)
+    assert abs(p[0] - p[1]) < 1e-12          # half E1, half J: no reason to prefer either
+    p = behaviour_distribution(t, np.array([0.0, 0.8, 0.0, 0.2]), 0)
+    assert 0.5 < p[0] < policy_table(t)[1, 0, 0]
+
+
 def test_forgetting_posterior_follows_a_change_of_type():
     table = np.full((2, 8), 0.02)
     table[0, 4], table[1, 0] = 0.86, 0.86
-    post = ForgettingPosterior(table, decay=0.5)
+    post = ForgettingPosterior(mirrored_tables(table), decay=0.5)
     for _ in range(5):
         p = post.update(4, behaviour=0)
     assert np.argmax(p) == 0
@@ -47,15 +63,32 @@ def test_forgetting_posterior_follows_a_change_of_type():
     assert np.argmax(p) == 1
 
 
+def test_per_behaviour_tables_recognise_a_place_seen_the_other_way():
+    """A place with the lamp ahead under FWLeft has it behind under FWRight: with one table
+    per behaviour, Lum 0 under FWRight is that place; the mirrored view calls it the place
+    whose lamp is behind."""
+    left = np.full((2, 8), 0.02)
+    left[0, 4], left[1, 0] = 0.86, 0.86          # type 0: lamp ahead; type 1: lamp behind
+    right = left[::-1].copy()                     # passed the other way: ahead <-> behind
+    per_behaviour = ForgettingPosterior(np.stack([left, right]), decay=0.0)
+    assert np.argmax(per_behaviour.update(0, behaviour=1)) == 0
+    mirrored = ForgettingPosterior(mirrored_tables(left), decay=0.0)
+    assert np.argmax(mirrored.update(0, behaviour=1)) == 1
+    with pytest.raises(ValueError, match=r"\(n_behaviours, n_env, n_lum\)"):
+        ForgettingPosterior(left)
+
+
 def test_arena_stage_tiny():
     prox = bayes_maps.run({}, build(bayes_maps.Params, {
         "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
-        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "pgmpy_checks": 1}, "t"))
+        "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "wall_steps": 5,
+        "pgmpy_checks": 1}, "t"))
     params = build(bayes_arena.Params, {"recogniser_runs": 1, "recogniser_steps": 10,
                                         "learn_minutes": 0.2, "goal_runs": 1,
                                         "goal_steps": 30}, "t")
     out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
     arena = json.loads(to_json(out["bayes_arena"]))
     assert np.asarray(arena["transitions"]).shape == (4, 2, 4)
+    assert np.asarray(arena["recogniser_table"]).shape == (2, 4, 8)
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
