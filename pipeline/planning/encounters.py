@@ -119,15 +119,17 @@ def lanes(encounters: list[Encounter], duration: float, length: float = 14.0,
 
 
 def random_encounters(rng: np.random.Generator, n: int, kinds: tuple[str, ...] = KINDS,
-                      meet_s: float = 5.0) -> list[Encounter]:
+                      meet_s: float = 5.0, offset_max: float = 0.5,
+                      person_speed: tuple[float, float] = (0.3, 1.4)) -> list[Encounter]:
     """``n`` encounters with kinds, speeds, angles, sides and offsets drawn from ``rng``."""
     out = []
     for _ in range(n):
         out.append(Encounter(
             kind=str(rng.choice(kinds)), robot_speed=float(rng.uniform(0.15, 0.5)),
-            obstacle_x=float(rng.uniform(1.5, 3.0)), obstacle_offset=float(rng.uniform(-0.5, 0.5)),
+            obstacle_x=float(rng.uniform(1.5, 3.0)),
+            obstacle_offset=float(rng.uniform(-offset_max, offset_max)),
             obstacle_radius=float(rng.uniform(0.1, 0.35)),
-            person_speed=float(rng.uniform(0.3, 1.4)), angle_deg=float(rng.uniform(0.0, 45.0)),
-            side=int(rng.choice([-1, 1])), miss_m=float(rng.uniform(-0.5, 0.8)),
-            meet_s=meet_s))
+            person_speed=float(rng.uniform(*person_speed)),
+            angle_deg=float(rng.uniform(0.0, 45.0)), side=int(rng.choice([-1, 1])),
+            miss_m=float(rng.uniform(-0.5, 0.8)), meet_s=meet_s))
     return out

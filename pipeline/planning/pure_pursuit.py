@@ -14,6 +14,15 @@ import numpy as np
 from pipeline.sim.robot import wrap_angle
 
 
+def densify(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline with points at most ``spacing`` apart (its vertices kept)."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / spacing)))
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.vstack(out)
+
+
 class PurePursuit:
     def __init__(self, n_robots: int, lookahead: float = 0.5, speed: float = 0.35,
                  omega_max: float = 2.0, goal_tolerance: float = 0.25, slow_radius: float = 0.6,
@@ -24,6 +33,7 @@ class PurePursuit:
         self.n, self.lookahead, self.speed, self.omega_max = n_robots, lookahead, speed, omega_max
         self.goal_tolerance, self.slow_radius = goal_tolerance, slow_radius
         self.turn_in_place_rad, self.window = turn_in_place_rad, window
+        self.spacing = min(0.1, lookahead / 4)  # path points: the nearest one is a fair projection
         self.paths: list[np.ndarray] = [np.zeros((1, 2))] * n_robots
         self.progress = np.zeros(n_robots, dtype=np.int64)
 
@@ -31,7 +41,7 @@ class PurePursuit:
         path = np.asarray(path, dtype=np.float64).reshape(-1, 2)
         if len(path) < 1:
             raise ValueError("a path needs at least one point")
-        self.paths[i] = path
+        self.paths[i] = densify(path, self.spacing)
         self.progress[i] = 0
 
     def goal_reached(self, poses: np.ndarray) -> np.ndarray:
