@@ -44,7 +44,23 @@ def to_current_frame(points: np.ndarray, pose_then: np.ndarray,
 def residuals(ranges_now: np.ndarray, ranges_then: np.ndarray, pose_now: np.ndarray,
               pose_then: np.ndarray, angles: np.ndarray, window: int = 6,
               max_gap: float = 0.3) -> np.ndarray:
-    """(N, B) distance from each current hit point to the nearest earlier one (odometry-
+    """:func:`residuals_numpy`, compiled."""
+    from pipeline.features.scan_motion_kernel import residuals_kernel
+
+    now = np.ascontiguousarray(hit_points(ranges_now, angles))
+    then = np.ascontiguousarray(to_current_frame(hit_points(ranges_then, angles), pose_then,
+                                                 pose_now))
+    increment = float(angles[1] - angles[0])
+    shift = np.rint((pose_now[:, 2] - pose_then[:, 2]) / increment).astype(np.int64)
+    out = np.empty(ranges_now.shape)
+    residuals_kernel(now, then, shift, int(window), float(max_gap), out)
+    return out
+
+
+def residuals_numpy(ranges_now: np.ndarray, ranges_then: np.ndarray, pose_now: np.ndarray,
+                    pose_then: np.ndarray, angles: np.ndarray, window: int = 6,
+                    max_gap: float = 0.3) -> np.ndarray:
+    """(N, B) distance from each current hit point to the earlier surface (odometry-
     compensated); NaN where the current beam has no hit or no earlier point is near it."""
     now = hit_points(ranges_now, angles)
     then = to_current_frame(hit_points(ranges_then, angles), pose_then, pose_now)

@@ -1,8 +1,8 @@
 """Decision trees and forests as JSON tables, predicted with numpy alone.
 
 Why: models are stored without pickle, and the wayfinding loop classifies every robot's scan
-at every step; walking the node arrays for all rows at once (one gather per tree level) takes
-microseconds per scan, far below scikit-learn's per-call overhead.
+at every step; a compiled walk down the node arrays takes microseconds per scan, far below
+scikit-learn's per-call overhead.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 
 def tree_to_dict(tree: Any) -> dict[str, Any]:
@@ -32,37 +33,49 @@ def forest_to_dict(model: Any, feature_names: Sequence[str]) -> dict[str, Any]:
             "feature_names": list(feature_names), "trees": [tree_to_dict(t) for t in trees]}
 
 
+@njit(cache=True)
+def _walk(X, left, right, feature, threshold, roots, leaf_of):  # pragma: no cover - compiled
+    n, t = X.shape[0], roots.shape[0]
+    for i in range(n):
+        for k in range(t):
+            node = roots[k]
+            while left[node] >= 0:
+                node = left[node] if X[i, feature[node]] <= threshold[node] else right[node]
+            leaf_of[i, k] = node
+
+
 class TreeTable:
-    """Predicts from :func:`forest_to_dict` output: mean of the trees' leaf probabilities."""
+    """Predicts from :func:`forest_to_dict` output: mean of the trees' leaf probabilities.
+    The trees' nodes are concatenated (children renumbered) and walked by a compiled loop."""
 
     def __init__(self, table: Mapping[str, Any]) -> None:
         self.classes_ = np.asarray(table["classes"])
         self.feature_names = list(table["feature_names"])
-        self.trees = []
+        parts: dict[str, list] = {k: [] for k in ("left", "right", "feature", "threshold",
+                                                  "proba")}
+        roots, offset = [], 0
         for t in table["trees"]:
-            arrays = {k: np.asarray(t[k]) for k in ("left", "right", "feature", "threshold")}
-            arrays["proba"] = np.asarray(t["proba"], dtype=np.float64)
-            arrays["feature"] = np.maximum(arrays["feature"], 0)  # leaves: -2, never read
-            self.trees.append(arrays)
+            left, right = np.asarray(t["left"], np.int64), np.asarray(t["right"], np.int64)
+            parts["left"].append(np.where(left >= 0, left + offset, -1))
+            parts["right"].append(np.where(right >= 0, right + offset, -1))
+            parts["feature"].append(np.maximum(np.asarray(t["feature"], np.int64), 0))
+            parts["threshold"].append(np.asarray(t["threshold"], np.float64))
+            parts["proba"].append(np.asarray(t["proba"], np.float64))
+            roots.append(offset)
+            offset += len(left)
+        self._nodes = {k: np.ascontiguousarray(np.concatenate(v)) for k, v in parts.items()}
+        self._roots = np.asarray(roots, dtype=np.int64)
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
-        X = np.asarray(X, dtype=np.float64)
+        X = np.ascontiguousarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != len(self.feature_names):
             raise ValueError(f"expected (n, {len(self.feature_names)}) inputs in the order "
                              f"{self.feature_names}, got shape {X.shape}")
-        rows = np.arange(len(X))
-        out = np.zeros((len(X), len(self.classes_)))
-        for t in self.trees:
-            node = np.zeros(len(X), dtype=np.int64)
-            while True:
-                inner = t["left"][node] >= 0
-                if not inner.any():
-                    break
-                go_left = X[rows, t["feature"][node]] <= t["threshold"][node]
-                child = np.where(go_left, t["left"][node], t["right"][node])
-                node = np.where(inner, child, node)
-            out += t["proba"][node]
-        return out / len(self.trees)
+        nodes = self._nodes
+        leaf_of = np.empty((len(X), len(self._roots)), dtype=np.int64)
+        _walk(X, nodes["left"], nodes["right"], nodes["feature"], nodes["threshold"],
+              self._roots, leaf_of)
+        return nodes["proba"][leaf_of].mean(axis=1)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]

@@ -8,14 +8,18 @@ first step a side reads "avoidance needed" or worse until the episode ends
 (``info["active"]``: robots whose action this step applied; ``info["next_active"]``: robots
 whose action the next step will apply):
 
-* terminated, success: both sides safe again and the path's direction within 60° ahead; the
-  reward then adds ``return_bonus`` minus ``path_weight`` × the distance to the path (the
-  return to the path is what is rewarded);
+* terminated, success: both sides safe again, at least ``progress_m`` further along the path
+  than where the policy took over (backing off until nothing is near is not success), and the
+  path's direction within 60° ahead; the reward then adds ``return_bonus`` minus
+  ``path_weight`` × the distance to the path (the return to the path is what is rewarded);
 * terminated, collision: contact; reward ``-collision_penalty``;
 * truncated: the batch's time limit.
 
-Every step the policy drives costs ``time_weight``·dt + ``distance_weight``·|v|·dt +
-``close_weight``·(1 - d/avoid_m)² summed over what is nearer than ``avoid_m``. Observations are
+Progress along the path earns ``progress_weight`` per metre (a dense signal before the first
+success; a potential-based term γΦ(s') − Φ(s) with Φ = distance along the path was tried and
+taxed every step by (1 − γ)Φ, which taught the learner to end episodes by colliding). Every
+step the policy drives costs dt·(``time_weight`` + ``distance_weight``·|v| +
+``close_weight``·(1 - d/avoid_m)²), d the nearest reading (0 beyond ``avoid_m``). Observations are
 ground truth here (danger labels of the scan, people known by their colour); the loop feeds the
 learned classifiers' answers in their place.
 
@@ -56,6 +60,7 @@ class Reward:
     collision_penalty: float = 20.0
     return_bonus: float = 10.0
     path_weight: float = 5.0
+    progress_weight: float = 5.0
 
 
 class AvoidanceEnv(VectorEnv):
@@ -64,13 +69,14 @@ class AvoidanceEnv(VectorEnv):
     def __init__(self, num_envs: int, kind: str, episode_s: float = 10.0, dt: float = 0.1,
                  cruise: float = 0.35, reward: Reward | None = None, goal_ahead_m: float = 2.0,
                  offset_max: float = 0.3, person_speed: tuple[float, float] = (0.3, 1.0),
-                 seed: int = 0) -> None:
+                 progress_m: float = 1.0, seed: int = 0) -> None:
         if kind not in ("static", "moving", "both"):
             raise ValueError(f"kind must be 'static', 'moving' or 'both', got {kind!r}")
         self.num_envs, self.kind, self.dt, self.cruise = num_envs, kind, dt, cruise
         self.steps = int(round(episode_s / dt))
         self.reward, self.goal_ahead_m = reward or Reward(), goal_ahead_m
         self.offset_max, self.person_speed = offset_max, tuple(person_speed)
+        self.progress_m = progress_m
         self.actions = ob.actions(cruise)
         self.single_observation_space = gym.spaces.Discrete(ob.N_OBS)
         self.single_action_space = gym.spaces.Discrete(len(self.actions))
@@ -103,6 +109,7 @@ class AvoidanceEnv(VectorEnv):
         self.collided = np.zeros(self.num_envs, dtype=bool)
         obs = self._observe()
         self.engaged |= self._unsafe
+        self.engage_x = np.where(self.engaged, self.sim.poses[:, 0], np.inf)
         return obs, {"next_active": self.engaged & ~self.done}
 
     def step(self, actions: np.ndarray):
@@ -111,15 +118,18 @@ class AvoidanceEnv(VectorEnv):
         commands = self.follow(self.sim.poses)
         commands[active] = self.actions[actions[active]]
         commands[self.done] = 0.0
+        x_before = self.sim.poses[:, 0].copy()
         self.sim.step(commands)
         self.k += 1
         obs = self._observe()
         r = self.reward
-        reward = -(r.time_weight * self.dt + r.distance_weight * np.abs(commands[:, 0]) * self.dt
-                   + r.close_weight * self._closeness)
+        reward = -self.dt * (r.time_weight + r.distance_weight * np.abs(commands[:, 0])
+                             + r.close_weight * self._closeness)
+        reward += r.progress_weight * (self.sim.poses[:, 0] - x_before)
         hit = self.sim.contact & active
         heading_ok = np.abs(self._bearing) < np.radians(60.0)
-        back = active & ~hit & ~self._unsafe & heading_ok
+        progressed = self.sim.poses[:, 0] - self.engage_x >= self.progress_m
+        back = active & ~hit & ~self._unsafe & heading_ok & progressed
         off_path = np.abs(self.sim.poses[:, 1] - self.lane_y)
         reward = np.where(hit, -r.collision_penalty, reward)
         reward = np.where(back, reward + r.return_bonus - r.path_weight * off_path, reward)
@@ -131,6 +141,7 @@ class AvoidanceEnv(VectorEnv):
         self.done |= terminated | truncated
         newly = ~self.engaged & self._unsafe & ~self.done
         self.engaged |= newly
+        self.engage_x = np.where(newly, self.sim.poses[:, 0], self.engage_x)
         info = {"active": active, "next_active": self.engaged & ~self.done, "success": back,
                 "collision": hit}
         return obs, reward, terminated, truncated, info
@@ -162,7 +173,6 @@ class AvoidanceEnv(VectorEnv):
         self._bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - poses[:, 2])
         self._unsafe = states.max(axis=1) >= AVOIDANCE_NEEDED
         near = np.where(np.isfinite(ranges) & (ranges != 0), np.abs(ranges), np.inf)
-        near = np.where(ranges == -np.inf, 0.0, near)
-        self._closeness = np.sum(np.clip(1.0 - near / self.reward.avoid_m, 0.0, 1.0) ** 2,
-                                 axis=1) / 10.0  # per 10 beams of closeness: a few per obstacle
+        near = np.where(ranges == -np.inf, 0.0, near).min(axis=1)
+        self._closeness = np.clip(1.0 - near / self.reward.avoid_m, 0.0, 1.0) ** 2
         return ob.encode(states, moving, self._bearing)

@@ -11,12 +11,33 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.features.danger import DangerParams, danger_features
+from pipeline.features.danger import (
+    DangerParams,
+    _nearest,
+    _part_distances,
+    _row_percentile,
+)
 from pipeline.features.scan_motion import motion_features, side_feature_names
 from pipeline.models.tree_json import TreeTable
 from pipeline.planning.scan_table import danger_side_features
 
 SIDES = ("left", "right")
+
+
+def danger_feature_arrays(ranges: np.ndarray, angles: np.ndarray,
+                          params: DangerParams) -> dict[str, np.ndarray]:
+    """:func:`~pipeline.features.danger.danger_features` of front-laser scans as plain
+    arrays: the same numbers without building a DataFrame (3 ms a call, the loop's largest
+    cost for a few robots)."""
+    parts, _ = _part_distances(ranges, float(angles[0]), float(angles[1] - angles[0]), 0.12,
+                               3.5, params, 0.0)
+    view, out = params.view_limit_m, {}
+    for part, Dp in parts.items():
+        out[f"{part}_nearest"] = np.minimum(_nearest(Dp), view)
+        out[f"{part}_p{params.percentile:g}"] = _row_percentile(np.minimum(Dp, view),
+                                                               params.percentile, view)
+        out[f"{part}_n_close"] = (Dp < params.close_m).sum(axis=1).astype(np.float64)
+    return out
 
 
 class Perception:
@@ -35,10 +56,10 @@ class Perception:
         self.history.clear()
 
     def side_states(self, ranges: np.ndarray) -> np.ndarray:
-        inc = float(self.angles[1] - self.angles[0])
-        feats = danger_features(ranges, float(self.angles[0]), inc, 0.12, 3.5, self.params)
+        feats = danger_feature_arrays(ranges, self.angles, self.params)
         return np.column_stack([
-            self.danger[side].predict(feats[danger_side_features(side)].to_numpy(np.float64))
+            self.danger[side].predict(np.column_stack([feats[n] for n in
+                                                       danger_side_features(side)]))
             for side in SIDES]).astype(np.int64)
 
     def side_moving(self, ranges: np.ndarray, poses: np.ndarray) -> np.ndarray:

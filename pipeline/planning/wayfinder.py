@@ -1,0 +1,119 @@
+"""The wayfinding loop, batched over robots: follow the planned path; when the fused danger
+state reads "avoidance needed" or worse, the learned policy for the detected obstacle kind
+drives; once the state has been safe for ``safe_steps`` steps, replan from where the robot is
+(A* on the grid) and follow the new path.
+
+Which policy: "static" when every unsafe side's obstacle is classified static, "moving" when
+every one is a person, "both" when the two sides disagree. Without ``policies`` the robot
+only follows its path (the reference controller). ``safety`` is the hook for a scripted
+safety layer (issue 11): a callable ``(commands (N, 2), ranges (N, B)) -> commands`` applied
+to the path follower's commands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from pipeline.features.danger import AVOIDANCE_NEEDED
+from pipeline.planning import observation as ob
+from pipeline.planning.astar import NoPathError, path_length, plan
+from pipeline.planning.grid import OccupancyGrid
+from pipeline.planning.perception import Perception
+from pipeline.planning.pure_pursuit import PurePursuit
+from pipeline.sim.robot import wrap_angle
+
+FOLLOW, AVOID = 0, 1
+POLICY_KINDS = ("static", "moving", "both")
+
+
+class Wayfinder:
+    def __init__(self, grid: OccupancyGrid, goals: np.ndarray, perception: Perception | None,
+                 policies: Mapping[str, np.ndarray] | None, cruise: float = 0.35,
+                 safe_steps: int = 3, goal_ahead_m: float = 2.0,
+                 safety: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+                 pursuit: Mapping | None = None) -> None:
+        if policies is not None and perception is None:
+            raise ValueError("the learned policies need a perception (danger and kind models)")
+        self.grid, self.goals = grid, np.asarray(goals, dtype=np.float64).reshape(-1, 2)
+        self.n = len(self.goals)
+        self.perception, self.policies, self.safety = perception, policies, safety
+        self.commands = ob.actions(cruise)
+        self.safe_steps, self.goal_ahead_m = safe_steps, goal_ahead_m
+        self.follow = PurePursuit(self.n, speed=cruise, **dict(pursuit or {}))
+
+    def start(self, poses: np.ndarray) -> np.ndarray:
+        """Plan every robot's path from ``poses``; returns the planned lengths (N,)."""
+        self.mode = np.full(self.n, FOLLOW)
+        self.safe_for = np.zeros(self.n, dtype=np.int64)
+        self.replans = np.zeros(self.n, dtype=np.int64)
+        self.avoid_steps = np.zeros(self.n, dtype=np.int64)
+        self.last = {"action": np.full(self.n, -1), "q": np.zeros((self.n, len(self.commands))),
+                     "state": np.zeros(self.n, dtype=np.int64), "kind": np.full(self.n, -1)}
+        if self.perception is not None:
+            self.perception.reset()
+        lengths = np.empty(self.n)
+        for i in range(self.n):
+            path = plan(self.grid, poses[i, :2], self.goals[i])
+            self.follow.set_path(i, path)
+            lengths[i] = path_length(path)
+        return lengths
+
+    def _replan(self, i: int, pose: np.ndarray) -> None:
+        try:
+            self.follow.set_path(i, plan(self.grid, pose[:2], self.goals[i]))
+            self.replans[i] += 1
+        except NoPathError:
+            pass  # keep the old path: the next safe spell tries again
+
+    def _bearing(self, poses: np.ndarray) -> np.ndarray:
+        ahead = int(round(self.goal_ahead_m / self.follow.spacing))
+        target = np.array([p[min(k + ahead, len(p) - 1)] for p, k in
+                           zip(self.follow.paths, self.follow.progress, strict=True)])
+        rel = target - poses[:, :2]
+        return wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - poses[:, 2])
+
+    def _path_commands(self, ranges: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        commands = self.follow(poses)
+        return commands if self.safety is None else self.safety(commands, ranges)
+
+    def __call__(self, ranges: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """Commands (N, 2) for front-laser scans ``ranges`` (N, B) at odometry ``poses``."""
+        if self.policies is None:
+            commands = self._path_commands(ranges, poses)
+            commands[self.follow.goal_reached(poses)] = 0.0
+            return commands
+        states, moving = self.perception.update(ranges, poses)
+        fused = states.max(axis=1)
+        unsafe = fused >= AVOIDANCE_NEEDED
+        self.safe_for = np.where(unsafe, 0, self.safe_for + 1)
+        for i in np.flatnonzero((self.mode == AVOID) & (self.safe_for >= self.safe_steps)):
+            self.mode[i] = FOLLOW
+            self._replan(i, poses[i])
+        self.mode[unsafe] = AVOID
+        commands = self._path_commands(ranges, poses)
+        avoid = self.mode == AVOID
+        self.last["state"] = fused
+        self.last["action"][:] = -1
+        self.last["kind"][:] = -1
+        if avoid.any():
+            obs = ob.encode(states, moving, self._bearing(poses))
+            side_unsafe = states >= AVOIDANCE_NEEDED
+            any_moving = np.any(moving & side_unsafe, axis=1)
+            any_static = np.any(~moving & side_unsafe, axis=1)
+            kind = np.where(any_moving & any_static, 2, np.where(any_moving, 1, 0))
+            for k, name in enumerate(POLICY_KINDS):
+                rows = np.flatnonzero(avoid & (kind == k))
+                if len(rows) == 0:
+                    continue
+                q = self.policies[name][obs[rows]]
+                action = np.argmax(q, axis=1)
+                commands[rows] = self.commands[action]
+                self.last["action"][rows] = action
+                self.last["q"][rows] = q
+                self.last["kind"][rows] = k
+            self.avoid_steps += avoid
+        done = self.follow.goal_reached(poses)
+        commands[done] = 0.0
+        return commands
