@@ -49,6 +49,8 @@ class Params:
     resolution: float = 0.1
     inflate_margin: float = 0.1
     safe_steps: int = 3
+    avoid_max_s: float = 3.0
+    cooldown_s: float = 2.0
     controllers: list[str] = field(default_factory=lambda: ["path_following",
                                                             "learned_policies"])
     scenarios: dict[str, dict[str, Any]] = field(default_factory=_default_scenarios)
@@ -82,7 +84,11 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.sim.scenario import load_scenario
 
     classifiers = inputs["wayfinding_classifiers"]
-    policies = {k: np.asarray(v["q"]) for k, v in inputs["wayfinding_policies"]["policies"].items()}
+    policies = {}
+    for kind, table in inputs["wayfinding_policies"]["policies"].items():
+        q = np.asarray(table["q"], dtype=np.float64)
+        q[np.asarray(table["visits"]).sum(axis=1) == 0] = np.nan  # never visited: keep the path
+        policies[kind] = q
     laser = front_laser()
     angles = np.asarray(laser.beam_angles)
     seeds = np.random.SeedSequence(params.seed).generate_state(len(params.scenarios))
@@ -99,7 +105,8 @@ def run(inputs: dict, params: Params) -> dict:
             wayfinder = Wayfinder(
                 grid, goals, Perception(classifiers["models"], tuple(classifiers["lags"]), angles)
                 if learned else None, policies if learned else None, params.cruise,
-                params.safe_steps)
+                params.safe_steps, avoid_max_steps=int(round(params.avoid_max_s / params.dt)),
+                cooldown_steps=int(round(params.cooldown_s / params.dt)))
             result = run_loop(sim, wayfinder, int(round(params.max_s / params.dt)),
                               laser.n_beams)
             results[name][controller] = {

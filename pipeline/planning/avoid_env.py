@@ -12,7 +12,9 @@ whose action the next step will apply):
   than where the policy took over (backing off until nothing is near is not success), and the
   path's direction within 60° ahead; the reward then adds ``return_bonus`` minus
   ``path_weight`` × the distance to the path (the return to the path is what is rewarded);
-* terminated, collision: contact; reward ``-collision_penalty``;
+* contact: ``-collision_penalty`` at its first step and a fifth of it every further step in
+  contact; the episode goes on (so the learner meets the terminal state and learns to get
+  out of it: the loop meets it too);
 * truncated: the batch's time limit.
 
 Progress along the path earns ``progress_weight`` per metre (a dense signal before the first
@@ -35,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from pipeline.features.danger import AVOIDANCE_NEEDED, DangerParams, danger_labels
+from pipeline.features.danger import AVOIDANCE_NEEDED, DangerParams
 from pipeline.features.scan_motion import nearest_is_mover
 from pipeline.planning import observation as ob
 from pipeline.planning.encounters import (
@@ -46,6 +48,7 @@ from pipeline.planning.encounters import (
     lanes,
     random_encounters,
 )
+from pipeline.planning.perception import true_side_states
 from pipeline.planning.pure_pursuit import PurePursuit
 from pipeline.sim.geometry import COLOUR_IDS
 from pipeline.sim.robot import wrap_angle
@@ -107,6 +110,7 @@ class AvoidanceEnv(VectorEnv):
         self.done = np.zeros(self.num_envs, dtype=bool)
         self.success = np.zeros(self.num_envs, dtype=bool)
         self.collided = np.zeros(self.num_envs, dtype=bool)
+        self._touching = np.zeros(self.num_envs, dtype=bool)
         obs = self._observe()
         self.engaged |= self._unsafe
         self.engage_x = np.where(self.engaged, self.sim.poses[:, 0], np.inf)
@@ -126,15 +130,18 @@ class AvoidanceEnv(VectorEnv):
         reward = -self.dt * (r.time_weight + r.distance_weight * np.abs(commands[:, 0])
                              + r.close_weight * self._closeness)
         reward += r.progress_weight * (self.sim.poses[:, 0] - x_before)
-        hit = self.sim.contact & active
+        touching = self.sim.contact & active
+        hit = touching & ~self._touching
         heading_ok = np.abs(self._bearing) < np.radians(60.0)
         progressed = self.sim.poses[:, 0] - self.engage_x >= self.progress_m
-        back = active & ~hit & ~self._unsafe & heading_ok & progressed
+        back = active & ~touching & ~self._unsafe & heading_ok & progressed
         off_path = np.abs(self.sim.poses[:, 1] - self.lane_y)
-        reward = np.where(hit, -r.collision_penalty, reward)
+        reward = np.where(touching, reward - r.collision_penalty / 5.0, reward)
+        reward = np.where(hit, reward - 0.8 * r.collision_penalty, reward)
         reward = np.where(back, reward + r.return_bonus - r.path_weight * off_path, reward)
         reward = np.where(active, reward, 0.0)
-        terminated = hit | back
+        terminated = back
+        self._touching = self.sim.contact.copy()
         truncated = active & ~terminated & (self.k >= self.steps)
         self.collided |= hit
         self.success |= back
@@ -162,9 +169,7 @@ class AvoidanceEnv(VectorEnv):
         readings = self.sim.sense()
         ranges, colours = readings[:, :b], readings[:, b:].astype(np.int64)
         angles = np.asarray(self.laser.beam_angles)
-        lab = danger_labels(ranges, float(angles[0]), float(angles[1] - angles[0]), 0.12, 3.5,
-                            self.danger)
-        states = lab[["left_state", "right_state"]].to_numpy()
+        states = true_side_states(ranges, angles, self.danger)
         moving = nearest_is_mover(ranges, colours, angles, np.array([COLOUR_IDS[PERSON_COLOUR]]))
         moving = np.column_stack([moving["left"], moving["right"]])
         poses = self.sim.poses

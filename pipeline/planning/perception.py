@@ -16,6 +16,7 @@ from pipeline.features.danger import (
     _nearest,
     _part_distances,
     _row_percentile,
+    classify_nearest,
 )
 from pipeline.features.scan_motion import motion_features, side_feature_names
 from pipeline.models.tree_json import TreeTable
@@ -38,6 +39,17 @@ def danger_feature_arrays(ranges: np.ndarray, angles: np.ndarray,
                                                                params.percentile, view)
         out[f"{part}_n_close"] = (Dp < params.close_m).sum(axis=1).astype(np.float64)
     return out
+
+
+def true_side_states(ranges: np.ndarray, angles: np.ndarray,
+                     params: DangerParams) -> np.ndarray:
+    """(N, 2) left/right danger states of front-laser scans, as
+    :func:`~pipeline.features.danger.danger_labels` gives them, without a DataFrame."""
+    parts, _ = _part_distances(ranges, float(angles[0]), float(angles[1] - angles[0]), 0.12,
+                               3.5, params, 0.0)
+    state = {p: classify_nearest(_nearest(D), p.split("_")[1], params) for p, D in parts.items()}
+    return np.column_stack([np.maximum(state[f"{side}_inner"], state[f"{side}_outer"])
+                            for side in SIDES]).astype(np.int64)
 
 
 class Perception:

@@ -3,11 +3,18 @@ state reads "avoidance needed" or worse, the learned policy for the detected obs
 drives; once the state has been safe for ``safe_steps`` steps, replan from where the robot is
 (A* on the grid) and follow the new path.
 
+Hand-back: the published "avoidance needed" (an obstacle within 1 m ahead) holds almost
+everywhere in a 2 m corridor or a cluttered room, so a policy that drives until the state is
+safe may never hand back. After ``avoid_max_steps`` in one spell the path follower takes over
+anyway (with a new plan) and the policy may not take over again for ``cooldown_steps`` unless
+the state is "dangerous" or worse.
+
 Which policy: "static" when every unsafe side's obstacle is classified static, "moving" when
 every one is a person, "both" when the two sides disagree. Without ``policies`` the robot
 only follows its path (the reference controller). ``safety`` is the hook for a scripted
 safety layer (issue 11): a callable ``(commands (N, 2), ranges (N, B)) -> commands`` applied
-to the path follower's commands.
+to the path follower's commands. A policy's row of NaN (a state its training never visited)
+leaves the path follower's command in place.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from pipeline.features.danger import AVOIDANCE_NEEDED
+from pipeline.features.danger import AVOIDANCE_NEEDED, DANGEROUS
 from pipeline.planning import observation as ob
 from pipeline.planning.astar import NoPathError, path_length, plan
 from pipeline.planning.grid import OccupancyGrid
@@ -31,7 +38,8 @@ POLICY_KINDS = ("static", "moving", "both")
 class Wayfinder:
     def __init__(self, grid: OccupancyGrid, goals: np.ndarray, perception: Perception | None,
                  policies: Mapping[str, np.ndarray] | None, cruise: float = 0.35,
-                 safe_steps: int = 3, goal_ahead_m: float = 2.0,
+                 safe_steps: int = 3, goal_ahead_m: float = 2.0, avoid_max_steps: int = 30,
+                 cooldown_steps: int = 20,
                  safety: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                  pursuit: Mapping | None = None) -> None:
         if policies is not None and perception is None:
@@ -41,12 +49,15 @@ class Wayfinder:
         self.perception, self.policies, self.safety = perception, policies, safety
         self.commands = ob.actions(cruise)
         self.safe_steps, self.goal_ahead_m = safe_steps, goal_ahead_m
+        self.avoid_max_steps, self.cooldown_steps = avoid_max_steps, cooldown_steps
         self.follow = PurePursuit(self.n, speed=cruise, **dict(pursuit or {}))
 
     def start(self, poses: np.ndarray) -> np.ndarray:
         """Plan every robot's path from ``poses``; returns the planned lengths (N,)."""
         self.mode = np.full(self.n, FOLLOW)
         self.safe_for = np.zeros(self.n, dtype=np.int64)
+        self.avoid_for = np.zeros(self.n, dtype=np.int64)
+        self.cooldown = np.zeros(self.n, dtype=np.int64)
         self.replans = np.zeros(self.n, dtype=np.int64)
         self.avoid_steps = np.zeros(self.n, dtype=np.int64)
         self.last = {"action": np.full(self.n, -1), "q": np.zeros((self.n, len(self.commands))),
@@ -88,10 +99,17 @@ class Wayfinder:
         fused = states.max(axis=1)
         unsafe = fused >= AVOIDANCE_NEEDED
         self.safe_for = np.where(unsafe, 0, self.safe_for + 1)
-        for i in np.flatnonzero((self.mode == AVOID) & (self.safe_for >= self.safe_steps)):
+        self.cooldown = np.maximum(self.cooldown - 1, 0)
+        timed_out = (self.mode == AVOID) & (self.avoid_for >= self.avoid_max_steps)
+        for i in np.flatnonzero((self.mode == AVOID) & ((self.safe_for >= self.safe_steps)
+                                                        | timed_out)):
             self.mode[i] = FOLLOW
+            self.avoid_for[i] = 0
             self._replan(i, poses[i])
-        self.mode[unsafe] = AVOID
+        self.cooldown[timed_out] = self.cooldown_steps
+        engage = unsafe & ((self.cooldown == 0) | (fused >= DANGEROUS))
+        self.mode[engage] = AVOID
+        self.avoid_for += self.mode == AVOID
         commands = self._path_commands(ranges, poses)
         avoid = self.mode == AVOID
         self.last["state"] = fused
@@ -108,8 +126,9 @@ class Wayfinder:
                 if len(rows) == 0:
                     continue
                 q = self.policies[name][obs[rows]]
-                action = np.argmax(q, axis=1)
-                commands[rows] = self.commands[action]
+                known = ~np.isnan(q).all(axis=1)
+                action = np.where(known, np.argmax(np.nan_to_num(q, nan=-np.inf), axis=1), -1)
+                commands[rows[known]] = self.commands[action[known]]
                 self.last["action"][rows] = action
                 self.last["q"][rows] = q
                 self.last["kind"][rows] = k
