@@ -1,0 +1,82 @@
+"""The wayfinding stages end to end at a tiny size: classifiers -> live test, policies ->
+closed loop; what each artifact holds, and the params checks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.models.tree_json import TreeTable
+from pipeline.params import ParamsError
+from stages import (
+    wayfinding_classifiers,
+    wayfinding_closed_loop,
+    wayfinding_live_test,
+    wayfinding_policies,
+)
+
+
+@pytest.fixture(scope="module")
+def classifiers() -> dict:
+    params = wayfinding_classifiers.Params(n_batches=1, lanes=12, duration_s=6.0, n_folds=3,
+                                           n_estimators=3)
+    return json.loads(json.dumps(wayfinding_classifiers.run({}, params)[
+        "wayfinding_classifiers"]))
+
+
+@pytest.fixture(scope="module")
+def policies() -> dict:
+    params = wayfinding_policies.Params(robots=4, episodes=1, episode_s=5.0, eval_robots=4)
+    return json.loads(json.dumps(wayfinding_policies.run({}, params)["wayfinding_policies"]))
+
+
+def test_classifiers_are_validated_by_run_and_stored_as_tables(classifiers):
+    recall = classifiers["danger"]["per_class_recall"]
+    assert recall["avoidance_needed"] is not None and recall["avoidance_needed"] > 0.8
+    assert classifiers["kind"]["n_moving"] > 0 and classifiers["kind"]["n_static"] > 0
+    kind = TreeTable(classifiers["models"]["kind"])
+    assert len(kind.feature_names) == 1 + 4 * len(classifiers["lags"])
+    left = TreeTable(classifiers["models"]["danger"]["left"])
+    assert set(left.classes_.tolist()) <= set(range(5))
+
+
+def test_live_test_flags_collisions_before_contact(classifiers):
+    params = wayfinding_live_test.Params(person_speeds=[0.8], angles_deg=[0.0],
+                                         patrol_speeds=[0.3], meet_s=4.0)
+    out = wayfinding_live_test.run({"wayfinding_classifiers": classifiers}, params)[
+        "wayfinding_live_test"]
+    assert out["n_encounters"] == 6
+    collisions = [r for r in out["runs"] if r["trajectory"] == "collision"]
+    assert len(collisions) == 2 and all(r["contact_s"] is not None for r in collisions)
+    assert all(r["lead_s"] is not None and r["lead_s"] > 0 for r in collisions)
+    assert all(r["contact_s"] is None for r in out["runs"] if r["trajectory"] == "safe")
+
+
+def test_policies_are_q_tables_with_learning_curves(policies):
+    assert set(policies["policies"]) == {"static", "moving", "both"}
+    for table in policies["policies"].values():
+        assert np.asarray(table["q"]).shape == (policies["n_obs"], len(policies["actions"]))
+        assert len(table["curve"]) == 1
+    assert set(policies["evaluation"]["static"]) == {"policy", "path_following"}
+
+
+def test_closed_loop_gives_every_controller_the_same_starts(classifiers, policies):
+    params = wayfinding_closed_loop.Params(
+        runs=2, max_s=4.0, scenarios={"clutter_room": {
+            "goal": [8.4, 2.5], "file": "pipeline/planning/scenarios/clutter_room.toml"}})
+    out = wayfinding_closed_loop.run({"wayfinding_classifiers": classifiers,
+                                      "wayfinding_policies": policies}, params)[
+        "wayfinding_closed_loop"]["results"]["clutter_room"]
+    assert out["path_following"]["starts"] == out["learned_policies"]["starts"]
+    assert out["path_following"]["summary"]["n_runs"] == 2
+    assert len(out["learned_policies"]["timeline"]) == 40
+    assert {"t", "mode", "state", "action", "q"} <= set(out["learned_policies"]["timeline"][0])
+
+
+def test_closed_loop_params_name_the_missing_pieces():
+    with pytest.raises(ParamsError, match="issue 11"):
+        wayfinding_closed_loop.Params(controllers=["scripted_safety"])
+    with pytest.raises(ParamsError, match="goal"):
+        wayfinding_closed_loop.Params(scenarios={"second_room": {"gaol": [1, 2]}})
