@@ -1,0 +1,177 @@
+"""The wayfinding section of the report: HTML, PNG figures, headline numbers.
+
+``wayfinding_section(classifiers, live, policies, closed) -> (html, figures, numbers)``; the
+figures are ``{name: PNG bytes}`` linked as ``figures/<name>``.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from pipeline.viz.report import details, figure, note, pct, table
+
+KINDS = ("static", "moving", "both")
+STATES = ("avoidance_needed", "dangerous", "terminal")
+
+
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def learning_curves(policies: Mapping[str, Any]) -> bytes:
+    """Per obstacle kind: mean return and success rate of the robots handed to the policy,
+    per training batch (ε decaying)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ret, succ) = plt.subplots(1, 2, figsize=(10, 3.5))
+    for kind in KINDS:
+        curve = policies["policies"][kind]["curve"]
+        x = np.arange(1, len(curve) + 1)
+        ret.plot(x, [c["mean_return"] for c in curve], marker="o", label=kind)
+        succ.plot(x, [c["success_rate"] for c in curve], marker="o", label=kind)
+    ret.set(xlabel="training batch", ylabel="mean return", title="return per handed-over robot")
+    succ.set(xlabel="training batch", ylabel="success rate", ylim=(0, 1.05),
+             title="back on the path, no collision")
+    succ.legend(fontsize=8)
+    return _png(fig)
+
+
+def lead_times(live: Mapping[str, Any]) -> bytes:
+    """Warning lead before contact of every collision trajectory, against the 0.5 s target."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [r for r in live["runs"] if r["trajectory"] == "collision"]
+    labels = [f"{r['person_speed']:g} m/s {r['angle_deg']:g}° {r['side'][0]} "
+              f"v{r['patrol_speed']:g}" for r in runs]
+    leads = [r["lead_s"] if r["lead_s"] is not None else 0.0 for r in runs]
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    ax.bar(range(len(runs)), leads, color=["tab:green" if v >= live["warn_lead_s"] else "tab:red"
+                                          for v in leads])
+    ax.axhline(live["warn_lead_s"], color="black", lw=1, ls="--")
+    ax.set_xticks(range(len(runs)), labels, rotation=70, fontsize=6)
+    ax.set(ylabel="warning before contact (s)", title="collision trajectories: first fused "
+           "'avoidance needed' or worse, before contact")
+    return _png(fig)
+
+
+def timeline(closed: Mapping[str, Any], scenario: str) -> bytes | None:
+    """Run 0 of the learned loop: fused state, who drives, the policy's action and its best
+    Q-value over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = closed["results"][scenario].get("learned_policies", {}).get("timeline", [])
+    if not steps:
+        return None
+    t = [s["t"] for s in steps]
+    fig, (a, b) = plt.subplots(2, 1, figsize=(10, 4), sharex=True)
+    a.step(t, [s["state"] for s in steps], where="post", label="fused state")
+    a.step(t, [s["mode"] for s in steps], where="post", label="policy drives")
+    a.set(ylabel="state / mode", title=f"{scenario}, run 0: the loop over time")
+    a.legend(fontsize=7)
+    b.step(t, [s["action"] for s in steps], where="post", color="tab:purple", label="action")
+    b.plot(t, [max(s["q"]) if s["action"] >= 0 else np.nan for s in steps], color="tab:orange",
+           label="max Q")
+    b.set(xlabel="t (s)", ylabel="action id / Q")
+    b.legend(fontsize=7)
+    return _png(fig)
+
+
+def headline_numbers(classifiers, live, policies, closed) -> dict[str, float | None]:
+    numbers: dict[str, float | None] = {}
+    for kind, value in classifiers["kind"]["per_class_recall"].items():
+        numbers[f"kind/{kind}_recall"] = value
+    for state in STATES:
+        numbers[f"danger/{state}_recall"] = classifiers["danger"]["per_class_recall"][state]
+        numbers[f"live/{state}_recall"] = live["per_state_recall"][state]
+    numbers["live/collisions_flagged_early"] = live["collision"]["share_flagged_early"]
+    numbers["live/min_lead_s"] = live["collision"]["min_lead_s"]
+    numbers["live/safe_warned"] = live["safe_warned"]
+    numbers["live/moving_share_unsafe_sides"] = live["moving_share_unsafe_sides"]
+    for kind in KINDS:
+        ev = policies["evaluation"][kind]
+        numbers[f"policy/{kind}/success_rate"] = ev["policy"]["success_rate"]
+        numbers[f"policy/{kind}/collision_rate"] = ev["policy"]["collision_rate"]
+        numbers[f"policy/{kind}/path_following_collision_rate"] = \
+            ev["path_following"]["collision_rate"]
+    for scenario, controllers in closed["results"].items():
+        for controller, result in controllers.items():
+            for key in ("goal_rate", "goal_without_collision_rate", "person_collision_rate",
+                        "median_time_s", "median_min_gap_people_m", "median_path_ratio"):
+                numbers[f"closed_loop/{scenario}/{controller}/{key}"] = result["summary"][key]
+    return numbers
+
+
+def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, dict]:
+    figures = {"wayfinding_learning_curves.png": learning_curves(policies),
+               "wayfinding_live_lead_times.png": lead_times(live)}
+    for scenario in closed["results"]:
+        png = timeline(closed, scenario)
+        if png is not None:
+            figures[f"wayfinding_timeline_{scenario}.png"] = png
+    numbers = headline_numbers(classifiers, live, policies, closed)
+    rows = []
+    for scenario, controllers in closed["results"].items():
+        for controller, result in controllers.items():
+            s = result["summary"]
+            rows.append([scenario, controller, s["n_runs"], pct(s["goal_rate"]),
+                         pct(s["goal_without_collision_rate"]), pct(s["person_collision_rate"]),
+                         s["median_time_s"], s["median_min_gap_people_m"], s["median_path_ratio"],
+                         s["median_replans"]])
+    loop = table(["scenario", "controller", "runs", "goal", "goal, no collision",
+                  "hit a person", "median time (s)", "median min gap to people (m)",
+                  "path / planned", "replans"], rows, left=2)
+    live_rows = [[s, live["support"][s], pct(live["per_state_recall"][s])]
+                 for s in ("in_view_safe", *STATES)]
+    c = live["collision"]
+    html = "\n".join([
+        "<h3>Closed loop: path following alone vs with the learned policies</h3>", loop,
+        note(f"{closed['sizes']['runs']} runs per scenario of at most "
+             f"{closed['sizes']['max_s']:g} s (make all; 50 at full size), the same starts and "
+             "people for both controllers. People do not react (issue 11 brings reactive ones "
+             "and the scripted safety layer, the third controller: not measured yet)."),
+        "<h3>The live test the study could not pass</h3>",
+        table(["true state", "scans", "recall of the fused laser models"], live_rows),
+        note(f"{live['n_encounters']} encounters (safe, near miss, collision × speeds × angles × "
+             f"sides × patrol speeds). Collision trajectories flagged ≥ {live['warn_lead_s']} s "
+             f"before contact: {c['flagged_early']} of {c['n_contact']} (shortest lead "
+             f"{c['min_lead_s']} s). Safe trajectories warned: {pct(live['safe_warned'])}. "
+             "Classification time per scan: make bench (bench/bench_wayfinding.py)."),
+        figure("figures/wayfinding_live_lead_times.png", "warning lead times"),
+        details("Static or moving: the classifier per side", table(
+            ["class", "recall (blocked folds by run)"],
+            [[k, pct(v)] for k, v in classifiers["kind"]["per_class_recall"].items()]) + note(
+            f"{classifiers['kind']['n_static']} static and {classifiers['kind']['n_moving']} "
+            "moving unsafe sides (state avoidance needed or dangerous), "
+            f"{classifiers['n_runs']} runs, {classifiers['n_folds']} folds by run; scan "
+            f"differences against {classifiers['lags']} steps back, odometry-compensated.")),
+        details("Avoidance policies (tabular Q-learning)", table(
+            ["kind", "greedy success", "greedy collisions", "path following: collisions"],
+            [[k, pct(policies["evaluation"][k]["policy"]["success_rate"]),
+              pct(policies["evaluation"][k]["policy"]["collision_rate"]),
+              pct(policies["evaluation"][k]["path_following"]["collision_rate"])]
+             for k in KINDS]) + figure("figures/wayfinding_learning_curves.png",
+                                       "learning curves")
+            + note(f"{policies['sizes']['episodes']} batches of {policies['sizes']['robots']} "
+                   f"robots per policy (make all); actions: {', '.join(policies['actions'])}.")),
+        details("The loop over time (run 0, learned policies)", "".join(
+            figure(f"figures/{name}", name) for name in figures if "timeline" in name)),
+    ])
+    return html, figures, numbers
