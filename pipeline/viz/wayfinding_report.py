@@ -100,11 +100,12 @@ def headline_numbers(classifiers, live, policies, closed) -> dict[str, float | N
         numbers[f"kind/{kind}_recall"] = value
     for state in STATES:
         numbers[f"danger/{state}_recall"] = classifiers["danger"]["per_class_recall"][state]
-        numbers[f"live/{state}_recall"] = live["per_state_recall"][state]
-    numbers["live/collisions_flagged_early"] = live["collision"]["share_flagged_early"]
-    numbers["live/min_lead_s"] = live["collision"]["min_lead_s"]
-    numbers["live/safe_warned"] = live["safe_warned"]
-    numbers["live/moving_share_unsafe_sides"] = live["moving_share_unsafe_sides"]
+        numbers[f"live_test/recall/{state}"] = live["per_state_recall"][state]
+    numbers["live_test/collisions_flagged_early"] = live["collision"]["share_flagged_early"]
+    numbers["live_test/min_lead_s"] = live["collision"]["min_lead_s"]
+    numbers["live_test/safe_warned"] = live["safe_warned"]
+    numbers["live_test/moving_share_unsafe_sides"] = live["moving_share_unsafe_sides"]
+    numbers["goal_reached/reactive_people"] = None  # reactive people arrive with issue 11
     for kind in KINDS:
         ev = policies["evaluation"][kind]
         numbers[f"policy/{kind}/success_rate"] = ev["policy"]["success_rate"]
@@ -117,6 +118,32 @@ def headline_numbers(classifiers, live, policies, closed) -> dict[str, float | N
                         "median_time_s", "median_min_gap_people_m", "median_path_ratio"):
                 numbers[f"closed_loop/{scenario}/{controller}/{key}"] = result["summary"][key]
     return numbers
+
+
+#: The issue's targets beyond the three summary rows (reports/targets.toml holds one screen):
+#: (metric key, what, goal, higher is better).
+ISSUE_TARGETS = (
+    ("kind/static_recall", "static vs moving: recall 'static' (blocked folds by run)", 0.95),
+    ("kind/moving_recall", "static vs moving: recall 'moving' (blocked folds by run)", 0.95),
+    ("live_test/recall/avoidance_needed", "live test: recall 'avoidance needed'", 0.9),
+    ("live_test/recall/dangerous", "live test: recall 'dangerous'", 0.9),
+    ("live_test/collisions_flagged_early", "live test: collisions flagged ≥ 0.5 s ahead", 1.0),
+    ("closed_loop/corridor_people/learned_policies/goal_without_collision_rate",
+     "corridor_people, learned: goal without collision (people do not react)", 0.95),
+    ("closed_loop/second_room/learned_policies/goal_without_collision_rate",
+     "second_room, learned: goal without collision (people do not react)", 0.95),
+    ("closed_loop/clutter_room/learned_policies/goal_without_collision_rate",
+     "clutter_room, learned: goal without collision", 0.95),
+)
+
+
+def targets_table(numbers: Mapping[str, float | None]) -> str:
+    rows = []
+    for key, what, goal in ISSUE_TARGETS:
+        value = numbers.get(key)
+        status = "–" if value is None else ("meets" if value >= goal else "below")
+        rows.append([what, pct(goal), pct(value), status])
+    return table(["the issue's target", "goal", "ours", ""], rows)
 
 
 def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, dict]:
@@ -142,6 +169,7 @@ def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, 
                  for s in ("in_view_safe", *STATES)]
     c = live["collision"]
     html = "\n".join([
+        targets_table(numbers),
         "<h3>Closed loop: path following alone vs with the learned policies</h3>", loop,
         note(f"{closed['sizes']['runs']} runs per scenario of at most "
              f"{closed['sizes']['max_s']:g} s (make all; 50 at full size), the same starts and "

@@ -136,3 +136,12 @@ def bayesmap_inputs() -> dict:
     folder = Path(__file__).resolve().parent / "fixtures" / "bayesmap"
     return {name: json.loads((folder / f"{name}.json").read_text())
             for name in ("bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena")}
+
+
+def wayfinding_inputs() -> dict:
+    """The four wayfinding artifacts of a real reduced run (models, Q-tables and most of the
+    loop timelines cut: the page does not read them)."""
+    folder = Path(__file__).resolve().parent / "fixtures" / "wayfinding"
+    return {name: json.loads((folder / f"{name}.json").read_text())
+            for name in ("wayfinding_classifiers", "wayfinding_live_test", "wayfinding_policies",
+                         "wayfinding_closed_loop")}
