@@ -36,7 +36,7 @@ def test_static_world_residuals_vanish_after_odometry():
     res = residuals(r1, r0, p1[None], p0[None], ANGLES)
     assert np.nanmedian(res) < 0.01 and np.nanpercentile(res, 95) < 0.03
     both = np.isfinite(r1) & np.isfinite(r0)
-    raw = np.abs(r1 - r0)[both]
+    raw = np.abs(r1[both] - r0[both])
     assert np.median(raw) > 5 * np.nanmedian(res)  # without compensation: large
 
 
