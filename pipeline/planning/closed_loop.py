@@ -15,6 +15,9 @@ import numpy as np
 
 from pipeline.planning.wayfinder import AVOID, Wayfinder
 
+#: The wayfinding scenarios (clutter_room) are code: an edited world re-runs the closed loop.
+DATA_FILES = ("scenarios/*.toml",)
+
 
 @dataclass
 class LoopResult:
