@@ -80,3 +80,13 @@ def test_closed_loop_params_name_the_missing_pieces():
         wayfinding_closed_loop.Params(controllers=["scripted_safety"])
     with pytest.raises(ParamsError, match="goal"):
         wayfinding_closed_loop.Params(scenarios={"second_room": {"gaol": [1, 2]}})
+
+
+def test_recorded_tables_are_deterministic_given_the_seed():
+    params = wayfinding_classifiers.Params(n_batches=1, lanes=4, duration_s=2.0)
+    first = wayfinding_classifiers.record_table(params)
+    again = wayfinding_classifiers.record_table(params)
+    other = wayfinding_classifiers.record_table(wayfinding_classifiers.Params(
+        n_batches=1, lanes=4, duration_s=2.0, seed=1))
+    assert first.equals(again)
+    assert not first.equals(other)
