@@ -10,7 +10,7 @@ stored as JSON Q-tables with their learning curves.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,11 @@ class Params:
     collision_penalty: float = 20.0
     return_bonus: float = 10.0
     path_weight: float = 5.0
+    progress_weight: float = 5.0
+    progress_m: float = 1.0
+    offset_max: float = 0.3
+    person_speed: list[float] = field(default_factory=lambda: [0.3, 1.0])
+    goal_ahead_m: float = 2.0
     eval_robots: int = 24
 
     def __post_init__(self) -> None:
@@ -48,9 +53,14 @@ class Params:
 def make_env(params: Params, kind: str, n: int, seed: int):
     from pipeline.planning.avoid_env import AvoidanceEnv, Reward
 
-    reward = Reward(params.time_weight, params.distance_weight, params.close_weight, 1.0,
-                    params.collision_penalty, params.return_bonus, params.path_weight)
-    return AvoidanceEnv(n, kind, params.episode_s, params.dt, params.cruise, reward, seed=seed)
+    reward = Reward(time_weight=params.time_weight, distance_weight=params.distance_weight,
+                    close_weight=params.close_weight, collision_penalty=params.collision_penalty,
+                    return_bonus=params.return_bonus, path_weight=params.path_weight,
+                    progress_weight=params.progress_weight)
+    return AvoidanceEnv(n, kind, params.episode_s, params.dt, params.cruise, reward,
+                        goal_ahead_m=params.goal_ahead_m, offset_max=params.offset_max,
+                        person_speed=tuple(params.person_speed), progress_m=params.progress_m,
+                        seed=seed)
 
 
 def greedy_rollout(env, choose, seed: int) -> dict:
@@ -65,7 +75,7 @@ def greedy_rollout(env, choose, seed: int) -> dict:
             env.engaged[:] = False  # nobody is handed to a policy: the path follower drives
         obs, _, _, _, info = env.step(choose(obs) if choose is not None
                                       else np.zeros(env.num_envs, dtype=np.int64))
-        engaged |= env._unsafe | info["active"]
+        engaged |= env.unsafe | info["active"]
         success |= info["success"]
         collision |= info["collision"] | env.sim.contact
     k = max(int(engaged.sum()), 1)

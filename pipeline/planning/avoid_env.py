@@ -112,7 +112,7 @@ class AvoidanceEnv(VectorEnv):
         self.collided = np.zeros(self.num_envs, dtype=bool)
         self._touching = np.zeros(self.num_envs, dtype=bool)
         obs = self._observe()
-        self.engaged |= self._unsafe
+        self.engaged |= self.unsafe
         self.engage_x = np.where(self.engaged, self.sim.poses[:, 0], np.inf)
         return obs, {"next_active": self.engaged & ~self.done}
 
@@ -134,7 +134,7 @@ class AvoidanceEnv(VectorEnv):
         hit = touching & ~self._touching
         heading_ok = np.abs(self._bearing) < np.radians(60.0)
         progressed = self.sim.poses[:, 0] - self.engage_x >= self.progress_m
-        back = active & ~touching & ~self._unsafe & heading_ok & progressed
+        back = active & ~touching & ~self.unsafe & heading_ok & progressed
         off_path = np.abs(self.sim.poses[:, 1] - self.lane_y)
         reward = np.where(touching, reward - r.collision_penalty / 5.0, reward)
         reward = np.where(hit, reward - 0.8 * r.collision_penalty, reward)
@@ -146,7 +146,7 @@ class AvoidanceEnv(VectorEnv):
         self.collided |= hit
         self.success |= back
         self.done |= terminated | truncated
-        newly = ~self.engaged & self._unsafe & ~self.done
+        newly = ~self.engaged & self.unsafe & ~self.done
         self.engaged |= newly
         self.engage_x = np.where(newly, self.sim.poses[:, 0], self.engage_x)
         info = {"active": active, "next_active": self.engaged & ~self.done, "success": back,
@@ -176,7 +176,7 @@ class AvoidanceEnv(VectorEnv):
         target = np.column_stack([poses[:, 0] + self.goal_ahead_m, self.lane_y])
         rel = target - poses[:, :2]
         self._bearing = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - poses[:, 2])
-        self._unsafe = states.max(axis=1) >= AVOIDANCE_NEEDED
+        self.unsafe = states.max(axis=1) >= AVOIDANCE_NEEDED
         near = np.where(np.isfinite(ranges) & (ranges != 0), np.abs(ranges), np.inf)
         near = np.where(ranges == -np.inf, 0.0, near).min(axis=1)
         self._closeness = np.clip(1.0 - near / self.reward.avoid_m, 0.0, 1.0) ** 2
