@@ -40,7 +40,7 @@ class Params:
     path_weight: float = 5.0
     progress_weight: float = 5.0
     progress_m: float = 1.0
-    offset_max: float = 0.3
+    offset_max: float = 0.8
     person_speed: list[float] = field(default_factory=lambda: [0.3, 1.0])
     goal_ahead_m: float = 2.0
     eval_robots: int = 24

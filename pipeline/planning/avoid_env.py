@@ -71,7 +71,7 @@ class AvoidanceEnv(VectorEnv):
 
     def __init__(self, num_envs: int, kind: str, episode_s: float = 10.0, dt: float = 0.1,
                  cruise: float = 0.35, reward: Reward | None = None, goal_ahead_m: float = 2.0,
-                 offset_max: float = 0.3, person_speed: tuple[float, float] = (0.3, 1.0),
+                 offset_max: float = 0.8, person_speed: tuple[float, float] = (0.3, 1.0),
                  progress_m: float = 1.0, seed: int = 0) -> None:
         if kind not in ("static", "moving", "both"):
             raise ValueError(f"kind must be 'static', 'moving' or 'both', got {kind!r}")
