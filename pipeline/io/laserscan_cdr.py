@@ -172,6 +172,9 @@ class LaserScanBatch:
     range_min: np.ndarray
     range_max: np.ndarray
     ranges: np.ndarray
+    # (n_scans, n_beams) float32 when every scan of the batch carries one intensity per beam,
+    # None when none carries any (a batch that mixes the two is decoded scan by scan)
+    intensities: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.stamp_sec)
@@ -181,10 +184,12 @@ class LaserScanBatch:
         return self.stamp_sec.astype(np.int64) * 1_000_000_000 + self.stamp_nanosec
 
     def scan(self, i: int) -> LaserScan:
-        """Scan ``i`` as ``decode_laserscan`` gives it (ranges copied; no intensities)."""
+        """Scan ``i`` as ``decode_laserscan`` gives it (ranges and intensities copied)."""
+        intensities = (np.zeros(0, np.float32) if self.intensities is None
+                       else np.array(self.intensities[i], np.float32))
         return LaserScan(int(self.stamp_sec[i]), int(self.stamp_nanosec[i]), self.frame_id,
                          *(float(getattr(self, name)[i]) for name in _FLOAT_FIELDS),
-                         np.array(self.ranges[i], np.float32), np.zeros(0, np.float32))
+                         np.array(self.ranges[i], np.float32), intensities)
 
 
 _FLOAT_FIELDS = ("angle_min", "angle_max", "angle_increment", "time_increment", "scan_time",
@@ -253,9 +258,14 @@ def decode_laserscans(data: bytes, starts: np.ndarray, ends: np.ndarray) -> Lase
     n_intensities = column(offset, np.dtype(order + "u4")).astype(np.int64)
     if (offset + 4 + 4 * n_intensities > size).any():
         return None
+    intensities = None
+    if n_intensities.any():
+        if (n_intensities != n_beams).any():
+            return None  # (some without, or not one per beam: scan by scan)
+        intensities = column(offset + 4, np.dtype(order + "f4"), (n_beams,), (4,))
     return LaserScanBatch(head["sec"].astype(np.int32), head["nanosec"].astype(np.uint32),
                           frame_id, *(fields[name].astype(np.float32) for name in _FLOAT_FIELDS),
-                          ranges)
+                          ranges, intensities)
 
 
 def laserscan_geometry_ok(scans: LaserScanBatch) -> np.ndarray:

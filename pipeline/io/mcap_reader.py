@@ -68,7 +68,8 @@ from pipeline.io.mcap_stream import (
 )
 from pipeline.io.mcap_tf import TF_STATIC_TOPIC, read_static_transforms
 
-__all__ = ["McapLogError", "ingest_scans", "inspect_mcap", "open_mcap", "read_scan_table"]
+__all__ = ["McapLogError", "ingest_scans", "inspect_mcap", "open_mcap", "read_scan_intensities",
+           "read_scan_table"]
 
 log = logging.getLogger(__name__)
 
@@ -94,10 +95,14 @@ _ORDER = ["log_time_ns", "stamp_ns", "t", "sequence", "frame_id", "angle_min", "
 LASER_POSE = ("laser_x", "laser_y", "laser_yaw")
 
 
-def scan_table_schema(n_beams: int) -> pa.Schema:
-    types = dict(_SCALARS) | {"t": _F64, "ranges": pa.list_(_F32, n_beams)}
+def scan_table_schema(n_beams: int, intensities: bool = False) -> pa.Schema:
+    """The scan table's columns; ``intensities`` appends one (after all the others, so the
+    tables of logs without intensities keep exactly their columns)."""
+    types = dict(_SCALARS) | {"t": _F64, "ranges": pa.list_(_F32, n_beams),
+                              "intensities": pa.list_(_F32, n_beams)}
     types |= dict.fromkeys(_COUNTS, _I32)
-    return pa.schema([(name, types[name]) for name in _ORDER])
+    names = [*_ORDER, "intensities"] if intensities else _ORDER
+    return pa.schema([(name, types[name]) for name in names])
 
 
 class _Topics:
@@ -215,6 +220,10 @@ class _ScanTable:
         self.laser_poses = laser_poses or {}
         self.writer: pq.ParquetWriter | None = None
         self.n_beams: int | None = None
+        # The table has an intensities column when the log's first scan carries one
+        # intensity per beam; later scans without them get NaN there.
+        self.intensities = False
+        self.n_no_intensities = 0  # scans with no (or the wrong number of) intensities
         self.first: LaserScan | None = None
         self.t0: int | None = None
         self.last_time: int | None = None
@@ -228,22 +237,25 @@ class _ScanTable:
 
     def _start(self, log_time: int, scan: LaserScan) -> None:
         self.first, self.t0, self.n_beams = scan, log_time, len(scan.ranges)
+        self.intensities = len(scan.intensities) == self.n_beams
         # Dictionary-encoding the ranges would cost more than the rest of the ingest, and
         # their min/max statistics are of no use. Writing them is half the ingest; snappy
         # shrinks real scans ~4x (runs of inf) and is as fast as lz4, zstd 1 or zstd 1 with
         # BYTE_STREAM_SPLIT (measured end to end; zstd is ~20% smaller on the leg_tracker log,
         # not faster); no compression saves ~2 us a scan but makes real tables ~4x larger.
-        schema = scan_table_schema(self.n_beams)
+        schema = scan_table_schema(self.n_beams, self.intensities)
         self.writer = pq.ParquetWriter(self.path, schema,
                                        use_dictionary=["frame_id", "cmd_source"],
                                        write_statistics=[n for n in schema.names
-                                                         if n != "ranges"])
+                                                         if n not in ("ranges", "intensities")])
 
     def _buffers(self) -> dict[str, np.ndarray]:
         if not self._columns:
             size = self.row_group_size
             self._columns = {name: np.empty(size, dtype) for name, dtype in _BUFFERS.items()}
             self._columns["ranges"] = np.empty((size, self.n_beams), np.float32)
+            if self.intensities:
+                self._columns["intensities"] = np.empty((size, self.n_beams), np.float32)
             self._columns |= {name: np.empty(size, np.int32) for name in _COUNTS}
         return self._columns
 
@@ -258,6 +270,12 @@ class _ScanTable:
             self._start(log_time, scan)
         c, k = self._buffers(), self._k
         c["ranges"][k] = scan.ranges
+        if self.intensities:
+            if len(scan.intensities) == self.n_beams:
+                c["intensities"][k] = scan.intensities
+            else:
+                c["intensities"][k] = np.nan
+                self.n_no_intensities += 1
         for name, value in zip(_ROW_FIELDS, (
                 log_time, scan.stamp_ns, sequence, self._frame_code(scan.frame_id),
                 scan.angle_min, scan.angle_max, scan.angle_increment, scan.range_min,
@@ -286,6 +304,12 @@ class _ScanTable:
             m = min(n - done, self.row_group_size - k)
             for name, value in values.items():
                 c[name][k:k + m] = value if np.ndim(value) == 0 else value[done:done + m]
+            if self.intensities:
+                if scans.intensities is None:
+                    c["intensities"][k:k + m] = np.nan
+                    self.n_no_intensities += m
+                else:
+                    c["intensities"][k:k + m] = scans.intensities[done:done + m]
             self._k, done = k + m, done + m
             self._count()  # (while the new ranges are in the cache)
             if self._k == self.row_group_size:
@@ -317,7 +341,11 @@ class _ScanTable:
         columns["t"] = pa.array((columns["log_time_ns"].to_numpy() - self.t0) / 1e9)
         columns["ranges"] = pa.FixedSizeListArray.from_arrays(pa.array(c["ranges"].ravel()),
                                                               self.n_beams)
-        table = pa.table([columns[name] for name in _ORDER], schema=self.writer.schema)
+        if self.intensities:
+            columns["intensities"] = pa.FixedSizeListArray.from_arrays(
+                pa.array(c["intensities"].ravel()), self.n_beams)
+        table = pa.table([columns[name] for name in self.writer.schema.names],
+                         schema=self.writer.schema)
         self.writer.write_table(table, row_group_size=k)
         self.n_rows += k
         self.n_row_groups += 1
@@ -643,6 +671,7 @@ def _report(mlog: McapLog, topics: _Topics, table: _ScanTable, skipped: list[dic
         "n_paired_odom": table.sources["odom"], "n_unpaired": table.sources["none"],
         "n_skipped_scans": len(skipped), "skipped_scans": skipped[:MAX_LISTED_SKIPS],
         "n_out_of_order": mlog.n_out_of_order, "truncated": mlog.truncated,
+        "intensities": table.intensities, "n_scans_without_intensities": table.n_no_intensities,
     }
 
 
@@ -656,7 +685,22 @@ def read_scan_table(path: str | Path) -> tuple[pd.DataFrame, np.ndarray]:
     n_beams = column.type.list_size
     flat = column.combine_chunks().flatten() if table.num_rows else pa.array([], _F32)
     ranges = flat.to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
-    return table.drop_columns(["ranges"]).to_pandas(), ranges.reshape(table.num_rows, n_beams)
+    scalars = table.drop_columns([n for n in ("ranges", "intensities")
+                                  if n in table.column_names])
+    return scalars.to_pandas(), ranges.reshape(table.num_rows, n_beams)
+
+
+def read_scan_intensities(path: str | Path) -> np.ndarray | None:
+    """The intensities (n, n_beams) float32 of a table written by ``ingest_scans`` (NaN rows:
+    scans without them), or None when the log's scans carried none."""
+    schema = pq.read_schema(path)
+    if "intensities" not in schema.names:
+        return None
+    column = pq.read_table(path, columns=["intensities"]).column("intensities")
+    n_beams = column.type.list_size
+    flat = column.combine_chunks().flatten() if len(column) else pa.array([], _F32)
+    return flat.to_numpy(zero_copy_only=False).astype(np.float32, copy=False).reshape(
+        len(column), n_beams)
 
 
 def inspect_mcap(path: str | Path, *, scan_topic: str | None = None,
