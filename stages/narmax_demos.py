@@ -5,7 +5,9 @@ the same ingest path as a real log.
 E1: right-wall following (one long run) in a room with concave and convex corners.
 E3: obstacle avoidance towards the freer side, 16 runs from S to F (each cut at the finish
 line ``finish_x``). E2: a route (closed polyline) driven by a demonstrator that knows where it
-is (pure pursuit on the true pose) — the learner sees only the laser.
+is (pure pursuit on the true pose) — the learner sees only the laser. E4: colour-dependent
+turning (red right, green left) in a red-only and a green-only room; these logs carry the
+laser's intensities (by surface colour), from which the learner reads the colour.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-CONTROLLERS = ("laser_right_wall", "freer_side", "route")
+CONTROLLERS = ("laser_right_wall", "freer_side", "route", "colour_turn")
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,11 @@ def demonstrator(kind: str, scan: Any, radius: float, settings: dict[str, float]
     """The scripted demonstrator for ``kind``: ranges (N, n_beams) -> commands (N, 2)."""
     from pipeline.sim.controllers import FreerSideAvoider, LaserRightWallFollower
 
+    if kind == "colour_turn":
+        from pipeline.sim.colour_avoider import ColourAvoider
+
+        angles = scan.angle_min + scan.angle_increment * np.arange(scan.n_beams)
+        return ColourAvoider(angles=tuple(angles), radius=radius, **settings)
     if kind == "laser_right_wall":
         return LaserRightWallFollower(angle_min=scan.angle_min,
                                       angle_increment=scan.angle_increment, **settings)
@@ -83,28 +90,32 @@ def route_follower(demo: Demo) -> Any:
 def _drive(sim: Any, command: Any, n_steps: int, drift: float,
            rng: np.random.Generator) -> Any:
     """Step the demonstration here (same order as ``BatchSim.run``: sense, command, step):
-    ``command(readings, poses)`` may read the true pose (the route demonstrator does), and
-    the executed ω carries AR(1) drift while the log keeps the command."""
+    ``command(readings, poses, colours)`` may read the true pose (the route demonstrator
+    does) or the colour ids of the beams' hits (the colour turner), and the executed ω carries
+    AR(1) drift while the log keeps the command."""
     from types import SimpleNamespace
 
     T, N = n_steps, sim.n_robots
     poses, commands = np.empty((T, N, 3)), np.empty((T, N, 2))
     readings, contact = np.empty((T, N, sim.sensor.n_beams)), np.zeros((T, N), dtype=bool)
+    colours = np.empty((T, N, sim.sensor.n_beams), dtype=np.int64)
     rho = 0.95  # drift correlation per step (a ~5 s memory at 4 Hz)
     noise = np.zeros(N)
     for k in range(T):
         readings[k] = sim.sense()[:, :sim.sensor.n_beams]
-        commands[k] = command(readings[k], sim.poses)
+        colours[k] = sim.colours
+        commands[k] = command(readings[k], sim.poses, colours[k])
         poses[k], contact[k] = sim.poses, sim.contact
         noise = rho * noise + drift * np.sqrt(1 - rho * rho) * rng.standard_normal(N)
         sim.step(commands[k] + np.column_stack([np.zeros(N), noise]))
     return SimpleNamespace(t=np.arange(T) * sim.dt, poses=poses, commands=commands,
-                           readings=readings, contact=contact)
+                           readings=readings, contact=contact, colours=colours)
 
 
 def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[str, Any]:
     """Run the demonstrator ``demo.runs`` times (one batch) and write one MCAP per run."""
     from pipeline.sim import BatchSim, hokuyo_240
+    from pipeline.sim.laser_intensity import laser_intensities
     from pipeline.sim.recording import write_run_mcap
 
     sensor = hokuyo_240(no_return="inf")
@@ -115,12 +126,17 @@ def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[
                    start_poses=starts)
     if demo.controller == "route":
         follower = route_follower(demo)
-        run_log = _drive(sim, lambda readings, poses: follower.commands(poses), demo.n_steps,
-                         demo.drift_omega, np.random.default_rng([seed, 1]))
+        run_log = _drive(sim, lambda readings, poses, _c: follower.commands(poses),
+                         demo.n_steps, demo.drift_omega, np.random.default_rng([seed, 1]))
+    elif demo.controller == "colour_turn":
+        controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
+                                  demo.settings)
+        run_log = _drive(sim, lambda readings, _p, colours: controller(readings, colours),
+                         demo.n_steps, demo.drift_omega, np.random.default_rng([seed, 1]))
     elif demo.drift_omega > 0:
         controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
                                   demo.settings)
-        run_log = _drive(sim, lambda readings, poses: controller(readings), demo.n_steps,
+        run_log = _drive(sim, lambda readings, _p, _c: controller(readings), demo.n_steps,
                          demo.drift_omega, np.random.default_rng([seed, 1]))
     else:
         controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
@@ -133,9 +149,12 @@ def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[
             past = np.flatnonzero(run_log.poses[:, i, 0] > demo.finish_x)
             end = int(past[0]) + 1 if len(past) else demo.n_steps
         path = folder / f"{name}_run{i:02d}.mcap"
+        colours = getattr(run_log, "colours", None)
         write_run_mcap(path, run_log.t[:end], run_log.poses[:end, i], run_log.commands[:end, i],
                        run_log.readings[:end, i, :sensor.n_beams], sensor.scan,
-                       frame_id="hokuyo_240")
+                       frame_id="hokuyo_240", intensities=None if colours is None
+                       or demo.controller != "colour_turn" else laser_intensities(
+                           colours[:end, i]))
         runs[path.stem] = {"n_steps": end, "finished": bool(end < demo.n_steps),
                            "collisions": int(np.sum(np.diff(run_log.contact[:end, i].astype(
                                int)) == 1) + int(run_log.contact[0, i]))}

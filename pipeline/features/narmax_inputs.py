@@ -50,3 +50,41 @@ def input_matrix(U: np.ndarray, names: list[str]) -> np.ndarray:
             raise ValueError(f"unknown controller input {name!r}: expected u1..u{U.shape[1]}, "
                              "uhat1 or uhat2")
     return out
+
+
+#: The study's colour index c of the nearest obstacle (Exp. 4): 1 green, 2 red; 0 = none.
+COLOUR_INDEX = {"green": 1, "red": 2}
+
+
+def colour_index(ranges: np.ndarray, intensities: np.ndarray, bands: dict[str, float],
+                 tolerance: float) -> np.ndarray:
+    """(n,) c per scan: that of the nearest return whose intensity lies within ``tolerance``
+    of a colour's intensity in ``bands`` ({"green": I_g, "red": I_r}); 0 when none does."""
+    unknown = sorted(set(bands) - set(COLOUR_INDEX))
+    if unknown:
+        raise ValueError(f"colour bands {unknown}: only {sorted(COLOUR_INDEX)} have an index")
+    r = np.asarray(ranges, dtype=np.float64)
+    inten = np.asarray(intensities, dtype=np.float64)
+    if r.shape != inten.shape:
+        raise ValueError(f"intensities shape {inten.shape} differs from ranges {r.shape}")
+    label = np.zeros(r.shape, np.int64)
+    for name, level in bands.items():
+        label[np.abs(inten - level) <= tolerance] = COLOUR_INDEX[name]
+    d = np.where((label > 0) & np.isfinite(r), r, np.inf)
+    nearest = np.argmin(d, axis=1)
+    c = label[np.arange(len(r)), nearest]
+    return np.where(np.isfinite(d.min(axis=1)), c, 0)
+
+
+def hold_colour(c: np.ndarray, groups: np.ndarray | None = None) -> np.ndarray:
+    """c carried forward over scans with no coloured return (0), within each run: the
+    robot remembers the colour of what it is going round. Leading zeros stay 0."""
+    c = np.asarray(c, dtype=np.int64)
+    g = np.zeros(len(c), np.int64) if groups is None else np.asarray(groups)
+    idx = np.where(c > 0, np.arange(len(c)), -1)
+    start = np.r_[True, g[1:] != g[:-1]]
+    # The last index with a colour so far, reset at every run start (a run's -1 marks).
+    run_first = np.maximum.accumulate(np.where(start, np.arange(len(c)), 0))
+    last = np.maximum.accumulate(np.where(idx >= 0, idx, -1))
+    valid = last >= run_first
+    return np.where(valid, c[np.maximum(last, 0)], 0)
