@@ -122,7 +122,9 @@ NARMAX_FIXTURES = Path(__file__).resolve().parent / "fixtures" / "narmax"
 def narmax_inputs() -> dict:
     return {f"narmax_{name}": json.loads((NARMAX_FIXTURES / f"{stem}.json").read_text())
             for name, stem in (("models", "models"), ("validation", "validation"),
-                               ("closed_loop", "closed_loop"))}
+                               ("closed_loop", "closed_loop"),
+                               ("colour_models", "colour_models"),
+                               ("colour_closed_loop", "colour_closed_loop"))}
 
 
 def boolnet_inputs() -> dict:
