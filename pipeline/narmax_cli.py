@@ -28,8 +28,11 @@ def add_narmax_parser(sub: Any) -> None:
     stop.add_argument("--n-terms", type=int)
     stop.add_argument("--err-tol", type=float, help="stop when 1 - sum(ERR) <= E")
     stop.add_argument("--criterion", choices=("aic", "bic", "fpe", "lilc"))
-    p.add_argument("--prune", action="store_true",
-                   help="superset + backward elimination (fixes greedy impostors)")
+    refine = p.add_mutually_exclusive_group()
+    refine.add_argument("--prune", action="store_true",
+                        help="superset + backward elimination (fixes greedy impostors)")
+    refine.add_argument("--iofr", action="store_true",
+                        help="iterative OFR (Guo, Guo, Billings and Wei 2015)")
     p.add_argument("--json", action="store_true", help="machine-readable model")
     p.set_defaults(func=cmd_narmax)
 
@@ -81,7 +84,8 @@ def cmd_narmax(args: argparse.Namespace) -> int:
     model = NarmaxRegressor(degree=args.degree, input_lags=tuple(range(args.input_lags + 1)),
                             output_lags=tuple(range(1, args.output_lags + 1)),
                             n_terms=args.n_terms, err_tol=args.err_tol,
-                            criterion=args.criterion, prune=args.prune, input_names=inputs,
+                            criterion=args.criterion, prune=args.prune, iofr=args.iofr,
+                            input_names=inputs,
                             output_name=args.output).fit(X, y)
     if args.json:
         data = model.to_dict()

@@ -198,15 +198,17 @@ def _run(inputs: dict, params: Params) -> dict:
     from pipeline.params import as_plain
 
     impostors = impostor_demo(seed=params.seed)
-    log.info("fit_narmax: 21-term polynomial: greedy FROLS missed %s; with prune missed %s",
-             impostors["greedy"]["missed"], impostors["pruned"]["missed"])
+    log.info("fit_narmax: 21-term polynomial: greedy FROLS missed %s; with prune missed %s; "
+             "iterative OFR missed %s", impostors["greedy"]["missed"],
+             impostors["pruned"]["missed"], impostors["iofr"]["missed"])
     return {"narmax_models": {"e1": e1, "e1_demo": params.e1.demo, "e2": e2, "e3": e3,
                               "impostor_demo": impostors, "fit_params": as_plain(params)}}
 
 
 def impostor_demo(n: int = 2000, seed: int = 0) -> dict[str, Any]:
-    """Greedy FROLS vs FROLS + backward elimination on noise-free data from the published
-    21-term colour-turning polynomial (12 inputs, 91 degree-2 candidates)."""
+    """Greedy FROLS vs FROLS + backward elimination vs the iterative OFR on noise-free data
+    from the published 21-term colour-turning polynomial (12 inputs, 91 degree-2
+    candidates)."""
     from pipeline.models.narmax import NarmaxRegressor
     from pipeline.models.narmax.published import (
         COLOUR_NAMES,
@@ -220,9 +222,10 @@ def impostor_demo(n: int = 2000, seed: int = 0) -> dict[str, Any]:
     true = {key(f): c for f, c in COLOUR_TURNING}
     X, y = colour_turning_data(n=n, seed=seed)
     out: dict[str, Any] = {"n_samples": n, "n_true_terms": len(COLOUR_TURNING)}
-    for label, prune in (("greedy", False), ("pruned", True)):
-        model = NarmaxRegressor(degree=2, n_terms=21, prune=prune, input_names=COLOUR_NAMES,
-                                output_name="omega").fit(X, y)
+    for label, refine in (("greedy", {}), ("pruned", {"prune": True}),
+                          ("iofr", {"iofr": True})):
+        model = NarmaxRegressor(degree=2, n_terms=21, input_names=COLOUR_NAMES,
+                                output_name="omega", **refine).fit(X, y)
         got = {key(f[0] for f in model.factors(t) for _ in range(f[2])): float(c)
                for t, c in zip(model.terms_, model.coef_, strict=True)}
         exact = set(got) == set(true)

@@ -31,7 +31,7 @@ class Params:
     tolerance: float = 25.0  # intensity units either side of a band
     degree: int = 2
     n_terms: int = 21  # the published model's size
-    refine: str = "prune"  # "prune" (backward elimination) or "none" (greedy FROLS)
+    refine: str = "prune"  # "prune" (backward elimination), "iofr" (iterative OFR), "none"
     folds: int = 5  # by run
     v: float = 0.1  # m/s in the closed loop, clamped (the study clamps v in Exp. 3)
 
@@ -68,7 +68,8 @@ def colour_model(params: Params):
     from pipeline.models.narmax import NarmaxRegressor
 
     return NarmaxRegressor(degree=params.degree, n_terms=params.n_terms,
-                           prune=params.refine == "prune", input_names=INPUTS,
+                           prune=params.refine == "prune", iofr=params.refine == "iofr",
+                           input_names=INPUTS,
                            output_name="omega")
 
 
@@ -106,17 +107,23 @@ def sign_agreement(c: np.ndarray, omega: np.ndarray) -> dict[str, float]:
 
 
 def _run(inputs: dict, params: Params) -> dict:
+    from dataclasses import replace
+
     from pipeline.models.narmax import NarmaxRegressor
 
-    if params.refine not in ("prune", "none"):
-        raise ValueError(f"fit_narmax_colour.refine must be 'prune' or 'none', got "
+    if params.refine not in ("prune", "iofr", "none"):
+        raise ValueError(f"fit_narmax_colour.refine must be 'prune', 'iofr' or 'none', got "
                          f"{params.refine!r}")
     table = load_colour_demos(Path(inputs["narmax_demo_scans"]), params.demos, params.bands,
                               params.tolerance)
     model = colour_model(params).fit(table[INPUTS], table["omega"])
-    greedy = NarmaxRegressor(**{**model.get_params(), "prune": False}).fit(table[INPUTS],
-                                                                           table["omega"])
+    greedy = NarmaxRegressor(**{**model.get_params(), "prune": False, "iofr": False}).fit(
+        table[INPUTS], table["omega"])
     validation = blocked_folds(table, params)
+    # The three selections side by side on the same folds (the stage's model is ``refine``).
+    comparison = {r: blocked_folds(table, replace(params, refine=r))["omega"]["one_step"]
+                  for r in ("none", "prune", "iofr") if r != params.refine}
+    comparison[params.refine] = validation["omega"]["one_step"]
     log.info("fit_narmax_colour: %d samples, %d runs: %s", len(table), table["run"].nunique(),
              model.equation(output_label="ω"))
     log.info("fit_narmax_colour: blocked folds by run: nRMSE %.3f (published polynomial %.3f)",
@@ -127,7 +134,8 @@ def _run(inputs: dict, params: Params) -> dict:
         "model": model.to_dict(), "equation": model.equation(output_label="ω"),
         "term_table": model.term_table(), "greedy_model": greedy.to_dict(),
         "greedy_equation": greedy.equation(output_label="ω"),
-        "validation": validation, "n_samples": len(table), "n_runs": int(table["run"].nunique()),
+        "validation": validation, "refinement_folds": comparison, "n_samples": len(table),
+        "n_runs": int(table["run"].nunique()),
         "demos": list(params.demos), "bands": dict(params.bands), "tolerance": params.tolerance,
         "v": params.v, "demonstration_signs": sign_agreement(c, omega),
         "samples_per_colour": {"green": int(np.sum(c == 1)), "red": int(np.sum(c == 2))}}}

@@ -56,7 +56,11 @@ def colour_section(models: dict[str, Any], closed: dict[str, Any]) -> str:
                for r in models["term_table"]]),
         f"<p>Blocked folds by run (never one run on both sides): normalised RMSE of ω "
         f"{ours['nrmse']:.3f} (R² {ours['r2']:.3f}); the published polynomial on the same "
-        f"held-out scans {pub['nrmse']:.3f} (R² {pub['r2']:.3f}).</p>",
+        f"held-out scans {pub['nrmse']:.3f} (R² {pub['r2']:.3f}). Term selection on the "
+        "same folds: " + ", ".join(
+            f"{name} {m['nrmse']:.3f}" for name, m in models.get("refinement_folds", {}).items())
+        + " (none = greedy FROLS, prune = superset + backward elimination, iofr = iterative "
+        "OFR).</p>",
         f"<p>Closed loop: {closed['n_runs']} runs per colour room, {closed['n_steps']} steps "
         f"of {closed['dt']} s, the same starts for every controller.</p>",
         table(["controller", "ω > 0 at green", "ω < 0 at red", "Cramér's V",

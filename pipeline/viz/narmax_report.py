@@ -193,7 +193,10 @@ def narmax_section(models: dict[str, Any], validation: dict[str, Any],
                 imp["greedy"]["max_coef_error"]],
                ["superset + backward elimination", ", ".join(imp["pruned"]["missed"]) or "none",
                 ", ".join(imp["pruned"]["impostors"]) or "none",
-                imp["pruned"]["max_coef_error"]]]),
+                imp["pruned"]["max_coef_error"]],
+               *([["iterative OFR (Guo et al. 2015)", ", ".join(imp["iofr"]["missed"]) or "none",
+                   ", ".join(imp["iofr"]["impostors"]) or "none", imp["iofr"]["max_coef_error"]]]
+                 if "iofr" in imp else [])]),
         f"<p class='note'>{imp['pruned']['n_candidates']} candidates; dropped as exact linear "
         f"combinations: {escape(', '.join(imp['pruned']['dropped_dependent']) or 'none')}. "
         "sysidentpy 0.9's FROLS picks the same impostors as our greedy pass (asserted in "

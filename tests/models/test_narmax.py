@@ -175,3 +175,50 @@ def test_fixing_a_state_flag_yields_the_sub_controller_inside():
     assert "s" not in door.equation() and len(route.terms_) == 3
     with pytest.raises(ValueError, match="cannot fix"):
         model.fix({"nope": 1.0})
+
+
+@pytest.mark.parametrize("low, high", [(0.0, 1.5), (0.5, 1.5)])
+def test_iterative_ofr_recovers_the_published_21_terms_from_the_greedy_model(low, high):
+    X, y = colour_turning_data(low=low, high=high)
+    true = {tuple(sorted((f, 0) for f in fs)) for fs, _ in COLOUR_TURNING}
+    model = NarmaxRegressor(degree=2, n_terms=21, iofr=True, input_names=COLOUR_NAMES).fit(X, y)
+    assert true - {tuple(sorted(t)) for t in _greedy_monomials(model)}  # greedy missed some
+    coef = _coef_by_monomial(model)
+    assert set(coef) == true
+    for fs, value in COLOUR_TURNING:
+        assert coef[tuple(sorted((f, 0) for f in fs))] == pytest.approx(value, abs=1e-8)
+    history = model.refinement_history_
+    assert history[0] > 1e-10 * float(y @ y) > 100 * history[-1]  # greedy left a residual
+    assert all(b < a for a, b in zip(history, history[1:], strict=False))
+    assert sum(model.err_) == pytest.approx(1.0, abs=1e-9)
+
+
+def _greedy_monomials(model) -> list:
+    return [tuple((model.regressors_[j][0], model.regressors_[j][1]) for j in term)
+            for term in model.greedy_terms_]
+
+
+def test_iterative_ofr_keeps_a_model_it_cannot_improve_and_checks_its_options():
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-1, 1, (400, 3))
+    y = 0.5 + 2.0 * X[:, 0] - 1.0 * X[:, 1] * X[:, 2]
+    model = NarmaxRegressor(degree=2, n_terms=3, iofr=True).fit(X, y)
+    assert model.refinement_history_[-1] == pytest.approx(0.0, abs=1e-18)
+    assert len(model.refinement_history_) == 1  # greedy was already exact: no iteration
+    assert sorted(monomials(model)) == sorted([(), (("u1", 0),), (("u2", 0), ("u3", 0))])
+    with pytest.raises(ValueError, match="one refinement"):
+        NarmaxRegressor(degree=2, n_terms=3, iofr=True, prune=True).fit(X, y)
+    with pytest.raises(ValueError, match="iofr_pool"):
+        NarmaxRegressor(degree=2, n_terms=3, iofr=True, iofr_pool="all").fit(X, y)
+
+
+def test_frols_takes_forced_terms_first():
+    rng = np.random.default_rng(5)
+    P = rng.standard_normal((200, 6))
+    y = P @ np.array([3.0, 0.0, 0.0, 0.0, 0.0, 0.1])
+    free = frols(P, y, 2)
+    assert free.order.tolist() == [0, 5]
+    forced = frols(P, y, 3, forced=(4,))
+    assert forced.order[0] == 4 and set(forced.order[1:]) == {0, 5}
+    np.testing.assert_allclose(forced.coefficients(), [0.0, 3.0, 0.1][:1] + [
+        3.0 if j == 0 else 0.1 for j in forced.order[1:]], atol=1e-10)

@@ -72,6 +72,7 @@ def test_fit_stores_regions_terms_and_err_as_json(chain):
     assert len(models["e3"]["term_table"]) == 6
     assert models["e3"]["equation"].startswith("ω(n) = ")
     assert models["impostor_demo"]["pruned"]["missed"] == []
+    assert models["impostor_demo"]["iofr"]["missed"] == []
     assert len(models["impostor_demo"]["greedy"]["missed"]) >= 2
 
 

@@ -41,9 +41,10 @@ class Selection:
 
 
 def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = None,
-          allowed: np.ndarray | None = None) -> Selection:
+          allowed: np.ndarray | None = None, forced: tuple[int, ...] = ()) -> Selection:
     """Greedy selection of up to ``max_terms`` columns of P; stops early when 1 − ΣERR falls
-    to ``err_tol`` or no candidate explains anything more.
+    to ``err_tol`` or no candidate explains anything more. ``forced`` columns are taken
+    first, in that order, whatever their ERR (the iterative OFR pre-selects terms so).
 
     Each step makes one pass over P (``P.T @ q``): the candidates' orthogonal energies and
     their products with y follow by scalar updates, and only the chosen column is
@@ -67,7 +68,7 @@ def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = 
     for k in range(n_max):
         usable = free & (energy > RESIDUAL_ENERGY_TOL * np.maximum(energy0, 1e-300))
         err = np.where(usable, wy * wy / np.where(usable, energy, 1.0) / yy, -1.0)
-        j = int(np.argmax(err))
+        j = int(forced[k]) if k < len(forced) else int(np.argmax(err))
         if err[j] < 0.0:
             break
         q = P[:, j] - Q[:, :k] @ projections[:k, j]

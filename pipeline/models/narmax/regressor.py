@@ -2,7 +2,8 @@
 
 Pipeline of pure functions: lagged regressors (:mod:`.lags`) -> candidate monomials with exact
 linear dependencies dropped (:mod:`.basis`) -> FROLS with ERR and a stopping rule
-(:mod:`.frols`) -> optional backward elimination from a superset (:mod:`.prune`) -> least
+(:mod:`.frols`) -> optional backward elimination from a superset (:mod:`.prune`) or the
+iterative OFR of Guo, Guo, Billings and Wei 2015 (:mod:`.iofr`) -> least
 squares (:mod:`.estimate`) -> one-step and free-run simulation (:mod:`.simulate`).
 Stored as JSON (terms as [variable, lag, power] factors, coefficients, ERR), never pickled.
 """
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.models.narmax import basis, frols, lags, prune, simulate
+from pipeline.models.narmax import basis, frols, iofr, lags, prune, simulate
 
 MINUS = "\u2212"
 
@@ -48,7 +49,9 @@ class NarmaxRegressor:
     over up to ``max_terms`` sizes (``criterion_rule`` "global" minimum or "first" minimum as
     sysidentpy); ``err_tol`` (stop when 1 − ΣERR ≤ err_tol). ``prune=True`` first selects
     ``superset`` more terms, then eliminates backwards to ``n_terms`` (or while removing a term
-    costs at most ``prune_tol`` of the output energy).
+    costs at most ``prune_tol`` of the output energy). ``iofr=True`` instead refines the
+    greedy model of the chosen size by the iterative OFR (each term in turn pre-selected
+    first, over ``iofr_pool`` "model" terms or all "candidates", up to ``iofr_iterations``).
     """
 
     def __init__(self, degree: int = 1, input_lags: Sequence[int] = (0,),
@@ -57,7 +60,8 @@ class NarmaxRegressor:
                  criterion_rule: str = "global", max_terms: int | None = None,
                  prune: bool = False, prune_tol: float = 1e-10, superset: int = 10,
                  dependency_tol: float = 1e-9, input_names: Sequence[str] | None = None,
-                 output_name: str = "y") -> None:
+                 output_name: str = "y", iofr: bool = False, iofr_pool: str = "model",
+                 iofr_iterations: int = 10) -> None:
         self.degree = degree
         self.input_lags = input_lags
         self.output_lags = output_lags
@@ -72,6 +76,9 @@ class NarmaxRegressor:
         self.dependency_tol = dependency_tol
         self.input_names = input_names
         self.output_name = output_name
+        self.iofr = iofr
+        self.iofr_pool = iofr_pool
+        self.iofr_iterations = iofr_iterations
 
     # --- fitting ------------------------------------------------------------------------------
 
@@ -79,7 +86,7 @@ class NarmaxRegressor:
         return {k: getattr(self, k) for k in (
             "degree", "input_lags", "output_lags", "n_terms", "err_tol", "criterion",
             "criterion_rule", "max_terms", "prune", "prune_tol", "superset", "dependency_tol",
-            "input_names", "output_name")}
+            "input_names", "output_name", "iofr", "iofr_pool", "iofr_iterations")}
 
     def set_params(self, **params: Any) -> NarmaxRegressor:
         for key, value in params.items():
@@ -91,6 +98,10 @@ class NarmaxRegressor:
     def _validate(self, X: np.ndarray, y: np.ndarray, names: list[str]) -> None:
         if self.criterion is not None and self.criterion not in frols.CRITERIA:
             raise ValueError(f"criterion {self.criterion!r} is not one of {frols.CRITERIA}")
+        if self.prune and self.iofr:
+            raise ValueError("choose one refinement: prune=True or iofr=True, not both")
+        if self.iofr and self.iofr_pool not in iofr.POOLS:
+            raise ValueError(f"iofr_pool {self.iofr_pool!r} is not one of {iofr.POOLS}")
         if self.n_terms is not None and int(self.n_terms) < 1:
             raise ValueError(f"n_terms must be >= 1, got {self.n_terms}")
         if len(y) != len(X):
@@ -146,7 +157,17 @@ class NarmaxRegressor:
                 sel = extra
         chosen = sel.order
         self.greedy_terms_ = [candidates[j] for j in sel.order]
-        if self.prune:
+        self.refinement_history_ = None
+        if self.iofr:
+            size = len(sel.order) if target_terms is None else min(target_terms, len(sel.order))
+            best, self.refinement_history_ = iofr.iterative_ofr(
+                P, target, size, allowed, int(self.iofr_iterations), self.iofr_pool,
+                initial=sel.head(size))
+            mask = np.zeros(len(candidates), dtype=bool)
+            mask[best.order] = True
+            sel = frols.frols(P, target, len(best.order), None, mask)  # re-rank by ERR
+            chosen = sel.order
+        elif self.prune:
             kept = prune.backward_eliminate(P, target, chosen, 1, target_terms, self.prune_tol)
             mask = np.zeros(len(candidates), dtype=bool)
             mask[kept] = True
