@@ -56,3 +56,16 @@ def test_nan_and_too_few_rows(tmp_path, caplog):
     assert main(["narmax", str(tmp_path / "few.csv"), "--output", "y", "--inputs", "a",
                  "--degree", "2", "--input-lags", "2"]) == 4
     assert "too few" in caplog.text
+
+
+def test_iofr_flag_refines_and_is_exclusive_with_prune(table, capsys):
+    args = ["narmax", str(table), "--output", "w", "--inputs", "u4,u5,u8,c", "--degree", "2",
+            "--n-terms", "4", "--json"]
+    assert main([*args, "--iofr"]) == 0
+    model = json.loads(capsys.readouterr().out)
+    assert len(model["terms"]) == 4
+    # The iterative OFR is a local search from the greedy model: here (the constant never
+    # chosen early) it keeps the greedy model's residual, which prune's superset avoids.
+    assert sum(t["err"] for t in model["terms"]) < 1.0 - 1e-6
+    with pytest.raises(SystemExit):
+        main([*args, "--iofr", "--prune"])
