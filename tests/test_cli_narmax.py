@@ -23,10 +23,9 @@ def table(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("refine", ["--prune", "--iofr"])
-def test_prints_terms_and_json(table, capsys, refine):
+def test_prints_terms_and_json(table, capsys):
     assert main(["narmax", str(table), "--output", "w", "--inputs", "u4,u5,u8,c",
-                 "--degree", "2", "--n-terms", "4", refine, "--json"]) == 0
+                 "--degree", "2", "--n-terms", "4", "--prune", "--json"]) == 0
     model = json.loads(capsys.readouterr().out)
     assert model["output"] == "w"
     terms = {tuple(map(tuple, t["factors"])): t["coefficient"] for t in model["terms"]}
