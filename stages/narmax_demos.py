@@ -6,8 +6,9 @@ E1: right-wall following (one long run) in a room with concave and convex corner
 E3: obstacle avoidance towards the freer side, 16 runs from S to F (each cut at the finish
 line ``finish_x``). E2: a route (closed polyline) driven by a demonstrator that knows where it
 is (pure pursuit on the true pose) — the learner sees only the laser. E4: colour-dependent
-turning (red right, green left) in a red-only and a green-only room; these logs carry the
-laser's intensities (by surface colour), from which the learner reads the colour.
+turning (red right, green left) in a red-only and a green-only room; E5: a route to a blue
+pillar past a red and a green box. The E4/E5 logs carry the laser's intensities (by surface
+colour), from which the learner reads the colours.
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-CONTROLLERS = ("laser_right_wall", "freer_side", "route", "colour_turn")
+CONTROLLERS = ("laser_right_wall", "freer_side", "route", "colour_turn", "target_route")
+#: Demonstrators that see colours; their logs carry the laser intensities.
+COLOUR_SEEING = ("colour_turn", "target_route")
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,10 @@ def demonstrator(kind: str, scan: Any, radius: float, settings: dict[str, float]
     """The scripted demonstrator for ``kind``: ranges (N, n_beams) -> commands (N, 2)."""
     from pipeline.sim.controllers import FreerSideAvoider, LaserRightWallFollower
 
+    if kind == "target_route":
+        from pipeline.sim.target_route import TargetRouteDemonstrator
+
+        return TargetRouteDemonstrator(scan, radius, **settings)
     if kind == "colour_turn":
         from pipeline.sim.colour_avoider import ColourAvoider
 
@@ -128,7 +135,7 @@ def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[
         follower = route_follower(demo)
         run_log = _drive(sim, lambda readings, poses, _c: follower.commands(poses),
                          demo.n_steps, demo.drift_omega, np.random.default_rng([seed, 1]))
-    elif demo.controller == "colour_turn":
+    elif demo.controller in COLOUR_SEEING:
         controller = demonstrator(demo.controller, sensor.scan, sim.robot.radius,
                                   demo.settings)
         run_log = _drive(sim, lambda readings, _p, colours: controller(readings, colours),
@@ -153,7 +160,7 @@ def simulate(name: str, demo: Demo, seed: int, dt: float, folder: Path) -> dict[
         write_run_mcap(path, run_log.t[:end], run_log.poses[:end, i], run_log.commands[:end, i],
                        run_log.readings[:end, i, :sensor.n_beams], sensor.scan,
                        frame_id="hokuyo_240", intensities=None if colours is None
-                       or demo.controller != "colour_turn" else laser_intensities(
+                       or demo.controller not in COLOUR_SEEING else laser_intensities(
                            colours[:end, i]))
         runs[path.stem] = {"n_steps": end, "finished": bool(end < demo.n_steps),
                            "collisions": int(np.sum(np.diff(run_log.contact[:end, i].astype(

@@ -19,8 +19,10 @@ def regression_metrics(y_true: np.ndarray, y_pred: np.ndarray) -> dict:
     rmse = float(np.sqrt(np.mean((t - p) ** 2)))
     std = float(np.std(t))
     ss_tot = float(np.sum((t - t.mean()) ** 2))
-    return {"rmse": rmse, "nrmse": rmse / std if std > 0 else None,
-            "r2": 1.0 - float(np.sum((t - p) ** 2)) / ss_tot if ss_tot > 0 else None,
+    # A truth constant up to rounding (e.g. a clamped speed) has no spread to normalise by.
+    spread = std > 1e-12 * max(1.0, float(np.abs(t).max()))
+    return {"rmse": rmse, "nrmse": rmse / std if spread else None,
+            "r2": 1.0 - float(np.sum((t - p) ** 2)) / ss_tot if spread else None,
             "n": int(ok.sum()), "n_skipped": int((~ok).sum())}
 
 
