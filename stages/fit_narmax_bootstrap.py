@@ -41,11 +41,13 @@ class FlagParams:
     tolerance: float = 25.0
     reach_distance: float = 0.75
     obstacle_distance: float = 0.7
+    corridor_half_width: float = 0.4
     colour_distance: float = 1.0
     front_half_angle_deg: float = 60.0
     seek_half_angle_deg: float = 45.0
     seek_gain: float = 1.0
     omega_max: float = 0.6
+    seek_objects: bool = False
 
     def inputs(self):
         from pipeline.features.narmax_bootstrap import BootstrapInputs
@@ -53,10 +55,10 @@ class FlagParams:
         return BootstrapInputs(
             intensities=dict(self.intensities), tolerance=self.tolerance,
             reach_distance=self.reach_distance, obstacle_distance=self.obstacle_distance,
-            colour_distance=self.colour_distance,
+            corridor_half_width=self.corridor_half_width, colour_distance=self.colour_distance,
             front_half_angle=math.radians(self.front_half_angle_deg),
             seek_half_angle=math.radians(self.seek_half_angle_deg), seek_gain=self.seek_gain,
-            omega_max=self.omega_max)
+            omega_max=self.omega_max, seek_objects=self.seek_objects)
 
 
 @dataclass(frozen=True)
@@ -168,9 +170,10 @@ def _run(inputs: dict, params: Params) -> dict:
         "n_runs": int(table["run"].nunique()), "demo": params.demo, "flag_share": share,
         "flags": {"intensities": dict(params.flags.intensities),
                   **{k: getattr(params.flags, k) for k in (
-                      "tolerance", "reach_distance", "obstacle_distance", "colour_distance",
+                      "tolerance", "reach_distance", "obstacle_distance",
+                      "corridor_half_width", "colour_distance",
                       "front_half_angle_deg", "seek_half_angle_deg", "seek_gain",
-                      "omega_max")}}}}
+                      "omega_max", "seek_objects")}}}}
 
 
 def run(inputs: dict, params: Params) -> dict:

@@ -5,12 +5,15 @@ rate ω_w. The polynomial's other inputs are the already-learned sub-controllers
 
 * d = 1 when a return of the target's intensity (the blue pillar) lies within
   ``reach_distance`` ahead (±``front_half_angle``): the target is reached.
-* o = 1 when the nearest of the front sectors u4..u8 is below ``obstacle_distance``.
+* o = 1 when the free path ahead is shorter than ``obstacle_distance``: the nearest return
+  in the corridor the body sweeps (|r sin a| < ``corridor_half_width``) at r cos a. (The
+  front sectors' means miss a box corner the body would clip when heading past it.)
 * c = the study's colour index (1 green, 2 red) of the nearest return within
   ``colour_distance`` ahead, 0 for anything else (walls, the target, nothing).
-* ω_w seeks the target: ``seek_gain`` × the bearing of its nearest return when in view, else
-  of the nearest object ahead (a return of neither the walls' nor no intensity, within
-  ±``seek_half_angle``), clipped to ±``omega_max``; 0 with nothing to seek.
+* ω_w seeks the target: ``seek_gain`` × the bearing of its nearest return when in view
+  (with ``seek_objects``, else of the nearest object ahead: a return of neither the walls'
+  nor no intensity, within ±``seek_half_angle``), clipped to ±``omega_max``; 0 with nothing
+  to seek.
 """
 
 from __future__ import annotations
@@ -32,11 +35,16 @@ class BootstrapInputs:
     tolerance: float = 25.0
     reach_distance: float = 0.75
     obstacle_distance: float = 0.7
+    corridor_half_width: float = 0.4  # the body's radius (SCITOS 0.29 m) and a margin
     colour_distance: float = 1.0
     front_half_angle: float = math.radians(60.0)
     seek_half_angle: float = math.radians(45.0)
     seek_gain: float = 1.0
     omega_max: float = 0.6
+    # Seek the nearest object ahead when the target is out of view (the study's ω_w)? Off:
+    # it drives into the boxes that hide the target, then chatters between avoiding and
+    # seeking them (4 of 20 closed-loop starts stuck at the red box, the demonstrator too).
+    seek_objects: bool = False
 
     def __post_init__(self) -> None:
         missing = {"green", "red", "target", "wall"} - set(self.intensities)
@@ -56,14 +64,19 @@ class BootstrapInputs:
         front = np.abs(a) <= self.front_half_angle
         target = self._near(inten, "target") & np.isfinite(r)
         d = (target & front & (r <= self.reach_distance)).any(axis=1)
-        o = np.asarray(U)[:, 3:8].min(axis=1) < self.obstacle_distance
+        finite = np.where(np.isfinite(r), r, 1e6)  # (inf · sin 0 would be NaN)
+        ahead, side = finite * np.cos(a), np.abs(finite * np.sin(a))
+        blocking = (ahead > 0) & (side < self.corridor_half_width) & np.isfinite(r)
+        o = np.where(blocking, ahead, np.inf).min(axis=1) < self.obstacle_distance
         near = np.where(front & (r <= self.colour_distance), r, np.inf)
         bands = {k: self.intensities[k] for k in COLOUR_INDEX}
         c = colour_index(near, np.where(np.isfinite(near), inten, 0.0), bands, self.tolerance)
-        obj = (~self._near(inten, "wall") & (inten > 0) & np.isfinite(r)
-               & (np.abs(a) <= self.seek_half_angle))
+        masks = [target]
+        if self.seek_objects:
+            masks.insert(0, ~self._near(inten, "wall") & (inten > 0) & np.isfinite(r)
+                         & (np.abs(a) <= self.seek_half_angle))
         bearing = np.zeros(len(r))
-        for mask in (obj, target):  # the target, where in view, overrides
+        for mask in masks:  # the target, where in view, overrides
             dist = np.where(mask, r, np.inf)
             k = np.argmin(dist, axis=1)
             seen = np.isfinite(dist.min(axis=1))
