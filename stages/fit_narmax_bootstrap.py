@@ -64,7 +64,7 @@ class FlagParams:
 @dataclass(frozen=True)
 class Params:
     demo: str = "e5_target"
-    degree: int = 2  # 3 would allow o·c·ω_t (as published) but overfits on folds by run
+    degree: int = 3  # products such as o·c·ω_t, as published
     criterion: str = "bic"
     refine: str = "prune"  # "prune", "iofr" or "none"
     folds: int = 5  # by run
