@@ -124,7 +124,9 @@ def narmax_inputs() -> dict:
             for name, stem in (("models", "models"), ("validation", "validation"),
                                ("closed_loop", "closed_loop"),
                                ("colour_models", "colour_models"),
-                               ("colour_closed_loop", "colour_closed_loop"))}
+                               ("colour_closed_loop", "colour_closed_loop"),
+                               ("bootstrap_models", "bootstrap_models"),
+                               ("bootstrap_closed_loop", "bootstrap_closed_loop"))}
 
 
 def boolnet_inputs() -> dict:

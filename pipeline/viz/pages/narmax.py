@@ -12,7 +12,7 @@ from typing import Any
 from pipeline.viz.pages.base import FamilyPage, Number
 
 INPUTS = ("narmax_models", "narmax_validation", "narmax_closed_loop", "narmax_colour_models",
-          "narmax_colour_closed_loop")
+          "narmax_colour_closed_loop", "narmax_bootstrap_models", "narmax_bootstrap_closed_loop")
 
 
 def _rate(*results: Mapping[str, Any]) -> float:
@@ -37,15 +37,18 @@ def headline_numbers(closed: Mapping[str, Any], validation: Mapping[str, Any]) -
 
 
 def build(inputs: Mapping[str, Any]) -> FamilyPage:
+    from pipeline.viz.narmax_bootstrap_report import bootstrap_numbers, bootstrap_section
     from pipeline.viz.narmax_colour_report import colour_numbers, colour_section
     from pipeline.viz.narmax_report import narmax_section
 
     html, figures, _nested = narmax_section(inputs["narmax_models"], inputs["narmax_validation"],
                                             inputs["narmax_closed_loop"])
     colour, colour_closed = inputs["narmax_colour_models"], inputs["narmax_colour_closed_loop"]
+    boot, boot_closed = inputs["narmax_bootstrap_models"], inputs["narmax_bootstrap_closed_loop"]
     return FamilyPage(
-        headline=html + colour_section(colour, colour_closed), figures=figures,
+        headline=html + colour_section(colour, colour_closed)
+        + bootstrap_section(boot, boot_closed), figures=figures,
         metrics={**headline_numbers(inputs["narmax_closed_loop"], inputs["narmax_validation"]),
-                 **colour_numbers(colour, colour_closed)},
+                 **colour_numbers(colour, colour_closed), **bootstrap_numbers(boot_closed)},
         intro="Transparent polynomial controllers learned from simulated 4 Hz demonstrations, "
-              "after the published Scitos G5 experiments (E1-E4; E5-E6 not yet built).")
+              "after the published Scitos G5 experiments (E1-E5; E6 not yet built).")

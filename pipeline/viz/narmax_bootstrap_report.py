@@ -1,0 +1,51 @@
+"""The E5 (bootstrapped route to a blue pillar) part of the NARMAX page: the fitted v_r and
+ω_r over the learned sub-controllers, the sub-controllers found inside ω_r by fixing the
+flags, the folds by run and the closed-loop count beside the published."""
+
+from __future__ import annotations
+
+from html import escape
+from typing import Any
+
+from pipeline.viz.report import table
+
+PUBLISHED_V = "v_r = +0.100 − 0.100·d"
+PUBLISHED_OMEGA = ("ω_r = +0.100·d + ω_w − o·ω_w + o·ω_o − o·c·ω_o + o·c·ω_t + d·o·ω_w − "
+                   "d·o·ω_o + d·o·c·ω_o − d·o·c·ω_t")
+
+
+def bootstrap_section(models: dict[str, Any], closed: dict[str, Any]) -> str:
+    val = models["validation"]
+    rows = [[name, f"{r['n_success']}/{r['n_runs']}",
+             f"{100 * r['success_ci'][0]:.0f}–{100 * r['success_ci'][1]:.0f} %"]
+            for name, r in closed["results"].items()]
+    rows.append(["published (study)", "10/10", "–"])
+    share = models["flag_share"]
+    return "".join([
+        "<h3>E5 bootstrapping: a route to a blue pillar over learned controllers</h3>",
+        "<p class='note'>Inputs per logged scan: ω_o = the learned E3 polynomial, ω_t = the "
+        "learned E4 polynomial, ω_w = seek the pillar (bearing of its returns), d = pillar "
+        "within reach, o = an obstacle in the body's corridor ahead, c = 0 other, 1 green, "
+        f"2 red (from the laser intensities). {models['n_runs']} demonstration runs, "
+        f"{models['n_samples']} scans (d = 1 in {100 * share['d']:.0f} %, o = 1 in "
+        f"{100 * share['o']:.0f} %). Deviation from the study: ω_w seeks the pillar only "
+        "(seeking the nearest object ahead drove into the boxes that hide it).</p>",
+        f"<p>published: {escape(PUBLISHED_V)}; {escape(PUBLISHED_OMEGA)}<br>"
+        f"ours: {escape(models['equations']['v'])}<br>ours: "
+        f"{escape(models['equations']['omega'])}</p>",
+        "<p>Sub-controllers inside ω_r (flags fixed, <code>NarmaxRegressor.fix</code>):</p>",
+        table(["switch", "v_r", "ω_r"],
+              [[s["switch"], s["v"], s["omega"]] for s in models["sub_controllers"]], left=3),
+        f"<p>Blocked folds by run: normalised RMSE of ω_r {val['omega']['one_step']['nrmse']:.3f}"
+        f" (R² {val['omega']['one_step']['r2']:.3f}); v_r is exact "
+        f"(RMSE {val['v']['one_step']['rmse']:.1e}).</p>",
+        f"<p>Closed loop in {escape(closed['scenario'])}: reached within "
+        f"{closed['reach_m']} m of the pillar in {closed['n_steps'] * closed['dt']:.0f} s "
+        "without a collision, the same starts for both controllers.</p>",
+        table(["controller", "reached", "Wilson 95 %"], rows, left=1),
+    ])
+
+
+def bootstrap_numbers(closed: dict[str, Any]) -> dict[str, float]:
+    r = closed["results"]["narmax"]
+    return {"e5/success_rate": r["n_success"] / r["n_runs"]}

@@ -1,0 +1,94 @@
+"""E5 bootstrapping at a tiny size: demonstrations (E3, E4, E5) -> MCAP -> ingest -> learned
+sub-controllers -> v_r, ω_r over them -> sub-controllers by fixing the flags -> closed loop."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pipeline.features.narmax_bootstrap import BootstrapInputs
+from pipeline.io.artifacts import save
+from stages import (
+    fit_narmax,
+    fit_narmax_bootstrap,
+    fit_narmax_colour,
+    ingest_narmax_demos,
+    narmax_bootstrap_loop,
+    narmax_demos,
+)
+from tests.stages.test_narmax_colour import SETTINGS
+
+
+def _plain(obj):
+    return json.loads(json.dumps(obj, default=lambda o: np.asarray(o).tolist()))
+
+
+@pytest.fixture(scope="module")
+def chain(tmp_path_factory):
+    root = tmp_path_factory.mktemp("narmax_boot")
+    demos = {f"e4_{c}": narmax_demos.Demo(scenario=f"{c}_boxes", controller="colour_turn",
+                                          runs=2, n_steps=160, settings=SETTINGS)
+             for c in ("green", "red")}
+    demos["e3_avoid"] = narmax_demos.Demo(scenario="avoid_boxes", controller="freer_side",
+                                          runs=3, n_steps=200, finish_x=6.2,
+                                          settings={"v_max": 0.2})
+    demos["e5_target"] = narmax_demos.Demo(scenario="pillar_route", controller="target_route",
+                                           runs=4, n_steps=300, settings={"v": 0.1})
+    save(root / "logs", narmax_demos.run({}, narmax_demos.Params(demos=demos))[
+        "narmax_demo_logs"])
+    save(root / "scans", ingest_narmax_demos.run(
+        {"narmax_demo_logs": root / "logs"}, ingest_narmax_demos.Params())["narmax_demo_scans"])
+    avoid = fit_narmax.load_demo(root / "scans", "e3_avoid")
+    e3 = fit_narmax.avoid_model(fit_narmax.AvoidParams()).fit(
+        avoid[fit_narmax_colour.INPUTS[:11]], avoid["omega"], groups=avoid["run"])
+    inputs = {"narmax_demo_scans": root / "scans", "narmax_demo_logs": root / "logs",
+              "narmax_models": {"e3": {"model": e3.to_dict()}},
+              "narmax_colour_models": _plain(fit_narmax_colour.run(
+                  {"narmax_demo_scans": root / "scans"}, fit_narmax_colour.Params(folds=2))[
+                  "narmax_colour_models"])}
+    params = fit_narmax_bootstrap.Params(folds=2)
+    inputs["narmax_bootstrap_models"] = _plain(fit_narmax_bootstrap.run(inputs, params)[
+        "narmax_bootstrap_models"])
+    return inputs
+
+
+def test_flags_from_one_scan():
+    flags = BootstrapInputs()
+    angles = np.radians([-90.0, -30.0, 0.0, 50.0, 90.0])
+    U = np.full((3, 11), 1.5)
+    ranges = np.array([[3.0, 3.0, 0.6, 3.0, 3.0],     # red box ahead, in the corridor
+                       [3.0, 2.0, 3.0, 0.6, 3.0],     # the pillar 50° left, within reach
+                       [0.5, 3.0, 3.0, 3.0, 0.5]])    # walls beside, outside the corridor
+    inten = np.array([[900.0, 900.0, 700.0, 900.0, 900.0],
+                      [900.0, 900.0, 900.0, 400.0, 900.0],
+                      [900.0, 900.0, 900.0, 900.0, 900.0]])
+    out = flags.flags(ranges, inten, angles, U)
+    assert out["o"].tolist() == [1, 0, 0]  # the pillar is 0.46 m aside: out of the corridor
+    assert out["d"].tolist() == [0, 1, 0]
+    assert out["c"].tolist() == [2, 0, 0]
+    # seek the pillar (its bearing, clipped to omega_max); nothing to seek otherwise
+    assert out["omega_w"].tolist() == pytest.approx([0.0, flags.omega_max, 0.0])
+
+
+def test_v_is_the_published_switch_and_sub_controllers_are_printed(chain):
+    boot = chain["narmax_bootstrap_models"]
+    assert boot["equations"]["v"] == "v_r(n) = +0.100 − 0.100·d(n)"
+    assert {s["switch"] for s in boot["sub_controllers"]} == {
+        label for label, _ in fit_narmax_bootstrap.SWITCHES}
+    reached = next(s for s in boot["sub_controllers"] if s["fixed"]["d"] == 1)
+    assert reached["v"] in ("v_r(n) = 0", "v_r(n) = +0.000")  # stops at the target
+    free = next(s for s in boot["sub_controllers"] if s["fixed"] == {"d": 0, "o": 0, "c": 0})
+    assert "omega_w" in free["omega"]  # seeking is what the free-space controller does
+    folds = boot["validation"]["omega"]["folds"]
+    assert sorted(r for f in folds for r in f["test_runs"]) == [0, 1, 2, 3]
+
+
+def test_closed_loop_reports_both_controllers(chain):
+    out = narmax_bootstrap_loop.run(chain, narmax_bootstrap_loop.Params(n_runs=3, n_steps=80))
+    results = out["narmax_bootstrap_closed_loop"]["results"]
+    assert set(results) == {"narmax", "demonstrator"}
+    for r in results.values():
+        assert r["n_runs"] == 3 and 0 <= r["n_success"] <= 3
+        assert len(r["final_distance_m"]) == 3
