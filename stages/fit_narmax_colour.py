@@ -34,6 +34,7 @@ class Params:
     refine: str = "prune"  # "prune" (backward elimination), "iofr" (iterative OFR), "none"
     folds: int = 5  # by run
     v: float = 0.1  # m/s in the closed loop, clamped (the study clamps v in Exp. 3)
+    compare_refinements: bool = True  # the other two selections on the same folds too
 
 
 def load_colour_demos(folder: Path, demos: tuple[str, ...], bands: dict[str, float],
@@ -122,7 +123,8 @@ def _run(inputs: dict, params: Params) -> dict:
     validation = blocked_folds(table, params)
     # The three selections side by side on the same folds (the stage's model is ``refine``).
     comparison = {r: blocked_folds(table, replace(params, refine=r))["omega"]["one_step"]
-                  for r in ("none", "prune", "iofr") if r != params.refine}
+                  for r in ("none", "prune", "iofr")
+                  if r != params.refine and params.compare_refinements}
     comparison[params.refine] = validation["omega"]["one_step"]
     log.info("fit_narmax_colour: %d samples, %d runs: %s", len(table), table["run"].nunique(),
              model.equation(output_label="ω"))

@@ -18,7 +18,6 @@ from stages import (
     narmax_bootstrap_loop,
     narmax_demos,
 )
-from tests.stages.test_narmax_colour import SETTINGS
 
 
 def _plain(obj):
@@ -26,16 +25,14 @@ def _plain(obj):
 
 
 @pytest.fixture(scope="module")
-def chain(tmp_path_factory):
+def chain(narmax_e4_chain, tmp_path_factory):
+    e4_root, _, colour = narmax_e4_chain
     root = tmp_path_factory.mktemp("narmax_boot")
-    demos = {f"e4_{c}": narmax_demos.Demo(scenario=f"{c}_boxes", controller="colour_turn",
-                                          runs=2, n_steps=160, settings=SETTINGS)
-             for c in ("green", "red")}
-    demos["e3_avoid"] = narmax_demos.Demo(scenario="avoid_boxes", controller="freer_side",
-                                          runs=3, n_steps=200, finish_x=6.2,
-                                          settings={"v_max": 0.2})
-    demos["e5_target"] = narmax_demos.Demo(scenario="pillar_route", controller="target_route",
-                                           runs=4, n_steps=300, settings={"v": 0.1})
+    demos = {"e3_avoid": narmax_demos.Demo(scenario="avoid_boxes", controller="freer_side",
+                                           runs=2, n_steps=120, finish_x=6.2,
+                                           settings={"v_max": 0.2}),
+             "e5_target": narmax_demos.Demo(scenario="pillar_route", controller="target_route",
+                                            runs=3, n_steps=200, settings={"v": 0.1})}
     save(root / "logs", narmax_demos.run({}, narmax_demos.Params(demos=demos))[
         "narmax_demo_logs"])
     save(root / "scans", ingest_narmax_demos.run(
@@ -45,10 +42,8 @@ def chain(tmp_path_factory):
         avoid[fit_narmax_colour.INPUTS[:11]], avoid["omega"], groups=avoid["run"])
     inputs = {"narmax_demo_scans": root / "scans", "narmax_demo_logs": root / "logs",
               "narmax_models": {"e3": {"model": e3.to_dict()}},
-              "narmax_colour_models": _plain(fit_narmax_colour.run(
-                  {"narmax_demo_scans": root / "scans"}, fit_narmax_colour.Params(folds=2))[
-                  "narmax_colour_models"])}
-    params = fit_narmax_bootstrap.Params(folds=2)
+              "narmax_colour_models": colour}
+    params = fit_narmax_bootstrap.Params(folds=3)
     inputs["narmax_bootstrap_models"] = _plain(fit_narmax_bootstrap.run(inputs, params)[
         "narmax_bootstrap_models"])
     return inputs
@@ -82,7 +77,7 @@ def test_v_is_the_published_switch_and_sub_controllers_are_printed(chain):
     free = next(s for s in boot["sub_controllers"] if s["fixed"] == {"d": 0, "o": 0, "c": 0})
     assert "omega_w" in free["omega"]  # seeking is what the free-space controller does
     folds = boot["validation"]["omega"]["folds"]
-    assert sorted(r for f in folds for r in f["test_runs"]) == [0, 1, 2, 3]
+    assert sorted(r for f in folds for r in f["test_runs"]) == [0, 1, 2]
 
 
 def test_closed_loop_reports_both_controllers(chain):

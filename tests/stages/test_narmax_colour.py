@@ -9,29 +9,8 @@ import numpy as np
 import pytest
 
 from pipeline.features.narmax_inputs import colour_index, hold_colour
-from pipeline.io.artifacts import save
 from pipeline.io.mcap_reader import read_scan_intensities
-from stages import fit_narmax_colour, ingest_narmax_demos, narmax_colour_loop, narmax_demos
-
-SETTINGS = {"v_max": 0.2, "omega_min": 0.15, "omega_max": 1.0, "slow_distance": 1.2,
-            "stop_distance": 0.5}
-
-
-@pytest.fixture(scope="module")
-def chain(tmp_path_factory):
-    root = tmp_path_factory.mktemp("narmax_colour")
-    demos = narmax_demos.Params(demos={
-        f"e4_{colour}": narmax_demos.Demo(scenario=f"{colour}_boxes", controller="colour_turn",
-                                          runs=3, n_steps=160, settings=SETTINGS)
-        for colour in ("green", "red")})
-    save(root / "logs", narmax_demos.run({}, demos)["narmax_demo_logs"])
-    save(root / "scans", ingest_narmax_demos.run(
-        {"narmax_demo_logs": root / "logs"}, ingest_narmax_demos.Params())["narmax_demo_scans"])
-    params = fit_narmax_colour.Params(folds=3)
-    fitted = fit_narmax_colour.run({"narmax_demo_scans": root / "scans"}, params)
-    fitted = json.loads(json.dumps(fitted["narmax_colour_models"],
-                                   default=lambda o: np.asarray(o).tolist()))
-    return root, params, fitted
+from stages import fit_narmax_colour, narmax_colour_loop
 
 
 def test_colour_index_reads_the_nearest_coloured_return():
@@ -48,7 +27,8 @@ def test_colour_index_reads_the_nearest_coloured_return():
     assert held.tolist() == [0, 2, 2, 1, 0, 0, 0]  # not carried into the next run
 
 
-def test_demonstrations_carry_intensities_and_the_room_colour(chain):
+def test_demonstrations_carry_intensities_and_the_room_colour(narmax_e4_chain):
+    chain = narmax_e4_chain
     root, params, fitted = chain
     for path in sorted((root / "scans").glob("e4_*.parquet")):
         assert read_scan_intensities(path) is not None, path.name
@@ -63,7 +43,8 @@ def test_demonstrations_carry_intensities_and_the_room_colour(chain):
                                              "red_omega_negative": 1.0}
 
 
-def test_fit_has_21_terms_with_colour_and_folds_by_run(chain):
+def test_fit_has_21_terms_with_colour_and_folds_by_run(narmax_e4_chain):
+    chain = narmax_e4_chain
     _, _, fitted = chain
     assert len(fitted["term_table"]) == 21
     variables = {f[0] for row in fitted["term_table"] for f in row["factors"]}
@@ -76,7 +57,8 @@ def test_fit_has_21_terms_with_colour_and_folds_by_run(chain):
     assert fitted["validation"]["omega"]["one_step"]["nrmse"] > 0
 
 
-def test_closed_loop_turn_signs(chain):
+def test_closed_loop_turn_signs(narmax_e4_chain):
+    chain = narmax_e4_chain
     root, _, fitted = chain
     out = narmax_colour_loop.run({"narmax_colour_models": fitted,
                                   "narmax_demo_logs": root / "logs"},
