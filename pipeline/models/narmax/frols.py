@@ -48,7 +48,8 @@ def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = 
 
     Each step makes one pass over P (``P.T @ q``): the candidates' orthogonal energies and
     their products with y follow by scalar updates, and only the chosen column is
-    orthogonalised explicitly (twice, against the stored q's, for numerical safety)."""
+    orthogonalised explicitly against the stored q's (a second time where the first pass
+    cancelled most of it, for numerical safety)."""
     n, m = P.shape
     y = np.asarray(y, dtype=np.float64)
     yy = float(y @ y)
@@ -72,9 +73,13 @@ def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = 
         if err[j] < 0.0:
             break
         q = P[:, j] - Q[:, :k] @ projections[:k, j]
-        if k:
-            q -= Q[:, :k] @ ((Q[:, :k].T @ q) / e[:k])
         e_q = float(q @ q)
+        # Orthogonalise a second time only when the first pass cancelled most of the column
+        # (|q| < |p| / √2, the Daniel–Gragg–Kaufman–Stewart test): only then can rounding
+        # have left q measurably off orthogonal ("twice is enough").
+        if k and e_q < 0.5 * energy0[j]:
+            q -= Q[:, :k] @ ((Q[:, :k].T @ q) / e[:k])
+            e_q = float(q @ q)
         g = float(q @ y) / e_q
         Q[:, k], e[k] = q, e_q
         order.append(j)
