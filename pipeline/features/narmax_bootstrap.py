@@ -25,7 +25,7 @@ import numpy as np
 
 from pipeline.features.narmax_inputs import COLOUR_INDEX, colour_index
 
-FLAGS = ("d", "o", "c")
+FLAGS = ("d", "o", "c")  # and "target_seen": any return of the target's intensity
 
 
 @dataclass(frozen=True)
@@ -83,4 +83,19 @@ class BootstrapInputs:
             bearing = np.where(seen, a[k], bearing)
         omega_w = np.clip(self.seek_gain * bearing, -self.omega_max, self.omega_max)
         return {"d": d.astype(np.int64), "o": o.astype(np.int64), "c": c,
-                "omega_w": omega_w}
+                "omega_w": omega_w, "target_seen": target.any(axis=1).astype(np.int64)}
+
+
+def removed_flag(d: np.ndarray, target_seen: np.ndarray, groups: np.ndarray | None = None
+                 ) -> np.ndarray:
+    """The study's Exp. 6 state flag s per scan: 1 from the first scan, after the target was
+    reached (d = 1), in which the target is nowhere in view (it has been taken away), to the
+    end of the run; 0 before. Within each run of ``groups``."""
+    d, seen = np.asarray(d, bool), np.asarray(target_seen, bool)
+    g = np.zeros(len(d), np.int64) if groups is None else np.asarray(groups)
+    out = np.zeros(len(d), np.int64)
+    for run in np.unique(g):
+        rows = np.flatnonzero(g == run)
+        reached = np.maximum.accumulate(d[rows])
+        out[rows] = np.maximum.accumulate(reached & ~seen[rows])
+    return out

@@ -5,8 +5,9 @@ records the contact. They pass through static obstacles too, so a scenario keeps
 and walking bounds in free space.
 
 * :class:`PathMover` — constant speed along waypoints; ``loop=True`` goes round the closed
-  polygon (last waypoint back to the first), ``loop=False`` goes back and forth. Its position
-  is a function of time only, the same in every world.
+  polygon (last waypoint back to the first), ``loop=False`` goes back and forth; ``hold_s``
+  keeps it at its start until then (an obstacle removed at a scheduled time: a path out of
+  the room). Its position is a function of time only, the same in every world.
 * :class:`RandomWalker` — constant speed, heading diffusing by ``turn_std`` rad/√s, reflected
   off the walls of its ``bounds`` box (for its centre). Its start heading and turns come from
   each world's own Generator, so every world has its own walk.
@@ -30,13 +31,15 @@ class PathMover:
     colour: str = "blue"
     loop: bool = True
     offset: float = 0.0  # metres along the path at t = 0
+    hold_s: float = 0.0  # stays at its start until this time (a scheduled event: removal)
 
     def __post_init__(self) -> None:
         p = np.asarray(self.waypoints, dtype=np.float64).reshape(-1, 2)
         object.__setattr__(self, "waypoints", p)
-        if len(p) < 2 or self.speed < 0.0 or self.radius <= 0.0:
-            raise ValueError(f"PathMover needs ≥ 2 waypoints, speed ≥ 0 and radius > 0, got "
-                             f"{p.tolist()}, {self.speed}, {self.radius}")
+        if len(p) < 2 or self.speed < 0.0 or self.radius <= 0.0 or self.hold_s < 0.0:
+            raise ValueError(f"PathMover needs ≥ 2 waypoints, speed ≥ 0, radius > 0 and "
+                             f"hold_s ≥ 0, got {p.tolist()}, {self.speed}, {self.radius}, "
+                             f"{self.hold_s}")
         colour_id(self.colour)
         v = np.vstack([p, p[:1]]) if self.loop else p  # the polyline actually walked
         lengths = np.hypot(*np.diff(v, axis=0).T)
@@ -48,7 +51,7 @@ class PathMover:
         total = cumulative[-1]
         if total == 0.0:
             return v[0].copy()
-        s = self.offset + self.speed * t
+        s = self.offset + self.speed * max(t - self.hold_s, 0.0)
         if self.loop:
             s = np.mod(s, total)
         else:

@@ -18,7 +18,8 @@ File layout (all tables optional except ``[start]``)::
     [[box]]     centre = [x, y], size = [w, h], angle_deg = 0, colour = "brown"
     [[circle]]  centre = [x, y], radius = r, colour = "grey"
     [[mover]]   radius, speed, colour = "blue", and either
-                path = [[x, y], ...], loop = true, offset = 0.0    # scripted, looping
+                path = [[x, y], ...], loop = true, offset = 0.0,   # scripted, looping
+                hold_s = 0.0                                       # (still until then)
                 or start = [x, y], bounds = [xmin, ymin, xmax, ymax], turn_std_deg = 45
     [[light]]   position = [x, y], intensity = 1.0
     [clutter]   seed, count, radius = [min, max], region = [xmin, ymin, xmax, ymax],
@@ -258,8 +259,8 @@ def parse_scenario(data: dict, path: Path | str) -> Scenario:
         solids=tuple(solids), route=route)
 
 
-MOVER_KEYS = ("radius", "speed", "colour", "path", "loop", "offset", "start", "bounds",
-              "turn_std_deg")
+MOVER_KEYS = ("radius", "speed", "colour", "path", "loop", "offset", "hold_s", "start",
+              "bounds", "turn_std_deg")
 
 
 def _mover(t: _Table) -> Mover:
@@ -271,8 +272,9 @@ def _mover(t: _Table) -> Mover:
                     raise ScenarioError(f"{t.where}: {key!r} is for a random walker, not a "
                                         f"mover with a path")
             return PathMover(t.get("path", kind="points"), speed, radius, colour,
-                             t.get("loop", True, "bool"), t.get("offset", 0.0))
-        for key in ("loop", "offset"):
+                             t.get("loop", True, "bool"), t.get("offset", 0.0),
+                             t.get("hold_s", 0.0))
+        for key in ("loop", "offset", "hold_s"):
             if t.has(key):
                 raise ScenarioError(f"{t.where}: {key!r} is for a mover with a path")
         if not (t.has("start") and t.has("bounds")):

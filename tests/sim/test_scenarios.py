@@ -15,7 +15,8 @@ from pipeline.sim.scenario import ScenarioError, in_solid, list_scenarios
 from pipeline.sim.world import along_wall_heading
 
 SHIPPED = ["arena_box", "arena_clutter", "arena_thesis", "arena_thesis_clutter", "avoid_boxes",
-           "corner_room", "corners", "corridor_people", "green_boxes", "pillar_route", "red_boxes",
+           "corner_room", "corners", "corridor_people", "green_boxes", "pillar_doors",
+           "pillar_route", "red_boxes",
            "red_green_boxes", "second_room", "two_boxes", "uci_room"]
 MINIMAL = """
 {extra}
