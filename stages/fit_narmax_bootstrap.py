@@ -86,7 +86,8 @@ def sub_controllers(models: dict[str, Any]):
 
 def bootstrap_table(folder: Path, demo: str, flags: Any, omega_o, omega_t,
                     colour_bands: dict[str, float], colour_tol: float) -> pd.DataFrame:
-    """run, t, v, omega, x, y and the six inputs, per scan of every run of ``demo``."""
+    """run, t, v, omega, x, y, the six inputs, target_seen and u1..u11, per scan of every
+    run of ``demo``."""
     from pipeline.features.narmax_inputs import colour_index, hold_colour, sector_matrix
     from pipeline.io.mcap_reader import read_scan_intensities, read_scan_table
 
@@ -110,6 +111,8 @@ def bootstrap_table(folder: Path, demo: str, flags: Any, omega_o, omega_t,
             table[name] = values
         held = hold_colour(colour_index(ranges, inten, colour_bands, colour_tol))
         table["omega_o"], table["omega_t"] = omega_o(U), omega_t(U, held)
+        for j in range(U.shape[1]):  # (the sectors too: E6 takes them as inputs)
+            table[f"u{j + 1}"] = U[:, j]
         tables.append(table)
     return pd.concat(tables, ignore_index=True)
 

@@ -47,6 +47,8 @@ class BootstrapController:
         self.angles = scan.angle_min + scan.angle_increment * np.arange(scan.n_beams)
         self.coder = SectorCoder(n_sectors=11, fov_deg=240.0, reduce="mean", clip=1.5)
         self.held: np.ndarray | None = None
+        self.last: dict[str, np.ndarray] = {}
+        self.last_sectors: np.ndarray | None = None
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
         from pipeline.features.narmax_inputs import colour_index
@@ -63,6 +65,7 @@ class BootstrapController:
         x = self.flags.flags(ranges, inten, self.angles, U)
         x["omega_o"], x["omega_t"] = self.omega_o(U), self.omega_t(U, self.held)
         X = np.column_stack([x[name] for name in INPUTS]).astype(np.float64)
+        self.last, self.last_sectors = x, U  # (what E6's controller builds on)
         v = np.maximum(self.models["v"].predict_array(X), 0.0)  # never reverses
         return np.column_stack([v, self.models["omega"].predict_array(X)])
 

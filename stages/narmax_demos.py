@@ -7,7 +7,8 @@ E3: obstacle avoidance towards the freer side, 16 runs from S to F (each cut at 
 line ``finish_x``). E2: a route (closed polyline) driven by a demonstrator that knows where it
 is (pure pursuit on the true pose) — the learner sees only the laser. E4: colour-dependent
 turning (red right, green left) in a red-only and a green-only room; E5: a route to a blue
-pillar past a red and a green box. The E4/E5 logs carry the laser's intensities (by surface
+pillar past a red and a green box; E6: that route, a wait until the pillar is taken away, then
+two doors. The E4-E6 logs carry the laser's intensities (by surface
 colour), from which the learner reads the colours.
 """
 
@@ -27,9 +28,10 @@ from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-CONTROLLERS = ("laser_right_wall", "freer_side", "route", "colour_turn", "target_route")
+CONTROLLERS = ("laser_right_wall", "freer_side", "route", "colour_turn", "target_route",
+               "door_route")
 #: Demonstrators that see colours; their logs carry the laser intensities.
-COLOUR_SEEING = ("colour_turn", "target_route")
+COLOUR_SEEING = ("colour_turn", "target_route", "door_route")
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,10 @@ def demonstrator(kind: str, scan: Any, radius: float, settings: dict[str, float]
     """The scripted demonstrator for ``kind``: ranges (N, n_beams) -> commands (N, 2)."""
     from pipeline.sim.controllers import FreerSideAvoider, LaserRightWallFollower
 
+    if kind == "door_route":
+        from pipeline.sim.door_route import DoorRouteDemonstrator
+
+        return DoorRouteDemonstrator(scan, radius, **settings)
     if kind == "target_route":
         from pipeline.sim.target_route import TargetRouteDemonstrator
 
