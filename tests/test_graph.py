@@ -26,7 +26,7 @@ ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_kn
               "fit_narmax", "validate_narmax", "narmax_closed_loop", "boolnet_sweep", "dagger",
               "bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena",
               "fit_narmax_colour", "narmax_colour_loop", "fit_narmax_bootstrap",
-              "narmax_bootstrap_loop", "report"]
+              "narmax_bootstrap_loop", "fit_narmax_doors", "narmax_doors_loop", "report"]
 #: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
 #: targets) and the params file itself (the gate's known failures, the provenance's hash).
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.

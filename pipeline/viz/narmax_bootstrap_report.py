@@ -49,3 +49,49 @@ def bootstrap_section(models: dict[str, Any], closed: dict[str, Any]) -> str:
 def bootstrap_numbers(closed: dict[str, Any]) -> dict[str, float]:
     r = closed["results"]["narmax"]
     return {"e5/success_rate": r["n_success"] / r["n_runs"]}
+
+
+PUBLISHED_C = ("v_c = v_r + 0.1·s; ω_c = −0.033 + 1.016·ω_r + 0.144·u4 − 0.088·u5 + 0.004·u6 − "
+               "0.131·u7 + 0.014·u8 + 0.208·ω_r² − 0.026·u4² + 0.029·u5² + 0.062·u7² − "
+               "0.025·u4·u8 + 0.394·s − 1.051·s·ω_r − 0.145·s·u4 − 0.060·s·u5 − 0.040·s·u6 + "
+               "0.026·s·u7")
+
+
+def doors_section(models: dict[str, Any], closed: dict[str, Any]) -> str:
+    val = models["validation"]
+    rows = [[name, f"{r['n_success']}/{r['n_runs']}",
+             f"{sum(r['reached_pillar'])}/{r['n_runs']}", f"{sum(r['finished'])}/{r['n_runs']}",
+             f"{sum(c == 0 for c in r['collisions'])}/{r['n_runs']}"]
+            for name, r in closed["results"].items()]
+    rows.append(["published (study)", "10/10", "–", "–", "–"])
+    return "".join([
+        "<h3>E6 extended bootstrapping: route, wait for the pillar to go, two doors</h3>",
+        "<p class='note'>Inputs per logged scan: v_r, ω_r = the learned E5 polynomials, "
+        "u1..u11, s = 1 once the pillar, having been reached, is out of view (it is taken "
+        f"away at {closed['removed_s']:.0f} s). {models['n_runs']} demonstration runs, "
+        f"{models['n_samples']} scans (s = 1 in {100 * models['s_share']:.0f} %); the "
+        "demonstrator passes the doors by steering for the deepest opening ahead.</p>",
+        f"<p>published: {escape(PUBLISHED_C)}<br>ours: {escape(models['equations']['v'])}<br>"
+        f"ours: {escape(models['equations']['omega'])}</p>",
+        "<p>Sub-controllers inside (s fixed): </p>",
+        table(["state", "v_c", "ω_c"], [[k, v["v"], v["omega"]]
+                                         for k, v in models["sub_controllers"].items()],
+              left=3),
+        f"<p>Blocked folds by run: normalised RMSE of v_c {val['v']['one_step']['nrmse']:.3f}, "
+        f"of ω_c {val['omega']['one_step']['nrmse']:.3f}.</p>",
+        f"<p>Closed loop in {escape(closed['scenario'])}, {closed['n_steps'] * closed['dt']:.0f}"
+        f" s: completed = reached the pillar before it went, past x = {closed['finish_x']} m "
+        "(both doors), no collision.</p>",
+        table(["controller", "completed", "reached the pillar", "past the doors",
+               "no collision"], rows, left=1),
+        "<p class='note'>Not reproduced: the learned polynomial waits at the pillar but "
+        "does not get through the first door (it touches a door post). The door passage "
+        "depends on where the posts are to a few centimetres, which 11 sector means in a "
+        "degree-2 polynomial with the published 17 terms do not resolve (30 or 45 terms "
+        "did not get through either).</p>",
+    ])
+
+
+def doors_numbers(closed: dict[str, Any]) -> dict[str, float]:
+    r = closed["results"]["narmax"]
+    return {"e6/success_rate": r["n_success"] / r["n_runs"]}

@@ -87,3 +87,24 @@ def test_closed_loop_reports_both_controllers(chain):
     for r in results.values():
         assert r["n_runs"] == 3 and 0 <= r["n_success"] <= 3
         assert len(r["final_distance_m"]) == 3
+
+
+def test_removed_flag_turns_on_after_reaching_once_the_target_is_gone():
+    from pipeline.features.narmax_bootstrap import removed_flag
+
+    d = np.array([0, 1, 1, 0, 0, 0, 0, 0, 0])
+    seen = np.array([1, 1, 1, 1, 0, 1, 0, 0, 0])  # out of view at 4 (taken away)
+    runs = np.array([0, 0, 0, 0, 0, 0, 0, 1, 1])
+    assert removed_flag(d, seen, runs).tolist() == [0, 0, 0, 0, 1, 1, 1, 0, 0]
+
+
+def test_a_held_mover_stays_then_leaves():
+    from pipeline.sim.movers import PathMover
+
+    pillar = PathMover(np.array([[4.5, 2.5], [4.5, -500.0]]), speed=2.0, radius=0.15,
+                       loop=False, hold_s=110.0)
+    np.testing.assert_allclose(pillar.position(0.0), [4.5, 2.5])
+    np.testing.assert_allclose(pillar.position(109.9), [4.5, 2.5])
+    np.testing.assert_allclose(pillar.position(115.0), [4.5, -7.5])
+    with pytest.raises(ValueError, match="hold_s"):
+        PathMover(np.array([[0.0, 0.0], [1.0, 0.0]]), 1.0, 0.1, hold_s=-1.0)

@@ -105,7 +105,6 @@ def test_missing_numbers_read_not_yet_measured_never_zero(built):
                for row in table["rows"]
                if metrics["families"].get(family, {}).get(row["key"]) is None]
     # planned families (NARMAX, Bayesian Maps, ...) and the fixture's absent numbers
-    assert "narmax/e6/success_rate" in missing
     assert "danger/fused/bayesnet/min_recall_present" in missing
     for key in missing:
         assert parsed.values[key] is None

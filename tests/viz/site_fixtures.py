@@ -126,7 +126,9 @@ def narmax_inputs() -> dict:
                                ("colour_models", "colour_models"),
                                ("colour_closed_loop", "colour_closed_loop"),
                                ("bootstrap_models", "bootstrap_models"),
-                               ("bootstrap_closed_loop", "bootstrap_closed_loop"))}
+                               ("bootstrap_closed_loop", "bootstrap_closed_loop"),
+                               ("doors_models", "doors_models"),
+                               ("doors_closed_loop", "doors_closed_loop"))}
 
 
 def boolnet_inputs() -> dict:

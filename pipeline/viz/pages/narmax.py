@@ -12,7 +12,8 @@ from typing import Any
 from pipeline.viz.pages.base import FamilyPage, Number
 
 INPUTS = ("narmax_models", "narmax_validation", "narmax_closed_loop", "narmax_colour_models",
-          "narmax_colour_closed_loop", "narmax_bootstrap_models", "narmax_bootstrap_closed_loop")
+          "narmax_colour_closed_loop", "narmax_bootstrap_models", "narmax_bootstrap_closed_loop",
+          "narmax_doors_models", "narmax_doors_closed_loop")
 
 
 def _rate(*results: Mapping[str, Any]) -> float:
@@ -37,7 +38,12 @@ def headline_numbers(closed: Mapping[str, Any], validation: Mapping[str, Any]) -
 
 
 def build(inputs: Mapping[str, Any]) -> FamilyPage:
-    from pipeline.viz.narmax_bootstrap_report import bootstrap_numbers, bootstrap_section
+    from pipeline.viz.narmax_bootstrap_report import (
+        bootstrap_numbers,
+        bootstrap_section,
+        doors_numbers,
+        doors_section,
+    )
     from pipeline.viz.narmax_colour_report import colour_numbers, colour_section
     from pipeline.viz.narmax_report import narmax_section
 
@@ -45,10 +51,13 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
                                             inputs["narmax_closed_loop"])
     colour, colour_closed = inputs["narmax_colour_models"], inputs["narmax_colour_closed_loop"]
     boot, boot_closed = inputs["narmax_bootstrap_models"], inputs["narmax_bootstrap_closed_loop"]
+    doors, doors_closed = inputs["narmax_doors_models"], inputs["narmax_doors_closed_loop"]
     return FamilyPage(
         headline=html + colour_section(colour, colour_closed)
-        + bootstrap_section(boot, boot_closed), figures=figures,
+        + bootstrap_section(boot, boot_closed) + doors_section(doors, doors_closed),
+        figures=figures,
         metrics={**headline_numbers(inputs["narmax_closed_loop"], inputs["narmax_validation"]),
-                 **colour_numbers(colour, colour_closed), **bootstrap_numbers(boot_closed)},
+                 **colour_numbers(colour, colour_closed), **bootstrap_numbers(boot_closed),
+                 **doors_numbers(doors_closed)},
         intro="Transparent polynomial controllers learned from simulated 4 Hz demonstrations, "
-              "after the published Scitos G5 experiments (E1-E5; E6 not yet built).")
+              "after the published Scitos G5 experiments (E1-E6).")
