@@ -126,23 +126,10 @@ def bootstrap_model(params: Params, output: str):
 
 
 def blocked_folds(table: pd.DataFrame, params: Params) -> dict[str, Any]:
-    from pipeline.evaluation.regression_metrics import pooled, regression_metrics
+    from pipeline.evaluation.regression_metrics import folds_by_run
 
-    runs = np.sort(table["run"].unique())
-    out: dict[str, Any] = {}
-    for output in ("v", "omega"):
-        folds = []
-        for k in range(params.folds):
-            held = runs[k::params.folds]
-            test = table["run"].isin(held).to_numpy()
-            model = bootstrap_model(params, output).fit(table.loc[~test, INPUTS],
-                                                        table.loc[~test, output])
-            folds.append({**regression_metrics(table.loc[test, output],
-                                               model.predict(table.loc[test, INPUTS])),
-                          "test_runs": held.tolist(), "n_terms": len(model.terms_)})
-        out[output] = {"one_step": pooled(folds), "free_run": "= one_step (static model)",
-                       "folds": folds}
-    return out
+    return {out: folds_by_run(table, INPUTS, out, lambda o=out: bootstrap_model(params, o),
+                              params.folds) for out in ("v", "omega")}
 
 
 def _run(inputs: dict, params: Params) -> dict:

@@ -3,6 +3,9 @@ history — are left out and counted)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 
@@ -37,3 +40,20 @@ def pooled(folds: list[dict]) -> dict:
                         if any(f[key] is not None for f in usable) else None)
     return {"rmse": float(np.sqrt(mse)), "nrmse": mean("nrmse"), "r2": mean("r2"), "n": n,
             "n_folds": len(folds)}
+
+
+def folds_by_run(table: Any, inputs: list[str], output: str, make_model: Callable[[], Any],
+                 n_folds: int, run_column: str = "run") -> dict:
+    """Blocked k-fold by run for a static regression model (never one run on both sides):
+    every ``n_folds``-th run held out in turn; per-fold metrics, the held-out runs and the
+    model's size, and the pooled metrics (one step = free run for a static model)."""
+    runs = np.sort(table[run_column].unique())
+    folds = []
+    for k in range(n_folds):
+        held = runs[k::n_folds]
+        test = table[run_column].isin(held).to_numpy()
+        model = make_model().fit(table.loc[~test, inputs], table.loc[~test, output])
+        folds.append({**regression_metrics(table.loc[test, output].to_numpy(),
+                                           model.predict(table.loc[test, inputs])),
+                      "test_runs": held.tolist(), "n_terms": len(model.terms_)})
+    return {"one_step": pooled(folds), "free_run": "= one_step (static model)", "folds": folds}
