@@ -49,6 +49,12 @@ class FlagParams:
     omega_max: float = 0.6
     seek_objects: bool = False
 
+    @classmethod
+    def stored(cls, fitted: dict[str, Any]):
+        """The learner's flag settings stored with a fitted E5 model, as ``BootstrapInputs``."""
+        return cls(**{k: (dict(v) if isinstance(v, dict) else v)
+                      for k, v in fitted["flags"].items()}).inputs()
+
     def inputs(self):
         from pipeline.features.narmax_bootstrap import BootstrapInputs
 

@@ -45,8 +45,7 @@ def door_table(inputs: dict, demo: str) -> pd.DataFrame:
     from stages.fit_narmax_bootstrap import FlagParams, bootstrap_table, sub_controllers
 
     boot, colour = inputs["narmax_bootstrap_models"], inputs["narmax_colour_models"]
-    flags = FlagParams(**{k: (dict(v) if isinstance(v, dict) else v)
-                          for k, v in boot["flags"].items()}).inputs()
+    flags = FlagParams.stored(boot)
     omega_o, omega_t = sub_controllers(inputs)
     table = bootstrap_table(Path(inputs["narmax_demo_scans"]), demo, flags, omega_o, omega_t,
                             colour["bands"], colour["tolerance"])

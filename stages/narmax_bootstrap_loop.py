@@ -81,8 +81,7 @@ def _run(inputs: dict, params: Params) -> dict:
 
     fitted = inputs["narmax_bootstrap_models"]
     colour = inputs["narmax_colour_models"]
-    flags = FlagParams(**{k: (dict(v) if isinstance(v, dict) else v)
-                          for k, v in fitted["flags"].items()}).inputs()
+    flags = FlagParams.stored(fitted)
     omega_o, omega_t = sub_controllers(inputs)
     demos = read_json(Path(inputs["narmax_demo_logs"]) / "demos.json")["demos"]
     settings = demos[fitted["demo"]]["settings"]

@@ -70,8 +70,7 @@ def _run(inputs: dict, params: Params) -> dict:
 
     boot, colour = inputs["narmax_bootstrap_models"], inputs["narmax_colour_models"]
     fitted = inputs["narmax_doors_models"]
-    flags = FlagParams(**{k: (dict(v) if isinstance(v, dict) else v)
-                          for k, v in boot["flags"].items()}).inputs()
+    flags = FlagParams.stored(boot)
     omega_o, omega_t = sub_controllers(inputs)
     demos = read_json(Path(inputs["narmax_demo_logs"]) / "demos.json")["demos"]
     settings = demos[fitted["demo"]]["settings"]
