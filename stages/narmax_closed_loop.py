@@ -260,6 +260,7 @@ def corner_test(test: CornerTest, controllers: dict, dt: float, seed: int) -> di
 def _run(inputs: dict, params: Params) -> dict:
     from pipeline.io.artifacts import read_json
     from pipeline.models.narmax import NarmaxRegressor
+    from pipeline.models.narmax.published import E3_AVOID, PublishedPolynomial
     from pipeline.models.regions import RegionController
 
     models = inputs["narmax_models"]
@@ -284,7 +285,11 @@ def _run(inputs: dict, params: Params) -> dict:
         "narmax": _sector_controller(avoid_policy(avoid, models["e3"]["v"])),
         "narmax_learned_v": _sector_controller(avoid_policy(avoid, models["e3"]["v"], v_model,
                                                             models["e3"]["v_max"])),
-        "demonstrator": _demonstrator("freer_side", settings.get("e3", {}))}
+        "demonstrator": _demonstrator("freer_side", settings.get("e3", {})),
+        # The study's own polynomial on the same starts: how hard these tests are.
+        "published": _sector_controller(avoid_policy(
+            PublishedPolynomial.from_terms(E3_AVOID, [f"u{k}" for k in range(1, 12)]),
+            models["e3"]["v"]))}
     e3_boxes = boxes_test(params.e3_boxes, e3_controllers, params.dt, params.seed)
     e3_corners = corner_test(params.e3_corners, e3_controllers, params.dt, params.seed)
     for label, result in (("E1 wall", e1), ("E2 route", e2), ("E3 two boxes", e3_boxes),

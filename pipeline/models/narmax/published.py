@@ -49,3 +49,19 @@ def colour_turning_data(n: int = 2000, low: float = 0.0, high: float = 1.5, seed
     X = rng.uniform(low, high, (n, 12))
     X[:, 11] = rng.integers(1, 3, n)
     return X, evaluate(COLOUR_TURNING, COLOUR_NAMES, X)
+
+
+class PublishedPolynomial:
+    """A published polynomial as a static model: ``predict_array(X)`` on columns ``names``
+    (what the closed-loop adapters call), so it drives beside the fitted ones."""
+
+    def __init__(self, poly: list[tuple[tuple[str, ...], float]], names: list[str]):
+        self.poly, self.names = poly, list(names)
+
+    @classmethod
+    def from_terms(cls, terms: dict[str, float], names: list[str]) -> PublishedPolynomial:
+        """From {"1": c0, "u4": c4, ...} (linear terms, as ``E3_AVOID``)."""
+        return cls([((), c) if t == "1" else ((t,), c) for t, c in terms.items()], names)
+
+    def predict_array(self, X: np.ndarray) -> np.ndarray:
+        return evaluate(self.poly, self.names, np.asarray(X, dtype=np.float64))
