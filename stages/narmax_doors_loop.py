@@ -27,7 +27,7 @@ class Params:
     dt: float = 0.25
     scenario: str = "pillar_doors"
     n_runs: int = 10  # as published
-    n_steps: int = 720  # 180 s; the pillar goes at 110 s
+    n_steps: int = 640  # 160 s; the pillar goes at 110 s
     pillar: tuple[float, float] = (4.5, 2.5)
     removed_s: float = 110.0
     reach_m: float = 1.0
