@@ -30,10 +30,10 @@ INPUTS = ["v_r", "omega_r", *SECTORS, "s"]
 class Params:
     demo: str = "e6_doors"
     degree: int = 2  # as published (ω_r², s·ω_r, s·u4, ...)
-    # Terms per output: the published sizes (an information criterion keeps ~80 of 120: the
-    # runs repeat one route, so it finds structure in every small wobble).
-    n_terms: dict[str, int] = field(default_factory=lambda: {"v": 2, "omega": 17})
-    refine: str = "prune"
+    criterion: str = "bic"  # the model's size (one FROLS pass scores every size)
+    refine: str = "none"
+    # Beside it, a model of the published sizes (superset + backward elimination), driven too
+    published_n_terms: dict[str, int] = field(default_factory=lambda: {"v": 2, "omega": 17})
     folds: int = 5  # by run
 
 
@@ -56,10 +56,13 @@ def door_table(inputs: dict, demo: str) -> pd.DataFrame:
     return table
 
 
-def door_model(params: Params, output: str):
+def door_model(params: Params, output: str, published_size: bool = False):
     from pipeline.models.narmax import NarmaxRegressor
 
-    return NarmaxRegressor(degree=params.degree, n_terms=params.n_terms[output],
+    if published_size:
+        return NarmaxRegressor(degree=params.degree, n_terms=params.published_n_terms[output],
+                               prune=True, input_names=INPUTS, output_name=output)
+    return NarmaxRegressor(degree=params.degree, criterion=params.criterion,
                            prune=params.refine == "prune", iofr=params.refine == "iofr",
                            input_names=INPUTS, output_name=output)
 
@@ -75,6 +78,8 @@ def _run(inputs: dict, params: Params) -> dict:
     table = door_table(inputs, params.demo)
     fitted = {out: door_model(params, out).fit(table[INPUTS], table[out])
               for out in ("v", "omega")}
+    small = {out: door_model(params, out, published_size=True).fit(table[INPUTS], table[out])
+             for out in ("v", "omega")}
     labels = {"v": "v_c", "omega": "ω_c"}
     subs = {f"s={s}": {out: m.fix({"s": s}).equation(output_label=labels[out])
                        for out, m in fitted.items()} for s in (0, 1)}
@@ -88,6 +93,11 @@ def _run(inputs: dict, params: Params) -> dict:
         "equations": {out: m.equation(output_label=labels[out]) for out, m in fitted.items()},
         "term_tables": {out: m.term_table() for out, m in fitted.items()},
         "sub_controllers": subs, "validation": validation, "n_samples": len(table),
+        "published_size": {
+            "models": {out: m.to_dict() for out, m in small.items()},
+            "equations": {out: m.equation(output_label=labels[out]) for out, m in small.items()},
+            "sub_controllers": {f"s={s}": {out: m.fix({"s": s}).equation(
+                output_label=labels[out]) for out, m in small.items()} for s in (0, 1)}},
         "n_runs": int(table["run"].nunique()), "demo": params.demo,
         "s_share": float(table["s"].mean())}}
 

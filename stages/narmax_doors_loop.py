@@ -75,17 +75,24 @@ def _run(inputs: dict, params: Params) -> dict:
     demos = read_json(Path(inputs["narmax_demo_logs"]) / "demos.json")["demos"]
     settings = demos[fitted["demo"]]["settings"]
 
-    def learned(scan, radius):
-        e5 = BootstrapController(scan, boot["models"], flags, omega_o, omega_t,
-                                 colour["bands"], colour["tolerance"])
-        return DoorController(e5, fitted["models"])
+    def learned(models):
+        def make(scan, radius):
+            e5 = BootstrapController(scan, boot["models"], flags, omega_o, omega_t,
+                                     colour["bands"], colour["tolerance"])
+            return DoorController(e5, models)
+
+        return make
 
     def demo(scan, radius):
         rule = demonstrator("door_route", scan, radius, settings)
         return lambda r: rule(r[:, :scan.n_beams], r[:, scan.n_beams:2 * scan.n_beams])
 
     results = {}
-    for name, make in (("narmax", learned), ("demonstrator", demo)):
+    controllers = {"narmax": learned(fitted["models"])}
+    if "published_size" in fitted:
+        controllers["narmax_published_size"] = learned(fitted["published_size"]["models"])
+    controllers["demonstrator"] = demo
+    for name, make in controllers.items():
         sensor = hokuyo_240(no_return="inf")
         sim = BatchSim(params.scenario, params.n_runs, sensor,
                        rng=np.random.default_rng(params.seed), dt=params.dt, colours=True)

@@ -71,8 +71,14 @@ def doors_section(models: dict[str, Any], closed: dict[str, Any]) -> str:
         f"away at {closed['removed_s']:.0f} s). {models['n_runs']} demonstration runs, "
         f"{models['n_samples']} scans (s = 1 in {100 * models['s_share']:.0f} %); the "
         "demonstrator passes the doors by steering for the deepest opening ahead.</p>",
-        f"<p>published: {escape(PUBLISHED_C)}<br>ours: {escape(models['equations']['v'])}<br>"
-        f"ours: {escape(models['equations']['omega'])}</p>",
+        f"<p>published: {escape(PUBLISHED_C)}<br>ours (sizes by BIC: "
+        f"{len(models['term_tables']['v'])} and {len(models['term_tables']['omega'])} terms): "
+        f"{escape(models['equations']['v'])}<br>ours: {escape(models['equations']['omega'])}"
+        + ("" if "published_size" not in models else
+           "<br>ours at the published sizes (superset + backward elimination, controller "
+           "<code>narmax_published_size</code>): "
+           f"{escape(models['published_size']['equations']['v'])}; "
+           f"{escape(models['published_size']['equations']['omega'])}") + "</p>",
         "<p>Sub-controllers inside (s fixed): </p>",
         table(["state", "v_c", "ω_c"], [[k, v["v"], v["omega"]]
                                          for k, v in models["sub_controllers"].items()],
@@ -84,11 +90,11 @@ def doors_section(models: dict[str, Any], closed: dict[str, Any]) -> str:
         "(both doors), no collision.</p>",
         table(["controller", "completed", "reached the pillar", "past the doors",
                "no collision"], rows, left=1),
-        "<p class='note'>Not reproduced: the learned polynomial waits at the pillar but "
-        "does not get through the first door (it touches a door post). The door passage "
-        "depends on where the posts are to a few centimetres, which 11 sector means in a "
-        "degree-2 polynomial with the published 17 terms do not resolve (30 or 45 terms "
-        "did not get through either).</p>",
+        "<p class='note'>At the published size (17 terms for ω_c) the polynomial waits at "
+        "the pillar but touches a post of the first door every time: the passage depends on "
+        "where the posts are to a few centimetres, which 17 terms of 11 sector means do not "
+        "resolve (30 and 45 terms by backward elimination did not either); the size BIC "
+        "chooses does, at the cost of a far longer equation.</p>",
     ])
 
 
