@@ -108,3 +108,42 @@ def test_a_held_mover_stays_then_leaves():
     np.testing.assert_allclose(pillar.position(115.0), [4.5, -7.5])
     with pytest.raises(ValueError, match="hold_s"):
         PathMover(np.array([[0.0, 0.0], [1.0, 0.0]]), 1.0, 0.1, hold_s=-1.0)
+
+
+def test_e6_chain_waits_for_the_pillar_then_fits_the_state_flag(chain, tmp_path):
+    """E6 at a tiny size, in a copy of its room where the pillar goes after 12 s: the
+    demonstrator waits (v = ω = 0) until then; the fit sees s switch on; the loop runs."""
+    from pipeline.sim.scenario import SCENARIO_DIR
+    from stages import fit_narmax_doors, narmax_doors_loop
+
+    room = (SCENARIO_DIR / "pillar_doors.toml").read_text()
+    room = room.replace("hold_s = 110.0", "hold_s = 12.0").replace(
+        "regions = [[0.6, 1.6, 1.0, 3.4]]", "regions = [[3.6, 2.7, 3.8, 2.9]]")
+    scenario = tmp_path / "quick_doors.toml"
+    scenario.write_text(room)
+    demos = {"e6_doors": narmax_demos.Demo(scenario=str(scenario), controller="door_route",
+                                           runs=3, n_steps=100, settings={"v": 0.1})}
+    save(tmp_path / "logs", narmax_demos.run({}, narmax_demos.Params(demos=demos))[
+        "narmax_demo_logs"])
+    save(tmp_path / "scans", ingest_narmax_demos.run(
+        {"narmax_demo_logs": tmp_path / "logs"}, ingest_narmax_demos.Params())[
+        "narmax_demo_scans"])
+    inputs = {**chain, "narmax_demo_scans": tmp_path / "scans",
+              "narmax_demo_logs": tmp_path / "logs"}
+    table = fit_narmax_doors.door_table(inputs, "e6_doors")
+    waiting = table[(table["d"] == 1) & (table["s"] == 0)]
+    assert len(waiting) and (waiting[["v", "omega"]].to_numpy() == 0).all()
+    assert table.groupby("run")["s"].max().tolist() == [1, 1, 1]  # the pillar went
+    assert (table.loc[table["s"] == 1, "v"] > 0).any()  # and then it drove on
+    fitted = _plain(fit_narmax_doors.run(inputs, fit_narmax_doors.Params(
+        folds=3, criterion="bic", published_n_terms={"v": 2, "omega": 5}))[
+        "narmax_doors_models"])
+    assert set(fitted["sub_controllers"]) == {"s=0", "s=1"}
+    for sub in fitted["sub_controllers"].values():  # s folded into the coefficients
+        assert "s(n)" not in sub["v"] + sub["omega"]
+    out = narmax_doors_loop.run({**inputs, "narmax_doors_models": fitted},
+                                narmax_doors_loop.Params(scenario=str(scenario), n_runs=2,
+                                                         n_steps=60, removed_s=12.0))
+    results = out["narmax_doors_closed_loop"]["results"]
+    assert set(results) == {"narmax", "narmax_published_size", "demonstrator"}
+    assert all(r["n_runs"] == 2 for r in results.values())
