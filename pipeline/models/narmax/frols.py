@@ -41,13 +41,15 @@ class Selection:
 
 
 def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = None,
-          allowed: np.ndarray | None = None) -> Selection:
+          allowed: np.ndarray | None = None, forced: tuple[int, ...] = ()) -> Selection:
     """Greedy selection of up to ``max_terms`` columns of P; stops early when 1 − ΣERR falls
-    to ``err_tol`` or no candidate explains anything more.
+    to ``err_tol`` or no candidate explains anything more. ``forced`` columns are taken
+    first, in that order, whatever their ERR (the iterative OFR pre-selects terms so).
 
     Each step makes one pass over P (``P.T @ q``): the candidates' orthogonal energies and
     their products with y follow by scalar updates, and only the chosen column is
-    orthogonalised explicitly (twice, against the stored q's, for numerical safety)."""
+    orthogonalised explicitly against the stored q's (a second time where the first pass
+    cancelled most of it, for numerical safety)."""
     n, m = P.shape
     y = np.asarray(y, dtype=np.float64)
     yy = float(y @ y)
@@ -67,13 +69,17 @@ def frols(P: np.ndarray, y: np.ndarray, max_terms: int, err_tol: float | None = 
     for k in range(n_max):
         usable = free & (energy > RESIDUAL_ENERGY_TOL * np.maximum(energy0, 1e-300))
         err = np.where(usable, wy * wy / np.where(usable, energy, 1.0) / yy, -1.0)
-        j = int(np.argmax(err))
+        j = int(forced[k]) if k < len(forced) else int(np.argmax(err))
         if err[j] < 0.0:
             break
         q = P[:, j] - Q[:, :k] @ projections[:k, j]
-        if k:
-            q -= Q[:, :k] @ ((Q[:, :k].T @ q) / e[:k])
         e_q = float(q @ q)
+        # Orthogonalise a second time only when the first pass cancelled most of the column
+        # (|q| < |p| / √2, the Daniel–Gragg–Kaufman–Stewart test): only then can rounding
+        # have left q measurably off orthogonal ("twice is enough").
+        if k and e_q < 0.5 * energy0[j]:
+            q -= Q[:, :k] @ ((Q[:, :k].T @ q) / e[:k])
+            e_q = float(q @ q)
         g = float(q @ y) / e_q
         Q[:, k], e[k] = q, e_q
         order.append(j)
