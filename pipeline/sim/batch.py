@@ -85,7 +85,8 @@ class BatchSim:
                  robot: DiffDrive = SCITOS_G5, shared_world: bool = False,
                  collision: str = "stop", engine: str = "numba", colours: bool = False,
                  light: bool = False, light_occlusion: bool = False,
-                 start_poses: np.ndarray | None = None, parallel: bool | None = None) -> None:
+                 start_poses: np.ndarray | None = None, parallel: bool | None = None,
+                 laser: Sensor | None = None) -> None:
         if collision not in COLLISION_MODES:
             raise ValueError(f"collision {collision!r} is not one of {', '.join(COLLISION_MODES)}")
         if engine not in ("numba", "numpy"):
@@ -99,7 +100,10 @@ class BatchSim:
         self.n_worlds = 1 if shared_world else self.n_robots
         self.world_of = (np.zeros if shared_world else np.arange)(self.n_robots).astype(np.int64)
         per_world = 1 if not shared_world else self.n_robots
-        streams = [g.spawn(5) for g in world_generators(rng, self.n_worlds)]
+        # A second sensor (a laser beside the sonar ring) draws from a sixth and seventh stream:
+        # spawning more children leaves the first five as they were.
+        streams = [g.spawn(7 if laser is not None else 5)
+                   for g in world_generators(rng, self.n_worlds)]
         self._start_rngs = [s[0] for s in streams]
         self._actuator = BufferedDraws([s[1] for s in streams], 2 * per_world, "normal")
         self._sensor_noise = BufferedDraws([s[2] for s in streams], sensor.n_beams * per_world,
@@ -108,10 +112,21 @@ class BatchSim:
         mover_rngs = [s[3] for s in streams]
         n_walkers = sum(isinstance(m, RandomWalker) for m in self.scenario.movers)
         self._turns = BufferedDraws(mover_rngs, n_walkers, "normal")
-        self.movers = MoverState(self.scenario.movers, self.n_worlds, mover_rngs, self._turns)
+        self.movers = MoverState(self.scenario.movers, self.n_worlds, mover_rngs, self._turns,
+                                 reactive=self.scenario.people == "reactive",
+                                 walls=self.scenario.scene.segments, robot_radius=robot.radius)
         origins, directions = sensor.rays()
         self._ray_origins = np.ascontiguousarray(origins, dtype=np.float64)
         self._ray_dirs = np.ascontiguousarray(directions, dtype=np.float64)
+        self.laser = laser
+        if laser is not None:
+            lo, ld = laser.rays()
+            self._laser_rays = (np.ascontiguousarray(lo, dtype=np.float64),
+                                np.ascontiguousarray(ld, dtype=np.float64))
+            self._laser_noise = BufferedDraws([s[5] for s in streams],
+                                              laser.n_beams * per_world, laser.noise_kind)
+            self._laser_dropout = BufferedDraws([s[6] for s in streams],
+                                                laser.n_beams * per_world, "unit")
         if parallel is None:
             parallel = self.n_robots >= PARALLEL_FROM
         self._parallel = engine == "numba" and parallel
@@ -155,39 +170,54 @@ class BatchSim:
 
     @property
     def n_outputs(self) -> int:
-        """Columns of :meth:`sense`: beams, then beam colours, then light (when enabled)."""
-        return self.sensor.n_beams * (2 if self.colours_on else 1) + int(self.light_on)
+        """Columns of :meth:`sense`: beams, then beam colours, then light, then the laser's
+        beams (each when enabled)."""
+        laser = 0 if self.laser is None else self.laser.n_beams
+        return self.sensor.n_beams * (2 if self.colours_on else 1) + int(self.light_on) + laser
 
     # ---- sensing ------------------------------------------------------------------------
 
     def sense(self) -> np.ndarray:
         """Readings (N, n_outputs) at the current poses; also sets :attr:`colours` (N, B)."""
-        scene = self.scenario.scene
-        args = (self.poses, self.world_of, self._ray_origins, self._ray_dirs,
-                self.sensor.rays_per_beam, float(self.sensor.max_range))
-        dyn = (self.movers.positions, self.movers.radii, self.movers.colours, self.shared_world,
-               float(self.robot.radius), self.robot.colour_id)
-        if self.engine == "numba":
-            ranges = np.empty((self.n_robots, self.sensor.n_beams))
-            colours = np.empty((self.n_robots, self.sensor.n_beams), dtype=np.int64)
-            kernel = kernels.sense_parallel if self._parallel else kernels.sense_serial
-            kernel(*args, scene.segments, scene.segment_colours, scene.circles,
-                   scene.circle_colours, *dyn, ranges, colours)
-        else:
-            ranges, colours = batch_numpy.sense(*args, scene, *dyn)
+        ranges, colours = self._cast(self.sensor, self._ray_origins, self._ray_dirs)
         self.colours = colours
-        shape = (self.n_robots, self.sensor.n_beams)
-        eps = self._sensor_noise().reshape(shape) if self.sensor.noise_scale > 0.0 else None
-        u = self._dropout().reshape(shape) if self.sensor.dropout > 0.0 else None
-        out = self.sensor.readings(ranges, eps, u)
-        if not (self.colours_on or self.light_on):
+        out = self._read(self.sensor, ranges, self._sensor_noise, self._dropout)
+        if not (self.colours_on or self.light_on or self.laser is not None):
             return out
         parts = [out]
         if self.colours_on:
             parts.append(colours.astype(np.float64))
         if self.light_on:
             parts.append(self.light()[:, None])
+        if self.laser is not None:
+            laser_ranges, _ = self._cast(self.laser, *self._laser_rays)
+            parts.append(self._read(self.laser, laser_ranges, self._laser_noise,
+                                    self._laser_dropout))
         return np.hstack(parts)
+
+    def _cast(self, sensor: Sensor, origins: np.ndarray, directions: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Raw ranges and hit colours (N, n_beams) of ``sensor``'s rays at the current poses."""
+        scene = self.scenario.scene
+        args = (self.poses, self.world_of, origins, directions, sensor.rays_per_beam,
+                float(sensor.max_range))
+        dyn = (self.movers.positions, self.movers.radii, self.movers.colours, self.shared_world,
+               float(self.robot.radius), self.robot.colour_id)
+        if self.engine != "numba":
+            return batch_numpy.sense(*args, scene, *dyn)
+        ranges = np.empty((self.n_robots, sensor.n_beams))
+        colours = np.empty((self.n_robots, sensor.n_beams), dtype=np.int64)
+        kernel = kernels.sense_parallel if self._parallel else kernels.sense_serial
+        kernel(*args, scene.segments, scene.segment_colours, scene.circles,
+               scene.circle_colours, *dyn, ranges, colours)
+        return ranges, colours
+
+    def _read(self, sensor: Sensor, ranges: np.ndarray, noise: BufferedDraws,
+              dropout: BufferedDraws) -> np.ndarray:
+        shape = (self.n_robots, sensor.n_beams)
+        eps = noise().reshape(shape) if sensor.noise_scale > 0.0 else None
+        u = dropout().reshape(shape) if sensor.dropout > 0.0 else None
+        return sensor.readings(ranges, eps, u)
 
     def light(self) -> np.ndarray:
         """Light intensity (N,) at the robot centres: Σ intensity / d² over the scenario's
@@ -207,7 +237,7 @@ class BatchSim:
         self.steps += 1
         self.time = self.steps * self.dt
         if self.movers.count:
-            self.movers.advance(self.time, self.dt)
+            self.movers.advance(self.time, self.dt, self._robots_by_world())
         scene, m = self.scenario.scene, self.movers
         args = (self.poses, commands, eps, self._drive, self.dt, self.world_of)
         state = (self.shared_world, float(self.robot.radius), self.collision == "slide",
@@ -218,6 +248,12 @@ class BatchSim:
             kernel(*args, scene.segments, scene.circles, m.positions, m.radii, *state)
         else:
             batch_numpy.step(*args, scene, m.positions, m.radii, *state)
+
+    def _robots_by_world(self) -> np.ndarray:
+        """Robot centres (W, R, 2) per world, for people who react to robots."""
+        if self.shared_world:
+            return self.poses[None, :, :2]
+        return self.poses[:, None, :2]
 
     def step_wheels(self, wheels: np.ndarray) -> None:
         """:meth:`step` with wheel speeds (N, 2) of (left, right) in m/s."""

@@ -1,8 +1,15 @@
 """Moving obstacles: discs that follow a scripted path or walk at random (people, other robots).
 
-Movers do not react to robots: a person walks into a robot that is in the way, and the robot
-records the contact. They pass through static obstacles too, so a scenario keeps their paths
-and walking bounds in free space.
+Two kinds of people, chosen per scenario (``people = "non_reactive" | "reactive"``):
+
+* non-reactive (the default, the worst case: a person who does not look): movers do not react
+  to robots; a person walks into a robot that is in the way, and the robot records the
+  contact. They pass through static obstacles too, so a scenario keeps their paths and walking
+  bounds in free space.
+* reactive: the same people steer round robots, each other and walls by the social-force
+  model (:mod:`pipeline.sim.social_force`): a path mover walks towards its next waypoint (in
+  the order the scripted walk visits them), a walker in the direction of its diffusing
+  heading; the forces then bend the walk. Their positions are then a function of the robots'.
 
 * :class:`PathMover` — constant speed along waypoints; ``loop=True`` goes round the closed
   polygon (last waypoint back to the first), ``loop=False`` goes back and forth. Its position
@@ -20,6 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.sim.geometry import colour_id
+from pipeline.sim.social_force import SocialForce, social_force_step
+
+#: A reactive path mover heads for its next waypoint once it is this close to the current one.
+WAYPOINT_TOLERANCE = 0.3
+PEOPLE_KINDS = ("non_reactive", "reactive")
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,35 @@ class PathMover:
         frac = (s - cumulative[k]) / lengths[k] if lengths[k] > 0.0 else 0.0
         return v[k] + frac * (v[k + 1] - v[k])
 
+    def target(self, t: float = 0.0) -> tuple[int, int]:
+        """(index of the waypoint walked towards at time t, +1 forwards / -1 backwards)."""
+        v, lengths, cumulative = self._walk
+        total = cumulative[-1]
+        n = len(self.waypoints)
+        if total == 0.0:
+            return 0, 1
+        s = self.offset + self.speed * t
+        backwards = False
+        if self.loop:
+            s = np.mod(s, total)
+        else:
+            s = np.mod(s, 2.0 * total)
+            backwards = s > total
+            s = 2.0 * total - s if backwards else s
+        k = int(np.clip(np.searchsorted(cumulative, s, side="right") - 1, 0, len(lengths) - 1))
+        if backwards:
+            return k, -1
+        return (k + 1) % n, 1
+
+    def next_target(self, index: int, direction: int) -> tuple[int, int]:
+        """The waypoint after ``index`` in the scripted walk's order."""
+        n = len(self.waypoints)
+        if self.loop:
+            return (index + 1) % n, 1
+        if not 0 <= index + direction < n:
+            direction = -direction
+        return index + direction, direction
+
 
 @dataclass(frozen=True)
 class RandomWalker:
@@ -84,11 +125,20 @@ Mover = PathMover | RandomWalker
 
 
 class MoverState:
-    """Positions (n_worlds, K, 2) of a scenario's movers: path movers first, then walkers."""
+    """Positions (n_worlds, K, 2) of a scenario's movers: path movers first, then walkers.
+
+    ``reactive=True``: the people follow the social-force model (``social``), pushed by the
+    robots passed to :meth:`advance`, each other and the ``walls`` segments (M, 4), keeping
+    ``robot_radius`` in mind for the robots' size."""
 
     def __init__(self, movers: Sequence[Mover], n_worlds: int,
                  generators: Sequence[np.random.Generator],
-                 turn_draws: Callable[[], np.ndarray]) -> None:
+                 turn_draws: Callable[[], np.ndarray], *, reactive: bool = False,
+                 walls: np.ndarray | None = None, robot_radius: float = 0.29,
+                 social: SocialForce | None = None) -> None:
+        self.reactive, self.robot_radius = reactive, float(robot_radius)
+        self.social = SocialForce() if social is None else social
+        self.walls = np.zeros((0, 4)) if walls is None else np.asarray(walls, dtype=np.float64)
         self.paths = [m for m in movers if isinstance(m, PathMover)]
         self.walkers = [m for m in movers if isinstance(m, RandomWalker)]
         self.n_worlds = n_worlds
@@ -104,6 +154,8 @@ class MoverState:
         self._walk_turn = np.array([m.turn_std for m in w], dtype=np.float64)
         self._lo = np.array([m.bounds[:2] for m in w], dtype=np.float64).reshape(-1, 2)
         self._hi = np.array([m.bounds[2:] for m in w], dtype=np.float64).reshape(-1, 2)
+        self.velocities = np.zeros_like(self.positions)
+        self._targets = np.zeros((n_worlds, len(self.paths), 2), dtype=np.int64)
 
     @property
     def count(self) -> int:
@@ -118,9 +170,16 @@ class MoverState:
         if self.walkers:
             self.headings[:] = [g.uniform(-np.pi, np.pi, len(self.walkers))
                                 for g in self.generators]
+        self._targets[:] = [m.target(0.0) for m in self.paths] if self.paths else 0
+        self.velocities = self._desired() if self.reactive else np.zeros_like(self.positions)
 
-    def advance(self, t_new: float, dt: float) -> None:
-        """Move every mover to time ``t_new`` = previous time + dt."""
+    def advance(self, t_new: float, dt: float, robots: np.ndarray | None = None) -> None:
+        """Move every mover to time ``t_new`` = previous time + dt. ``robots`` (W, R, 2): the
+        robot centres of each world, which reactive people steer round (ignored otherwise)."""
+        if self.reactive:
+            self._advance_reactive(dt, np.zeros((self.n_worlds, 0, 2)) if robots is None
+                                   else np.asarray(robots, dtype=np.float64))
+            return
         self._place_paths(t_new)
         if not self.walkers:
             return
@@ -128,6 +187,39 @@ class MoverState:
         walk = self.positions[:, len(self.paths):]
         step = (self._walk_speed * dt)[None, :, None]
         walk += step * np.stack([np.cos(self.headings), np.sin(self.headings)], axis=-1)
+        self._reflect(walk)
+
+    def _desired(self) -> np.ndarray:
+        """Desired velocities (W, K, 2): path movers towards their waypoint, walkers along
+        their heading, each at its walking speed."""
+        desired = np.zeros_like(self.positions)
+        for k, m in enumerate(self.paths):
+            goal = m.waypoints[self._targets[:, k, 0]]
+            to_goal = goal - self.positions[:, k]
+            dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+            desired[:, k] = m.speed * to_goal / np.maximum(dist, 1e-12)[:, None]
+        n = len(self.paths)
+        if self.walkers:
+            desired[:, n:] = self._walk_speed[None, :, None] * np.stack(
+                [np.cos(self.headings), np.sin(self.headings)], axis=-1)
+        return desired
+
+    def _advance_reactive(self, dt: float, robots: np.ndarray) -> None:
+        for k, m in enumerate(self.paths):  # next waypoint once this one is reached
+            goal = m.waypoints[self._targets[:, k, 0]]
+            near = np.hypot(*(goal - self.positions[:, k]).T) < WAYPOINT_TOLERANCE
+            for w in np.flatnonzero(near):
+                self._targets[w, k] = m.next_target(*self._targets[w, k])
+        if self.walkers:
+            self.headings += self._walk_turn * np.sqrt(dt) * self.turn_draws()
+        self.positions, self.velocities = social_force_step(
+            self.positions, self.velocities, self._desired(), self.radii, robots,
+            self.robot_radius, self.walls, self.social, dt)
+        if self.walkers:
+            self._reflect(self.positions[:, len(self.paths):])
+
+    def _reflect(self, walk: np.ndarray) -> None:
+        """Walkers bounce off the walls of their bounds box (in place)."""
         for axis, mirror in ((0, np.pi), (1, 0.0)):
             low, high = walk[..., axis] < self._lo[:, axis], walk[..., axis] > self._hi[:, axis]
             walk[..., axis] = np.where(low, 2 * self._lo[:, axis] - walk[..., axis],

@@ -13,6 +13,8 @@ File layout (all tables optional except ``[start]``)::
     lap_centre = [3.0, 2.0]           # winding angle round this point: a diagnostic only
     route = [[x, y], ...]             # the path to follow: lap gates cross it (else gates are
                                       # placed along the followed wall: pipeline/sim/contour.py)
+    people = "non_reactive"           # or "reactive": movers steer round robots by social
+                                      # forces (pipeline/sim/movers.py)
     [[wall]]    points = [[x, y], ...], closed = false, colour = "white"
     [[polygon]] points = [[x, y], ...], colour = "grey"            # a closed outline
     [[box]]     centre = [x, y], size = [w, h], angle_deg = 0, colour = "brown"
@@ -50,7 +52,7 @@ from pipeline.sim.geometry import (
     point_clearance_numpy,
     polyline_segments,
 )
-from pipeline.sim.movers import Mover, PathMover, RandomWalker
+from pipeline.sim.movers import PEOPLE_KINDS, Mover, PathMover, RandomWalker
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 #: The scenario files are code: a changed world re-runs the stages that load it.
@@ -96,6 +98,7 @@ class Scenario:
     description: str = ""
     route: np.ndarray | None = None  # (R, 2) waypoints; lap gates cross it when given
     source: Path | None = None
+    people: str = "non_reactive"  # or "reactive" (social forces): pipeline/sim/movers.py
 
 
 def list_scenarios() -> list[str]:
@@ -194,7 +197,7 @@ def _tables(data: dict, key: str, where: str) -> list:
 
 
 TOP_KEYS = ("name", "description", "followed_wall", "lap_centre", "route", "wall", "polygon", "box",
-            "circle", "mover", "light", "clutter", "start")
+            "circle", "mover", "light", "clutter", "start", "people")
 
 
 def parse_scenario(data: dict, path: Path | str) -> Scenario:
@@ -250,12 +253,15 @@ def parse_scenario(data: dict, path: Path | str) -> Scenario:
     route = top.get("route", None, "points")
     if route is not None and len(route) < 2:
         raise ScenarioError(f"{path}: route needs at least 2 points, got {route.tolist()}")
+    people = top.get("people", "non_reactive", "str")
+    if people not in PEOPLE_KINDS:
+        raise ScenarioError(f"{path}: people {people!r} is not one of {', '.join(PEOPLE_KINDS)}")
     return Scenario(
         name=top.get("name", path.stem, "str"), scene=scene, start=start, movers=movers,
         lights=np.asarray(lights, dtype=np.float64).reshape(-1, 3),
         lap_centre=None if lap is None else (float(lap[0]), float(lap[1])),
         followed_wall=followed, description=top.get("description", "", "str"), source=path,
-        solids=tuple(solids), route=route)
+        solids=tuple(solids), route=route, people=people)
 
 
 MOVER_KEYS = ("radius", "speed", "colour", "path", "loop", "offset", "start", "bounds",

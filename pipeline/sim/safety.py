@@ -1,0 +1,155 @@
+"""A danger-aware safety layer: the danger state of a laser scan overrides any controller.
+
+The simulated SCITOS carries a laser beside its sonar ring (:func:`pipeline.sim.hokuyo_240`,
+mounted ``mount_x`` ahead of the centre, as on the real robot). Every step the scan is cut
+into the four parts of the danger labeller (:mod:`pipeline.features.danger`: left/right ×
+inner 0..45° / outer 45..90°), each part's nearest valid reading gives its state by the
+labeller's own thresholds (:func:`~pipeline.features.danger.classify_nearest`), and the worse
+part is the side's state. In the loop this is the labeller's geometry, not a fitted
+classifier: the fitted danger classifiers re-learn exactly these thresholds from the same
+nearest distances (a decision tree is exact on them, see ``pipeline/features/danger.py``), and
+the geometry costs a few microseconds per robot where a scikit-learn call per step would cost
+a millisecond.
+
+The override (:func:`safety_override`), by the scan's state (the worse side):
+
+* not in view, in view & safe: the controller's command unchanged;
+* avoidance needed: slowed, (v, ω) both scaled by ``slow_factor`` (the same path, slower, so
+  a wall follower's turns keep their radius);
+* dangerous: stop (v = 0) and turn away from the worse side at ``turn_rate`` (ties: towards
+  the side whose nearest reading is farther); a round robot turning on the spot sweeps no new
+  ground, so the turn itself cannot collide;
+* terminal: as dangerous, and back off at ``reverse_speed``.
+
+Control is handed back once the state has been below dangerous for ``hold_s`` (the layer
+keeps turning a little longer, so it does not flicker between the two controllers).
+:class:`SafetyLayer` wraps any controller ``readings -> commands`` whose readings are followed
+by the laser's columns (``BatchSim(..., laser=...)``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.features.danger import (
+    AVOIDANCE_NEEDED,
+    DANGEROUS,
+    TERMINAL,
+    DangerParams,
+    classify_nearest,
+)
+from pipeline.features.laser_sectors import ANGLE_TOL, beam_angles, rep117_distances
+
+
+@dataclass(frozen=True)
+class SafetyPolicy:
+    """How the layer overrides: see the module docstring."""
+
+    slow_factor: float = 0.5
+    turn_rate: float = 0.8  # rad/s
+    reverse_speed: float = 0.05  # m/s, at terminal
+    hold_s: float = 0.5
+    danger: DangerParams = field(default_factory=DangerParams)
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.slow_factor <= 1.0 and self.turn_rate >= 0.0
+                and self.reverse_speed >= 0.0 and self.hold_s >= 0.0):
+            raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1 and turn_rate, "
+                             f"reverse_speed, hold_s >= 0, got {self}")
+
+
+class ScanDanger:
+    """The labeller's per-part geometry for one scanner, precomputed: ``sides(ranges)`` ->
+    (left state, right state, left nearest, right nearest), each (N,)."""
+
+    def __init__(self, angle_min: float, angle_increment: float, n_beams: int,
+                 range_min: float, range_max: float, params: DangerParams | None = None) -> None:
+        params = DangerParams() if params is None else params
+        self.range_min, self.range_max, self.params = range_min, range_max, params
+        angles = beam_angles(n_beams, angle_min, angle_increment)
+        self.masks = {part: (angles >= lo - ANGLE_TOL) & (angles <= hi + ANGLE_TOL)
+                      for part, (lo, hi) in params.part_bounds().items()}
+
+    def nearest(self, ranges: np.ndarray) -> dict[str, np.ndarray]:
+        """Per part, the nearest valid reading (N,) (+inf: nothing seen)."""
+        d = rep117_distances(ranges, self.range_min, self.range_max, invalid="ignore")
+        d = np.where(np.isnan(d), np.inf, d)
+        return {part: d[:, mask].min(axis=1) if mask.any() else np.full(len(d), np.inf)
+                for part, mask in self.masks.items()}
+
+    def sides(self, ranges: np.ndarray) -> tuple[np.ndarray, ...]:
+        near = self.nearest(ranges)
+        states = {part: classify_nearest(d, part.split("_")[1], self.params)
+                  for part, d in near.items()}
+        left = np.maximum(states["left_inner"], states["left_outer"])
+        right = np.maximum(states["right_inner"], states["right_outer"])
+        return (left, right, np.minimum(near["left_inner"], near["left_outer"]),
+                np.minimum(near["right_inner"], near["right_outer"]))
+
+
+def safety_override(commands: np.ndarray, left_state: np.ndarray, right_state: np.ndarray,
+                    left_nearest: np.ndarray, right_nearest: np.ndarray,
+                    policy: SafetyPolicy | None = None) -> np.ndarray:
+    """(N, 2) commands after the override for the danger states and nearest readings of the
+    two sides (all (N,)); see the module docstring for the rule per state."""
+    policy = SafetyPolicy() if policy is None else policy
+    out = np.array(commands, dtype=np.float64, copy=True)
+    state = np.maximum(left_state, right_state)
+    slow = state == AVOIDANCE_NEEDED
+    out[slow] *= policy.slow_factor
+    stop = state >= DANGEROUS
+    left_worse = (left_state > right_state) | ((left_state == right_state)
+                                               & (left_nearest < right_nearest))
+    away = np.where(left_worse, -1.0, 1.0)  # turn right (ω < 0) away from a worse left side
+    out[stop, 0] = np.where(state[stop] == TERMINAL, -policy.reverse_speed, 0.0)
+    out[stop, 1] = away[stop] * policy.turn_rate
+    return out
+
+
+class SafetyLayer:
+    """``controller`` (readings (N, n_inner) -> commands (N, 2)) behind the safety layer.
+
+    Readings: the first ``n_inner`` columns go to the controller, the next ``laser.n_beams``
+    are the laser's. ``dt`` is the control period (for ``hold_s``). Counts per robot: ``steps``
+    seen, ``slowed`` and ``overridden`` (stopped/turning) steps, ``engagements`` (free ->
+    overridden transitions)."""
+
+    def __init__(self, controller: Callable[[np.ndarray], np.ndarray], laser, n_inner: int,
+                 dt: float, policy: SafetyPolicy | None = None) -> None:
+        policy = SafetyPolicy() if policy is None else policy
+        self.controller, self.laser, self.n_inner, self.policy = controller, laser, n_inner, policy
+        self.danger = ScanDanger(laser.angle_min, laser.angle_increment, laser.n_beams,
+                                 laser.range_min, laser.range_max, policy.danger)
+        self.hold_steps = int(math.ceil(policy.hold_s / dt)) if policy.hold_s > 0 else 0
+        self._since: np.ndarray | None = None
+        self._turn: np.ndarray | None = None
+
+    def __call__(self, readings: np.ndarray) -> np.ndarray:
+        readings = np.asarray(readings, dtype=np.float64)
+        n = len(readings)
+        if self._since is None:
+            self._since = np.full(n, np.iinfo(np.int64).max // 2)
+            self._turn = np.zeros(n)
+            self._engaged = np.zeros(n, dtype=bool)
+            self.steps, self.slowed = np.zeros(n, np.int64), np.zeros(n, np.int64)
+            self.overridden, self.engagements = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        base = self.controller(readings[:, :self.n_inner])
+        scan = readings[:, self.n_inner:self.n_inner + self.laser.n_beams]
+        left, right, near_left, near_right = self.danger.sides(scan)
+        out = safety_override(base, left, right, near_left, near_right, self.policy)
+        danger_now = np.maximum(left, right) >= DANGEROUS
+        self._since = np.where(danger_now, 0, self._since + 1)
+        self._turn = np.where(danger_now, out[:, 1], self._turn)
+        holding = ~danger_now & (self._since <= self.hold_steps)
+        out[holding] = np.column_stack([np.zeros(holding.sum()), self._turn[holding]])
+        engaged = danger_now | holding
+        self.steps += 1
+        self.slowed += ~engaged & (np.maximum(left, right) == AVOIDANCE_NEEDED)
+        self.overridden += engaged
+        self.engagements += engaged & ~self._engaged
+        self._engaged = engaged
+        return out
