@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 #: Metrics left out of the quartile summary (success is summarised as a rate).
-_NOT_SUMMARISED = {"success", "stuck"}
+_NOT_SUMMARISED = {"success", "stuck", "route_complete"}
 
 
 def _array(name: str, value: Any, shape: tuple[int | None, ...], dtype: Any = np.float64
@@ -136,7 +136,7 @@ def wall_following(t: np.ndarray, xy: np.ndarray, contour: Any, band: tuple[floa
     # most twice its cut: allow the band's depth twice, plus a step.
     max_jump = 2.0 * contour.reach + spacing / 2
     events, first = _gate_events(s, tracked, contour.length, n_gates, contour.closed, max_jump)
-    passed, best, last_gain = 0, 0, float(t[0])
+    passed, best, last_gain, nxt = 0, 0, float(t[0]), 0
     longest_no_progress = 0.0
     if first is not None:
         nxt = first
@@ -156,7 +156,11 @@ def wall_following(t: np.ndarray, xy: np.ndarray, contour: Any, band: tuple[floa
                 passed -= 1
     longest_no_progress = max(longest_no_progress, float(t[-1]) - last_gain)
     lo, hi = band
+    # An open route is complete when its last gate was passed in order from wherever the
+    # robot joined it (a route starts at the start region, so that is its first gate).
+    complete = bool(not contour.closed and first is not None and nxt >= n_gates)
     return {
+        "route_complete": complete,
         "laps": int(passed // n_gates) if contour.closed and passed > 0 else 0,
         "gates_passed": int(passed), "n_gates": int(n_gates),
         "progress_m": float(passed * spacing),
@@ -172,8 +176,8 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
                 wheel_base: float = 0.16, v_max: float = 0.3,
                 band: tuple[float, float] = (0.3, 0.7), min_laps: int = 3,
                 max_collisions: int = 0, lap_direction: str = "clockwise",
-                contour: Any = None, stuck_s: float = 30.0, min_in_band: float = 0.8
-                ) -> dict[str, Any]:
+                contour: Any = None, stuck_s: float = 30.0, min_in_band: float = 0.8,
+                goal: str = "laps") -> dict[str, Any]:
     """Metrics of one run of T steps (JSON-ready; None where an input was not given).
 
     t (T,) s, poses (T, 3) of (x, y, theta), commands (T, 2) of (v, omega), contact (T,) bool,
@@ -186,7 +190,9 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
     (see ``avoidance_fitness``). ``success``: at most ``max_collisions`` collision events and,
     with ``min_laps`` > 0, at least ``min_laps`` ordered laps along ``contour`` (then required),
     not stuck, and in band for at least ``min_in_band`` of the samples. Pass min_laps=0 for
-    tasks without laps. ``mean_speed`` is distance over duration (the motion, not the commands).
+    tasks without laps. ``goal="route"``: success is reaching the end of ``contour`` (an open
+    route: its last gate passed in order within the run) with at most ``max_collisions``
+    collisions; laps, band and stuck are then reported, not required. ``mean_speed`` is distance over duration (the motion, not the commands).
     """
     t = _array("t", t, (None,))
     n = len(t)
@@ -204,7 +210,12 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
     if lap_direction not in ("clockwise", "anticlockwise"):
         raise ValueError(f"lap_direction must be 'clockwise' or 'anticlockwise', "
                          f"got {lap_direction!r}")
-    if contour is None and min_laps > 0:
+    if goal not in ("laps", "route"):
+        raise ValueError(f"goal must be 'laps' or 'route', got {goal!r}")
+    if goal == "route" and (contour is None or contour.closed):
+        raise ValueError("goal 'route' needs an open route contour (a scenario 'route' whose "
+                         "last point is not its first)")
+    if contour is None and min_laps > 0 and goal == "laps":
         raise ValueError(f"success needs {min_laps} laps along the followed wall but no "
                          "contour was given (pipeline.sim.contour.followed_contour; pass "
                          "min_laps=0 for a task without laps)")
@@ -221,7 +232,7 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
         "mean_speed": distance / duration if duration > 0 else 0.0,
         "winding_laps": None, "laps": None, "gates_passed": None, "n_gates": None,
         "progress_m": None, "in_band_fraction": None, "wall_gap_median": None,
-        "longest_no_progress_s": None, "stuck": None,
+        "longest_no_progress_s": None, "stuck": None, "route_complete": None,
         "wall_distance_mean": None, "wall_distance_std": None, "wall_in_band_fraction": None,
         "fitness": None,
     }
@@ -230,7 +241,9 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
         out["winding_laps"] = winding_laps(poses[:, :2], lap_centre, lap_direction == "clockwise")
     if contour is not None:
         out.update(wall_following(t, poses[:, :2], contour, band, stuck_s))
-        if min_laps > 0:
+        if goal == "route":
+            laps_ok = out["route_complete"]
+        elif min_laps > 0:
             laps_ok = (out["laps"] >= min_laps and not out["stuck"]
                        and out["in_band_fraction"] >= min_in_band)
     if wall_distance is not None:
@@ -245,6 +258,29 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
         out["fitness"] = avoidance_fitness(commands, prox, wheel_base, v_max)
     out["success"] = bool(collisions <= max_collisions and laps_ok)
     return out
+
+
+def people_contacts(commands: np.ndarray, contact: np.ndarray, poses: np.ndarray,
+                    movers: np.ndarray, mover_radii: np.ndarray, robot_radius: float,
+                    tolerance: float = 0.05, stopped_speed: float = 0.02) -> dict[str, int]:
+    """Collision events of one run with people, split by who moved: ``person_collisions``
+    (events where a mover is within ``tolerance`` of the body), ``hit_while_stopped`` (the
+    robot's command in the step that ended in contact had |v| <= ``stopped_speed``: a collision
+    it could not have avoided, the person walked into it) and ``caused`` (the rest).
+
+    commands (T, 2), contact (T,), poses (T, 3), movers (T, K, 2) at the same times, radii (K,).
+    Row k of contact is the step that ended at t_k, so the pose and movers of row k are where
+    the contact happened and the command of row k - 1 drove that step."""
+    c = np.asarray(contact, dtype=bool)
+    events = np.flatnonzero(c & ~np.concatenate([[False], c[:-1]]))
+    if movers.shape[1] == 0 or not len(events):
+        return {"person_collisions": 0, "hit_while_stopped": 0, "caused": 0}
+    gap = (np.hypot(*(movers[events] - poses[events, None, :2]).transpose(2, 0, 1))
+           - mover_radii[None, :] - robot_radius).min(axis=1)
+    person = events[gap <= tolerance]
+    stopped = np.abs(commands[np.maximum(person - 1, 0), 0]) <= stopped_speed
+    return {"person_collisions": int(len(person)), "hit_while_stopped": int(stopped.sum()),
+            "caused": int(len(person) - stopped.sum())}
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

@@ -9,17 +9,22 @@ local and Dask executors give identical results.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from pipeline.evaluation.closed_loop import run_metrics, summarise_runs
-from pipeline.sim import BatchSim, Scenario, SonarRing, load_scenario
+from pipeline.evaluation.closed_loop import people_contacts, run_metrics, summarise_runs
+from pipeline.sim import BatchSim, Scenario, SonarRing, hokuyo_240, load_scenario
 from pipeline.sim.contour import FollowedContour, followed_contour
 from pipeline.sim.controllers import ModelController, UciWallFollower
 from pipeline.sim.rooms import SET_PREFIX, is_room_name, room_from_name, room_set
+from pipeline.sim.safety import SafetyLayer, SafetyPolicy
+
+#: Where the safety layer's laser sits: ahead of the centre, as the SCITOS G5's front scanner.
+LASER_MOUNT_X = 0.2
 
 #: Sonar ring arcs (1-based) that give the followed-wall distance (left) and wheel speeds.
 LEFT_ARC = (18, 19, 20)
@@ -45,6 +50,9 @@ class ReplayJob:
     keep_paths: int = 50  # trajectories kept for the plot (all 50 by default)
     record_runs: int = 1  # runs whose full log is returned for an MCAP recording
     extra: dict = field(default_factory=dict)
+    goal: str = "laps"  # "route": success = the scenario route's end reached, no collision
+    people: str = ""  # "" = the scenario's own; "reactive" / "non_reactive" overrides it
+    safety: dict | None = None  # SafetyPolicy fields: the controller runs behind the layer
 
 
 def make_controller(job: ReplayJob, load_model: Callable[[dict], Any] | None) -> Callable:
@@ -57,10 +65,12 @@ def make_controller(job: ReplayJob, load_model: Callable[[dict], Any] | None) ->
     return ModelController(load_model(options), features=options["features"], mapping=mapping)
 
 
-def scenario_for(name: str, n_starts: int = 5) -> Scenario:
+def scenario_for(name: str, n_starts: int = 5, people: str = "") -> Scenario:
     """A shipped scenario by name, or a generated room ``room:<seed>`` (``n_starts`` poses),
-    or a set of them side by side ``rooms:<first seed>:<count>`` (``n_starts`` per room)."""
-    return room_from_name(name, n_starts) if is_room_name(name) else load_scenario(name)
+    or a set of them side by side ``rooms:<first seed>:<count>`` (``n_starts`` per room);
+    ``people`` overrides the scenario's kind of people when given."""
+    scenario = room_from_name(name, n_starts) if is_room_name(name) else load_scenario(name)
+    return dataclasses.replace(scenario, people=people) if people else scenario
 
 
 def job_contours(job: ReplayJob, sim: BatchSim) -> list[FollowedContour | None]:
@@ -79,12 +89,19 @@ def job_contours(job: ReplayJob, sim: BatchSim) -> list[FollowedContour | None]:
 def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> dict:
     """Run one (controller, scenario) job; returns per-run metrics, a summary, some paths."""
     sensor = SonarRing()
-    sim = BatchSim(scenario_for(job.scenario, job.n_starts if job.scenario.startswith(
-        SET_PREFIX) else job.n_runs), job.n_runs, sensor, rng=np.random.default_rng(job.seed),
-                   dt=job.dt)
+    laser = hokuyo_240(mount_x=LASER_MOUNT_X) if job.safety is not None else None
+    scenario = scenario_for(job.scenario, job.n_starts if job.scenario.startswith(SET_PREFIX)
+                            else job.n_runs, job.people)
+    sim = BatchSim(scenario, job.n_runs, sensor, rng=np.random.default_rng(job.seed),
+                   dt=job.dt, laser=laser)
     controller = make_controller(job, load_model)
+    if laser is not None:
+        controller = SafetyLayer(controller, laser, sensor.n_beams, job.dt,
+                                 SafetyPolicy(**job.safety))
     contours = job_contours(job, sim)
-    log = sim.run(controller, job.n_steps, record=True, record_readings=True)
+    with_movers = bool(scenario.movers)
+    log = sim.run(controller, job.n_steps, record=True, record_readings=True,
+                  record_movers=with_movers)
     readings = log.readings[..., :sensor.n_beams]
     left = readings[..., [s - 1 for s in LEFT_ARC]].min(axis=2)  # (T, N)
     proximity = 1.0 - np.clip(readings / sensor.max_range, 0.0, 1.0)
@@ -95,7 +112,16 @@ def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> d
                               lap_centre=log.lap_centre, wheel_base=sim.robot.wheel_base,
                               v_max=max(abs(v) for v, _ in job.mapping.values()),
                               band=job.band, min_laps=job.min_laps, contour=contours[i],
-                              stuck_s=job.stuck_s, min_in_band=job.min_in_band)
+                              stuck_s=job.stuck_s, min_in_band=job.min_in_band,
+                              goal=job.goal)
+        if with_movers:
+            w = 0 if sim.shared_world else i
+            metrics.update(people_contacts(log.commands[:, i], log.contact[:, i],
+                                           log.poses[:, i], log.movers[:, w], sim.movers.radii,
+                                           sim.robot.radius))
+        if laser is not None:
+            metrics["safety_overridden_s"] = float(controller.overridden[i] * job.dt)
+            metrics["safety_engagements"] = int(controller.engagements[i])
         metrics["start_pose"] = log.poses[0, i].tolist()
         if job.scenario.startswith(SET_PREFIX):
             metrics["room"] = i // job.n_starts

@@ -205,9 +205,14 @@ class MoverState:
         return desired
 
     def _advance_reactive(self, dt: float, robots: np.ndarray) -> None:
-        for k, m in enumerate(self.paths):  # next waypoint once this one is reached
+        for k, m in enumerate(self.paths):
+            # Next waypoint once this one is reached, or when a robot stands on it (a person
+            # turns back rather than pressing against a robot parked at its destination).
             goal = m.waypoints[self._targets[:, k, 0]]
             near = np.hypot(*(goal - self.positions[:, k]).T) < WAYPOINT_TOLERANCE
+            if robots.shape[1]:
+                taken = np.hypot(*(robots - goal[:, None, :]).transpose(2, 0, 1)).min(axis=1)
+                near |= taken < self.robot_radius + m.radius + WAYPOINT_TOLERANCE
             for w in np.flatnonzero(near):
                 self._targets[w, k] = m.next_target(*self._targets[w, k])
         if self.walkers:

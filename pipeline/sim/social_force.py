@@ -32,6 +32,7 @@ class SocialForce:
     a_wall: float = 10.0
     b_wall: float = 0.1
     lam: float = 0.35
+    sidestep: float = 0.5  # share of the push from what is ahead turned to the right
     max_speed_factor: float = 1.3
 
     def __post_init__(self) -> None:
@@ -43,13 +44,20 @@ class SocialForce:
 
 
 def _repulsion(gap: np.ndarray, normal: np.ndarray, heading: np.ndarray, a: float, b: float,
-               lam: float) -> np.ndarray:
+               lam: float, sidestep: float = 0.0) -> np.ndarray:
     """Sum over the last-but-one axis of A exp(-gap / B) w(φ) n: gap (..., J), normal
-    (..., J, 2) pointing from the source to the person, heading (..., 2) unit or zero."""
+    (..., J, 2) pointing from the source to the person, heading (..., 2) unit or zero.
+    ``sidestep``: a share of the force on what is ahead turned to the person's right, so that
+    two bodies meeting head on pass each other instead of stalling face to face."""
     cos_phi = -np.sum(normal * heading[..., None, :], axis=-1)
     weight = lam + (1.0 - lam) * 0.5 * (1.0 + cos_phi)
     magnitude = a * np.exp(-gap / b) * weight
-    return np.sum(magnitude[..., None] * normal, axis=-2)
+    force = np.sum(magnitude[..., None] * normal, axis=-2)
+    if sidestep > 0.0:
+        right = np.stack([heading[..., 1], -heading[..., 0]], axis=-1)
+        ahead = np.sum(magnitude * np.clip(cos_phi, 0.0, None), axis=-1)
+        force = force + sidestep * ahead[..., None] * right
+    return force
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -87,11 +95,13 @@ def social_force_step(pos: np.ndarray, vel: np.ndarray, desired: np.ndarray, rad
         normal, dist = _unit(diff)
         gap = dist - (radii[:, None] + radii[None, :])
         gap = np.where(np.eye(n_people, dtype=bool), np.inf, gap)
-        force += _repulsion(gap, normal, heading, params.a_person, params.b_person, params.lam)
+        force += _repulsion(gap, normal, heading, params.a_person, params.b_person, params.lam,
+                            params.sidestep)
     if robots.shape[1]:
         normal, dist = _unit(pos[:, :, None, :] - robots[:, None, :, :])
         gap = dist - radii[None, :, None] - robot_radius
-        force += _repulsion(gap, normal, heading, params.a_robot, params.b_robot, params.lam)
+        force += _repulsion(gap, normal, heading, params.a_robot, params.b_robot, params.lam,
+                            params.sidestep)
     if len(segments):
         dist, normal = wall_normals(pos, segments)
         # Walls are seen whichever way one walks: no anisotropy.

@@ -3,6 +3,7 @@ geometric gap to it, and a robot with no progress is stuck. Synthetic paths in a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -138,7 +139,7 @@ def test_a_route_overrides_the_wall_gates():
 
 def test_shipped_rooms_have_contours_round_their_furniture():
     for name in ("uci_room", "second_room"):
-        scenario = load_scenario(name)
+        scenario = dataclasses.replace(load_scenario(name), route=None)  # the wall, not a route
         contour = followed_contour(scenario, RADIUS, BAND)
         assert len(contour.gate_s) >= 8
         # The cabinet / bookcase stand against the wall: the contour goes round them.

@@ -29,7 +29,7 @@ A section handed over as ``(html, metrics)`` wraps as
 
 from __future__ import annotations
 
-from pipeline.viz.pages import bayesmap, boolnet, closed_loop, danger, narmax, uci
+from pipeline.viz.pages import bayesmap, boolnet, closed_loop, danger, narmax, people, uci
 from pipeline.viz.pages.base import Family, FamilyPage, Number
 
 __all__ = ["FAMILIES", "Family", "FamilyPage", "Number", "family_inputs"]
@@ -41,6 +41,8 @@ FAMILIES: tuple[Family, ...] = (
     Family("narmax", "NARMAX and k-means regions", narmax.INPUTS, narmax.build),
     Family("boolnet", "Boolean-network controllers", boolnet.INPUTS, boolnet.build),
     Family("bayesmap", "Bayesian Maps", bayesmap.INPUTS, bayesmap.build),
+    Family("people", "Wall followers among people: the safety layer", people.INPUTS,
+           people.build),
 )
 
 

@@ -1,0 +1,64 @@
+"""Wall followers among people page: the danger-aware safety layer, reactive and
+non-reactive people, success by reaching the route's end (stage replay_people)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from pipeline.viz.pages.base import FamilyPage
+from pipeline.viz.report import note, pct, table
+
+INPUTS = ("people_closed_loop",)
+NUMBERS = ("success_rate", "no_person_collision_rate", "hit_while_stopped", "caused")
+
+
+def headline_numbers(people: Mapping[str, Any]) -> dict:
+    """``<scenario>/<controller>[+safety]/<people>/<number>`` for each of :data:`NUMBERS`:
+    success rate (route's end reached, no collision), share of runs without touching a
+    person, people collisions while stopped (unavoidable) and the rest (caused), summed."""
+    return {f"{scenario}/{variant}/{n}": entry[n]
+            for scenario, variants in people["results"].items()
+            for variant, entry in variants.items() for n in NUMBERS}
+
+
+def _table(people: Mapping[str, Any]) -> str:
+    rows, css = [], []
+    for scenario, variants in people["results"].items():
+        for variant, e in variants.items():
+            controller, kind = variant.split("/")
+            lo, hi = e["success_ci"]
+            rows.append([scenario, controller, kind, f"{pct(e['success_rate'])} "
+                         f"({100 * lo:.0f}–{100 * hi:.0f} %)", pct(e["route_complete_rate"]),
+                         pct(e["no_person_collision_rate"]), e["hit_while_stopped"],
+                         e["caused"], e["wall_collisions"],
+                         f"{e['median_progress_m']:.1f}",
+                         "–" if e["median_overridden_s"] is None
+                         else f"{e['median_overridden_s']:.0f}"])
+            css.append(["", "", "", "good" if e["success_rate"] >= 0.9 else
+                        "bad" if e["success_rate"] < 0.5 else "", *[""] * 7])
+    return table(["scenario", "controller", "people", "success (95 % CI)", "route's end reached",
+                  "runs without touching a person", "person hit the stopped robot",
+                  "robot hit a person (moving)", "wall collisions", "median progress (m)",
+                  "median time overridden (s)"], rows, left=3, classes=css)
+
+
+def build(inputs: Mapping[str, Any]) -> FamilyPage:
+    people = inputs["people_closed_loop"]
+    policy = people["policy"]
+    text = note(
+        f"{people['n_runs']} runs per row. Success = the end of the scenario's route reached "
+        "within the run (" + ", ".join(f"{s}: {n * people['dt']:.0f} s" for s, n in
+                                       people["scenarios"].items())
+        + ") with no collision at all. Reactive people steer round robots, each other and walls "
+        "by social forces (Helbing & Molnár); non-reactive ones walk their scripted paths "
+        "whatever is in the way (a person who does not look). '+safety': the controller runs "
+        "behind the danger-aware safety layer — a Hokuyo-240 laser 0.2 m ahead of the centre, "
+        "each side's danger state by the danger labeller's geometry (the thresholds the danger "
+        "classifiers learn, applied exactly; no fitted classifier runs in the loop); at "
+        f"'avoidance needed' (v, ω) × {policy['slow_factor']}, at 'dangerous' stop and turn "
+        f"away at {policy['turn_rate']} rad/s, at 'terminal' also back off at "
+        f"{policy['reverse_speed']} m/s, held {policy['hold_s']} s after the danger clears. "
+        "A collision with a person counts as 'hit the stopped robot' when the robot's command "
+        "in that step had |v| ≤ 0.02 m/s (it could not have avoided it), else as caused.")
+    return FamilyPage(headline=text + _table(people), metrics=headline_numbers(people))
