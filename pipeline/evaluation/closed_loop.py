@@ -136,16 +136,17 @@ def wall_following(t: np.ndarray, xy: np.ndarray, contour: Any, band: tuple[floa
     # most twice its cut: allow the band's depth twice, plus a step.
     max_jump = 2.0 * contour.reach + spacing / 2
     events, first = _gate_events(s, tracked, contour.length, n_gates, contour.closed, max_jump)
-    passed, best, last_gain, nxt = 0, 0, float(t[0]), 0
+    passed, best, last_gain, furthest = 0, 0, float(t[0]), 0
     longest_no_progress = 0.0
     if first is not None:
-        nxt = first
+        nxt = furthest = first
         for k, gate, direction in events:
             expected = nxt % n_gates if contour.closed else nxt
             previous = (nxt - 1) % n_gates if contour.closed else nxt - 1
             if direction > 0 and gate == expected:
                 nxt += 1
                 passed += 1
+                furthest = max(furthest, nxt)
                 if passed > best:
                     best = passed
                     when = float(t[k + 1])
@@ -156,9 +157,10 @@ def wall_following(t: np.ndarray, xy: np.ndarray, contour: Any, band: tuple[floa
                 passed -= 1
     longest_no_progress = max(longest_no_progress, float(t[-1]) - last_gain)
     lo, hi = band
-    # An open route is complete when its last gate was passed in order from wherever the
-    # robot joined it (a route starts at the start region, so that is its first gate).
-    complete = bool(not contour.closed and first is not None and nxt >= n_gates)
+    # An open route is complete once its last gate was passed in order from wherever the
+    # robot joined it (a route starts at the start region, so that is its first gate); what
+    # the robot does afterwards does not undo reaching the goal.
+    complete = bool(not contour.closed and first is not None and furthest >= n_gates)
     return {
         "route_complete": complete,
         "laps": int(passed // n_gates) if contour.closed and passed > 0 else 0,
@@ -192,7 +194,8 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
     not stuck, and in band for at least ``min_in_band`` of the samples. Pass min_laps=0 for
     tasks without laps. ``goal="route"``: success is reaching the end of ``contour`` (an open
     route: its last gate passed in order within the run) with at most ``max_collisions``
-    collisions; laps, band and stuck are then reported, not required. ``mean_speed`` is distance over duration (the motion, not the commands).
+    collisions; laps, band and stuck are then reported, not required. ``mean_speed`` is
+    distance over duration (the motion, not the commands).
     """
     t = _array("t", t, (None,))
     n = len(t)

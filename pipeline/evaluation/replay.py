@@ -17,14 +17,19 @@ from typing import Any
 import numpy as np
 
 from pipeline.evaluation.closed_loop import people_contacts, run_metrics, summarise_runs
-from pipeline.sim import BatchSim, Scenario, SonarRing, hokuyo_240, load_scenario
+from pipeline.sim import BatchSim, Laser, Scenario, SonarRing, lds_360, load_scenario
 from pipeline.sim.contour import FollowedContour, followed_contour
 from pipeline.sim.controllers import ModelController, UciWallFollower
 from pipeline.sim.rooms import SET_PREFIX, is_room_name, room_from_name, room_set
 from pipeline.sim.safety import SafetyLayer, SafetyPolicy
 
-#: Where the safety layer's laser sits: ahead of the centre, as the SCITOS G5's front scanner.
-LASER_MOUNT_X = 0.2
+
+def safety_laser() -> Laser:
+    """The safety layer's laser: an LDS-360 (1° beams, REP 117 invalid readings) 0.2 m ahead
+    of the centre, where the SCITOS G5 carries its scanner. (The Hokuyo-240 preset works too,
+    at twice the rays per step; the danger parts only need the front 180°.)"""
+    return lds_360(no_return="inf", too_close="-inf", mount_x=0.2)
+
 
 #: Sonar ring arcs (1-based) that give the followed-wall distance (left) and wheel speeds.
 LEFT_ARC = (18, 19, 20)
@@ -89,7 +94,7 @@ def job_contours(job: ReplayJob, sim: BatchSim) -> list[FollowedContour | None]:
 def replay(job: ReplayJob, load_model: Callable[[dict], Any] | None = None) -> dict:
     """Run one (controller, scenario) job; returns per-run metrics, a summary, some paths."""
     sensor = SonarRing()
-    laser = hokuyo_240(mount_x=LASER_MOUNT_X) if job.safety is not None else None
+    laser = safety_laser() if job.safety is not None else None
     scenario = scenario_for(job.scenario, job.n_starts if job.scenario.startswith(SET_PREFIX)
                             else job.n_runs, job.people)
     sim = BatchSim(scenario, job.n_runs, sensor, rng=np.random.default_rng(job.seed),

@@ -16,10 +16,12 @@ The override (:func:`safety_override`), by the scan's state (the worse side):
 * not in view, in view & safe: the controller's command unchanged;
 * avoidance needed: slowed, (v, ω) both scaled by ``slow_factor`` (the same path, slower, so
   a wall follower's turns keep their radius);
-* dangerous: stop (v = 0) and turn away from the worse side at ``turn_rate`` (ties: towards
-  the side whose nearest reading is farther); a round robot turning on the spot sweeps no new
-  ground, so the turn itself cannot collide;
-* terminal: as dangerous, and back off at ``reverse_speed``.
+* dangerous: stop (v = 0) and yield, standing still for up to ``yield_s`` (a person who
+  reacts walks round, and the wall follower then carries on undisturbed); if the danger is
+  still there, turn away from the worse side at ``turn_rate`` (ties: towards the side whose
+  nearest reading is farther): a round robot turning on the spot sweeps no new ground, so the
+  turn itself cannot collide;
+* terminal: as dangerous, and back off at ``reverse_speed`` meanwhile.
 
 Control is handed back once the state has been below dangerous for ``hold_s`` (the layer
 keeps turning a little longer, so it does not flicker between the two controllers).
@@ -52,14 +54,15 @@ class SafetyPolicy:
     slow_factor: float = 0.5
     turn_rate: float = 0.8  # rad/s
     reverse_speed: float = 0.05  # m/s, at terminal
+    yield_s: float = 2.0  # stand still this long before turning away
     hold_s: float = 0.5
     danger: DangerParams = field(default_factory=DangerParams)
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.slow_factor <= 1.0 and self.turn_rate >= 0.0
-                and self.reverse_speed >= 0.0 and self.hold_s >= 0.0):
+                and self.reverse_speed >= 0.0 and self.hold_s >= 0.0 and self.yield_s >= 0.0):
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1 and turn_rate, "
-                             f"reverse_speed, hold_s >= 0, got {self}")
+                             f"reverse_speed, yield_s, hold_s >= 0, got {self}")
 
 
 class ScanDanger:
@@ -93,9 +96,12 @@ class ScanDanger:
 
 def safety_override(commands: np.ndarray, left_state: np.ndarray, right_state: np.ndarray,
                     left_nearest: np.ndarray, right_nearest: np.ndarray,
-                    policy: SafetyPolicy | None = None) -> np.ndarray:
+                    policy: SafetyPolicy | None = None,
+                    yielding: np.ndarray | None = None) -> np.ndarray:
     """(N, 2) commands after the override for the danger states and nearest readings of the
-    two sides (all (N,)); see the module docstring for the rule per state."""
+    two sides (all (N,)); see the module docstring for the rule per state. ``yielding`` (N,)
+    bool: the robot is still within its ``yield_s`` of standing still (no turning yet);
+    None = not yielding (turn away at once)."""
     policy = SafetyPolicy() if policy is None else policy
     out = np.array(commands, dtype=np.float64, copy=True)
     state = np.maximum(left_state, right_state)
@@ -106,7 +112,10 @@ def safety_override(commands: np.ndarray, left_state: np.ndarray, right_state: n
                                                & (left_nearest < right_nearest))
     away = np.where(left_worse, -1.0, 1.0)  # turn right (ω < 0) away from a worse left side
     out[stop, 0] = np.where(state[stop] == TERMINAL, -policy.reverse_speed, 0.0)
-    out[stop, 1] = away[stop] * policy.turn_rate
+    turn = away * policy.turn_rate
+    if yielding is not None:
+        turn = np.where(yielding, 0.0, turn)
+    out[stop, 1] = turn[stop]
     return out
 
 
@@ -125,6 +134,7 @@ class SafetyLayer:
         self.danger = ScanDanger(laser.angle_min, laser.angle_increment, laser.n_beams,
                                  laser.range_min, laser.range_max, policy.danger)
         self.hold_steps = int(math.ceil(policy.hold_s / dt)) if policy.hold_s > 0 else 0
+        self.yield_steps = int(math.ceil(policy.yield_s / dt)) if policy.yield_s > 0 else 0
         self._since: np.ndarray | None = None
         self._turn: np.ndarray | None = None
 
@@ -135,13 +145,16 @@ class SafetyLayer:
             self._since = np.full(n, np.iinfo(np.int64).max // 2)
             self._turn = np.zeros(n)
             self._engaged = np.zeros(n, dtype=bool)
+            self._danger_run = np.zeros(n, dtype=np.int64)
             self.steps, self.slowed = np.zeros(n, np.int64), np.zeros(n, np.int64)
             self.overridden, self.engagements = np.zeros(n, np.int64), np.zeros(n, np.int64)
         base = self.controller(readings[:, :self.n_inner])
         scan = readings[:, self.n_inner:self.n_inner + self.laser.n_beams]
         left, right, near_left, near_right = self.danger.sides(scan)
-        out = safety_override(base, left, right, near_left, near_right, self.policy)
         danger_now = np.maximum(left, right) >= DANGEROUS
+        self._danger_run = np.where(danger_now, self._danger_run + 1, 0)
+        out = safety_override(base, left, right, near_left, near_right, self.policy,
+                              yielding=self._danger_run <= self.yield_steps)
         self._since = np.where(danger_now, 0, self._since + 1)
         self._turn = np.where(danger_now, out[:, 1], self._turn)
         holding = ~danger_now & (self._since <= self.hold_steps)

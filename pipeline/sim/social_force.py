@@ -27,8 +27,8 @@ class SocialForce:
     tau: float = 0.5
     a_person: float = 2.1
     b_person: float = 0.3
-    a_robot: float = 4.0  # a robot is heavier than a person: people keep further from it
-    b_robot: float = 0.4
+    a_robot: float = 10.0  # people give a robot a wider berth than each other (~0.5 m)
+    b_robot: float = 0.5
     a_wall: float = 10.0
     b_wall: float = 0.1
     lam: float = 0.35

@@ -13,7 +13,7 @@ from pipeline.sim.scenario import ScenarioError, parse_scenario
 from pipeline.sim.social_force import SocialForce, social_force_step
 
 
-def walk(robot_y: float | None, steps: int = 80, dt: float = 0.1):
+def walk(robot_y: float | None, steps: int = 120, dt: float = 0.1):
     """One person walking +x along y = 1 from x = 0 towards a goal at x = 6."""
     pos, vel = np.array([[[0.0, 1.0]]]), np.array([[[1.0, 0.0]]])
     robots = np.zeros((1, 0, 2)) if robot_y is None else np.array([[[3.0, robot_y]]])
