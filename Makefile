@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full closed-loop-full
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full dagger-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -28,6 +28,11 @@ boolnet-full: $(STAMP)
 # [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
 closed-loop-full: $(STAMP)
 	$(BIN)/python -m pipeline.closed_loop_full
+
+# DAgger at full size ([dagger.full] in params.toml) from the logs of the last `make all`
+# -> build/full/dagger
+dagger-full: $(STAMP)
+	$(BIN)/python -m pipeline.dagger_full
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -8,7 +8,16 @@ balancing where they support it. Variants:
 - ``fused``: one model per side on that side's features, scan state = the more dangerous side;
 - ``stacked``: the same side models, fused by a meta-classifier on their probabilities;
 - ``joint``: one model on every feature (both sides and the laser sectors);
-- ``early_warning``: the state ``horizon_s`` ahead, from the current and recent scans.
+- ``early_warning``: the state ``horizon_s`` ahead, from the current and recent scans and
+  their trend (:mod:`pipeline.features.danger_trend`: range rates, time to contact, the
+  current state, the commands). The model learns the CHANGE from the current state (a class
+  per step up or down), so where it has no evidence of change it forecasts persistence;
+- ``early_warning_escalated``: the same forecasts, raised to the kinematic forecast's state
+  where that says dangerous or worse (each part's nearest reading extrapolated to the horizon
+  at its closing rate over the longest ``history_s``, the labeller's thresholds): trades
+  precision on "dangerous" for recall;
+- ``persistence``: no model, the state stays as it is now: the reference every forecast must
+  beat, on every state.
 """
 
 from __future__ import annotations
@@ -25,14 +34,17 @@ from tqdm import tqdm
 
 from pipeline.evaluation.metrics import classification_metrics
 from pipeline.evaluation.splits import blocked_kfold_per_log
-from pipeline.features.danger import STATE_NAMES
+from pipeline.features.danger import DANGEROUS, STATE_NAMES
+from pipeline.features.danger_trend import forecast_table
 from pipeline.models.danger_fusion import SideFusionClassifier, label_states, state_labels
 from pipeline.models.zoo import build_model, validate_spec
 from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-VARIANTS = ("fused", "stacked", "joint", "early_warning")
+VARIANTS = ("fused", "stacked", "joint", "early_warning", "early_warning_escalated",
+            "persistence")
+FORECASTS = ("early_warning", "early_warning_escalated", "persistence")
 PART_FEATURES = ("nearest", "p10", "n_close")
 NAMES = np.asarray(list(STATE_NAMES.values()))
 
@@ -59,6 +71,11 @@ class Params:
             unknown = [n for n in names if n not in self.models]
             if unknown:
                 raise ParamsError(f"fit_danger.variants.{variant}: unknown models {unknown}")
+        escalated = self.variants.get("early_warning_escalated", [])
+        missing = [n for n in escalated if n not in self.variants.get("early_warning", [])]
+        if missing:
+            raise ParamsError(f"fit_danger.variants.early_warning_escalated: {missing} must "
+                              f"also be early_warning models (it escalates their forecasts)")
 
 
 def side_features(side: str) -> list[str]:
@@ -69,42 +86,55 @@ def sector_columns(table: pd.DataFrame) -> list[str]:
     return [c for c in table.columns if c.startswith("sector_")]
 
 
-def early_warning_table(table: pd.DataFrame, features: list[str], horizon_s: float,
-                        history_s: list[float]) -> tuple[pd.DataFrame, list[str]]:
-    """Per log: features now and ``history_s`` seconds ago (and their change), and the state
-    ``horizon_s`` ahead (the first scan at or after t + horizon; rows without one dropped)."""
-    parts = []
-    for _, one in table.groupby("log", sort=True):
-        one = one.sort_values("t").reset_index(drop=True)
-        t = one["t"].to_numpy()
-        ahead = np.searchsorted(t, t + horizon_s, side="left")
-        valid = ahead < len(t)
-        valid[valid] &= (t[ahead[valid]] - t[valid]) <= horizon_s + 0.5  # no gap in the log
-        out = one[["log", "t", *features]].copy()
-        for lag in history_s:
-            back = np.clip(np.searchsorted(t, t - lag, side="right") - 1, 0, None)
-            for f in features:
-                lagged = one[f].to_numpy()[back]
-                out[f"{f}_lag{lag:g}"] = lagged
-                out[f"{f}_delta{lag:g}"] = one[f].to_numpy() - lagged
-        out["target"] = np.where(valid, one["state"].to_numpy()[np.minimum(ahead, len(t) - 1)], -1)
-        parts.append(out[valid])
-    result = pd.concat(parts, ignore_index=True)
-    columns = [c for c in result.columns if c not in ("log", "t", "target")]
-    return result, columns
+def change_labels(target: np.ndarray, now: np.ndarray) -> np.ndarray:
+    """The step from the current state to the target as a class label "d-1", "d0", "d2" ...
+    (prefixed: scikit-learn's balanced weights mishandle numeric strings)."""
+    return np.char.add("d", (np.asarray(target, int) - np.asarray(now, int)).astype(str))
+
+
+def apply_change(labels: np.ndarray, now: np.ndarray) -> np.ndarray:
+    step = np.char.lstrip(np.asarray(labels, dtype=str), "d").astype(int)
+    return np.clip(np.asarray(now, int) + step, 0, len(NAMES) - 1)
+
+
+def _scores(y_true: np.ndarray, predicted: np.ndarray, n_features: int) -> dict:
+    result = classification_metrics(NAMES[y_true], NAMES[predicted], list(NAMES))
+    present = [n for n in NAMES if result["per_class_recall"][n] is not None]
+    result["min_recall_present"] = min(result["per_class_recall"][n] for n in present)
+    result["n_features"] = n_features
+    return result
+
+
+def _forecast(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
+              params: Params) -> list[tuple[str, str, dict]]:
+    """The forecasts of the state ``horizon_s`` ahead (early_warning and its escalated form
+    from one set of fits; persistence without a model)."""
+    frame, columns = forecast_table(data, [*side_features("left"), *side_features("right")],
+                                    params.horizon_s, params.history_s)
+    y_true = frame["target"].to_numpy()
+    now = frame["state_now"].to_numpy()
+    if variant == "persistence":
+        return [(variant, model_name, _scores(y_true, now, 1))]
+    splits = blocked_kfold_per_log(frame["log"].to_numpy(), frame["t"].to_numpy(),
+                                   params.n_folds, params.gap_scans)
+    predicted = np.empty(len(frame), dtype=int)
+    for train, test in splits:
+        model = build_model(spec, 0, {}, params.seed)
+        model.fit(frame[columns].iloc[train], change_labels(y_true[train], now[train]))
+        predicted[test] = apply_change(model.predict(frame[columns].iloc[test]), now[test])
+    kinematic = frame[f"kinematic_state{max(params.history_s):g}"].to_numpy()
+    escalated = np.where(kinematic >= DANGEROUS, np.maximum(predicted, kinematic), predicted)
+    return [("early_warning", model_name, _scores(y_true, predicted, len(columns))),
+            ("early_warning_escalated", model_name, _scores(y_true, escalated, len(columns)))]
 
 
 def _evaluate(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
-              params: Params) -> tuple[str, str, dict]:
-    if variant == "early_warning":
-        frame, columns = early_warning_table(
-            data, [*side_features("left"), *side_features("right")], params.horizon_s,
-            params.history_s)
-        y_true = frame["target"].to_numpy()
-    else:
-        frame = data
-        columns = [*side_features("left"), *side_features("right"), *sector_columns(data)]
-        y_true = data["state"].to_numpy()
+              params: Params) -> list[tuple[str, str, dict]]:
+    if variant in FORECASTS:
+        return _forecast(variant, model_name, spec, data, params)
+    frame = data
+    columns = [*side_features("left"), *side_features("right"), *sector_columns(data)]
+    y_true = data["state"].to_numpy()
     splits = blocked_kfold_per_log(frame["log"].to_numpy(), frame["t"].to_numpy(),
                                    params.n_folds, params.gap_scans)
     predicted = np.empty(len(frame), dtype=int)
@@ -120,28 +150,29 @@ def _evaluate(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
         else:
             model.fit(frame[columns].iloc[train], state_labels(y_true[train]))
             predicted[test] = label_states(model.predict(frame[columns].iloc[test]))
-    result = classification_metrics(NAMES[y_true], NAMES[predicted], list(NAMES))
-    present = [n for n in NAMES if result["per_class_recall"][n] is not None]
-    result["min_recall_present"] = min(result["per_class_recall"][n] for n in present)
-    result["n_features"] = len(columns) if variant not in ("fused", "stacked") else \
+    n_features = len(columns) if variant not in ("fused", "stacked") else \
         len(side_features("left"))
-    return variant, model_name, result
+    return [(variant, model_name, _scores(y_true, predicted, n_features))]
 
 
 def run(inputs: dict, params: Params) -> dict:
     folder = Path(inputs["danger_tables"])
     data = pd.concat([pd.read_parquet(p) for p in sorted(folder.glob("*.parquet"))],
                      ignore_index=True)
+    # early_warning_escalated comes out of the early_warning fits: not a job of its own.
     jobs = [(variant, name, params.models[name], data, params)
-            for variant, names in params.variants.items() for name in names]
+            for variant, names in params.variants.items() for name in names
+            if variant != "early_warning_escalated"]
     parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
     results: dict = {}
-    for variant, name, result in tqdm(parallel(joblib.delayed(_evaluate)(*job) for job in jobs),
-                                      total=len(jobs), desc="fit_danger", disable=None):
-        results.setdefault(variant, {})[name] = result
-        log.info("fit_danger: %s / %s: min recall over present states %.3f, accuracy %.4f",
-                 variant, name, result["min_recall_present"], result["accuracy"])
-    ordered = {v: {n: results[v][n] for n in names} for v, names in params.variants.items()}
+    for outcome in tqdm(parallel(joblib.delayed(_evaluate)(*job) for job in jobs),
+                        total=len(jobs), desc="fit_danger", disable=None):
+        for variant, name, result in outcome:
+            results.setdefault(variant, {})[name] = result
+            log.info("fit_danger: %s / %s: min recall over present states %.3f, accuracy %.4f",
+                     variant, name, result["min_recall_present"], result["accuracy"])
+    ordered = {v: {n: results[v][n] for n in names if n in results.get(v, {})}
+               for v, names in params.variants.items()}
     counts = data["state"].value_counts()
     return {"danger_validation": {
         "variants": ordered,

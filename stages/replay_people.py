@@ -96,6 +96,7 @@ def entry(runs: list[dict], summary: dict) -> dict:
         "person_collisions": sum(r["person_collisions"] for r in runs),
         "hit_while_stopped": sum(r["hit_while_stopped"] for r in runs),
         "caused": sum(r["caused"] for r in runs),
+        "hit_while_moving_away": sum(r["hit_while_moving_away"] for r in runs),
         "wall_collisions": sum(r["collisions"] - r["person_collisions"] for r in runs),
         "median_progress_m": summary["metrics"]["progress_m"]["median"],
         "median_overridden_s": (summary["metrics"].get("safety_overridden_s") or {}).get(

@@ -266,24 +266,39 @@ def run_metrics(t: Any, poses: Any, commands: Any, contact: Any, wall_distance: 
 def people_contacts(commands: np.ndarray, contact: np.ndarray, poses: np.ndarray,
                     movers: np.ndarray, mover_radii: np.ndarray, robot_radius: float,
                     tolerance: float = 0.05, stopped_speed: float = 0.02) -> dict[str, int]:
-    """Collision events of one run with people, split by who moved: ``person_collisions``
-    (events where a mover is within ``tolerance`` of the body), ``hit_while_stopped`` (the
-    robot's command in the step that ended in contact had |v| <= ``stopped_speed``: a collision
-    it could not have avoided, the person walked into it) and ``caused`` (the rest).
+    """Collision events of one run with people, split by who moved into whom:
+
+    * ``person_collisions``: events with a mover within ``tolerance`` of the body;
+    * ``hit_while_stopped``: the robot's command in the step that ended in contact had
+      |v| <= ``stopped_speed``: it could not have avoided it, the person walked into it;
+    * ``caused``: the robot was driving towards the person (v > 0 with the person in the front
+      half, or v < 0 with it behind);
+    * ``hit_while_moving_away``: the robot moved, but away from the person (a person who does
+      not look caught it up from behind or the side).
 
     commands (T, 2), contact (T,), poses (T, 3), movers (T, K, 2) at the same times, radii (K,).
     Row k of contact is the step that ended at t_k, so the pose and movers of row k are where
     the contact happened and the command of row k - 1 drove that step."""
     c = np.asarray(contact, dtype=bool)
     events = np.flatnonzero(c & ~np.concatenate([[False], c[:-1]]))
+    none = {"person_collisions": 0, "hit_while_stopped": 0, "caused": 0,
+            "hit_while_moving_away": 0}
     if movers.shape[1] == 0 or not len(events):
-        return {"person_collisions": 0, "hit_while_stopped": 0, "caused": 0}
-    gap = (np.hypot(*(movers[events] - poses[events, None, :2]).transpose(2, 0, 1))
-           - mover_radii[None, :] - robot_radius).min(axis=1)
-    person = events[gap <= tolerance]
-    stopped = np.abs(commands[np.maximum(person - 1, 0), 0]) <= stopped_speed
+        return none
+    rel = movers[events] - poses[events, None, :2]  # (E, K, 2)
+    gaps = np.hypot(rel[..., 0], rel[..., 1]) - mover_radii[None, :] - robot_radius
+    nearest = np.argmin(gaps, axis=1)
+    touching = gaps[np.arange(len(events)), nearest] <= tolerance
+    person = events[touching]
+    to_person = rel[touching, nearest[touching]]  # (P, 2)
+    heading = poses[person, 2]
+    ahead = to_person[:, 0] * np.cos(heading) + to_person[:, 1] * np.sin(heading) > 0.0
+    v = commands[np.maximum(person - 1, 0), 0]
+    stopped = np.abs(v) <= stopped_speed
+    towards = ~stopped & (ahead == (v > 0))
     return {"person_collisions": int(len(person)), "hit_while_stopped": int(stopped.sum()),
-            "caused": int(len(person) - stopped.sum())}
+            "caused": int(towards.sum()),
+            "hit_while_moving_away": int(len(person) - stopped.sum() - towards.sum())}
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

@@ -64,14 +64,16 @@ def test_route_goal_needs_an_open_route():
 
 
 def test_people_collisions_split_by_who_moved():
-    T = 40
-    poses = np.tile([2.0, 1.0, 0.0], (T, 1))
+    T = 50
+    poses = np.tile([2.0, 1.0, 0.0], (T, 1))  # facing +x
     commands = np.tile([0.3, 0.0], (T, 1))
     commands[19] = [0.0, 0.0]  # stopped in the step that ends in the second contact
     movers = np.tile([[5.0, 1.0]], (T, 1, 1))
-    movers[10, 0] = [2.5, 1.0]  # touching (gap 0.5 - 0.25 - 0.29 < 0)
-    movers[20, 0] = [2.5, 1.0]
+    movers[10, 0] = [2.5, 1.0]  # touching ahead while driving forwards: caused
+    movers[20, 0] = [2.5, 1.0]  # touching while stopped
+    movers[40, 0] = [1.5, 1.0]  # touching from behind while driving forwards
     contact = np.zeros(T, bool)
-    contact[[10, 20, 30]] = True  # the third contact is with a wall (no person near)
+    contact[[10, 20, 30, 40]] = True  # the contact at 30 is with a wall (no person near)
     out = people_contacts(commands, contact, poses, movers, np.array([0.25]), 0.29)
-    assert out == {"person_collisions": 2, "hit_while_stopped": 1, "caused": 1}
+    assert out == {"person_collisions": 3, "hit_while_stopped": 1, "caused": 1,
+                   "hit_while_moving_away": 1}

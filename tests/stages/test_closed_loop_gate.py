@@ -1,15 +1,17 @@
 """The reduced closed loop the CI gate runs: >= 20 runs per controller in uci_room and in
-held-out rooms, judged along the wall; a controller that stops following the wall fails."""
+held-out rooms, judged along the wall; a controller that stops following the wall fails.
+The DAgger controllers are in it too, from a reduced DAgger (one iteration in uci_room)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
 
 from pipeline.io import artifacts
-from stages import discretise, fit_bayesnet, fit_knn, replay_closed_loop
+from stages import dagger, discretise, fit_bayesnet, fit_knn, replay_closed_loop
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -20,9 +22,14 @@ def stored_models(repo_graph, uci_inputs, tmp_path_factory) -> dict:
     networks = json.loads(json.dumps(
         fit_bayesnet.run(states, repo_graph.params["fit_bayesnet"])["bayesnet_models"]))
     knn = fit_knn.run({**uci_inputs, **states}, repo_graph.params["fit_knn"])["knn_models"]
-    folder = tmp_path_factory.mktemp("models") / "kth_set_knn"
-    artifacts.save(folder, knn)
-    return {"bayesnet_models": networks, "knn_models": folder}
+    folder = tmp_path_factory.mktemp("models")
+    artifacts.save(folder / "kth_set_knn", knn)
+    # DAgger reduced for CI: one iteration in uci_room (training rooms only, as the stage).
+    small = dataclasses.replace(repo_graph.params["dagger"], iterations=1,
+                                training_rooms=["uci_room"], runs_per_room=5, n_steps=900)
+    artifacts.save(folder / "dagger", dagger.run(uci_inputs, small)["dagger_models"])
+    return {"bayesnet_models": networks, "knn_models": folder / "kth_set_knn",
+            "dagger_models": folder / "dagger"}
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +45,8 @@ def test_closed_loop_numbers_match_baseline(gate_run):
     baseline = artifacts.read_json(ROOT / "reports" / "baseline.json")
     rows = gate.compare(gate.closed_loop_section(gate_run), baseline,
                         groups=("closed_loop_ci/",))
-    assert sum(r.current is not None for r in rows) >= 2 * 2 * 5  # 5 controllers, 2 numbers
+    # 7 controllers (2 of them DAgger), 2 numbers, uci_room and held-out rooms
+    assert sum(r.current is not None for r in rows) >= 2 * 2 * 7
     bad = gate.failures(rows)
     assert not bad, "closed-loop numbers changed:\n" + gate.format_rows(bad)
 
@@ -46,7 +54,8 @@ def test_closed_loop_numbers_match_baseline(gate_run):
 def test_reduced_closed_loop_gate(repo_graph, gate_run):
     params = repo_graph.params["replay_closed_loop"]
     got = gate_run
-    assert set(got) == {k for k, v in params.controllers.items() if v["kind"] != "dagger"}
+    assert set(got) == set(params.controllers)
+    assert {k for k, v in params.controllers.items() if v["kind"] == "dagger"} <= set(got)
     for scenarios in got.values():
         for entry in scenarios.values():
             assert entry["n_runs"] >= 20

@@ -65,7 +65,14 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
              "test block). Green: ≥ 95 %.")
         + _recall_table(validation, names, "recall")
         + note(f"early_warning predicts the state {validation['horizon_s']} s ahead from the "
-               "current and recent scans."))
+               "current and recent scans and their trend (range rate, time to contact and "
+               "the extrapolated distance per part, the current state, the commands); its "
+               "models learn the change from the current state. early_warning_escalated "
+               "raises those forecasts to the kinematic forecast (each part's nearest "
+               "reading extrapolated at its closing rate, the labeller's thresholds) where "
+               "that says dangerous or worse. persistence (the state stays as it is) is the "
+               "reference every forecast has to beat, state by state; the per-class "
+               "precision is under the details."))
     return FamilyPage(
         intro=note("Five states per scan from the front 180° of the laser (inner 45° and outer "
                    "45° per side; thresholds in params.toml), after a published design for a "

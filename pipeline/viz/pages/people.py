@@ -10,13 +10,15 @@ from pipeline.viz.pages.base import FamilyPage
 from pipeline.viz.report import note, pct, table
 
 INPUTS = ("people_closed_loop",)
-NUMBERS = ("success_rate", "no_person_collision_rate", "hit_while_stopped", "caused")
+NUMBERS = ("success_rate", "no_person_collision_rate", "hit_while_stopped", "caused",
+           "hit_while_moving_away")
 
 
 def headline_numbers(people: Mapping[str, Any]) -> dict:
     """``<scenario>/<controller>[+safety]/<people>/<number>`` for each of :data:`NUMBERS`:
     success rate (route's end reached, no collision), share of runs without touching a
-    person, people collisions while stopped (unavoidable) and the rest (caused), summed."""
+    person, and the people collisions (summed over runs) while stopped (unavoidable), driving
+    towards the person (caused) and moving away from it."""
     return {f"{scenario}/{variant}/{n}": entry[n]
             for scenario, variants in people["results"].items()
             for variant, entry in variants.items() for n in NUMBERS}
@@ -31,15 +33,16 @@ def _table(people: Mapping[str, Any]) -> str:
             rows.append([scenario, controller, kind, f"{pct(e['success_rate'])} "
                          f"({100 * lo:.0f}–{100 * hi:.0f} %)", pct(e["route_complete_rate"]),
                          pct(e["no_person_collision_rate"]), e["hit_while_stopped"],
-                         e["caused"], e["wall_collisions"],
+                         e["hit_while_moving_away"], e["caused"], e["wall_collisions"],
                          f"{e['median_progress_m']:.1f}",
                          "–" if e["median_overridden_s"] is None
                          else f"{e['median_overridden_s']:.0f}"])
             css.append(["", "", "", "good" if e["success_rate"] >= 0.9 else
-                        "bad" if e["success_rate"] < 0.5 else "", *[""] * 7])
+                        "bad" if e["success_rate"] < 0.5 else "", *[""] * 8])
     return table(["scenario", "controller", "people", "success (95 % CI)", "route's end reached",
                   "runs without touching a person", "person hit the stopped robot",
-                  "robot hit a person (moving)", "wall collisions", "median progress (m)",
+                  "person caught the robot moving away", "robot drove into a person",
+                  "wall collisions", "median progress (m)",
                   "median time overridden (s)"], rows, left=3, classes=css)
 
 
@@ -59,6 +62,8 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
         f"'avoidance needed' (v, ω) × {policy['slow_factor']}, at 'dangerous' stop and turn "
         f"away at {policy['turn_rate']} rad/s, at 'terminal' also back off at "
         f"{policy['reverse_speed']} m/s, held {policy['hold_s']} s after the danger clears. "
-        "A collision with a person counts as 'hit the stopped robot' when the robot's command "
-        "in that step had |v| ≤ 0.02 m/s (it could not have avoided it), else as caused.")
+        "Collisions with people (contact events, a person standing against the robot can "
+        "count several) are split by who moved: the robot stopped (|v| ≤ 0.02 m/s: it could "
+        "not have avoided it), the robot moving away from the person (caught from behind or "
+        "the side), or the robot driving towards the person (caused).")
     return FamilyPage(headline=text + _table(people), metrics=headline_numbers(people))

@@ -1,0 +1,89 @@
+"""Features for forecasting a scan's danger state ``horizon_s`` ahead: the recent trend.
+
+The state half a second from now is mostly the state now (persistence is a strong forecast:
+a robot moves a few centimetres in 0.5 s), so what a forecaster needs beyond today's scan is
+how fast each part's nearest reading is closing. Per log, in time order, every row gets:
+
+* the current part features and states (``state_now``, ``left_state_now``, ...);
+* per lag in ``history_s``: the part features then and their change, each part's nearest
+  reading's rate of change (m/s), its time to contact (s, capped at ``TTC_CAP``; the cap when
+  not closing), and the reading extrapolated to the horizon;
+* the commanded speed and turn rate (0 where a log has none);
+* ``kinematic_state<lag>``: the labeller's own thresholds applied to each part's nearest
+  reading extrapolated to the horizon at the rate over that lag (closing only), worst part:
+  a model-free forecast, "where will things be if they keep coming".
+
+:func:`forecast_table` also gives the target, the state at the first scan at or after
+t + horizon (rows without one, or across a gap in the log, are dropped).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline.features.danger import PARTS, DangerParams, classify_nearest
+
+TTC_CAP = 30.0
+#: Part nearest distances beyond this are capped (an unseen part reads +inf).
+DISTANCE_CAP = 10.0
+MAX_STEP_S = 0.5  # a longer jump to the horizon's scan is a gap in the log, not a forecast
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    return np.minimum(np.where(np.isfinite(x), x, DISTANCE_CAP), DISTANCE_CAP)
+
+
+def trend_features(one: pd.DataFrame, features: list[str], horizon_s: float,
+                   history_s: list[float], params: DangerParams | None = None) -> pd.DataFrame:
+    """The forecasting features of one log's rows (sorted by ``t``); see the module doc."""
+    params = DangerParams() if params is None else params
+    t = one["t"].to_numpy(dtype=np.float64)
+    out = one[["log", "t", *features]].copy()
+    for column in ("state", "left_state", "right_state"):
+        out[f"{column}_now"] = one[column].to_numpy()
+    for column in ("v", "omega"):
+        values = one[column].to_numpy(dtype=np.float64) if column in one else np.zeros(len(t))
+        out[f"{column}_cmd"] = np.nan_to_num(values)
+    nearest = {part: _finite(one[f"{part}_d"].to_numpy(dtype=np.float64)) for part in PARTS}
+    for lag in history_s:
+        back = np.clip(np.searchsorted(t, t - lag, side="right") - 1, 0, None)
+        elapsed = t - t[back]
+        for f in features:
+            lagged = one[f].to_numpy()[back]
+            out[f"{f}_lag{lag:g}"] = lagged
+            out[f"{f}_delta{lag:g}"] = one[f].to_numpy() - lagged
+        states = []
+        for part, d in nearest.items():
+            rate = np.where(elapsed > 1e-6, (d - d[back]) / np.maximum(elapsed, 1e-6), 0.0)
+            closing = np.minimum(rate, 0.0)
+            out[f"{part}_rate{lag:g}"] = rate
+            out[f"{part}_ttc{lag:g}"] = np.where(closing < 0.0, d / np.maximum(-closing, 1e-6),
+                                                 TTC_CAP).clip(0.0, TTC_CAP)
+            ahead = np.maximum(d + closing * horizon_s, 0.0)
+            out[f"{part}_ahead{lag:g}"] = ahead
+            raw = one[f"{part}_d"].to_numpy(dtype=np.float64)
+            states.append(classify_nearest(np.where(np.isfinite(raw), ahead, raw),
+                                           part.split("_")[1], params))
+        out[f"kinematic_state{lag:g}"] = np.max(states, axis=0)
+    return out
+
+
+def forecast_table(table: pd.DataFrame, features: list[str], horizon_s: float,
+                   history_s: list[float], params: DangerParams | None = None
+                   ) -> tuple[pd.DataFrame, list[str]]:
+    """Per log: :func:`trend_features` and the ``target`` state ``horizon_s`` ahead; the
+    feature column names."""
+    parts = []
+    for _, one in table.groupby("log", sort=True):
+        one = one.sort_values("t").reset_index(drop=True)
+        t = one["t"].to_numpy()
+        ahead = np.searchsorted(t, t + horizon_s, side="left")
+        valid = ahead < len(t)
+        valid[valid] &= (t[ahead[valid]] - t[valid]) <= horizon_s + MAX_STEP_S
+        out = trend_features(one, features, horizon_s, history_s, params)
+        out["target"] = np.where(valid, one["state"].to_numpy()[np.minimum(ahead, len(t) - 1)],
+                                 -1)
+        parts.append(out[valid])
+    result = pd.concat(parts, ignore_index=True)
+    return result, [c for c in result.columns if c not in ("log", "t", "target")]
