@@ -18,7 +18,7 @@ Simulator — :class:`BatchSim` (``pipeline/sim/batch.py``)
 ------------------------------------------------------------
 ``BatchSim(scenario, n_robots, sensor, *, rng, dt=1/9, robot=SCITOS_G5, shared_world=False,
 collision="stop", engine="numba", colours=False, light=False, light_occlusion=False,
-start_poses=None, parallel=None)``
+start_poses=None, parallel=None, laser=None)``
 
 * ``scenario``: a :class:`Scenario`, a shipped name (``list_scenarios()``) or a ``.toml`` path.
 * ``sensor``: :class:`SonarRing`, :class:`Laser` (or :func:`hokuyo_240`, :func:`lds_360`),
@@ -36,6 +36,12 @@ start_poses=None, parallel=None)``
   the compiled kernels' prange over robots on/off (default: on from 256 robots).
 * ``colours=True`` / ``light=True`` append columns to the readings (see :meth:`BatchSim.sense`).
 * ``start_poses`` (N, 3): where :meth:`BatchSim.reset` puts the robots at construction.
+* ``laser``: a second sensor (a :class:`Laser` beside the sonar ring, as on the SCITOS G5):
+  its readings are appended after everything else in :meth:`BatchSim.sense` (own noise and
+  dropout streams, the sixth and seventh of each world). The danger-aware safety layer
+  (``pipeline/sim/safety.py``: ``SafetyLayer(controller, laser, n_inner, dt, policy)``, and the
+  pure ``safety_override(commands, left_state, right_state, left_nearest, right_nearest,
+  policy)``) reads them.
 
 State (arrays of the current step): ``poses`` (N, 3) float, ``contact`` (N,) bool (in contact
 during the last step), ``contact_events`` (N,) int (free → contact transitions),
@@ -109,6 +115,12 @@ followed_wall="none", description="", source=None, solids=(), route=None)``; its
 uci_room, second_room, arena_box, arena_clutter, corridor_people, avoid_boxes, corners,
 two_boxes, corner_room,
 red_green_boxes. The file format is in :mod:`pipeline.sim.scenario`.
+
+People (``pipeline/sim/movers.py``): a scenario's ``people = "non_reactive"`` (default:
+scripted walkers who do not look) or ``"reactive"`` (social forces, ``pipeline/sim/
+social_force.py``: ``social_force_step(pos, vel, desired, radii, robots, robot_radius, walls,
+params, dt)``, people steer round robots, each other and walls towards their waypoints).
+:meth:`MoverState.advance` takes the robot centres (W, R, 2) of every world.
 
 Followed walls and rooms: ``pipeline/sim/contour.py`` (``followed_contour(scenario,
 robot_radius, band)``: the followed wall's contour, mid-band line and lap gates, or a
