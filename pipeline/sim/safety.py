@@ -45,6 +45,7 @@ from pipeline.features.danger import (
     classify_nearest,
 )
 from pipeline.features.laser_sectors import ANGLE_TOL, beam_angles, rep117_distances
+from pipeline.sim.sensors import Laser
 
 
 @dataclass(frozen=True)
@@ -125,10 +126,11 @@ class SafetyLayer:
     Readings: the first ``n_inner`` columns go to the controller, the next ``laser.n_beams``
     are the laser's. ``dt`` is the control period (for ``hold_s``). Counts per robot: ``steps``
     seen, ``slowed`` and ``overridden`` (stopped/turning) steps, ``engagements`` (free ->
-    overridden transitions)."""
+    overridden transitions); they start at the first call, for that call's N robots
+    (:meth:`reset` clears them for a new batch)."""
 
-    def __init__(self, controller: Callable[[np.ndarray], np.ndarray], laser, n_inner: int,
-                 dt: float, policy: SafetyPolicy | None = None) -> None:
+    def __init__(self, controller: Callable[[np.ndarray], np.ndarray], laser: Laser,
+                 n_inner: int, dt: float, policy: SafetyPolicy | None = None) -> None:
         policy = SafetyPolicy() if policy is None else policy
         self.controller, self.laser, self.n_inner, self.policy = controller, laser, n_inner, policy
         self.danger = ScanDanger(laser.angle_min, laser.angle_increment, laser.n_beams,
@@ -136,18 +138,24 @@ class SafetyLayer:
         self.hold_steps = int(math.ceil(policy.hold_s / dt)) if policy.hold_s > 0 else 0
         self.yield_steps = int(math.ceil(policy.yield_s / dt)) if policy.yield_s > 0 else 0
         self._since: np.ndarray | None = None
-        self._turn: np.ndarray | None = None
+
+    def reset(self, n: int | None = None) -> None:
+        """Clear the per-robot state and counts (for ``n`` robots; None: at the next call)."""
+        if n is None:
+            self._since = None
+            return
+        self._since = np.full(n, np.iinfo(np.int64).max // 2)  # "long ago"
+        self._turn = np.zeros(n)
+        self._engaged = np.zeros(n, dtype=bool)
+        self._danger_run = np.zeros(n, dtype=np.int64)
+        self.steps, self.slowed = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        self.overridden, self.engagements = np.zeros(n, np.int64), np.zeros(n, np.int64)
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
+        """Commands (N, 2) for readings (N, n_inner + laser beams)."""
         readings = np.asarray(readings, dtype=np.float64)
-        n = len(readings)
-        if self._since is None:
-            self._since = np.full(n, np.iinfo(np.int64).max // 2)
-            self._turn = np.zeros(n)
-            self._engaged = np.zeros(n, dtype=bool)
-            self._danger_run = np.zeros(n, dtype=np.int64)
-            self.steps, self.slowed = np.zeros(n, np.int64), np.zeros(n, np.int64)
-            self.overridden, self.engagements = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        if self._since is None or len(self._since) != len(readings):
+            self.reset(len(readings))
         base = self.controller(readings[:, :self.n_inner])
         scan = readings[:, self.n_inner:self.n_inner + self.laser.n_beams]
         left, right, near_left, near_right = self.danger.sides(scan)
