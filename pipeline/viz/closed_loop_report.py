@@ -151,8 +151,9 @@ def closed_loop_section(closed: dict) -> tuple[str, dict[str, Any]]:
     parts = [
         "<p class='note'>Each controller drives simulated SCITOS-like robots (24-sonar ring, "
         f"9 Hz, {closed['n_steps']} steps) from random start poses, the same poses for every "
-        "controller. uci_room is built like the room of the UCI log; second_room is another "
-        "shape with people walking. MCAP logs of one run each are in "
+        "controller. uci_room is built like the room of the UCI log (the rooms with people, "
+        "second_room and corridor_people, are judged by their routes on the page 'Wall "
+        "followers among people'). MCAP logs of one run each are in "
         "<code>build/closed_loop_runs/</code>, rerun overviews in <code>recordings/</code>.</p>",
         verdict_note(closed), scen_html, held_html, dagger_html]
     for scenario in order["scenarios"]:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from pipeline.sim import BatchSim, RunLog, SonarRing, lds_360
+from pipeline.sim import BatchSim, RunLog, SonarRing, lds_360, load_scenario
 from pipeline.sim.robot import DiffDrive
 
 NOISY = DiffDrive(radius=0.29, wheel_base=0.45, noise_v=0.05, noise_omega=0.05)
@@ -24,9 +26,19 @@ def follower(readings: np.ndarray) -> np.ndarray:
     return np.column_stack([np.where(ahead, 0.05, v), np.where(ahead, -0.9, w)])
 
 
+def second_room_anywhere():
+    """second_room with start regions round the room (its own, at its route's beginning, hold
+    too few robots for a shared world of five)."""
+    scenario = load_scenario("second_room")
+    regions = np.array([[0.8, 0.8, 1.1, 2.6], [4.0, 0.8, 6.0, 1.0], [6.0, 1.1, 6.2, 2.2]])
+    return dataclasses.replace(scenario, start=dataclasses.replace(scenario.start,
+                                                                   regions=regions))
+
+
 def run(n, rng, steps=300, **kwargs) -> RunLog:
     """A noisy run of ``n`` robots following walls among second_room's walking people."""
-    sim = BatchSim("second_room", n, SonarRing(noise_std=0.02), rng=rng, robot=NOISY, **kwargs)
+    sim = BatchSim(second_room_anywhere(), n, SonarRing(noise_std=0.02), rng=rng, robot=NOISY,
+                   **kwargs)
     return sim.run(follower, steps, record_readings=True, record_movers=True)
 
 

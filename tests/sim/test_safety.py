@@ -81,3 +81,22 @@ def test_layer_stops_a_robot_driving_at_a_wall_and_hands_back():
     bare = BatchSim(_corridor_with_wall_ahead(), 1, SonarRing(), rng=np.random.default_rng(0),
                     start_poses=np.array([[1.0, 1.0, 0.0]])).run(straight, 200)
     assert bare.contact_events[0] >= 1
+
+
+def test_a_laser_beside_the_ring_leaves_the_ring_and_the_run_unchanged():
+    def drive(readings):
+        s = readings[:, :24]
+        return np.column_stack([np.full(len(s), 0.25), np.clip(s[:, 18] - 0.8, -0.5, 0.5)])
+
+    scenario = _corridor_with_wall_ahead()
+    starts = np.array([[1.0, 1.0, 0.3], [2.0, 0.8, 2.0]])
+    ring = SonarRing(noise_std=0.02)
+    alone = BatchSim(scenario, 2, ring, rng=np.random.default_rng(5), start_poses=starts)
+    laser = hokuyo_240(noise_std=0.01)
+    both = BatchSim(scenario, 2, ring, rng=np.random.default_rng(5), start_poses=starts,
+                    laser=laser)
+    a = alone.run(drive, 60, record_readings=True)
+    b = both.run(drive, 60, record_readings=True)
+    np.testing.assert_array_equal(a.readings, b.readings[..., :24])
+    np.testing.assert_array_equal(a.poses, b.poses)
+    assert np.isfinite(b.readings[..., 24:]).any()
