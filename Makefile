@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full closed-loop-full dagger-full
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full dagger-full people-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -29,10 +29,13 @@ boolnet-full: $(STAMP)
 closed-loop-full: $(STAMP)
 	$(BIN)/python -m pipeline.closed_loop_full
 
-# DAgger at full size ([dagger.full] in params.toml) from the logs of the last `make all`
-# -> build/full/dagger
+# DAgger ([dagger.full] in params.toml) and the people closed loop ([replay_people.full]) at
+# full size, from the inputs of the last `make all` -> build/full/
 dagger-full: $(STAMP)
-	$(BIN)/python -m pipeline.dagger_full
+	$(BIN)/python -m pipeline.full_size dagger
+
+people-full: $(STAMP)
+	$(BIN)/python -m pipeline.full_size replay_people
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -1,43 +1,50 @@
-"""Run one stage at its full (published) size, beside the pipeline's reduced-size run.
+"""``python -m pipeline.full_size STAGE``: one stage at the full sizes of its ``[STAGE.full]``
+table, from the inputs of the last ``make all``; its outputs go to ``build/full/`` under their
+artifact file names (``make all``'s artifacts are not touched). ``make dagger-full`` and
+``make people-full`` are this for ``dagger`` and ``replay_people``.
 
-``make all`` runs the Bayesian-map stages at reduced sizes (stated in params.toml); the full
-size is one command per stage, e.g. ``python -m stages.bayes_maps --full``: the stage's
-parameters from params.toml, overridden by the stage's ``FULL`` sizes, inputs read from the
-pipeline's artifacts, outputs written (atomically) under ``build/full/`` so the pipeline's own
-artifacts and its up-to-date checks are untouched.
+Kept out of the stage modules, like :mod:`pipeline.closed_loop_full`: it drives the runner,
+and a stage that imported the runner would re-run whenever the runner changed.
 """
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
+import importlib
 import logging
 import time
 from pathlib import Path
-from typing import Any
 
+from pipeline.graph import Graph
 from pipeline.io import artifacts
-from pipeline.params import build, read_toml
-from pipeline.stage import Stage
 
-ROOT = Path(__file__).resolve().parents[1]
+log = logging.getLogger("pipeline")
 
 
-def main(stage: Stage, full: dict[str, Any], argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog=f"python -m stages.{stage.name}")
-    parser.add_argument("--full", action="store_true", required=True,
-                        help=f"run at the full size: {full}")
-    parser.add_argument("--params", default=str(ROOT / "params.toml"))
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
-    raw = read_toml(args.params)
-    params = build(stage.params_type, {**raw.get(stage.name, {}), **full},
-                   f"{args.params} [{stage.name}] + full size")
-    paths = raw["artifacts"]
-    inputs = {name: artifacts.load(ROOT / paths[name]) for name in stage.inputs}
-    start = time.perf_counter()
-    outputs = stage.run(inputs, params)
+def run_full(stage_name: str, params_path: str = "params.toml", out: str = "build/full") -> None:
+    """Run ``stage_name`` with its params updated by their ``full`` table; write its outputs
+    to ``out``/<artifact file name>."""
+    graph = Graph(params_path)
+    stage = importlib.import_module(f"stages.{stage_name}").STAGE
+    params = graph.params[stage.name]
+    if not getattr(params, "full", None):
+        raise SystemExit(f"[{stage.name}.full] in {params_path} is empty or missing: no full "
+                         f"size to run")
+    full = dataclasses.replace(params, **params.full)
+    inputs = {a: artifacts.load(graph.path(a)) for a in stage.inputs}
+    started = time.perf_counter()
+    outputs = stage.run(inputs, full)
     for name, value in outputs.items():
-        target = ROOT / "build" / "full" / Path(paths[name]).name
+        target = Path(out) / Path(graph.path(name)).name
         artifacts.save(target, value)
-        logging.info("%s (full size): wrote %s -> %s", stage.name, name, target)
-    logging.info("%s (full size): done in %.1f s", stage.name, time.perf_counter() - start)
+        log.info("%s (full size: %s): %s -> %s", stage.name, params.full, name, target)
+    log.info("%s at full size in %.0f s", stage.name, time.perf_counter() - started)
+
+
+if __name__ == "__main__":
+    import sys
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    if len(sys.argv) < 2:
+        raise SystemExit("usage: python -m pipeline.full_size STAGE [PARAMS [OUT]]")
+    run_full(*sys.argv[1:])

@@ -36,6 +36,18 @@ def reject_unknown(keys: Iterable[str], allowed: Iterable[str], where: str) -> N
             )
 
 
+def check_full_sizes(params: Any, where: str, fixed: Iterable[str] = ()) -> None:
+    """A stage's ``full`` table (the sizes of its full-size run, ``python -m
+    pipeline.full_size STAGE``) may only name the stage's own parameters, not ``fixed`` ones."""
+    import dataclasses
+
+    sizes = {f.name for f in dataclasses.fields(params)} - {"full", *fixed}
+    for key in params.full:
+        if key not in sizes:
+            raise ParamsError(f"{where}.full.{key}: not a parameter of this stage"
+                              f"{close_match_hint(key, sizes)}")
+
+
 def _check_type(value: Any, hint: Any, where: str) -> Any:
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)

@@ -27,7 +27,7 @@ import numpy as np
 from pipeline.evaluation.replay import ReplayJob, replay
 from pipeline.io.artifacts import to_json
 from pipeline.io.uci import sensor_matrix
-from pipeline.params import ParamsError, close_match_hint
+from pipeline.params import ParamsError, check_full_sizes
 from pipeline.sim.controllers import ACTION_COMMANDS
 from pipeline.sim.dagger import FEATURE_COUNTS, aggregate, demonstrator_labels
 from pipeline.sim.rooms import SET_PREFIX, is_room_name, room_set_seeds
@@ -56,18 +56,12 @@ class Params:
     scheduler: str = ""  # as replay_closed_loop: "" = local processes; tcp://HOST:PORT
     n_workers: int = 2
     models: dict[str, dict[str, Any]] = field(default_factory=_default_models)
-    full: dict[str, Any] = field(default_factory=dict)  # sizes of `make dagger-full`
+    full: dict[str, Any] = field(default_factory=dict)  # python -m pipeline.full_size dagger
 
     def __post_init__(self) -> None:
-        import dataclasses
-
         from pipeline.models.zoo import validate_spec
 
-        sizes = {f.name for f in dataclasses.fields(self)} - {"full", "models"}
-        for key in self.full:
-            if key not in sizes:
-                raise ParamsError(f"dagger.full.{key}: not a parameter of this stage"
-                                  f"{close_match_hint(key, sizes)}")
+        check_full_sizes(self, "dagger", fixed=("models",))
         if self.iterations < 1:
             raise ParamsError(f"dagger.iterations must be >= 1, got {self.iterations}")
         for room in self.training_rooms:

@@ -20,7 +20,7 @@ from typing import Any
 
 from pipeline.evaluation.replay import ReplayJob, replay
 from pipeline.parallel import get_executor
-from pipeline.params import ParamsError
+from pipeline.params import ParamsError, check_full_sizes
 from pipeline.sim import load_scenario
 from pipeline.sim.controllers import ACTION_COMMANDS
 from pipeline.sim.movers import PEOPLE_KINDS
@@ -50,8 +50,10 @@ class Params:
     policy: dict[str, float] = field(default_factory=dict)  # SafetyPolicy fields
     wall_band: list[float] = field(default_factory=lambda: [0.4, 1.0])
     n_workers: int = 2
+    full: dict[str, Any] = field(default_factory=dict)  # python -m pipeline.full_size ...
 
     def __post_init__(self) -> None:
+        check_full_sizes(self, "replay_people", fixed=("controllers", "actions", "policy"))
         for scenario in self.scenarios:
             if load_scenario(scenario).route is None:
                 raise ParamsError(f"replay_people.scenarios.{scenario}: the scenario has no "
