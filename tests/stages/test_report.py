@@ -36,6 +36,7 @@ def built(tmp_path_factory) -> tuple[Path, dict]:
     inputs = {**site_fixtures.uci_inputs(tmp / "build"), **site_fixtures.danger_inputs(),
               **site_fixtures.closed_loop_inputs(tmp / "build"), **site_fixtures.narmax_inputs(),
               **site_fixtures.boolnet_inputs(), **site_fixtures.bayesmap_inputs(),
+              **site_fixtures.people_inputs(),
               "targets": site / "targets.toml", "imported_logs": tmp / "imported",
               "mcap_logs": ROOT / "logs" / "mcap",
               # the gated 4-sensor BN dropped 2 points since the baseline:

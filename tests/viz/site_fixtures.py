@@ -62,6 +62,13 @@ def uci_inputs(folder: Path) -> dict:
                                  "published_2": {"rows": 100, "rows_identical": 99}}}
 
 
+def people_inputs() -> dict:
+    """people_closed_loop.json of a tiny replay_people run (the rule, 2 runs of 10 s in
+    corridor_people, one run kept per variant)."""
+    path = Path(__file__).resolve().parent / "fixtures" / "people" / "people_closed_loop.json"
+    return {"people_closed_loop": json.loads(path.read_text())}
+
+
 def danger_inputs() -> dict:
     def entry(recall_dangerous: float | None) -> dict:
         recall = {"not_in_view": 1.0, "in_view_safe": 0.99, "avoidance_needed": 0.93,
