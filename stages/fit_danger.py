@@ -109,8 +109,11 @@ def _forecast(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
               params: Params) -> list[tuple[str, str, dict]]:
     """The forecasts of the state ``horizon_s`` ahead (early_warning and its escalated form
     from one set of fits; persistence without a model)."""
-    frame, columns = forecast_table(data, [*side_features("left"), *side_features("right")],
-                                    params.horizon_s, params.history_s)
+    # The laser sectors' trend too: a person closing in shows in a sector before the part
+    # nearest changes state.
+    frame, columns = forecast_table(
+        data, [*side_features("left"), *side_features("right"), *sector_columns(data)],
+        params.horizon_s, params.history_s)
     y_true = frame["target"].to_numpy()
     now = frame["state_now"].to_numpy()
     if variant == "persistence":

@@ -4,7 +4,8 @@ The state half a second from now is mostly the state now (persistence is a stron
 a robot moves a few centimetres in 0.5 s), so what a forecaster needs beyond today's scan is
 how fast each part's nearest reading is closing. Per log, in time order, every row gets:
 
-* the current part features and states (``state_now``, ``left_state_now``, ...);
+* the current features (the part features, and the laser sectors where a caller passes them)
+  and states (``state_now``, ``left_state_now``, ...);
 * per lag in ``history_s``: the part features then and their change, each part's nearest
   reading's rate of change (m/s), its time to contact (s, capped at ``TTC_CAP``; the cap when
   not closing), and the reading extrapolated to the horizon;
@@ -39,34 +40,34 @@ def trend_features(one: pd.DataFrame, features: list[str], horizon_s: float,
     """The forecasting features of one log's rows (sorted by ``t``); see the module doc."""
     params = DangerParams() if params is None else params
     t = one["t"].to_numpy(dtype=np.float64)
-    out = one[["log", "t", *features]].copy()
+    cols: dict[str, np.ndarray] = {c: one[c].to_numpy() for c in ("log", "t", *features)}
     for column in ("state", "left_state", "right_state"):
-        out[f"{column}_now"] = one[column].to_numpy()
+        cols[f"{column}_now"] = one[column].to_numpy()
     for column in ("v", "omega"):
         values = one[column].to_numpy(dtype=np.float64) if column in one else np.zeros(len(t))
-        out[f"{column}_cmd"] = np.nan_to_num(values)
+        cols[f"{column}_cmd"] = np.nan_to_num(values)
     nearest = {part: _finite(one[f"{part}_d"].to_numpy(dtype=np.float64)) for part in PARTS}
     for lag in history_s:
         back = np.clip(np.searchsorted(t, t - lag, side="right") - 1, 0, None)
         elapsed = t - t[back]
         for f in features:
-            lagged = one[f].to_numpy()[back]
-            out[f"{f}_lag{lag:g}"] = lagged
-            out[f"{f}_delta{lag:g}"] = one[f].to_numpy() - lagged
+            now, lagged = one[f].to_numpy(), one[f].to_numpy()[back]
+            cols[f"{f}_lag{lag:g}"] = lagged
+            cols[f"{f}_delta{lag:g}"] = now - lagged
         states = []
         for part, d in nearest.items():
             rate = np.where(elapsed > 1e-6, (d - d[back]) / np.maximum(elapsed, 1e-6), 0.0)
             closing = np.minimum(rate, 0.0)
-            out[f"{part}_rate{lag:g}"] = rate
-            out[f"{part}_ttc{lag:g}"] = np.where(closing < 0.0, d / np.maximum(-closing, 1e-6),
-                                                 TTC_CAP).clip(0.0, TTC_CAP)
+            cols[f"{part}_rate{lag:g}"] = rate
+            cols[f"{part}_ttc{lag:g}"] = np.where(closing < 0.0, d / np.maximum(-closing, 1e-6),
+                                                  TTC_CAP).clip(0.0, TTC_CAP)
             ahead = np.maximum(d + closing * horizon_s, 0.0)
-            out[f"{part}_ahead{lag:g}"] = ahead
+            cols[f"{part}_ahead{lag:g}"] = ahead
             raw = one[f"{part}_d"].to_numpy(dtype=np.float64)
             states.append(classify_nearest(np.where(np.isfinite(raw), ahead, raw),
                                            part.split("_")[1], params))
-        out[f"kinematic_state{lag:g}"] = np.max(states, axis=0)
-    return out
+        cols[f"kinematic_state{lag:g}"] = np.max(states, axis=0)
+    return pd.DataFrame(cols)
 
 
 def forecast_table(table: pd.DataFrame, features: list[str], horizon_s: float,
@@ -82,8 +83,8 @@ def forecast_table(table: pd.DataFrame, features: list[str], horizon_s: float,
         valid = ahead < len(t)
         valid[valid] &= (t[ahead[valid]] - t[valid]) <= horizon_s + MAX_STEP_S
         out = trend_features(one, features, horizon_s, history_s, params)
-        out["target"] = np.where(valid, one["state"].to_numpy()[np.minimum(ahead, len(t) - 1)],
-                                 -1)
+        out = out.assign(target=np.where(
+            valid, one["state"].to_numpy()[np.minimum(ahead, len(t) - 1)], -1))
         parts.append(out[valid])
     result = pd.concat(parts, ignore_index=True)
     return result, [c for c in result.columns if c not in ("log", "t", "target")]
