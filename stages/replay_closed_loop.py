@@ -187,17 +187,22 @@ def run_jobs(jobs: list[ReplayJob], params: Params) -> list[dict]:
 
 def gate_results(inputs: dict, params: Params, n_runs: int = 20, n_steps: int = 1800,
                  scenarios: tuple[str, ...] = ("uci_room",), held_out_rooms: int = 4,
-                 held_out_n_steps: int = 2700) -> dict:
+                 held_out_n_steps: int = 2700, dagger_held_out: bool = False) -> dict:
     """A reduced closed loop for the CI gate: controller -> scenario (and "held_out_rooms":
     ``held_out_rooms`` x ``params.held_out_starts`` runs) -> :func:`gate_entry`. ``inputs``
     holds bayesnet_models and knn_models as the stage reads them (and dagger_models, or the
-    DAgger controllers are left out). Deterministic."""
+    DAgger controllers are left out). The DAgger controllers are gated in their scenarios
+    only unless ``dagger_held_out`` (CI trains a reduced DAgger, whose held-out verdict says
+    more about the reduction than about DAgger, and the held-out runs cost the most).
+    Deterministic."""
     if "dagger_models" not in inputs:  # gate the real-log models without running DAgger
         params = dataclasses.replace(params, controllers={
             k: v for k, v in params.controllers.items() if v["kind"] != "dagger"})
     jobs = make_jobs(inputs, params, list(scenarios), n_runs, n_steps, record_runs=0,
                      keep_paths=0)
-    rooms = held_out_jobs(inputs, params, held_out_rooms, held_out_n_steps)
+    room_params = params if dagger_held_out else dataclasses.replace(params, controllers={
+        k: v for k, v in params.controllers.items() if v["kind"] != "dagger"})
+    rooms = held_out_jobs(inputs, room_params, held_out_rooms, held_out_n_steps)
     out: dict = {}
     results = run_jobs(jobs + rooms, params)
     for result in results[:len(jobs)]:

@@ -1,6 +1,7 @@
 """The reduced closed loop the CI gate runs: >= 20 runs per controller in uci_room and in
 held-out rooms, judged along the wall; a controller that stops following the wall fails.
-The DAgger controllers are in it too, from a reduced DAgger (one iteration in uci_room)."""
+The DAgger controllers are in it too, from a reduced DAgger (one iteration in uci_room), in
+uci_room only (a reduced DAgger's held-out verdict says more about the reduction)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ def stored_models(repo_graph, uci_inputs, tmp_path_factory) -> dict:
     artifacts.save(folder / "kth_set_knn", knn)
     # DAgger reduced for CI: one iteration in uci_room (training rooms only, as the stage).
     small = dataclasses.replace(repo_graph.params["dagger"], iterations=1,
-                                training_rooms=["uci_room"], runs_per_room=5, n_steps=900)
+                                training_rooms=["uci_room"], runs_per_room=3, n_steps=900)
     artifacts.save(folder / "dagger", dagger.run(uci_inputs, small)["dagger_models"])
     return {"bayesnet_models": networks, "knn_models": folder / "kth_set_knn",
             "dagger_models": folder / "dagger"}
@@ -45,8 +46,9 @@ def test_closed_loop_numbers_match_baseline(gate_run):
     baseline = artifacts.read_json(ROOT / "reports" / "baseline.json")
     rows = gate.compare(gate.closed_loop_section(gate_run), baseline,
                         groups=("closed_loop_ci/",))
-    # 7 controllers (2 of them DAgger), 2 numbers, uci_room and held-out rooms
-    assert sum(r.current is not None for r in rows) >= 2 * 2 * 7
+    # 5 real-log controllers in uci_room and the held-out rooms, 2 DAgger ones in uci_room;
+    # 2 numbers each
+    assert sum(r.current is not None for r in rows) >= 2 * (2 * 5 + 2)
     bad = gate.failures(rows)
     assert not bad, "closed-loop numbers changed:\n" + gate.format_rows(bad)
 
@@ -55,7 +57,9 @@ def test_reduced_closed_loop_gate(repo_graph, gate_run):
     params = repo_graph.params["replay_closed_loop"]
     got = gate_run
     assert set(got) == set(params.controllers)
-    assert {k for k, v in params.controllers.items() if v["kind"] == "dagger"} <= set(got)
+    for name, spec in params.controllers.items():
+        if spec["kind"] == "dagger":  # gated where it drives in the stage, not held out
+            assert set(got[name]) == set(spec["scenarios"])
     for scenarios in got.values():
         for entry in scenarios.values():
             assert entry["n_runs"] >= 20
