@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full closed-loop-full view
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full view dagger-full people-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -38,6 +38,14 @@ view: $(STAMP)
 	if [ ! -f "$$f" ]; then echo "no $$f: run 'make all' (recordings: $$(ls reports/recordings 2>/dev/null | sed 's/\.rrd$$//' | head -5 | tr '\n' ' ')...)"; exit 1; fi; \
 	if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(BIN)/rerun "$$f"; \
 	else echo "no display here; open it with: $(BIN)/rerun $$f"; fi
+
+# DAgger ([dagger.full] in params.toml) and the people closed loop ([replay_people.full]) at
+# full size, from the inputs of the last `make all` -> build/full/
+dagger-full: $(STAMP)
+	$(BIN)/python -m pipeline.full_size dagger
+
+people-full: $(STAMP)
+	$(BIN)/python -m pipeline.full_size replay_people
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

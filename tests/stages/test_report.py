@@ -37,6 +37,7 @@ def built(tmp_path_factory) -> tuple[Path, dict]:
               **site_fixtures.closed_loop_inputs(tmp / "build"), **site_fixtures.narmax_inputs(),
               **site_fixtures.boolnet_inputs(), **site_fixtures.bayesmap_inputs(),
               **site_fixtures.wayfinding_inputs(),
+              **site_fixtures.people_inputs(),
               "targets": site / "targets.toml", "imported_logs": tmp / "imported",
               "mcap_logs": ROOT / "logs" / "mcap",
               "recording_index": {"bayesnet_4_uci_room": {
