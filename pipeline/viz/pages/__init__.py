@@ -29,8 +29,16 @@ A section handed over as ``(html, metrics)`` wraps as
 
 from __future__ import annotations
 
-from pipeline.viz.pages import (bayesmap, boolnet, closed_loop, danger, narmax, people, uci,
-                                 wayfinding)
+from pipeline.viz.pages import (
+    bayesmap,
+    boolnet,
+    closed_loop,
+    danger,
+    narmax,
+    people,
+    uci,
+    wayfinding,
+)
 from pipeline.viz.pages.base import Family, FamilyPage, Number
 
 __all__ = ["FAMILIES", "Family", "FamilyPage", "Number", "family_inputs"]
