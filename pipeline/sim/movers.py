@@ -10,6 +10,10 @@ and walking bounds in free space.
 * :class:`RandomWalker` — constant speed, heading diffusing by ``turn_std`` rad/√s, reflected
   off the walls of its ``bounds`` box (for its centre). Its start heading and turns come from
   each world's own Generator, so every world has its own walk.
+* :class:`ExternalMover` — a disc whose position the caller sets in ``MoverState.positions``
+  (another simulated robot, e.g. the prey of the robot-following task, which is a robot of a
+  second :class:`~pipeline.sim.batch.BatchSim`). The simulator never moves it; ``reset``
+  leaves it where the caller put it.
 """
 
 from __future__ import annotations
@@ -80,25 +84,43 @@ class RandomWalker:
         colour_id(self.colour)
 
 
-Mover = PathMover | RandomWalker
+@dataclass(frozen=True)
+class ExternalMover:
+    radius: float
+    colour: str = "black"
+    start: tuple[float, float] = (-1e3, -1e3)  # far outside any arena until the caller moves it
+
+    def __post_init__(self) -> None:
+        if self.radius <= 0.0:
+            raise ValueError(f"ExternalMover needs radius > 0, got {self.radius}")
+        colour_id(self.colour)
+
+
+Mover = PathMover | RandomWalker | ExternalMover
 
 
 class MoverState:
-    """Positions (n_worlds, K, 2) of a scenario's movers: path movers first, then walkers."""
+    """Positions (n_worlds, K, 2) of a scenario's movers: path movers first, then walkers,
+    then external movers (``external`` is their column slice)."""
 
     def __init__(self, movers: Sequence[Mover], n_worlds: int,
                  generators: Sequence[np.random.Generator],
                  turn_draws: Callable[[], np.ndarray]) -> None:
         self.paths = [m for m in movers if isinstance(m, PathMover)]
         self.walkers = [m for m in movers if isinstance(m, RandomWalker)]
+        self.externals = [m for m in movers if isinstance(m, ExternalMover)]
+        first = len(self.paths) + len(self.walkers)
+        self.external = slice(first, first + len(self.externals))
         self.n_worlds = n_worlds
         self.generators = list(generators)
         self.turn_draws = turn_draws  # () -> (n_worlds, n_walkers) standard normals
-        ordered = self.paths + self.walkers
+        ordered = self.paths + self.walkers + self.externals
         self.radii = np.array([m.radius for m in ordered], dtype=np.float64)
         self.colours = np.array([colour_id(m.colour) for m in ordered], dtype=np.int64)
         self.positions = np.zeros((n_worlds, len(ordered), 2))
         self.headings = np.zeros((n_worlds, len(self.walkers)))
+        for j, m in enumerate(self.externals):
+            self.positions[:, first + j] = m.start
         w = self.walkers
         self._walk_speed = np.array([m.speed for m in w], dtype=np.float64)
         self._walk_turn = np.array([m.turn_std for m in w], dtype=np.float64)
@@ -125,7 +147,8 @@ class MoverState:
         if not self.walkers:
             return
         self.headings += self._walk_turn * np.sqrt(dt) * self.turn_draws()
-        walk = self.positions[:, len(self.paths):]
+        walking = slice(len(self.paths), self.external.start)
+        walk = self.positions[:, walking]
         step = (self._walk_speed * dt)[None, :, None]
         walk += step * np.stack([np.cos(self.headings), np.sin(self.headings)], axis=-1)
         for axis, mirror in ((0, np.pi), (1, 0.0)):
@@ -135,7 +158,7 @@ class MoverState:
             walk[..., axis] = np.where(high, 2 * self._hi[:, axis] - walk[..., axis],
                                        walk[..., axis])
             self.headings = np.where(low | high, mirror - self.headings, self.headings)
-        self.positions[:, len(self.paths):] = walk
+        self.positions[:, walking] = walk
 
     def _place_paths(self, t: float) -> None:
         for k, m in enumerate(self.paths):

@@ -12,6 +12,11 @@ Each test runs the current network for ``test_steps`` control steps; then:
 
 The network is never reset, nor is the robot moved between tests. The loop talks to the world
 only through an :class:`Environment`, so the model never imports the simulator.
+
+Robot following (``follow_weight`` w > 0) scores (1 − w)·F_avoid + w·F2 per step, F2 the
+environment's ``on_target()`` (the thesis: w = 2/3). Robots with ``avoid_only[r]`` = n score
+avoidance alone for their first n tests (incremental learning: the first half); at test n the
+champion is re-run under the full fitness, so the record it defends is on the same scale.
 """
 
 from __future__ import annotations
@@ -33,6 +38,11 @@ class Environment(Protocol):
         """Wheels (R, n_out) 0/1: off or on at full speed; advances one control step."""
 
 
+class FollowingEnvironment(Environment, Protocol):
+    def on_target(self) -> np.ndarray:
+        """(R,) following term F2 (0/1) of the step just sensed."""
+
+
 @dataclass(frozen=True)
 class AdaptationConfig:
     n_tests: int = 30
@@ -41,6 +51,7 @@ class AdaptationConfig:
     reevaluate: float = 0.0  # probability of re-running the champion instead of a challenger
     n_edits: int = 1
     n_nodes: int = 25  # size of a fresh network for the "random" process
+    follow_weight: float = 0.0  # robot following: weight of F2 (the thesis: 2/3)
 
 
 @dataclass
@@ -59,23 +70,33 @@ def step_fitness(pmax: np.ndarray, wheels: np.ndarray) -> np.ndarray:
     return (1.0 - pmax) * (1.0 - np.sqrt(np.abs(left - right))) * (left + right) / 2.0
 
 
-def run_test(env: Environment, net: Networks, n_steps: int, unscored: int = 1) -> np.ndarray:
-    """Run every robot's network for n_steps; mean step fitness over the scored steps."""
+def run_test(env: Environment, net: Networks, n_steps: int, unscored: int = 1,
+             follow_weight: float | np.ndarray = 0.0) -> np.ndarray:
+    """Run every robot's network for n_steps; mean step fitness over the scored steps
+    (with ``follow_weight`` w, scalar or (R,): (1 − w)·F_avoid + w·F2, F2 = env.on_target())."""
     total = np.zeros(net.n_robots)
+    w = np.broadcast_to(np.asarray(follow_weight, np.float64), (net.n_robots,))
+    following = bool(np.any(w > 0.0))
     for k in range(n_steps):
         bits, pmax = env.sense()
         wheels = step(net, bits)
-        env.act(wheels)
         if k >= unscored:
-            total += step_fitness(pmax, wheels)
+            f = step_fitness(pmax, wheels)
+            if following:
+                f = (1.0 - w) * f + w * env.on_target()
+            total += f
+        env.act(wheels)
     return total / max(1, n_steps - unscored)
 
 
 def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray,
-          config: AdaptationConfig, rng: np.random.Generator) -> AdaptationResult:
+          config: AdaptationConfig, rng: np.random.Generator,
+          avoid_only: np.ndarray | None = None) -> AdaptationResult:
     """Online adaptation of ``net`` (changed in place: it is the network under test) for
-    ``config.n_tests`` tests; ``process`` (R,) codes into PROCESSES, ``bias`` (R,)."""
+    ``config.n_tests`` tests; ``process`` (R,) codes into PROCESSES, ``bias`` (R,);
+    ``avoid_only`` (R,) tests scored on avoidance alone before following counts (see above)."""
     r, t_max = net.n_robots, config.n_tests
+    switch = np.zeros(r, np.int64) if avoid_only is None else np.asarray(avoid_only, np.int64)
     fitness = np.zeros((r, t_max))
     champ_fit = np.full(r, -np.inf)
     champ_hist = np.zeros((r, t_max))
@@ -88,9 +109,11 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
         if t > 0:
             if config.reevaluate > 0.0:
                 again = rng.random(r) < config.reevaluate
+            again |= switch == t  # the fitness changes: the champion is scored anew
             apply_edits(net, np.flatnonzero(~again), process, rng, bias, config.n_nodes,
                         config.n_edits)
-        f = run_test(env, net, config.test_steps, config.unscored_steps)
+        weight = np.where(t < switch, 0.0, config.follow_weight)
+        f = run_test(env, net, config.test_steps, config.unscored_steps, weight)
         better = ~again & (f > champ_fit)
         champ_fit = np.where(better | again, f, champ_fit)
         champion.assign(np.flatnonzero(better | again), net)
