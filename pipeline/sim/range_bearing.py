@@ -4,8 +4,8 @@ A robot sees a target when the target's centre is within ``range_max`` of its ow
 (ARGoS measures RAB ranges between the devices, i.e. centre to centre) and the straight line
 between the centres crosses no wall or static obstacle (line of sight; other robots do not
 occlude). The bearing b is the target's direction relative to the heading, anticlockwise, in
-degrees in (-180, 180]; its sector is ceil((b + 180) / 60) ∈ 1..6 (the thesis' rule; b = -180
-exactly falls in sector 1), and sector s sets bit s - 1.
+degrees in (-180, 180] (so -180° is 180°); its sector is ceil((b + 180) / 60) ∈ 1..6 (the
+thesis' rule), and sector s sets bit s - 1.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ class RangeBearing:
         """1-based sector of bearings in radians (any shape): ceil((b° + 180) / width)."""
         degrees = np.degrees(np.arctan2(np.sin(bearing), np.cos(bearing)))
         degrees = np.where(degrees <= -180.0, 180.0, degrees)  # (-180, 180]
+        # The clip only catches rounding at the ±180° ends.
         s = np.ceil((degrees + 180.0) / self.sector_deg).astype(np.int64)
         return np.clip(s, 1, self.n_sectors)
 

@@ -102,3 +102,22 @@ def test_robots_see_the_movers_of_their_own_world_only(engine):
         expected, _ = cast_rays(origins + [-1.0, 1.0], directions, alone, sonar.range_max)
         np.testing.assert_allclose(readings[world], sonar.readings(expected), atol=1e-12)
     assert len({tuple(r) for r in readings.round(6)}) == 3  # three different walks
+
+
+def test_external_movers_stay_where_the_caller_puts_them():
+    import dataclasses
+
+    from pipeline.sim import BatchSim, IRRing, load_scenario
+    from pipeline.sim.movers import ExternalMover
+
+    base = load_scenario("arena_thesis")
+    scenario = dataclasses.replace(base, movers=(ExternalMover(radius=0.1),))
+    sim = BatchSim(scenario, 2, IRRing(), rng=np.random.default_rng(0), dt=0.1,
+                   start_poses=np.array([[1.0, 0.5, 0.0], [3.0, 0.5, np.pi]]))
+    ext = sim.movers.external
+    sim.movers.positions[:, ext] = [[[1.6, 0.5]], [[0.5, 3.0]]]
+    for _ in range(30):
+        sim.step(np.array([[0.2, 0.0], [0.2, 0.0]]))
+    np.testing.assert_allclose(sim.movers.positions[:, ext], [[[1.6, 0.5]], [[0.5, 3.0]]])
+    # Robot 0 stopped at the disc (radius 0.29 + 0.1 from its centre); robot 1 drove on.
+    assert 1.1 < sim.poses[0, 0] <= 1.6 - 0.39 + 1e-9 and sim.poses[1, 0] < 2.5

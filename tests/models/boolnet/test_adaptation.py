@@ -77,3 +77,35 @@ def test_same_seed_same_run():
     _, a = _run(0.2, seed=4)
     _, b = _run(0.2, seed=4)
     np.testing.assert_array_equal(a.fitness, b.fitness)
+
+
+class FollowWorld(NoisyWorld):
+    """NoisyWorld with a following term that is 1 on every other step."""
+
+    def __init__(self, n: int, seed: int) -> None:
+        super().__init__(n, seed)
+        self.k = 0
+
+    def sense(self):
+        self.k += 1
+        return super().sense()
+
+    def on_target(self):
+        return np.full(self.n, float(self.k % 2))
+
+
+def test_following_weights_the_two_terms_and_incremental_switches_with_a_rerun():
+    from pipeline.models.boolnet.adaptation import run_test
+
+    r = 8
+    net = random_networks(np.random.default_rng(0), r, 12, 0.79, capacity=20)
+    avoid = run_test(NoisyWorld(r, 5), net.copy(), 41)
+    follow = run_test(FollowWorld(r, 5), net.copy(), 41, follow_weight=2 / 3)
+    # 40 scored steps (1 unscored), F2 = 1 on the 20 odd-numbered of steps 2..41.
+    np.testing.assert_allclose(follow, avoid / 3 + 2 / 3 * 0.5)
+    process = np.full(r, 0)
+    config = AdaptationConfig(n_tests=6, test_steps=20, n_nodes=12, follow_weight=2 / 3)
+    res = adapt(FollowWorld(r, 1), net, process, np.full(r, 0.79), config,
+                np.random.default_rng(2), avoid_only=np.array([3] * 4 + [0] * 4))
+    assert res.reevaluated[:4, 3].all() and not res.reevaluated[4:].any()
+    assert not res.reevaluated[:, :3].any()
