@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full closed-loop-full
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full boolnet-follow-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -23,6 +23,12 @@ bench: $(STAMP)
 boolnet-full: $(STAMP)
 	sed 's/^preset = "reduced"/preset = "full"/' params.toml > params.boolnet-full.toml
 	$(BIN)/python -m pipeline --params params.boolnet-full.toml run boolnet_sweep
+
+# Robot following at the published size (50 runs x 60 tests per variant, process and bias):
+# params.toml with [boolnet_follow] preset = "full", in a git-ignored copy.
+boolnet-follow-full: $(STAMP)
+	sed '/^\[boolnet_follow\]/,/^\[/ s/^preset = "reduced"/preset = "full"/' params.toml > params.boolnet-follow-full.toml
+	$(BIN)/python -m pipeline --params params.boolnet-follow-full.toml run boolnet_follow
 
 # The closed loop at full size (20 held-out rooms x 5 starts, 400 s; see params.toml
 # [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
@@ -48,7 +54,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 clean:
-	rm -rf build params.boolnet-full.toml
+	rm -rf build params.boolnet-full.toml params.boolnet-follow-full.toml
 	# Everything the pipeline wrote under reports/ (recordings included), not the committed files.
 	find reports -mindepth 1 -maxdepth 1 ! -name baseline.json ! -name targets.toml -exec rm -rf {} +
 	find . -name __pycache__ -not -path './$(VENV)/*' -prune -exec rm -rf {} +

@@ -24,37 +24,54 @@ N_INPUTS = 12  # 6 proximity blocks + 6 RAB sectors
 
 @dataclass(frozen=True)
 class FollowJob:
+    """Robots of one or more task variants (batched: they share the number of preys)."""
+
     seed: int
     processes: tuple[str, ...]  # one per robot
     biases: tuple[float, ...]
-    variant: str = "less_static"
-    task: FollowTask = FollowTask()
+    variants: tuple[str, ...]  # one per robot, names in VARIANTS (same number of preys)
     reevaluate: float = 0.0
     n_nodes: int = 25
     n_tests: int = 60
     test_steps: int = 1200
-    follow_weight: float = 2 / 3
     noise: float = 0.03
     arena: str = "arena_thesis"
     generalisation_arena: str = "arena_thesis_clutter"
     remeasure_tests: int = 2
 
+    def tasks(self) -> list[FollowTask]:
+        return [VARIANTS[v][0] for v in self.variants]
+
+    def weights(self) -> np.ndarray:
+        return np.array([VARIANTS[v][1] for v in self.variants])
+
+
+class _CountingTarget:
+    """The environment, also summing the following term run_test reads on scored steps."""
+
+    def __init__(self, env: FollowEnvironment) -> None:
+        self.env, self.total, self.steps = env, 0.0, 0
+        self.sense, self.act = env.sense, env.act
+
+    def on_target(self) -> np.ndarray:
+        value = self.env.on_target()
+        self.total, self.steps = self.total + value, self.steps + 1
+        return value
+
 
 def _remeasure(job: FollowJob, champion, scenario: str, stream: int) -> tuple[np.ndarray, ...]:
-    """Mean full fitness and mean F2 (following alone) of fresh tests of copies of the
-    champions."""
+    """Mean fitness of fresh tests of copies of the champions, and the share of those tests'
+    scored steps on target (F2, following alone)."""
     nan = np.full(champion.n_robots, np.nan)
     if job.remeasure_tests < 1:
         return nan, nan
     net = champion.copy()
-    env = FollowEnvironment(scenario, net.n_robots, np.random.default_rng([job.seed, stream]),
-                            job.task, noise=job.noise)
-    full, follow = [], []
-    for _ in range(job.remeasure_tests):
-        full.append(run_test(env, net, job.test_steps, follow_weight=job.follow_weight))
-        # The following term alone, from the same kind of fresh test: weight 1 on F2.
-        follow.append(run_test(env, net, job.test_steps, follow_weight=1.0))
-    return np.mean(full, axis=0), np.mean(follow, axis=0)
+    env = _CountingTarget(FollowEnvironment(
+        scenario, net.n_robots, np.random.default_rng([job.seed, stream]), job.tasks(),
+        noise=job.noise))
+    scores = [run_test(env, net, job.test_steps, follow_weight=job.weights())
+              for _ in range(job.remeasure_tests)]
+    return np.mean(scores, axis=0), env.total / max(1, env.steps)
 
 
 def run_follow_job(job: FollowJob) -> dict:
@@ -66,17 +83,17 @@ def run_follow_job(job: FollowJob) -> dict:
     edit_rng = np.random.default_rng([job.seed, 0])
     net = random_networks(edit_rng, r, job.n_nodes, bias, n_in=N_INPUTS,
                           capacity=job.n_nodes + job.n_tests)
-    env = FollowEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]), job.task,
+    env = FollowEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]), job.tasks(),
                             noise=job.noise)
     config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
-                              reevaluate=job.reevaluate, n_nodes=job.n_nodes,
-                              follow_weight=job.follow_weight)
+                              reevaluate=job.reevaluate, n_nodes=job.n_nodes)
     avoid_only = np.where(codes == PROCESSES.index("incremental"), job.n_tests // 2, 0)
-    res = adapt(env, net, codes, bias, config, edit_rng, avoid_only=avoid_only)
+    res = adapt(env, net, codes, bias, config, edit_rng, avoid_only=avoid_only,
+                follow_weight=job.weights())
     remeasured, following = _remeasure(job, res.champion, job.arena, 2)
     general, general_following = _remeasure(job, res.champion, job.generalisation_arena, 3)
     robots = [{
-        "variant": job.variant, "process": job.processes[i], "bias": float(bias[i]),
+        "variant": job.variants[i], "process": job.processes[i], "bias": float(bias[i]),
         "reevaluate": job.reevaluate,
         "fitness": res.fitness[i].tolist(),
         "champion_fitness": res.champion_fitness[i].tolist(),
@@ -88,3 +105,19 @@ def run_follow_job(job: FollowJob) -> dict:
         "generalisation_following": float(general_following[i]),
     } for i in range(r)]
     return {"seed": job.seed, "robots": robots, "champions": res.champion.to_arrays()}
+
+
+#: The published sequence of following variants (the thesis' chapter 4.3), in order:
+#: name -> (task, weight of F2). The first batches weighted both terms 0.5 and used a
+#: distance < 100 cm with no minimum; then 1/3 + 2/3; one prey; two preys; a minimum
+#: distance (two preys); back to one prey; a "less static" prey (minimum wheel speed 5 cm/s,
+#: as the public code); a 0.8 m RAB range (no better; set back to 1 m).
+VARIANTS: dict[str, tuple[FollowTask, float]] = {
+    "equal_weights": (FollowTask(n_preys=1, prey_min_speed=0.0, min_distance=0.0), 0.5),
+    "one_prey": (FollowTask(n_preys=1, prey_min_speed=0.0, min_distance=0.0), 2 / 3),
+    "two_preys": (FollowTask(n_preys=2, prey_min_speed=0.0, min_distance=0.0), 2 / 3),
+    "two_preys_min_distance": (FollowTask(n_preys=2, prey_min_speed=0.0), 2 / 3),
+    "one_prey_min_distance": (FollowTask(n_preys=1, prey_min_speed=0.0), 2 / 3),
+    "less_static": (FollowTask(n_preys=1, prey_min_speed=0.05), 2 / 3),
+    "rab_0_8": (FollowTask(n_preys=1, prey_min_speed=0.05, rab_range=0.8), 2 / 3),
+}

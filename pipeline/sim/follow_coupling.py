@@ -17,6 +17,7 @@ Distances are centre to centre, as ARGoS' RAB reports them: two touching foot-bo
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -50,11 +51,21 @@ class FollowTask:
 
 class FollowEnvironment:
     """R predators, each with its preys in its own world. ``sense()`` -> (bits (R, 12),
-    p_max (R,)); ``act(wheels (R, 2) 0/1)``; ``on_target()`` -> (R,) 0/1 of the last sense."""
+    p_max (R,)); ``act(wheels (R, 2) 0/1)``; ``on_target()`` -> (R,) 0/1 of the last sense.
+
+    ``task`` is one :class:`FollowTask` or one per robot (variants batched together: they
+    must agree on the number of preys, their top speed and hold time)."""
 
     def __init__(self, scenario: str, n_robots: int, rng: np.random.Generator,
-                 task: FollowTask = FollowTask(), noise: float = 0.03, speed: float = SPEED,
-                 dt: float = DT) -> None:
+                 task: FollowTask | Sequence[FollowTask] = FollowTask(), noise: float = 0.03,
+                 speed: float = SPEED, dt: float = DT) -> None:
+        tasks = [task] * n_robots if isinstance(task, FollowTask) else list(task)
+        shared = {(t.n_preys, t.prey_max_speed, t.prey_hold_steps) for t in tasks}
+        if len(tasks) != n_robots or len(shared) != 1:
+            raise ValueError(f"need one task or {n_robots} tasks sharing n_preys, "
+                             f"prey_max_speed and prey_hold_steps, got {len(tasks)} tasks with "
+                             f"{sorted(shared)}")
+        task = tasks[0]
         base = load_scenario(scenario)
         p = task.n_preys
         robot = dataclasses.replace(FOOTBOT, noise_v=noise, noise_omega=noise)
@@ -70,8 +81,11 @@ class FollowEnvironment:
                                  n_robots * p, IRRing(), rng=prey_world_rng, dt=dt, robot=robot,
                                  start_poses=starts[:, 1:].reshape(-1, 3))
         self.task, self.speed, self.n_robots = task, speed, n_robots
-        self.rab = RangeBearing(task.rab_range)
-        self.prey = RandomWheelPrey(n_robots * p, prey_rng, task.prey_min_speed,
+        self.rab = RangeBearing(max(t.rab_range for t in tasks))
+        self.rab_range = np.array([t.rab_range for t in tasks])
+        self.min_distance = np.array([t.min_distance for t in tasks])
+        self.prey = RandomWheelPrey(n_robots * p, prey_rng,
+                                    np.repeat([t.prey_min_speed for t in tasks], p),
                                     task.prey_max_speed, task.prey_hold_steps)
         others = [[q2 for q2 in range(p) if q2 != q] for q in range(p)]
         self._others = np.array(others, np.int64).reshape(p, p - 1)
@@ -98,9 +112,9 @@ class FollowEnvironment:
         self.last_readings = self.sim.sense()
         prox, pmax = block_inputs(self.last_readings)
         rab, distance = self.rab.read(self.sim.poses, self.prey_positions(),
-                                      self.sim.scenario.scene)
+                                      self.sim.scenario.scene, self.rab_range)
         self._on_target = (np.isfinite(distance)
-                           & (distance >= self.task.min_distance)).astype(np.float64)
+                           & (distance >= self.min_distance)).astype(np.float64)
         return np.hstack([prox, rab]), pmax
 
     def on_target(self) -> np.ndarray:

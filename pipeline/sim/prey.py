@@ -14,14 +14,16 @@ import numpy as np
 class RandomWheelPrey:
     """Wheel speeds (n, 2) in m/s for n preys, redrawn every ``hold_steps`` calls."""
 
-    def __init__(self, n: int, rng: np.random.Generator, min_speed: float = 0.05,
+    def __init__(self, n: int, rng: np.random.Generator, min_speed: float | np.ndarray = 0.05,
                  max_speed: float = 0.15, hold_steps: int = 40) -> None:
-        if not 0.0 <= min_speed <= max_speed or hold_steps < 1 or n < 1:
+        """``min_speed`` a scalar or one per prey (n,)."""
+        low = np.broadcast_to(np.asarray(min_speed, np.float64), (max(n, 0),))
+        if not np.all((low >= 0.0) & (low <= max_speed)) or hold_steps < 1 or n < 1:
             raise ValueError(f"need n ≥ 1, 0 ≤ min_speed ≤ max_speed and hold_steps ≥ 1, got "
                              f"n={n}, min_speed={min_speed}, max_speed={max_speed}, "
                              f"hold_steps={hold_steps}")
         self.n, self.rng = int(n), rng
-        self.min_speed, self.max_speed, self.hold_steps = min_speed, max_speed, int(hold_steps)
+        self.min_speed, self.max_speed, self.hold_steps = low[:, None], max_speed, int(hold_steps)
         self.steps = 0
         self.current = np.zeros((self.n, 2))
 

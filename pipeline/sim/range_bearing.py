@@ -40,10 +40,12 @@ class RangeBearing:
         s = np.ceil((degrees + 180.0) / self.sector_deg).astype(np.int64)
         return np.clip(s, 1, self.n_sectors)
 
-    def read(self, poses: np.ndarray, targets: np.ndarray,
-             scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    def read(self, poses: np.ndarray, targets: np.ndarray, scene: Scene,
+             range_max: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Poses (R, 3) of the sensing robots, target centres (R, P, 2) in each robot's world:
-        (bits (R, n_sectors) uint8, distance (R,) to the nearest visible target, inf if none)."""
+        (bits (R, n_sectors) uint8, distance (R,) to the nearest visible target, inf if none).
+        ``range_max`` (R,) overrides the range per robot (robots of several task variants
+        in one batch)."""
         poses = np.asarray(poses, np.float64)
         targets = np.asarray(targets, np.float64)
         r, p = targets.shape[:2]
@@ -52,13 +54,15 @@ class RangeBearing:
                              f"{poses.shape}")
         delta = targets - poses[:, None, :2]
         distance = np.hypot(delta[..., 0], delta[..., 1])
-        near = distance <= self.range_max
+        reach = self.range_max if range_max is None else np.asarray(range_max, np.float64)
+        near = distance <= np.broadcast_to(reach, (r,))[:, None]
         visible = near.copy()
         if near.any() and len(scene.segments) + len(scene.circles):
             i, j = np.nonzero(near)
             d = distance[i, j]
             safe = np.where(d > 0.0, d, 1.0)[:, None]
-            hit, _ = kernels.cast_rays(poses[i, :2], delta[i, j] / safe, scene, self.range_max)
+            hit, _ = kernels.cast_rays(poses[i, :2], delta[i, j] / safe, scene,
+                                       float(np.max(reach)))
             visible[i, j] = hit >= d  # nothing in the way before the target's centre
         bearing = np.arctan2(delta[..., 1], delta[..., 0]) - poses[:, None, 2]
         sector = self.sectors(bearing)

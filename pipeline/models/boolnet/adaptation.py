@@ -91,10 +91,12 @@ def run_test(env: Environment, net: Networks, n_steps: int, unscored: int = 1,
 
 def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray,
           config: AdaptationConfig, rng: np.random.Generator,
-          avoid_only: np.ndarray | None = None) -> AdaptationResult:
+          avoid_only: np.ndarray | None = None,
+          follow_weight: np.ndarray | None = None) -> AdaptationResult:
     """Online adaptation of ``net`` (changed in place: it is the network under test) for
     ``config.n_tests`` tests; ``process`` (R,) codes into PROCESSES, ``bias`` (R,);
-    ``avoid_only`` (R,) tests scored on avoidance alone before following counts (see above)."""
+    ``avoid_only`` (R,) tests scored on avoidance alone before following counts (see above);
+    ``follow_weight`` (R,) replaces ``config.follow_weight`` robot by robot."""
     r, t_max = net.n_robots, config.n_tests
     switch = np.zeros(r, np.int64) if avoid_only is None else np.asarray(avoid_only, np.int64)
     fitness = np.zeros((r, t_max))
@@ -112,7 +114,8 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
             again |= switch == t  # the fitness changes: the champion is scored anew
             apply_edits(net, np.flatnonzero(~again), process, rng, bias, config.n_nodes,
                         config.n_edits)
-        weight = np.where(t < switch, 0.0, config.follow_weight)
+        weight = np.where(t < switch, 0.0,
+                          config.follow_weight if follow_weight is None else follow_weight)
         f = run_test(env, net, config.test_steps, config.unscored_steps, weight)
         better = ~again & (f > champ_fit)
         champ_fit = np.where(better | again, f, champ_fit)
