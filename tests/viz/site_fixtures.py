@@ -113,6 +113,13 @@ def other_stages_files(site: Path) -> None:
     for name in set(re.findall(r"boolnet/([\w.-]+\.png)", html)):
         (site / "boolnet").mkdir(exist_ok=True)
         (site / "boolnet" / name).write_bytes(PNG)
+    # ... and the boolnet_follow stage into reports/boolnet_follow/.
+    from pipeline.viz.boolnet_follow_report import fragment as follow_fragment
+
+    html = follow_fragment(boolnet_inputs()["boolnet_follow"])
+    for name in set(re.findall(r"boolnet_follow/([\w.-]+\.png)", html)):
+        (site / "boolnet_follow").mkdir(exist_ok=True)
+        (site / "boolnet_follow" / name).write_bytes(PNG)
 
 
 #: Artifacts of the NARMAX stages from a real run, with the region trajectories cut to 10 points.
@@ -126,9 +133,11 @@ def narmax_inputs() -> dict:
 
 
 def boolnet_inputs() -> dict:
-    """The full N = 25 sweep's artifact (its per-robot records cut to three)."""
-    path = Path(__file__).resolve().parent / "fixtures" / "boolnet" / "sweep.json"
-    return {"boolnet_sweep": json.loads(path.read_text())}
+    """The full N = 25 sweep's artifact and a reduced following run's (their per-robot
+    records cut to three)."""
+    folder = Path(__file__).resolve().parent / "fixtures" / "boolnet"
+    return {"boolnet_sweep": json.loads((folder / "sweep.json").read_text()),
+            "boolnet_follow": json.loads((folder / "follow.json").read_text())}
 
 
 def bayesmap_inputs() -> dict:

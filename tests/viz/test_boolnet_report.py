@@ -23,3 +23,33 @@ def test_fragment_shows_recorded_and_remeasured_beside_the_anchors():
     assert h["n_generalisation"] == 1 and h["best_recorded"] == 0.95
     assert metrics["published"]["braccini_n100_p079_median_best"] == 0.87
     assert "re-measured" in html and "boolnet/recorded_reeval0.png" in html
+
+
+def test_following_section_and_metrics_come_from_the_variant_summaries():
+    from pipeline.viz.boolnet_follow_report import follow_metrics
+    from pipeline.viz.boolnet_follow_report import fragment as follow_fragment
+    from pipeline.viz.pages.boolnet import build
+    from stages.boolnet_follow import summarise_variants
+
+    robots = []
+    for variant in ("one_prey", "less_static"):
+        for r in (_robot("input_rewiring", 0.79, 0.0, [0.2, 0.75], 0.6),
+                  _robot("random", 0.79, 0.0, [0.1, 0.4], 0.2)):
+            robots.append({**r, "variant": variant, "remeasured_following": 0.3,
+                           "generalisation_following": 0.1})
+    follow = {"preset": "reduced", "n_runs": 1, "n_tests": 2, "n_nodes": 25,
+              "test_steps": 1200, "noise": 0.03, "all_processes_variant": "less_static",
+              "summary": summarise_variants(robots, 0.7), "robots": robots}
+    metrics = follow_metrics(follow)
+    assert metrics["following/less_static/median_best"] == (0.75 + 0.4) / 2
+    assert metrics["following/one_prey/remeasured_on_target"] == 0.3
+    assert metrics["following/generalisation_median"] == 0.5  # the one champion ≥ 0.7
+    html = follow_fragment(follow)
+    assert "boolnet_follow/less_static_best.png" in html and "one prey" in html
+    sweep_robots = [_robot("input_rewiring", 0.79, 0.0, [0.2, 0.95, 0.4], 0.6)]
+    sweep = {"preset": "reduced", "n_runs": 1, "n_tests": 3, "n_nodes": 25, "test_steps": 1200,
+             "noise": 0.03, "arena": "arena_thesis", "summary": summarise(sweep_robots),
+             "robots": sweep_robots}
+    page = build({"boolnet_sweep": sweep, "boolnet_follow": follow})
+    assert "Robot following" in page.details
+    assert page.metrics["following/less_static/median_best"] == (0.75 + 0.4) / 2

@@ -1,8 +1,10 @@
-"""Family page: Boolean-network controllers adapted online (ARGoS foot-bot, obstacle avoidance).
+"""Family page: Boolean-network controllers adapted online (ARGoS foot-bot, obstacle avoidance
+and robot following).
 
-The sections come from ``pipeline/viz/boolnet_report.py``; this module picks the numbers the
-summary's rows read. The published champion re-evaluation protocol is N = 100, p = 0.79: a sweep
-at another size fills its own keys, never those rows.
+The sections come from ``pipeline/viz/boolnet_report.py`` (avoidance sweep) and
+``pipeline/viz/boolnet_follow_report.py`` (following, a folded section); this module picks
+the numbers the summary's rows read. The published champion re-evaluation protocol is N = 100,
+p = 0.79: a sweep at another size fills its own keys, never those rows.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from typing import Any
 
 from pipeline.viz.pages.base import FamilyPage, Number
 
-INPUTS = ("boolnet_sweep",)
+INPUTS = ("boolnet_sweep", "boolnet_follow")
 
 
 def headline_numbers(sweep: Mapping[str, Any]) -> dict[str, Number]:
@@ -37,8 +39,17 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
 
     sweep = inputs["boolnet_sweep"]
     html, _nested = fragment(sweep)
+    metrics = headline_numbers(sweep)
+    details = {}
+    follow = inputs.get("boolnet_follow")
+    if follow is not None:  # site fixtures of older runs have no following stage
+        from pipeline.viz.boolnet_follow_report import follow_metrics
+        from pipeline.viz.boolnet_follow_report import fragment as follow_fragment
+
+        details["Robot following"] = follow_fragment(follow)
+        metrics.update(follow_metrics(follow))
     return FamilyPage(
-        headline=html, metrics=headline_numbers(sweep),
+        headline=html, metrics=metrics, details=details,
         intro=f"Random Boolean networks driving simulated foot-bots, adapted online; the "
               f"'{sweep['preset']}' sweep: N = {sweep['n_nodes']}, {sweep['n_runs']} runs × "
               f"{sweep['n_tests']} tests per cell, noise {sweep['noise']}.")
