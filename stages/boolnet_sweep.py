@@ -20,11 +20,14 @@ from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
-                 "incremental")
+                 "incremental", "incremental_from_9")
 #: The published sweep: 50 runs of 30 tests of 1,200 steps (3,600 s) per (process, bias) at
-#: N = 25, four times as long (120 tests) at N = 100.
+#: N = 25, four times as long (120 tests) at N = 100. Incremental runs also start from 9
+#: nodes (6 input + 2 output + 1), for 2,160 s (18 tests) and 6,480 s (54 tests).
 FULL = {"n_runs": 50, "n_tests": 30}
 FULL_TESTS_BY_SIZE = {100: 120}
+FROM_9_NODES = 9
+FULL_FROM_9_TESTS_BY_SIZE = {25: 18, 100: 54}
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,7 @@ class Params:
     n_nodes: int = 25
     n_runs: int = 2
     n_tests: int = 8
+    from_9_tests: int = 5  # tests of the incremental_from_9 runs (reduced preset)
     test_steps: int = 1200
     remeasure_tests: int = 2
     noise: float = 0.03
@@ -58,31 +62,42 @@ class Params:
         if any(not 0.0 <= r < 1.0 for r in self.reevaluate):
             raise ParamsError(f"reevaluate probabilities must lie in [0, 1), got "
                               f"{list(self.reevaluate)}")
-        if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks) < 1:
-            raise ParamsError("n_runs, n_tests, test_steps and n_chunks must be ≥ 1")
+        if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks, self.from_9_tests) < 1:
+            raise ParamsError("n_runs, n_tests, from_9_tests, test_steps and n_chunks must be ≥ 1")
 
     def sizes(self) -> dict[str, int]:
         if self.preset == "full":
-            return {**FULL, "n_tests": FULL_TESTS_BY_SIZE.get(self.n_nodes, FULL["n_tests"])}
-        return {"n_runs": self.n_runs, "n_tests": self.n_tests}
+            n_tests = FULL_TESTS_BY_SIZE.get(self.n_nodes, FULL["n_tests"])
+            from_9 = FULL_FROM_9_TESTS_BY_SIZE.get(self.n_nodes, round(0.6 * n_tests))
+            return {**FULL, "n_tests": n_tests, "from_9_tests": from_9}
+        return {"n_runs": self.n_runs, "n_tests": self.n_tests, "from_9_tests": self.from_9_tests}
 
 
 def make_jobs(params: Params) -> list:
+    """Per re-evaluation setting: ``n_chunks`` jobs of the N-node runs, and one job of the
+    incremental runs from 9 nodes (a different size and length, so a batch of its own)."""
     from pipeline.evaluation.boolnet_runs import BoolnetJob
 
     sizes = params.sizes()
-    cells = [(p, b) for p in params.processes for b in params.biases
-             for _ in range(sizes["n_runs"])]
+    cells = [(p, b) for p in params.processes if p != "incremental_from_9"
+             for b in params.biases for _ in range(sizes["n_runs"])]
+    small = [("incremental_from_9", b) for p in params.processes if p == "incremental_from_9"
+             for b in params.biases for _ in range(sizes["n_runs"])]
     jobs = []
     for v, reeval in enumerate(params.reevaluate):
-        for c, part in enumerate(np.array_split(np.arange(len(cells)), params.n_chunks)):
+        parts = [(c, cells, part, params.n_nodes, sizes["n_tests"]) for c, part in
+                 enumerate(np.array_split(np.arange(len(cells)), params.n_chunks))]
+        if small:
+            parts.append((params.n_chunks, small, np.arange(len(small)), FROM_9_NODES,
+                          sizes["from_9_tests"]))
+        for c, rows, part, n_nodes, n_tests in parts:
             if len(part) == 0:
                 continue
             jobs.append(BoolnetJob(
                 seed=params.seed * 1000 + v * 100 + c,
-                processes=tuple(cells[i][0] for i in part),
-                biases=tuple(float(cells[i][1]) for i in part), reevaluate=float(reeval),
-                n_nodes=params.n_nodes, n_tests=sizes["n_tests"], test_steps=params.test_steps,
+                processes=tuple(rows[i][0] for i in part),
+                biases=tuple(float(rows[i][1]) for i in part), reevaluate=float(reeval),
+                n_nodes=n_nodes, n_tests=n_tests, test_steps=params.test_steps,
                 noise=params.noise, arena=params.arena,
                 generalisation_arena=params.generalisation_arena,
                 remeasure_tests=params.remeasure_tests))

@@ -17,6 +17,9 @@ from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_n
 from pipeline.models.boolnet.adaptation import run_test
 from pipeline.sim.proximity_coupling import ProximityEnvironment
 
+#: Process labels that run another process' edits: the incremental runs from 9 nodes.
+EDITS_OF = {"incremental_from_9": "incremental"}
+
 
 @dataclass(frozen=True)
 class BoolnetJob:
@@ -49,7 +52,7 @@ def run_job(job: BoolnetJob) -> dict:
     """Adapt every robot of the job; per robot: test fitness history, champion record, the
     re-measured champion fitness in both arenas, the champion's node count history."""
     r = len(job.processes)
-    codes = np.array([PROCESSES.index(p) for p in job.processes], np.int64)
+    codes = np.array([PROCESSES.index(EDITS_OF.get(p, p)) for p in job.processes], np.int64)
     bias = np.asarray(job.biases, np.float64)
     edit_rng = np.random.default_rng([job.seed, 0])
     # Incremental runs add at most one node per test: capacity for every test.

@@ -58,9 +58,9 @@ def summarise(robots: list[dict], threshold: float = 0.9) -> dict:
         }
     growth = defaultdict(list)
     for r in robots:
-        if r["process"] == "incremental":
-            growth[r["reevaluate"]].append(r["n_nodes"])
-    size_growth = {f"reeval_{k:g}": np.median(np.asarray(v), axis=0).tolist()
-                   for k, v in growth.items()}
+        if r["process"] in ("incremental", "incremental_from_9"):
+            start = "" if r["process"] == "incremental" else "from_9_"
+            growth[f"{start}reeval_{r['reevaluate']:g}"].append(r["n_nodes"])
+    size_growth = {k: np.median(np.asarray(v), axis=0).tolist() for k, v in growth.items()}
     return {"cells": cells, "headline": headline, "size_growth_median": size_growth,
             "generalisation_threshold": threshold}

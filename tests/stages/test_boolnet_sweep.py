@@ -81,3 +81,22 @@ def test_recording_of_best_and_worst_reads_back(tmp_path):
     entities = {ch.entity_path for ch in store.stream()}
     assert any(e.endswith("network_state") for e in entities)
     assert any("best_random" in e for e in entities) and any("worst" in e for e in entities)
+
+
+def test_incremental_from_9_nodes_runs_in_a_job_of_its_own():
+    from pipeline.evaluation.boolnet_runs import run_job
+
+    params = _params(processes=["input_rewiring", "incremental_from_9"], reevaluate=[0.0],
+                     from_9_tests=4)
+    jobs = make_jobs(params)
+    assert [(j.n_nodes, j.n_tests, set(j.processes)) for j in jobs] == [
+        (25, 3, {"input_rewiring"}), (9, 4, {"incremental_from_9"})]
+    full = make_jobs(_params(processes=["incremental_from_9"], preset="full", reevaluate=[0.0]))
+    assert full[0].n_tests == 18 and full[0].n_nodes == 9
+    full_100 = make_jobs(_params(processes=["incremental_from_9"], preset="full", n_nodes=100,
+                                 reevaluate=[0.0]))
+    assert full_100[0].n_tests == 54
+    robots = run_job(jobs[1])["robots"]
+    for r in robots:
+        assert r["process"] == "incremental_from_9" and r["n_nodes"][0] in (9, 10)
+        assert r["n_nodes"] == sorted(r["n_nodes"]) and r["n_nodes"][-1] <= 9 + 4
