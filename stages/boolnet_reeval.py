@@ -1,0 +1,130 @@
+"""Stage boolnet_reeval: the champion re-evaluation protocol on Braccini et al.'s setting.
+
+Their raw data (N = 100, p = 0.79, 100 runs of 1.44 M steps = 1,200 tests of 1,200 steps)
+record a median best of 0.87 and 78 % of runs ≥ 0.7 under the accept-if-strictly-better rule,
+where a lucky noisy test holds the title for ever. Here the same runs go with and without the
+(1+1)-online champion re-evaluation (probability 0.2, its fitness replaced), and every final
+champion is measured again on fresh tests: the goal is a re-measured median ≥ 0.87 with ≥ 85 %
+of runs ≥ 0.7. ``make all`` runs a reduced size (params.toml); ``make boolnet-reeval-full``
+the published one. Jobs are BoolnetJobs of the sweep (local processes or Dask, same results).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.params import ParamsError
+from pipeline.stage import Stage
+
+log = logging.getLogger("pipeline")
+PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
+                 "incremental")
+#: Braccini et al.: 100 runs of 1.44 M steps (1,200 tests of 1,200 steps).
+FULL = {"n_runs": 100, "n_tests": 1200}
+
+
+@dataclass(frozen=True)
+class Params:
+    seed: int = 0
+    preset: str = "reduced"  # "full": 100 runs × 1,200 tests
+    processes: list[str] = field(default_factory=lambda: ["input_rewiring"])
+    biases: list[float] = field(default_factory=lambda: [0.79])
+    reevaluate: list[float] = field(default_factory=lambda: [0.0, 0.2])
+    n_nodes: int = 100
+    n_runs: int = 6
+    n_tests: int = 8
+    test_steps: int = 1200
+    remeasure_tests: int = 1
+    noise: float = 0.03
+    arena: str = "arena_thesis"
+    generalisation_arena: str = "arena_thesis_clutter"
+    n_chunks: int = 1  # jobs per re-evaluation setting
+    scheduler: str = ""
+    n_workers: int = 2
+
+    def __post_init__(self) -> None:
+        if self.preset not in ("reduced", "full"):
+            raise ParamsError(f"preset must be 'reduced' or 'full', got {self.preset!r}")
+        for p in self.processes:
+            if p not in PROCESS_NAMES:
+                raise ParamsError(f"processes: {p!r} is not one of {', '.join(PROCESS_NAMES)}")
+        if any(not 0.0 <= r < 1.0 for r in self.reevaluate):
+            raise ParamsError(f"reevaluate probabilities must lie in [0, 1), got "
+                              f"{list(self.reevaluate)}")
+        if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks,
+               self.remeasure_tests) < 1:
+            raise ParamsError("n_runs, n_tests, test_steps, n_chunks and remeasure_tests must "
+                              "be ≥ 1 (the protocol is the re-measured fitness)")
+
+    def sizes(self) -> dict[str, int]:
+        return dict(FULL) if self.preset == "full" else {"n_runs": self.n_runs,
+                                                         "n_tests": self.n_tests}
+
+
+def make_jobs(params: Params) -> list:
+    from pipeline.evaluation.boolnet_runs import BoolnetJob
+
+    sizes = params.sizes()
+    cells = [(p, b) for p in params.processes for b in params.biases
+             for _ in range(sizes["n_runs"])]
+    jobs = []
+    for v, reeval in enumerate(params.reevaluate):
+        for c, part in enumerate(np.array_split(np.arange(len(cells)), params.n_chunks)):
+            if len(part):
+                jobs.append(BoolnetJob(
+                    seed=params.seed * 1000 + 500 + v * 100 + c,
+                    processes=tuple(cells[i][0] for i in part),
+                    biases=tuple(float(cells[i][1]) for i in part), reevaluate=float(reeval),
+                    n_nodes=params.n_nodes, n_tests=sizes["n_tests"],
+                    test_steps=params.test_steps, noise=params.noise, arena=params.arena,
+                    generalisation_arena=params.generalisation_arena,
+                    remeasure_tests=params.remeasure_tests))
+    return jobs
+
+
+def _compact(robot: dict) -> dict:
+    """A run's record without its per-test lists (1,200 of them at full size)."""
+    fit, champ = robot["fitness"], robot["champion_fitness"]
+    return {"process": robot["process"], "bias": robot["bias"],
+            "reevaluate": robot["reevaluate"], "recorded": champ[-1], "best": max(fit),
+            "final": fit[-1], "remeasured": robot["remeasured"],
+            "generalisation": robot["generalisation"], "n_accepted": robot["n_accepted"],
+            "n_reevaluated": robot["n_reevaluated"],
+            # The champion's record every tenth test, for the record-vs-time plot.
+            "champion_every_10": champ[9::10]}
+
+
+def run(inputs: dict, params: Params) -> dict:
+    from pipeline.evaluation.boolnet_runs import run_job
+    from pipeline.evaluation.boolnet_summary import summarise
+    from pipeline.parallel import get_executor
+
+    jobs = make_jobs(params)
+    with get_executor(params.scheduler or None, params.n_workers) as executor:
+        results = executor.map(run_job, jobs)
+    robots = [r for res in results for r in res["robots"]]
+    summary = summarise(robots)
+    for key, h in summary["headline"].items():
+        log.info("boolnet_reeval: %s median recorded %.3f (≥ 0.7: %.0f %%), re-measured %.3f "
+                 "(≥ 0.7: %.0f %%)", key, h["recorded"]["median"],
+                 100 * h["recorded"]["frac_ge_0_7"], h["remeasured"]["median"],
+                 100 * h["remeasured"]["frac_ge_0_7"])
+    return {"boolnet_reeval": {"preset": params.preset, **params.sizes(),
+                               "n_nodes": params.n_nodes, "test_steps": params.test_steps,
+                               "remeasure_tests": params.remeasure_tests,
+                               "noise": params.noise, "processes": list(params.processes),
+                               "biases": list(params.biases), "summary": summary,
+                               "robots": [_compact(r) for r in robots]}}
+
+
+STAGE = Stage(
+    name="boolnet_reeval",
+    run=run,
+    inputs=(),
+    outputs=("boolnet_reeval",),
+    params_type=Params,
+    description="Champion re-evaluation protocol (N = 100, p = 0.79): recorded vs re-measured",
+)
