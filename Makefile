@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 # Independent stages run side by side (2 cores: the reference machine).
 JOBS   ?= 2
 
-.PHONY: all test bench lint list check clean boolnet-full closed-loop-full boolnet-follow-full
+.PHONY: all test bench lint list check clean boolnet-full closed-loop-full boolnet-follow-full boolnet-reeval-full
 
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
@@ -29,6 +29,12 @@ boolnet-full: $(STAMP)
 boolnet-follow-full: $(STAMP)
 	sed '/^\[boolnet_follow\]/,/^\[/ s/^preset = "reduced"/preset = "full"/' params.toml > params.boolnet-follow-full.toml
 	$(BIN)/python -m pipeline --params params.boolnet-follow-full.toml run boolnet_follow
+
+# The champion re-evaluation protocol at Braccini et al.'s size (N = 100, p = 0.79, 100 runs x
+# 1,200 tests per setting): [boolnet_reeval] preset = "full", in a git-ignored copy.
+boolnet-reeval-full: $(STAMP)
+	sed '/^\[boolnet_reeval\]/,/^\[/ s/^preset = "reduced"/preset = "full"/' params.toml > params.boolnet-reeval-full.toml
+	$(BIN)/python -m pipeline --params params.boolnet-reeval-full.toml run boolnet_reeval
 
 # The closed loop at full size (20 held-out rooms x 5 starts, 400 s; see params.toml
 # [replay_closed_loop.full]) from the models of the last `make all` -> build/closed_loop_full.json
@@ -54,7 +60,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 clean:
-	rm -rf build params.boolnet-full.toml params.boolnet-follow-full.toml
+	rm -rf build params.boolnet-full.toml params.boolnet-follow-full.toml params.boolnet-reeval-full.toml
 	# Everything the pipeline wrote under reports/ (recordings included), not the committed files.
 	find reports -mindepth 1 -maxdepth 1 ! -name baseline.json ! -name targets.toml -exec rm -rf {} +
 	find . -name __pycache__ -not -path './$(VENV)/*' -prune -exec rm -rf {} +

@@ -41,10 +41,11 @@ class ProximityEnvironment:
     """
 
     def __init__(self, scenario: str, n_robots: int, rng: np.random.Generator,
-                 noise: float = 0.03, speed: float = SPEED, dt: float = DT) -> None:
+                 noise: float = 0.03, speed: float = SPEED, dt: float = DT,
+                 collision: str = "stop") -> None:
         robot = dataclasses.replace(FOOTBOT, noise_v=noise, noise_omega=noise)
         self.sim = BatchSim(scenario, n_robots, IRRing(noise_level=noise), rng=rng, dt=dt,
-                            robot=robot)
+                            robot=robot, collision=collision)
         self.speed = speed
         self.last_readings: np.ndarray | None = None
 
