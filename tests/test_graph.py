@@ -24,7 +24,7 @@ ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_kn
               "import_logs", "ingest_mcap", "label_danger", "fit_danger", "replay_closed_loop",
               "replay_open_loop", "simulate_demos", "narmax_demos", "ingest_narmax_demos",
               "fit_narmax", "validate_narmax", "narmax_closed_loop", "boolnet_sweep", "dagger",
-              "boolnet_follow",
+              "boolnet_follow", "boolnet_reeval",
               "bayes_maps", "bayes_recognition", "bayes_light", "bayes_arena", "report"]
 #: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
 #: targets) and the params file itself (the gate's known failures, the provenance's hash).

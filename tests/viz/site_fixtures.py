@@ -133,11 +133,12 @@ def narmax_inputs() -> dict:
 
 
 def boolnet_inputs() -> dict:
-    """The full N = 25 sweep's artifact and a reduced following run's (their per-robot
-    records cut to three)."""
+    """The full N = 25 sweep's artifact, a reduced following run's and a reduced
+    re-evaluation protocol's (their per-robot records cut to a few)."""
     folder = Path(__file__).resolve().parent / "fixtures" / "boolnet"
-    return {"boolnet_sweep": json.loads((folder / "sweep.json").read_text()),
-            "boolnet_follow": json.loads((folder / "follow.json").read_text())}
+    return {name: json.loads((folder / f"{stem}.json").read_text()) for name, stem in
+            (("boolnet_sweep", "sweep"), ("boolnet_follow", "follow"),
+             ("boolnet_reeval", "reeval"))}
 
 
 def bayesmap_inputs() -> dict:

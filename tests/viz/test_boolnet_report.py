@@ -53,3 +53,24 @@ def test_following_section_and_metrics_come_from_the_variant_summaries():
     page = build({"boolnet_sweep": sweep, "boolnet_follow": follow})
     assert "Robot following" in page.details
     assert page.metrics["following/less_static/median_best"] == (0.75 + 0.4) / 2
+
+
+def test_reeval_protocol_fills_the_remeasured_rows_and_shows_the_record_growth():
+    from pipeline.viz.boolnet_reeval_report import fragment as reeval_fragment
+    from pipeline.viz.boolnet_reeval_report import record_after, reeval_metrics
+
+    robots = [_robot("input_rewiring", 0.79, p, [0.1 * (i + 1)] * 30, rem)
+              for p, i, rem in ((0.0, 8, 0.5), (0.0, 6, 0.4), (0.2, 8, 0.85), (0.2, 7, 0.9))]
+    summary = summarise(robots)
+    compact = [{"reevaluate": r["reevaluate"], "champion_every_10":
+                r["champion_fitness"][9::10]} for r in robots]
+    reeval = {"preset": "reduced", "n_runs": 2, "n_tests": 30, "n_nodes": 100,
+              "test_steps": 1200, "remeasure_tests": 1, "biases": [0.79],
+              "processes": ["input_rewiring"], "summary": summary, "robots": compact}
+    m = reeval_metrics(reeval)
+    assert m["remeasured/median_best"] == 0.875 and m["remeasured/share_above_0_7"] == 1.0
+    assert m["protocol/reeval_0/recorded_median"] == 0.8
+    assert record_after(compact, 0.2, 30) == (0.9 + 0.8) / 2
+    assert record_after(compact, 0.2, 120) is None  # the runs are shorter
+    html = reeval_fragment(reeval)
+    assert "record @1200" in html and "reduced" in html

@@ -4,7 +4,8 @@ and robot following).
 The sections come from ``pipeline/viz/boolnet_report.py`` (avoidance sweep) and
 ``pipeline/viz/boolnet_follow_report.py`` (following, a folded section); this module picks
 the numbers the summary's rows read. The published champion re-evaluation protocol is N = 100,
-p = 0.79: a sweep at another size fills its own keys, never those rows.
+p = 0.79: its own stage (``boolnet_reeval``, ``pipeline/viz/boolnet_reeval_report.py``) fills
+those rows when present; a sweep at another size fills its own keys, never those rows.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 
 from pipeline.viz.pages.base import FamilyPage, Number
 
-INPUTS = ("boolnet_sweep", "boolnet_follow")
+INPUTS = ("boolnet_sweep", "boolnet_follow", "boolnet_reeval")
 
 
 def headline_numbers(sweep: Mapping[str, Any]) -> dict[str, Number]:
@@ -48,6 +49,13 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
 
         details["Robot following"] = follow_fragment(follow)
         metrics.update(follow_metrics(follow))
+    reeval = inputs.get("boolnet_reeval")
+    if reeval is not None:  # the protocol's own stage fills the re-measured rows
+        from pipeline.viz.boolnet_reeval_report import fragment as reeval_fragment
+        from pipeline.viz.boolnet_reeval_report import reeval_metrics
+
+        details["Champion re-evaluation protocol (N = 100)"] = reeval_fragment(reeval)
+        metrics.update(reeval_metrics(reeval))
     return FamilyPage(
         headline=html, metrics=metrics, details=details,
         intro=f"Random Boolean networks driving simulated foot-bots, adapted online; the "

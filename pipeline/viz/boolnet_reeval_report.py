@@ -1,0 +1,63 @@
+"""Report section of the champion re-evaluation protocol (``boolnet_reeval``): per setting the
+recorded and the re-measured champion fitness (median, share ≥ 0.7), the noise inflation, and
+how the median record grows with the number of tests. Takes the artifact; reads no files."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.viz.report import table
+
+#: Braccini et al.'s raw data (N = 100, p = 0.79, 100 runs of 1,200 tests), recorded fitness.
+PUBLISHED = {"median_best": 0.87, "frac_ge_0_7": 0.78}
+GOAL = {"remeasured_median": 0.87, "remeasured_frac_ge_0_7": 0.85}
+CHECKPOINTS = (30, 120, 300, 1200)  # tests: the thesis' N = 25 and N = 100 lengths, Braccini's
+
+
+def record_after(robots: list[dict], reevaluate: float, n_tests: int) -> float | None:
+    """Median champion record after ``n_tests`` tests (from the every-10th-test series)."""
+    series = [r["champion_every_10"] for r in robots if r["reevaluate"] == reevaluate]
+    k = n_tests // 10 - 1
+    if not series or k < 0 or any(len(s) <= k for s in series):
+        return None
+    return float(np.median([s[k] for s in series]))
+
+
+def reeval_metrics(reeval: dict) -> dict[str, float]:
+    """The protocol's numbers: the targets rows read the re-evaluated setting's."""
+    out = {}
+    for key, h in reeval["summary"]["headline"].items():
+        for kind in ("recorded", "remeasured"):
+            out[f"protocol/{key}/{kind}_median"] = h[kind]["median"]
+            out[f"protocol/{key}/{kind}_frac_ge_0_7"] = h[kind]["frac_ge_0_7"]
+    chosen = reeval["summary"]["headline"].get("reeval_0.2")
+    if chosen is not None:
+        out["remeasured/median_best"] = chosen["remeasured"]["median"]
+        out["remeasured/share_above_0_7"] = chosen["remeasured"]["frac_ge_0_7"]
+    return out
+
+
+def fragment(reeval: dict) -> str:
+    rows = []
+    for key, h in reeval["summary"]["headline"].items():
+        p = float(key.removeprefix("reeval_"))
+        rows.append([key.replace("_", " "), h["recorded"]["median"],
+                     h["recorded"]["frac_ge_0_7"], h["remeasured"]["median"],
+                     h["remeasured"]["frac_ge_0_7"], h["inflation_median"],
+                     *[record_after(reeval["robots"], p, n) for n in CHECKPOINTS]])
+    size = ("published size" if reeval["preset"] == "full"
+            else "reduced (published: 100 runs × 1,200 tests)")
+    intro = (
+        f"<p class=\"note\">Braccini et al.'s protocol: N = {reeval['n_nodes']}, p = "
+        f"{', '.join(f'{b:g}' for b in reeval['biases'])}, "
+        f"{', '.join(p.replace('_', ' ') for p in reeval['processes'])}, {reeval['n_runs']} "
+        f"runs × {reeval['n_tests']} tests of {reeval['test_steps']} steps per setting ({size}); "
+        f"every final champion re-measured on {reeval['remeasure_tests']} fresh test(s). "
+        f"Published (recorded, no re-evaluation): median {PUBLISHED['median_best']}, "
+        f"{100 * PUBLISHED['frac_ge_0_7']:.0f} % ≥ 0.7. Goal with re-evaluation: re-measured "
+        f"median ≥ {GOAL['remeasured_median']}, ≥ {100 * GOAL['remeasured_frac_ge_0_7']:.0f} % "
+        f"≥ 0.7. Last columns: the median champion record after that many tests (– if the "
+        f"runs are shorter).</p>")
+    return intro + table(["setting", "recorded median", "recorded ≥ 0.7", "re-measured median",
+                          "re-measured ≥ 0.7", "inflation", *[f"record @{n}" for n in
+                                                              CHECKPOINTS]], rows)

@@ -1,0 +1,37 @@
+import pytest
+
+from pipeline.params import ParamsError, build
+from stages.boolnet_reeval import Params, make_jobs
+
+
+def _params(**kw) -> Params:
+    base = dict(n_runs=3, n_tests=2, test_steps=20, n_nodes=100, remeasure_tests=1,
+                scheduler="serial")
+    return build(Params, {**base, **kw}, "boolnet_reeval")
+
+
+def test_protocol_jobs_are_braccini_sized_at_full_preset():
+    jobs = make_jobs(_params())
+    assert [(j.reevaluate, len(j.processes), j.n_nodes) for j in jobs] == [(0.0, 3, 100),
+                                                                         (0.2, 3, 100)]
+    assert {b for j in jobs for b in j.biases} == {0.79}
+    full = make_jobs(_params(preset="full", n_chunks=4))
+    assert len(full) == 8 and sum(len(j.processes) for j in full) == 200
+    assert all(j.n_tests == 1200 for j in full)
+
+
+def test_protocol_needs_a_remeasurement():
+    with pytest.raises(ParamsError, match="remeasure_tests"):
+        _params(remeasure_tests=0)
+
+
+def test_stage_keeps_recorded_and_remeasured_per_run_without_the_test_lists():
+    from stages.boolnet_reeval import run
+
+    out = run({}, _params(n_tests=20))["boolnet_reeval"]
+    assert set(out["summary"]["headline"]) == {"reeval_0", "reeval_0.2"}
+    for r in out["robots"]:
+        assert "fitness" not in r and len(r["champion_every_10"]) == 2
+        assert r["recorded"] == r["champion_every_10"][-1] and 0 <= r["remeasured"] <= 1
+        if r["reevaluate"] == 0.0:
+            assert r["recorded"] == r["best"]  # the published rule keeps the best test
