@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.evaluation.boolnet_params import PROCESS_NAMES, check_common, run_jobs
 from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
-                 "incremental")
+FOLLOW_PROCESSES = PROCESS_NAMES[:6]  # following runs start from N nodes (12 inputs)
 VARIANT_NAMES = ("equal_weights", "one_prey", "two_preys", "two_preys_min_distance",
                  "one_prey_min_distance", "less_static", "rab_0_8")
 FULL = {"n_runs": 50, "n_tests": 60}
@@ -36,7 +36,7 @@ class Params:
     variants: list[str] = field(default_factory=lambda: list(VARIANT_NAMES))
     variant_processes: list[str] = field(default_factory=lambda: ["input_rewiring"])
     all_processes_variant: str = "less_static"
-    processes: list[str] = field(default_factory=lambda: list(PROCESS_NAMES))
+    processes: list[str] = field(default_factory=lambda: list(FOLLOW_PROCESSES))
     biases: list[float] = field(default_factory=lambda: [0.1, 0.21, 0.5, 0.79, 0.9])
     reevaluate: list[float] = field(default_factory=lambda: [0.0])
     n_nodes: int = 25
@@ -52,19 +52,11 @@ class Params:
     n_workers: int = 2
 
     def __post_init__(self) -> None:
-        if self.preset not in ("reduced", "full"):
-            raise ParamsError(f"preset must be 'reduced' or 'full', got {self.preset!r}")
+        check_common(self.preset, [*self.processes, *self.variant_processes], self.biases,
+                     self.reevaluate, FOLLOW_PROCESSES)
         for v in [*self.variants, self.all_processes_variant]:
             if v not in VARIANT_NAMES:
                 raise ParamsError(f"variants: {v!r} is not one of {', '.join(VARIANT_NAMES)}")
-        for p in [*self.processes, *self.variant_processes]:
-            if p not in PROCESS_NAMES:
-                raise ParamsError(f"processes: {p!r} is not one of {', '.join(PROCESS_NAMES)}")
-        if any(not 0.0 <= b <= 1.0 for b in self.biases):
-            raise ParamsError(f"biases must lie in [0, 1], got {list(self.biases)}")
-        if any(not 0.0 <= r < 1.0 for r in self.reevaluate):
-            raise ParamsError(f"reevaluate probabilities must lie in [0, 1), got "
-                              f"{list(self.reevaluate)}")
         if min(self.n_runs, self.n_tests, self.test_steps) < 1 or self.n_nodes < 14:
             raise ParamsError("n_runs, n_tests and test_steps must be ≥ 1 and n_nodes ≥ 14 "
                               "(12 input and 2 output nodes)")
@@ -123,13 +115,9 @@ def summarise_variants(robots: list[dict], threshold: float) -> dict:
 
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_follow_runs import run_follow_job
-    from pipeline.parallel import get_executor
     from pipeline.viz.boolnet_figures import box_plots
 
-    jobs = make_jobs(params)
-    with get_executor(params.scheduler or None, params.n_workers) as executor:
-        results = executor.map(run_follow_job, jobs)
-    robots = [r for res in results for r in res["robots"]]
+    _, robots = run_jobs(run_follow_job, make_jobs(params), params.scheduler, params.n_workers)
     summary = summarise_variants(robots, params.generalisation_threshold)
     files = {}
     for variant, s in summary.items():

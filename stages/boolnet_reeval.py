@@ -16,12 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.evaluation.boolnet_params import PROCESS_NAMES, check_common, run_jobs
 from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
-                 "incremental")
 #: Braccini et al.: 100 runs of 1.44 M steps (1,200 tests of 1,200 steps).
 FULL = {"n_runs": 100, "n_tests": 1200}
 
@@ -46,14 +45,9 @@ class Params:
     n_workers: int = 2
 
     def __post_init__(self) -> None:
-        if self.preset not in ("reduced", "full"):
-            raise ParamsError(f"preset must be 'reduced' or 'full', got {self.preset!r}")
-        for p in self.processes:
-            if p not in PROCESS_NAMES:
-                raise ParamsError(f"processes: {p!r} is not one of {', '.join(PROCESS_NAMES)}")
-        if any(not 0.0 <= r < 1.0 for r in self.reevaluate):
-            raise ParamsError(f"reevaluate probabilities must lie in [0, 1), got "
-                              f"{list(self.reevaluate)}")
+        # The protocol's runs all start at n_nodes: no incremental_from_9 label here.
+        check_common(self.preset, self.processes, self.biases, self.reevaluate,
+                     PROCESS_NAMES[:6])
         if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks,
                self.remeasure_tests) < 1:
             raise ParamsError("n_runs, n_tests, test_steps, n_chunks and remeasure_tests must "
@@ -100,12 +94,8 @@ def _compact(robot: dict) -> dict:
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_runs import run_job
     from pipeline.evaluation.boolnet_summary import summarise
-    from pipeline.parallel import get_executor
 
-    jobs = make_jobs(params)
-    with get_executor(params.scheduler or None, params.n_workers) as executor:
-        results = executor.map(run_job, jobs)
-    robots = [r for res in results for r in res["robots"]]
+    _, robots = run_jobs(run_job, make_jobs(params), params.scheduler, params.n_workers)
     summary = summarise(robots)
     for key, h in summary["headline"].items():
         log.info("boolnet_reeval: %s median recorded %.3f (≥ 0.7: %.0f %%), re-measured %.3f "

@@ -15,12 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.evaluation.boolnet_params import PROCESS_NAMES, check_common, run_jobs
 from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-PROCESS_NAMES = ("input_rewiring", "output_rewiring", "bit_flip", "input_swap", "random",
-                 "incremental", "incremental_from_9")
 #: The published sweep: 50 runs of 30 tests of 1,200 steps (3,600 s) per (process, bias) at
 #: N = 25, four times as long (120 tests) at N = 100. Incremental runs also start from 9
 #: nodes (6 input + 2 output + 1), for 2,160 s (18 tests) and 6,480 s (54 tests).
@@ -52,16 +51,7 @@ class Params:
     n_workers: int = 2
 
     def __post_init__(self) -> None:
-        if self.preset not in ("reduced", "full"):
-            raise ParamsError(f"preset must be 'reduced' or 'full', got {self.preset!r}")
-        for p in self.processes:
-            if p not in PROCESS_NAMES:
-                raise ParamsError(f"processes: {p!r} is not one of {', '.join(PROCESS_NAMES)}")
-        if any(not 0.0 <= b <= 1.0 for b in self.biases):
-            raise ParamsError(f"biases must lie in [0, 1], got {list(self.biases)}")
-        if any(not 0.0 <= r < 1.0 for r in self.reevaluate):
-            raise ParamsError(f"reevaluate probabilities must lie in [0, 1), got "
-                              f"{list(self.reevaluate)}")
+        check_common(self.preset, self.processes, self.biases, self.reevaluate)
         if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks, self.from_9_tests) < 1:
             raise ParamsError("n_runs, n_tests, from_9_tests, test_steps and n_chunks must be ≥ 1")
 
@@ -164,13 +154,10 @@ def _analyse_best(results: list[dict], robots: list[dict], seed: int, n_best: in
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_runs import run_job
     from pipeline.evaluation.boolnet_summary import summarise
-    from pipeline.parallel import get_executor
     from pipeline.viz import boolnet_figures
 
     jobs = make_jobs(params)
-    with get_executor(params.scheduler or None, params.n_workers) as executor:
-        results = executor.map(run_job, jobs)
-    robots = [r for res in results for r in res["robots"]]
+    results, robots = run_jobs(run_job, jobs, params.scheduler, params.n_workers)
     summary = summarise(robots, params.generalisation_threshold)
     sizes = params.sizes()
     for row in summary["cells"]:
