@@ -75,7 +75,7 @@ def make_jobs(params: Params) -> list:
                     n_nodes=params.n_nodes, n_tests=sizes["n_tests"],
                     test_steps=params.test_steps, noise=params.noise, arena=params.arena,
                     generalisation_arena=params.generalisation_arena,
-                    remeasure_tests=params.remeasure_tests))
+                    remeasure_tests=params.remeasure_tests, behaviour=True))
     return jobs
 
 
@@ -88,7 +88,7 @@ def _compact(robot: dict) -> dict:
             "generalisation": robot["generalisation"], "n_accepted": robot["n_accepted"],
             "n_reevaluated": robot["n_reevaluated"],
             # The champion's record every tenth test, for the record-vs-time plot.
-            "champion_every_10": champ[9::10]}
+            "champion_every_10": champ[9::10], "behaviour": robot.get("behaviour")}
 
 
 def run(inputs: dict, params: Params) -> dict:
@@ -96,7 +96,12 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_summary import summarise
 
     _, robots = run_jobs(run_job, make_jobs(params), params.scheduler, params.n_workers)
+    from pipeline.evaluation.boolnet_behaviour import kind_shares
+
     summary = summarise(robots)
+    summary["behaviour"] = {  # what the champions do on one more fresh test, per setting
+        f"reeval_{p:g}": kind_shares([r["behaviour"]["kind"] for r in robots
+                                      if r["reevaluate"] == p]) for p in params.reevaluate}
     for key, h in summary["headline"].items():
         log.info("boolnet_reeval: %s median recorded %.3f (≥ 0.7: %.0f %%), re-measured %.3f "
                  "(≥ 0.7: %.0f %%)", key, h["recorded"]["median"],

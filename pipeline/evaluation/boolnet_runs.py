@@ -35,6 +35,7 @@ class BoolnetJob:
     generalisation_arena: str = "arena_thesis_clutter"
     remeasure_tests: int = 2
     n_edits: int = 1
+    behaviour: bool = False  # also one traced fresh test per champion (boolnet_behaviour)
 
 
 def _remeasure(job: BoolnetJob, champion, scenario: str, stream: int) -> np.ndarray:
@@ -66,6 +67,13 @@ def run_job(job: BoolnetJob) -> dict:
     results = []
     remeasured = _remeasure(job, res.champion, job.arena, 2)
     general = _remeasure(job, res.champion, job.generalisation_arena, 3)
+    traced = None
+    if job.behaviour:
+        from pipeline.evaluation.boolnet_behaviour import behaviour
+
+        env = ProximityEnvironment(job.arena, r, np.random.default_rng([job.seed, 4]),
+                                   noise=job.noise)
+        traced = behaviour(env, res.champion.copy(), job.test_steps)
     for i in range(r):
         results.append({
             "process": job.processes[i], "bias": float(bias[i]),
@@ -78,6 +86,9 @@ def run_job(job: BoolnetJob) -> dict:
             "remeasured": float(remeasured[i]),
             "generalisation": float(general[i]),
         })
+        if traced is not None:
+            results[-1]["behaviour"] = {k: (str(v[i]) if k == "kind" else float(v[i]))
+                                        for k, v in traced.items()}
     return {"seed": job.seed, "robots": results,
             "champions": res.champion.to_arrays()}
 

@@ -58,6 +58,16 @@ def fragment(reeval: dict) -> str:
         f"median ≥ {GOAL['remeasured_median']}, ≥ {100 * GOAL['remeasured_frac_ge_0_7']:.0f} % "
         f"≥ 0.7. Last columns: the median champion record after that many tests (– if the "
         f"runs are shorter).</p>")
-    return intro + table(["setting", "recorded median", "recorded ≥ 0.7", "re-measured median",
+    html = intro + table(["setting", "recorded median", "recorded ≥ 0.7", "re-measured median",
                           "re-measured ≥ 0.7", "inflation", *[f"record @{n}" for n in
                                                               CHECKPOINTS]], rows)
+    kinds = reeval["summary"].get("behaviour")
+    if kinds:  # older artifacts have no traced test
+        html += ("<p class=\"note\">What the champions do on one more fresh test: fitness ≥ 0.7 "
+                 "(avoids); in contact over half the test (stuck: mostly both wheels on against "
+                 "a wall, blind to the sensors); both wheels on under 30 % of the steps (not "
+                 "driving: stopped or turning in place); the rest (other).</p>"
+                 + table(["setting", "avoids", "stuck", "not driving", "other"],
+                         [[k.replace("_", " "), v["avoids"], v["stuck"], v["not_driving"],
+                           v["other"]] for k, v in kinds.items()]))
+    return html

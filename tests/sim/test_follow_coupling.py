@@ -53,3 +53,4 @@ def test_on_target_needs_a_detected_prey_at_the_minimum_distance():
     env._sync()
     env.sense()
     assert env.last_readings[0].max() > 0.1
+

@@ -35,3 +35,17 @@ def test_stage_keeps_recorded_and_remeasured_per_run_without_the_test_lists():
         assert r["recorded"] == r["champion_every_10"][-1] and 0 <= r["remeasured"] <= 1
         if r["reevaluate"] == 0.0:
             assert r["recorded"] == r["best"]  # the published rule keeps the best test
+
+
+def test_traced_test_classifies_every_champion():
+    from pipeline.evaluation.boolnet_behaviour import KINDS
+    from stages.boolnet_reeval import run
+
+    out = run({}, _params(reevaluate=[0.2]))["boolnet_reeval"]
+    shares = out["summary"]["behaviour"]["reeval_0.2"]
+    assert set(shares) == set(KINDS) and abs(sum(shares.values()) - 1.0) < 1e-12
+    for r in out["robots"]:
+        b = r["behaviour"]
+        assert b["kind"] in KINDS
+        assert abs(b["both_on"] + b["one_on"] + b["stopped"] - 1.0) < 1e-9
+        assert (b["kind"] == "avoids") == (b["fitness"] >= 0.7)
