@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.evaluation.boolnet_runs import node_slots
 from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_networks
 from pipeline.models.boolnet.adaptation import run_test
 from pipeline.sim.follow_coupling import FollowEnvironment, FollowTask
@@ -82,7 +83,7 @@ def run_follow_job(job: FollowJob) -> dict:
     bias = np.asarray(job.biases, np.float64)
     edit_rng = np.random.default_rng([job.seed, 0])
     net = random_networks(edit_rng, r, job.n_nodes, bias, n_in=N_INPUTS,
-                          capacity=job.n_nodes + job.n_tests)
+                          capacity=node_slots(job, codes))
     env = FollowEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]), job.tasks(),
                             noise=job.noise)
     config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,

@@ -49,6 +49,14 @@ def _remeasure(job: BoolnetJob, champion, scenario: str, stream: int) -> np.ndar
     return np.mean(scores, axis=0)
 
 
+def node_slots(job, codes: np.ndarray) -> int:
+    """Node slots per network: incremental runs add at most one node per test. Only a batch
+    with incremental runs gets the spare slots: every update costs all slots (a 100-node
+    network with 1,200 spare slots updates 13 times slower)."""
+    spare = job.n_tests if np.any(codes == PROCESSES.index("incremental")) else 0
+    return job.n_nodes + spare
+
+
 def run_job(job: BoolnetJob) -> dict:
     """Adapt every robot of the job; per robot: test fitness history, champion record, the
     re-measured champion fitness in both arenas, the champion's node count history."""
@@ -56,8 +64,7 @@ def run_job(job: BoolnetJob) -> dict:
     codes = np.array([PROCESSES.index(EDITS_OF.get(p, p)) for p in job.processes], np.int64)
     bias = np.asarray(job.biases, np.float64)
     edit_rng = np.random.default_rng([job.seed, 0])
-    # Incremental runs add at most one node per test: capacity for every test.
-    net = random_networks(edit_rng, r, job.n_nodes, bias, capacity=job.n_nodes + job.n_tests)
+    net = random_networks(edit_rng, r, job.n_nodes, bias, capacity=node_slots(job, codes))
     env = ProximityEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]),
                                noise=job.noise)
     config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
