@@ -123,13 +123,16 @@ def step(net: Networks, sensor_bits: np.ndarray | None = None) -> np.ndarray:
     rows = np.arange(r)
     if sensor_bits is not None:
         net.state[rows[:, None], net.input_nodes] = sensor_bits
+    # Only the first w slots can be in use (spare slots of incremental runs stay 0): update
+    # those, indexing into the full contiguous arrays so that nothing is copied.
+    w = int(net.n_nodes.max()) if r else m
     flat = net.state.reshape(-1)
-    gathered = flat[net.inputs + (rows * m)[:, None, None]]  # (R, M, K) uint8, one gather
+    gathered = flat[net.inputs[:, :w] + (rows * m)[:, None, None]]  # (R, w, K), one gather
     index = gathered[..., 0].copy()
     for j in range(1, k):  # K is 3: a fixed, tiny unrolled loop over input positions
         index |= gathered[..., j] << j
-    cell = _cell_base(r, m, 2 ** k) + index
-    net.state = net.tables.reshape(-1)[cell]  # one lookup; (R, M) uint8
+    cell = _cell_base(r, m, 2 ** k)[:, :w] + index
+    net.state[:, :w] = net.tables.reshape(-1)[cell]  # one lookup; (R, w) uint8
     return net.state[rows[:, None], net.output_nodes]
 
 
