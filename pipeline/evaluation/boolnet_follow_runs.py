@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.evaluation.boolnet_runs import node_slots
+from pipeline.evaluation.boolnet_runs import BoolnetJob, node_slots, robot_record
 from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_networks
 from pipeline.models.boolnet.adaptation import run_test
 from pipeline.sim.follow_coupling import FollowEnvironment, FollowTask
@@ -24,21 +24,12 @@ N_INPUTS = 12  # 6 proximity blocks + 6 RAB sectors
 
 
 @dataclass(frozen=True)
-class FollowJob:
-    """Robots of one or more task variants (batched: they share the number of preys)."""
+class FollowJob(BoolnetJob):
+    """An obstacle-avoidance job's fields, plus the robots' task variants (batched: they
+    share the number of preys)."""
 
-    seed: int
-    processes: tuple[str, ...]  # one per robot
-    biases: tuple[float, ...]
-    variants: tuple[str, ...]  # one per robot, names in VARIANTS (same number of preys)
-    reevaluate: float = 0.0
-    n_nodes: int = 25
-    n_tests: int = 60
-    test_steps: int = 1200
-    noise: float = 0.03
-    arena: str = "arena_thesis"
-    generalisation_arena: str = "arena_thesis_clutter"
-    remeasure_tests: int = 2
+    variants: tuple[str, ...] = ()  # one per robot, names in VARIANTS
+    n_tests: int = 60  # the published 7,200 s
 
     def tasks(self) -> list[FollowTask]:
         return [VARIANTS[v][0] for v in self.variants]
@@ -87,24 +78,19 @@ def run_follow_job(job: FollowJob) -> dict:
     env = FollowEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]), job.tasks(),
                             noise=job.noise)
     config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
-                              reevaluate=job.reevaluate, n_nodes=job.n_nodes)
+                              reevaluate=job.reevaluate, n_nodes=job.n_nodes,
+                              n_edits=job.n_edits)
     avoid_only = np.where(codes == PROCESSES.index("incremental"), job.n_tests // 2, 0)
     res = adapt(env, net, codes, bias, config, edit_rng, avoid_only=avoid_only,
                 follow_weight=job.weights())
     remeasured, following = _remeasure(job, res.champion, job.arena, 2)
     general, general_following = _remeasure(job, res.champion, job.generalisation_arena, 3)
-    robots = [{
-        "variant": job.variants[i], "process": job.processes[i], "bias": float(bias[i]),
-        "reevaluate": job.reevaluate,
-        "fitness": res.fitness[i].tolist(),
-        "champion_fitness": res.champion_fitness[i].tolist(),
-        "n_reevaluated": int(res.reevaluated[i].sum()),
-        "n_accepted": int(res.accepted[i].sum()),
-        "n_nodes": res.n_nodes[i].tolist(),
-        "remeasured": float(remeasured[i]), "remeasured_following": float(following[i]),
-        "generalisation": float(general[i]),
-        "generalisation_following": float(general_following[i]),
-    } for i in range(r)]
+    robots = [robot_record(job, res, i, variant=job.variants[i],
+                           remeasured=float(remeasured[i]),
+                           remeasured_following=float(following[i]),
+                           generalisation=float(general[i]),
+                           generalisation_following=float(general_following[i]))
+              for i in range(r)]
     return {"seed": job.seed, "robots": robots, "champions": res.champion.to_arrays()}
 
 

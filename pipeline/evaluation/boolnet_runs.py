@@ -57,6 +57,16 @@ def node_slots(job, codes: np.ndarray) -> int:
     return job.n_nodes + spare
 
 
+def robot_record(job: BoolnetJob, res, i: int, **measured: float | str) -> dict:
+    """Robot i's record: its cell, test and champion histories, and the ``measured`` values."""
+    return {"process": job.processes[i], "bias": float(job.biases[i]),
+            "reevaluate": job.reevaluate, "fitness": res.fitness[i].tolist(),
+            "champion_fitness": res.champion_fitness[i].tolist(),
+            "n_reevaluated": int(res.reevaluated[i].sum()),
+            "n_accepted": int(res.accepted[i].sum()), "n_nodes": res.n_nodes[i].tolist(),
+            **measured}
+
+
 def run_job(job: BoolnetJob) -> dict:
     """Adapt every robot of the job; per robot: test fitness history, champion record, the
     re-measured champion fitness in both arenas, the champion's node count history."""
@@ -82,17 +92,8 @@ def run_job(job: BoolnetJob) -> dict:
                                    noise=job.noise)
         traced = behaviour(env, res.champion.copy(), job.test_steps)
     for i in range(r):
-        results.append({
-            "process": job.processes[i], "bias": float(bias[i]),
-            "reevaluate": job.reevaluate,
-            "fitness": res.fitness[i].tolist(),
-            "champion_fitness": res.champion_fitness[i].tolist(),
-            "n_reevaluated": int(res.reevaluated[i].sum()),
-            "n_accepted": int(res.accepted[i].sum()),
-            "n_nodes": res.n_nodes[i].tolist(),
-            "remeasured": float(remeasured[i]),
-            "generalisation": float(general[i]),
-        })
+        results.append(robot_record(job, res, i, remeasured=float(remeasured[i]),
+                                    generalisation=float(general[i])))
         if traced is not None:
             results[-1]["behaviour"] = {k: (str(v[i]) if k == "kind" else float(v[i]))
                                         for k, v in traced.items()}
