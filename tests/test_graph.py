@@ -29,7 +29,8 @@ ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_kn
               "wayfinding_classifiers", "wayfinding_live_test", "wayfinding_policies",
               "wayfinding_closed_loop", "record",
               "fit_narmax_colour", "narmax_colour_loop", "fit_narmax_bootstrap",
-              "narmax_bootstrap_loop", "fit_narmax_doors", "narmax_doors_loop"]
+              "narmax_bootstrap_loop", "fit_narmax_doors", "narmax_doors_loop",
+              "boolnet_follow", "boolnet_reeval"]
 #: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
 #: targets) and the params file itself (the gate's known failures, the provenance's hash).
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.

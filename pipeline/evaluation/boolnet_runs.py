@@ -17,6 +17,9 @@ from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_n
 from pipeline.models.boolnet.adaptation import run_test
 from pipeline.sim.proximity_coupling import ProximityEnvironment
 
+#: Process labels that run another process' edits: the incremental runs from 9 nodes.
+EDITS_OF = {"incremental_from_9": "incremental"}
+
 
 @dataclass(frozen=True)
 class BoolnetJob:
@@ -32,6 +35,7 @@ class BoolnetJob:
     generalisation_arena: str = "arena_thesis_clutter"
     remeasure_tests: int = 2
     n_edits: int = 1
+    behaviour: bool = False  # also one traced fresh test per champion (boolnet_behaviour)
 
 
 def _remeasure(job: BoolnetJob, champion, scenario: str, stream: int) -> np.ndarray:
@@ -45,15 +49,32 @@ def _remeasure(job: BoolnetJob, champion, scenario: str, stream: int) -> np.ndar
     return np.mean(scores, axis=0)
 
 
+def node_slots(job, codes: np.ndarray) -> int:
+    """Node slots per network: incremental runs add at most one node per test. Only a batch
+    with incremental runs gets the spare slots: every update costs all slots (a 100-node
+    network with 1,200 spare slots updates 13 times slower)."""
+    spare = job.n_tests if np.any(codes == PROCESSES.index("incremental")) else 0
+    return job.n_nodes + spare
+
+
+def robot_record(job: BoolnetJob, res, i: int, **measured: float | str) -> dict:
+    """Robot i's record: its cell, test and champion histories, and the ``measured`` values."""
+    return {"process": job.processes[i], "bias": float(job.biases[i]),
+            "reevaluate": job.reevaluate, "fitness": res.fitness[i].tolist(),
+            "champion_fitness": res.champion_fitness[i].tolist(),
+            "n_reevaluated": int(res.reevaluated[i].sum()),
+            "n_accepted": int(res.accepted[i].sum()), "n_nodes": res.n_nodes[i].tolist(),
+            **measured}
+
+
 def run_job(job: BoolnetJob) -> dict:
     """Adapt every robot of the job; per robot: test fitness history, champion record, the
     re-measured champion fitness in both arenas, the champion's node count history."""
     r = len(job.processes)
-    codes = np.array([PROCESSES.index(p) for p in job.processes], np.int64)
+    codes = np.array([PROCESSES.index(EDITS_OF.get(p, p)) for p in job.processes], np.int64)
     bias = np.asarray(job.biases, np.float64)
     edit_rng = np.random.default_rng([job.seed, 0])
-    # Incremental runs add at most one node per test: capacity for every test.
-    net = random_networks(edit_rng, r, job.n_nodes, bias, capacity=job.n_nodes + job.n_tests)
+    net = random_networks(edit_rng, r, job.n_nodes, bias, capacity=node_slots(job, codes))
     env = ProximityEnvironment(job.arena, r, np.random.default_rng([job.seed, 1]),
                                noise=job.noise)
     config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
@@ -63,18 +84,19 @@ def run_job(job: BoolnetJob) -> dict:
     results = []
     remeasured = _remeasure(job, res.champion, job.arena, 2)
     general = _remeasure(job, res.champion, job.generalisation_arena, 3)
+    traced = None
+    if job.behaviour:
+        from pipeline.evaluation.boolnet_behaviour import behaviour
+
+        env = ProximityEnvironment(job.arena, r, np.random.default_rng([job.seed, 4]),
+                                   noise=job.noise)
+        traced = behaviour(env, res.champion.copy(), job.test_steps)
     for i in range(r):
-        results.append({
-            "process": job.processes[i], "bias": float(bias[i]),
-            "reevaluate": job.reevaluate,
-            "fitness": res.fitness[i].tolist(),
-            "champion_fitness": res.champion_fitness[i].tolist(),
-            "n_reevaluated": int(res.reevaluated[i].sum()),
-            "n_accepted": int(res.accepted[i].sum()),
-            "n_nodes": res.n_nodes[i].tolist(),
-            "remeasured": float(remeasured[i]),
-            "generalisation": float(general[i]),
-        })
+        results.append(robot_record(job, res, i, remeasured=float(remeasured[i]),
+                                    generalisation=float(general[i])))
+        if traced is not None:
+            results[-1]["behaviour"] = {k: (str(v[i]) if k == "kind" else float(v[i]))
+                                        for k, v in traced.items()}
     return {"seed": job.seed, "robots": results,
             "champions": res.champion.to_arrays()}
 

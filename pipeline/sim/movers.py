@@ -18,6 +18,10 @@ Two kinds of people, chosen per scenario (``people = "non_reactive" | "reactive"
 * :class:`RandomWalker` — constant speed, heading diffusing by ``turn_std`` rad/√s, reflected
   off the walls of its ``bounds`` box (for its centre). Its start heading and turns come from
   each world's own Generator, so every world has its own walk.
+* :class:`ExternalMover` — a disc whose position the caller sets in ``MoverState.positions``
+  (another simulated robot, e.g. the prey of the robot-following task, which is a robot of a
+  second :class:`~pipeline.sim.batch.BatchSim`). The simulator never moves it; ``reset``
+  leaves it where the caller put it.
 """
 
 from __future__ import annotations
@@ -124,15 +128,28 @@ class RandomWalker:
         colour_id(self.colour)
 
 
-Mover = PathMover | RandomWalker
+@dataclass(frozen=True)
+class ExternalMover:
+    radius: float
+    colour: str = "black"
+    start: tuple[float, float] = (-1e3, -1e3)  # far outside any arena until the caller moves it
+
+    def __post_init__(self) -> None:
+        if self.radius <= 0.0:
+            raise ValueError(f"ExternalMover needs radius > 0, got {self.radius}")
+        colour_id(self.colour)
+
+
+Mover = PathMover | RandomWalker | ExternalMover
 
 
 class MoverState:
-    """Positions (n_worlds, K, 2) of a scenario's movers: path movers first, then walkers.
+    """Positions (n_worlds, K, 2) of a scenario's movers: path movers first, then walkers,
+    then external movers (``external`` is their column slice; the caller sets them).
 
     ``reactive=True``: the people follow the social-force model (``social``), pushed by the
     robots passed to :meth:`advance`, each other and the ``walls`` segments (M, 4), keeping
-    ``robot_radius`` in mind for the robots' size."""
+    ``robot_radius`` in mind for the robots' size. External movers are never moved by it."""
 
     def __init__(self, movers: Sequence[Mover], n_worlds: int,
                  generators: Sequence[np.random.Generator],
@@ -144,14 +161,19 @@ class MoverState:
         self.walls = np.zeros((0, 4)) if walls is None else np.asarray(walls, dtype=np.float64)
         self.paths = [m for m in movers if isinstance(m, PathMover)]
         self.walkers = [m for m in movers if isinstance(m, RandomWalker)]
+        self.externals = [m for m in movers if isinstance(m, ExternalMover)]
+        first = len(self.paths) + len(self.walkers)
+        self.external = slice(first, first + len(self.externals))
         self.n_worlds = n_worlds
         self.generators = list(generators)
         self.turn_draws = turn_draws  # () -> (n_worlds, n_walkers) standard normals
-        ordered = self.paths + self.walkers
+        ordered = self.paths + self.walkers + self.externals
         self.radii = np.array([m.radius for m in ordered], dtype=np.float64)
         self.colours = np.array([colour_id(m.colour) for m in ordered], dtype=np.int64)
         self.positions = np.zeros((n_worlds, len(ordered), 2))
         self.headings = np.zeros((n_worlds, len(self.walkers)))
+        for j, m in enumerate(self.externals):
+            self.positions[:, first + j] = m.start
         w = self.walkers
         self._walk_speed = np.array([m.speed for m in w], dtype=np.float64)
         self._walk_turn = np.array([m.turn_std for m in w], dtype=np.float64)
@@ -159,6 +181,10 @@ class MoverState:
         self._hi = np.array([m.bounds[2:] for m in w], dtype=np.float64).reshape(-1, 2)
         self.velocities = np.zeros_like(self.positions)
         self._targets = np.zeros((n_worlds, len(self.paths), 2), dtype=np.int64)
+
+    @property
+    def _walking(self) -> slice:
+        return slice(len(self.paths), self.external.start)
 
     @property
     def count(self) -> int:
@@ -187,7 +213,7 @@ class MoverState:
         if not self.walkers:
             return
         self.headings += self._walk_turn * np.sqrt(dt) * self.turn_draws()
-        walk = self.positions[:, len(self.paths):]
+        walk = self.positions[:, self._walking]
         step = (self._walk_speed * dt)[None, :, None]
         walk += step * np.stack([np.cos(self.headings), np.sin(self.headings)], axis=-1)
         self._reflect(walk)
@@ -201,9 +227,8 @@ class MoverState:
             to_goal = goal - self.positions[:, k]
             dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
             desired[:, k] = m.speed * to_goal / np.maximum(dist, 1e-12)[:, None]
-        n = len(self.paths)
         if self.walkers:
-            desired[:, n:] = self._walk_speed[None, :, None] * np.stack(
+            desired[:, self._walking] = self._walk_speed[None, :, None] * np.stack(
                 [np.cos(self.headings), np.sin(self.headings)], axis=-1)
         return desired
 
@@ -220,11 +245,14 @@ class MoverState:
                 self._targets[w, k] = m.next_target(*self._targets[w, k])
         if self.walkers:
             self.headings += self._walk_turn * np.sqrt(dt) * self.turn_draws()
+        placed = self.positions[:, self.external].copy()  # the caller's, not the model's
         self.positions, self.velocities = social_force_step(
             self.positions, self.velocities, self._desired(), self.radii, robots,
             self.robot_radius, self.walls, self.social, dt)
+        self.positions[:, self.external] = placed
+        self.velocities[:, self.external] = 0.0
         if self.walkers:
-            self._reflect(self.positions[:, len(self.paths):])
+            self._reflect(self.positions[:, self._walking])
 
     def _reflect(self, walk: np.ndarray) -> None:
         """Walkers bounce off the walls of their bounds box (in place)."""
@@ -235,7 +263,7 @@ class MoverState:
             walk[..., axis] = np.where(high, 2 * self._hi[:, axis] - walk[..., axis],
                                        walk[..., axis])
             self.headings = np.where(low | high, mirror - self.headings, self.headings)
-        self.positions[:, len(self.paths):] = walk
+        self.positions[:, self._walking] = walk
 
     def _place_paths(self, t: float) -> None:
         for k, m in enumerate(self.paths):

@@ -59,6 +59,24 @@ def test_reactive_path_mover_visits_its_waypoints_in_order():
     assert xs.max() > 2.6 and xs[-1] < xs.max() - 1.0  # went out and came back
 
 
+def test_reactive_people_never_move_an_external_mover():
+    """A caller-placed disc (the Boolean networks' prey) stays where the caller put it, and
+    reactive people and walkers still move beside it."""
+    from pipeline.sim.movers import ExternalMover, RandomWalker
+    movers = [PathMover(np.array([[0.0, 0.0], [3.0, 0.0]]), 1.0, 0.25, loop=False),
+              RandomWalker((1.0, 1.0), 0.5, (0.0, 0.0, 3.0, 3.0), 0.2),
+              ExternalMover(0.085)]
+    state = MoverState(movers, 1, [np.random.default_rng(0)], lambda: np.zeros((1, 1)),
+                       reactive=True)
+    state.reset()
+    state.positions[:, state.external] = [0.5, 0.05]  # in the path mover's way
+    start = state.positions.copy()
+    for _ in range(20):
+        state.advance(0.0, 0.1)
+    assert np.array_equal(state.positions[:, state.external], start[:, state.external])
+    assert not np.allclose(state.positions[:, :2], start[:, :2])
+
+
 def test_people_key_selects_the_kind_and_is_checked():
     data = {"name": "p", "people": "reactive", "start": {"regions": [[0, 0, 1, 1]]}}
     assert parse_scenario(data, "p.toml").people == "reactive"

@@ -120,6 +120,13 @@ def other_stages_files(site: Path) -> None:
     for name in set(re.findall(r"boolnet/([\w.-]+\.png)", html)):
         (site / "boolnet").mkdir(exist_ok=True)
         (site / "boolnet" / name).write_bytes(PNG)
+    # ... and the boolnet_follow stage into reports/boolnet_follow/.
+    from pipeline.viz.boolnet_follow_report import fragment as follow_fragment
+
+    html = follow_fragment(boolnet_inputs()["boolnet_follow"])
+    for name in set(re.findall(r"boolnet_follow/([\w.-]+\.png)", html)):
+        (site / "boolnet_follow").mkdir(exist_ok=True)
+        (site / "boolnet_follow" / name).write_bytes(PNG)
 
 
 #: Artifacts of the NARMAX stages from a real run, with the region trajectories cut to 10 points.
@@ -139,9 +146,12 @@ def narmax_inputs() -> dict:
 
 
 def boolnet_inputs() -> dict:
-    """The full N = 25 sweep's artifact (its per-robot records cut to three)."""
-    path = Path(__file__).resolve().parent / "fixtures" / "boolnet" / "sweep.json"
-    return {"boolnet_sweep": json.loads(path.read_text())}
+    """The full N = 25 sweep's artifact, a reduced following run's and a reduced
+    re-evaluation protocol's (their per-robot records cut to a few)."""
+    folder = Path(__file__).resolve().parent / "fixtures" / "boolnet"
+    return {name: json.loads((folder / f"{stem}.json").read_text()) for name, stem in
+            (("boolnet_sweep", "sweep"), ("boolnet_follow", "follow"),
+             ("boolnet_reeval", "reeval"))}
 
 
 def bayesmap_inputs() -> dict:
