@@ -2,22 +2,28 @@
 
 Scenarios (each with a destination in this stage's params): ``corridor_people`` (people
 walking the corridor both ways), ``second_room`` (an L-shaped room with walking people) and
-``clutter_room`` (static clutter, ``pipeline/planning/scenarios/``). Every controller starts
-from the same poses with the same people (one simulator seed per scenario):
+``clutter_room`` (static clutter, ``pipeline/planning/scenarios/``). A scenario with people
+runs once per kind of people in ``people`` (the scenario's own ``people`` key overridden:
+``reactive`` people steer round robots by social forces, ``non_reactive`` ones walk their
+paths blind, ``pipeline/sim/movers.py``); one without people runs once, as kind ``none``.
+Every controller and every kind of people starts from the same poses (one simulator seed per
+scenario):
 
 * ``path_following``: A* on the rasterised grid, pure pursuit, nothing else;
-* ``learned_policies``: the same, with the danger and kind models watching and the learned
-  policies driving while the fused state is "avoidance needed" or worse, then a replan;
-* ``scripted_safety``: the hook for issue 11's scripted safety layer (path following with the
-  layer filtering its commands: ``Wayfinder(safety=...)``); not available yet, so asking for
-  it is a params error naming this file.
+* ``scripted_safety``: the same with issue 11's scripted safety layer filtering the
+  follower's commands (``Wayfinder(safety=...)``, :mod:`pipeline.planning.scripted_safety`;
+  the layer's rule and its parameters ``[wayfinding_closed_loop.safety]``:
+  ``pipeline/sim/safety.py``);
+* ``learned_policies``: path following with the danger and kind models watching and the
+  learned policies driving while the fused state is "avoidance needed" or worse, then a
+  replan.
 
-People here do not react (``pipeline/sim/movers.py``); reactive ones arrive with issue 11.
 Verdicts: ``pipeline/planning/closed_loop.py``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,10 +32,12 @@ from typing import Any
 import numpy as np
 
 from pipeline.params import ParamsError
+from pipeline.sim.movers import PEOPLE_KINDS
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-CONTROLLERS = ("path_following", "learned_policies", "scripted_safety")
+CONTROLLERS = ("path_following", "scripted_safety", "learned_policies")
+NO_PEOPLE = "none"  # the people kind of a scenario without people
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -51,8 +59,9 @@ class Params:
     safe_steps: int = 3
     avoid_max_s: float = 3.0
     cooldown_s: float = 2.0
-    controllers: list[str] = field(default_factory=lambda: ["path_following",
-                                                            "learned_policies"])
+    controllers: list[str] = field(default_factory=lambda: list(CONTROLLERS))
+    people: list[str] = field(default_factory=lambda: ["reactive", "non_reactive"])
+    safety: dict[str, float] = field(default_factory=dict)  # SafetyPolicy fields
     scenarios: dict[str, dict[str, Any]] = field(default_factory=_default_scenarios)
 
     def __post_init__(self) -> None:
@@ -60,10 +69,16 @@ class Params:
             if name not in CONTROLLERS:
                 raise ParamsError(f"wayfinding_closed_loop.controllers: unknown {name!r}; "
                                   f"known: {', '.join(CONTROLLERS)}")
-        if "scripted_safety" in self.controllers:
-            raise ParamsError("wayfinding_closed_loop.controllers: 'scripted_safety' waits for "
-                              "issue 11's safety layer; wire it into "
-                              "stages/wayfinding_closed_loop.py (Wayfinder(safety=...))")
+        unknown_people = [p for p in self.people if p not in PEOPLE_KINDS]
+        if unknown_people or not self.people:
+            raise ParamsError(f"wayfinding_closed_loop.people: {unknown_people or 'empty'}; "
+                              f"known: {', '.join(PEOPLE_KINDS)}")
+        from pipeline.sim.safety import SafetyPolicy
+
+        try:
+            SafetyPolicy(**self.safety)
+        except (TypeError, ValueError) as err:
+            raise ParamsError(f"wayfinding_closed_loop.safety: {err}") from err
         for name, spec in self.scenarios.items():
             unknown = set(spec) - {"goal", "file"}
             goal = spec.get("goal")
@@ -74,12 +89,26 @@ class Params:
             raise ParamsError("wayfinding_closed_loop: runs >= 1 and max_s > 0 needed")
 
 
+def _wayfinder(controller: str, grid, goals: np.ndarray, params: Params, classifiers: dict,
+               policies: dict, laser, angles: np.ndarray):
+    from pipeline.planning.perception import Perception
+    from pipeline.planning.scripted_safety import ScriptedSafety
+    from pipeline.planning.wayfinder import Wayfinder
+
+    learned = controller == "learned_policies"
+    safety = (ScriptedSafety(laser, params.dt, _policy(params))
+              if controller == "scripted_safety" else None)
+    return Wayfinder(
+        grid, goals, Perception(classifiers["models"], tuple(classifiers["lags"]), angles)
+        if learned else None, policies if learned else None, params.cruise,
+        params.safe_steps, avoid_max_steps=int(round(params.avoid_max_s / params.dt)),
+        cooldown_steps=int(round(params.cooldown_s / params.dt)), safety=safety)
+
+
 def run(inputs: dict, params: Params) -> dict:
     from pipeline.planning.closed_loop import run_loop, summary
     from pipeline.planning.encounters import WAYFINDER, front_laser
     from pipeline.planning.grid import rasterise
-    from pipeline.planning.perception import Perception
-    from pipeline.planning.wayfinder import Wayfinder
     from pipeline.sim.batch import BatchSim
     from pipeline.sim.scenario import load_scenario
 
@@ -97,31 +126,44 @@ def run(inputs: dict, params: Params) -> dict:
         scenario = load_scenario(ROOT / spec["file"] if "file" in spec else name)
         grid = rasterise(scenario, params.resolution, WAYFINDER.radius + params.inflate_margin)
         goals = np.tile(np.asarray(spec["goal"], dtype=np.float64), (params.runs, 1))
+        kinds = params.people if scenario.movers else [NO_PEOPLE]
         results[name] = {}
-        for controller in params.controllers:
-            sim = BatchSim(scenario, params.runs, laser, rng=np.random.default_rng(int(seed)),
-                           dt=params.dt, robot=WAYFINDER)
-            learned = controller == "learned_policies"
-            wayfinder = Wayfinder(
-                grid, goals, Perception(classifiers["models"], tuple(classifiers["lags"]), angles)
-                if learned else None, policies if learned else None, params.cruise,
-                params.safe_steps, avoid_max_steps=int(round(params.avoid_max_s / params.dt)),
-                cooldown_steps=int(round(params.cooldown_s / params.dt)))
-            result = run_loop(sim, wayfinder, int(round(params.max_s / params.dt)),
-                              laser.n_beams)
-            results[name][controller] = {
-                "summary": summary(result.runs), "runs": result.runs,
-                "starts": np.round(result.starts, 6).tolist(),
-                "planned_path": np.round(result.planned, 4).tolist(),
-                "timeline": result.timeline}
-            log.info("wayfinding_closed_loop: %s / %s: %s", name, controller,
-                     results[name][controller]["summary"])
+        for people in kinds:
+            world = (dataclasses.replace(scenario, people=people) if people != NO_PEOPLE
+                     else scenario)
+            results[name][people] = {}
+            for controller in params.controllers:
+                # the same seed for every controller and people kind: the same starts
+                sim = BatchSim(world, params.runs, laser, rng=np.random.default_rng(int(seed)),
+                               dt=params.dt, robot=WAYFINDER)
+                wayfinder = _wayfinder(controller, grid, goals, params, classifiers, policies,
+                                       laser, angles)
+                result = run_loop(sim, wayfinder, int(round(params.max_s / params.dt)),
+                                  laser.n_beams)
+                if wayfinder.safety is not None:
+                    layer = wayfinder.safety.layer
+                    for i, r in enumerate(result.runs):
+                        r["safety_share"] = float(layer.overridden[i] / max(layer.steps[i], 1))
+                results[name][people][controller] = {
+                    "summary": summary(result.runs), "runs": result.runs,
+                    "starts": np.round(result.starts, 6).tolist(),
+                    "planned_path": np.round(result.planned, 4).tolist(),
+                    "timeline": result.timeline}
+                log.info("wayfinding_closed_loop: %s / %s people / %s: %s", name, people,
+                         controller, results[name][people][controller]["summary"])
     return {"wayfinding_closed_loop": {
         "results": results, "controllers": list(params.controllers),
+        "people": list(params.people),
         "scenarios": {n: dict(s) for n, s in params.scenarios.items()},
         "sizes": {"runs": params.runs, "max_s": params.max_s},
-        "not_yet": {"scripted_safety": "issue 11 (scripted safety layer)",
-                    "reactive_people": "issue 11 (social-force movers)"}}}
+        "safety_policy": {k: v for k, v in dataclasses.asdict(_policy(params)).items()
+                          if k != "danger"}}}
+
+
+def _policy(params: Params):
+    from pipeline.sim.safety import SafetyPolicy
+
+    return SafetyPolicy(**params.safety)
 
 
 STAGE = Stage(
@@ -130,7 +172,8 @@ STAGE = Stage(
     inputs=("wayfinding_classifiers", "wayfinding_policies"),
     outputs=("wayfinding_closed_loop",),
     params_type=Params,
-    description="wayfinding: path following alone vs with the learned policies, closed loop",
+    description="wayfinding: path following alone, with the scripted safety layer, with the "
+                "learned policies; reactive and non-reactive people, closed loop",
 )
 
 #: The full size: `python -m stages.wayfinding_closed_loop --full` (outputs under build/full/).

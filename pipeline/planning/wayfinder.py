@@ -12,9 +12,10 @@ the state is "dangerous" or worse.
 Which policy: "static" when every unsafe side's obstacle is classified static, "moving" when
 every one is a person, "both" when the two sides disagree. Without ``policies`` the robot
 only follows its path (the reference controller). ``safety`` is the hook for a scripted
-safety layer (issue 11): a callable ``(commands (N, 2), ranges (N, B)) -> commands`` applied
-to the path follower's commands. A policy's row of NaN (a state its training never visited)
-leaves the path follower's command in place.
+safety layer (issue 11's, through :mod:`pipeline.planning.scripted_safety`): a callable
+``(commands (N, 2), ranges (N, B)) -> commands`` applied to the path follower's commands;
+its ``reset(n)``, if it has one, is called at :meth:`Wayfinder.start`. A policy's row of
+NaN (a state its training never visited) leaves the path follower's command in place.
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ class Wayfinder:
                      "state": np.zeros(self.n, dtype=np.int64), "kind": np.full(self.n, -1)}
         if self.perception is not None:
             self.perception.reset()
+        if hasattr(self.safety, "reset"):
+            self.safety.reset(self.n)
         lengths = np.empty(self.n)
         for i in range(self.n):
             path = plan(self.grid, poses[i, :2], self.goals[i])
