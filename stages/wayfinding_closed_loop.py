@@ -89,6 +89,14 @@ class Params:
             raise ParamsError("wayfinding_closed_loop: runs >= 1 and max_s > 0 needed")
 
 
+def people_worlds(scenario, people: list[str]) -> list[tuple[str, Any]]:
+    """(people kind, scenario) pairs to run: the scenario with its ``people`` key set to each
+    kind, or only itself (kind ``none``) when it has no people."""
+    if not scenario.movers:
+        return [(NO_PEOPLE, scenario)]
+    return [(kind, dataclasses.replace(scenario, people=kind)) for kind in people]
+
+
 def _wayfinder(controller: str, grid, goals: np.ndarray, params: Params, classifiers: dict,
                policies: dict, laser, angles: np.ndarray):
     from pipeline.planning.perception import Perception
@@ -126,11 +134,8 @@ def run(inputs: dict, params: Params) -> dict:
         scenario = load_scenario(ROOT / spec["file"] if "file" in spec else name)
         grid = rasterise(scenario, params.resolution, WAYFINDER.radius + params.inflate_margin)
         goals = np.tile(np.asarray(spec["goal"], dtype=np.float64), (params.runs, 1))
-        kinds = params.people if scenario.movers else [NO_PEOPLE]
         results[name] = {}
-        for people in kinds:
-            world = (dataclasses.replace(scenario, people=people) if people != NO_PEOPLE
-                     else scenario)
+        for people, world in people_worlds(scenario, params.people):
             results[name][people] = {}
             for controller in params.controllers:
                 # the same seed for every controller and people kind: the same starts

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.viz.report import details, figure, note, pct, table
+from pipeline.viz.wayfinding_loop_report import comparison_table, loop_numbers, loop_targets
 
 KINDS = ("static", "moving", "both")
 STATES = ("avoidance_needed", "dangerous", "terminal")
@@ -69,7 +70,7 @@ def lead_times(live: Mapping[str, Any]) -> bytes:
     return _png(fig)
 
 
-def timeline(closed: Mapping[str, Any], scenario: str) -> bytes | None:
+def timeline(closed: Mapping[str, Any], scenario: str, people: str) -> bytes | None:
     """Run 0 of the learned loop: fused state, who drives, the policy's action and its best
     Q-value over time."""
     import matplotlib
@@ -77,14 +78,15 @@ def timeline(closed: Mapping[str, Any], scenario: str) -> bytes | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps = closed["results"][scenario].get("learned_policies", {}).get("timeline", [])
+    steps = closed["results"][scenario][people].get("learned_policies", {}).get("timeline", [])
     if not steps:
         return None
     t = [s["t"] for s in steps]
     fig, (a, b) = plt.subplots(2, 1, figsize=(10, 4), sharex=True)
     a.step(t, [s["state"] for s in steps], where="post", label="fused state")
     a.step(t, [s["mode"] for s in steps], where="post", label="policy drives")
-    a.set(ylabel="state / mode", title=f"{scenario}, run 0: the loop over time")
+    a.set(ylabel="state / mode", title=f"{scenario}, {people} people, run 0: the loop over "
+          "time")
     a.legend(fontsize=7)
     b.step(t, [s["action"] for s in steps], where="post", color="tab:purple", label="action")
     b.plot(t, [max(s["q"]) if s["action"] >= 0 else np.nan for s in steps], color="tab:orange",
@@ -105,76 +107,64 @@ def headline_numbers(classifiers, live, policies, closed) -> dict[str, float | N
     numbers["live_test/min_lead_s"] = live["collision"]["min_lead_s"]
     numbers["live_test/safe_warned"] = live["safe_warned"]
     numbers["live_test/moving_share_unsafe_sides"] = live["moving_share_unsafe_sides"]
-    numbers["goal_reached/reactive_people"] = None  # reactive people arrive with issue 11
     for kind in KINDS:
         ev = policies["evaluation"][kind]
         numbers[f"policy/{kind}/success_rate"] = ev["policy"]["success_rate"]
         numbers[f"policy/{kind}/collision_rate"] = ev["policy"]["collision_rate"]
         numbers[f"policy/{kind}/path_following_collision_rate"] = \
             ev["path_following"]["collision_rate"]
-    for scenario, controllers in closed["results"].items():
-        for controller, result in controllers.items():
-            for key in ("goal_rate", "goal_without_collision_rate", "person_collision_rate",
-                        "median_time_s", "median_min_gap_people_m", "median_path_ratio"):
-                numbers[f"closed_loop/{scenario}/{controller}/{key}"] = result["summary"][key]
+    numbers.update(loop_numbers(closed))
     return numbers
 
 
-#: The issue's targets beyond the three summary rows (reports/targets.toml holds one screen):
-#: (metric key, what, goal, higher is better).
+#: The issue's targets beyond the summary rows (reports/targets.toml holds one screen):
+#: (metric key, what, goal, better); the closed loop's come from wayfinding_loop_report.
 ISSUE_TARGETS = (
-    ("kind/static_recall", "static vs moving: recall 'static' (blocked folds by run)", 0.95),
-    ("kind/moving_recall", "static vs moving: recall 'moving' (blocked folds by run)", 0.95),
-    ("live_test/recall/avoidance_needed", "live test: recall 'avoidance needed'", 0.9),
-    ("live_test/recall/dangerous", "live test: recall 'dangerous'", 0.9),
-    ("live_test/collisions_flagged_early", "live test: collisions flagged ≥ 0.5 s ahead", 1.0),
-    ("closed_loop/corridor_people/learned_policies/goal_without_collision_rate",
-     "corridor_people, learned: goal without collision (people do not react)", 0.95),
-    ("closed_loop/second_room/learned_policies/goal_without_collision_rate",
-     "second_room, learned: goal without collision (people do not react)", 0.95),
-    ("closed_loop/clutter_room/learned_policies/goal_without_collision_rate",
-     "clutter_room, learned: goal without collision", 0.95),
+    ("kind/static_recall", "static vs moving: recall 'static' (blocked folds by run)", 0.95,
+     "higher"),
+    ("kind/moving_recall", "static vs moving: recall 'moving' (blocked folds by run)", 0.95,
+     "higher"),
+    ("live_test/recall/avoidance_needed", "live test: recall 'avoidance needed'", 0.9, "higher"),
+    ("live_test/recall/dangerous", "live test: recall 'dangerous'", 0.9, "higher"),
+    ("live_test/collisions_flagged_early", "live test: collisions flagged ≥ 0.5 s ahead", 1.0,
+     "higher"),
 )
 
 
-def targets_table(numbers: Mapping[str, float | None]) -> str:
+def targets_table(numbers: Mapping[str, float | None], targets=ISSUE_TARGETS) -> str:
     rows = []
-    for key, what, goal in ISSUE_TARGETS:
+    for key, what, goal, better in targets:
         value = numbers.get(key)
-        status = "–" if value is None else ("meets" if value >= goal else "below")
-        rows.append([what, pct(goal), pct(value), status])
+        ok = None if value is None else (value >= goal if better == "higher" else value <= goal)
+        rows.append([what, pct(goal), pct(value), "–" if ok is None else
+                     ("meets" if ok else "below" if better == "higher" else "above")])
     return table(["the issue's target", "goal", "ours", ""], rows)
 
 
 def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, dict]:
     figures = {"wayfinding_learning_curves.png": learning_curves(policies),
                "wayfinding_live_lead_times.png": lead_times(live)}
-    for scenario in closed["results"]:
-        png = timeline(closed, scenario)
-        if png is not None:
-            figures[f"wayfinding_timeline_{scenario}.png"] = png
+    for scenario, kinds in closed["results"].items():
+        for people in kinds:
+            png = timeline(closed, scenario, people)
+            if png is not None:
+                figures[f"wayfinding_timeline_{scenario}_{people}.png"] = png
     numbers = headline_numbers(classifiers, live, policies, closed)
-    rows = []
-    for scenario, controllers in closed["results"].items():
-        for controller, result in controllers.items():
-            s = result["summary"]
-            rows.append([scenario, controller, s["n_runs"], pct(s["goal_rate"]),
-                         pct(s["goal_without_collision_rate"]), pct(s["person_collision_rate"]),
-                         s["median_time_s"], s["median_min_gap_people_m"], s["median_path_ratio"],
-                         s["median_replans"]])
-    loop = table(["scenario", "controller", "runs", "goal", "goal, no collision",
-                  "hit a person", "median time (s)", "median min gap to people (m)",
-                  "path / planned", "replans"], rows, left=2)
     live_rows = [[s, live["support"][s], pct(live["per_state_recall"][s])]
                  for s in ("in_view_safe", *STATES)]
     c = live["collision"]
     html = "\n".join([
-        targets_table(numbers),
-        "<h3>Closed loop: path following alone vs with the learned policies</h3>", loop,
-        note(f"{closed['sizes']['runs']} runs per scenario of at most "
-             f"{closed['sizes']['max_s']:g} s (make all; 50 at full size), the same starts and "
-             "people for both controllers. People do not react (issue 11 brings reactive ones "
-             "and the scripted safety layer, the third controller: not measured yet)."),
+        targets_table(numbers, ISSUE_TARGETS + loop_targets(closed)),
+        "<h3>Closed loop: path following alone, with the scripted safety layer, with the "
+        "learned policies</h3>", comparison_table(closed),
+        note(f"{closed['sizes']['runs']} runs per scenario, kind of people and controller, of "
+             f"at most {closed['sizes']['max_s']:g} s (make all; 50 runs of 120 s at full "
+             "size: python -m stages.wayfinding_closed_loop --full), the same starts for every "
+             "controller and kind of people. Reactive people steer round robots by social "
+             "forces; non-reactive ones walk their paths blind (the worst case). The scripted "
+             "layer is issue 11's (pipeline/sim/safety.py): slowed at 'avoidance needed', stop "
+             "and yield at 'dangerous', then turn away. Collided: runs with any contact before "
+             "the goal; min gap: robot body to a person's, negative = overlap."),
         "<h3>The live test the study could not pass</h3>",
         table(["true state", "scans", "recall of the fused laser models"], live_rows),
         note(f"{live['n_encounters']} encounters (safe, near miss, collision × speeds × angles × "

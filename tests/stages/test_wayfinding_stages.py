@@ -62,22 +62,49 @@ def test_policies_are_q_tables_with_learning_curves(policies):
     assert set(policies["evaluation"]["static"]) == {"policy", "path_following"}
 
 
-def test_closed_loop_gives_every_controller_the_same_starts(classifiers, policies):
+def test_closed_loop_gives_every_controller_and_people_kind_the_same_starts(classifiers,
+                                                                           policies):
     params = wayfinding_closed_loop.Params(
-        runs=2, max_s=4.0, scenarios={"clutter_room": {
+        runs=2, max_s=3.0, scenarios={"second_room": {"goal": [2.8, 5.4]}, "clutter_room": {
             "goal": [8.4, 2.5], "file": "pipeline/planning/scenarios/clutter_room.toml"}})
     out = wayfinding_closed_loop.run({"wayfinding_classifiers": classifiers,
                                       "wayfinding_policies": policies}, params)[
-        "wayfinding_closed_loop"]["results"]["clutter_room"]
-    assert out["path_following"]["starts"] == out["learned_policies"]["starts"]
-    assert out["path_following"]["summary"]["n_runs"] == 2
-    assert len(out["learned_policies"]["timeline"]) == 40
-    assert {"t", "mode", "state", "action", "q"} <= set(out["learned_policies"]["timeline"][0])
+        "wayfinding_closed_loop"]["results"]
+    assert set(out["second_room"]) == {"reactive", "non_reactive"}
+    assert set(out["clutter_room"]) == {"none"}  # no people: run once
+    runs = [r for kinds in out.values() for ctrls in kinds.values() for r in ctrls.values()]
+    assert len(runs) == 3 * 3
+    room = [r for ctrls in out["second_room"].values() for r in ctrls.values()]
+    assert all(r["starts"] == room[0]["starts"] for r in room)
+    clutter = out["clutter_room"]["none"]
+    assert set(clutter) == {"path_following", "scripted_safety", "learned_policies"}
+    assert clutter["path_following"]["summary"]["n_runs"] == 2
+    assert len(clutter["learned_policies"]["timeline"]) == 30
+    assert {"t", "mode", "state", "action", "q"} <= set(clutter["learned_policies"]["timeline"][0])
+    assert all(0.0 <= r["safety_share"] <= 1.0 for r in clutter["scripted_safety"]["runs"])
+    assert "safety_share" not in clutter["path_following"]["runs"][0]
 
 
-def test_closed_loop_params_name_the_missing_pieces():
-    with pytest.raises(ParamsError, match="issue 11"):
-        wayfinding_closed_loop.Params(controllers=["scripted_safety"])
+def test_the_people_kind_overrides_the_scenario_s_own():
+    from pipeline.sim.scenario import load_scenario
+
+    room = load_scenario("second_room")
+    worlds = dict(wayfinding_closed_loop.people_worlds(room, ["reactive", "non_reactive"]))
+    assert worlds["reactive"].people == "reactive"
+    assert worlds["non_reactive"].people == "non_reactive"
+    assert worlds["reactive"].movers == room.movers
+    clutter = load_scenario(wayfinding_closed_loop.ROOT / "pipeline/planning/scenarios/"
+                            "clutter_room.toml")
+    assert [k for k, _ in wayfinding_closed_loop.people_worlds(clutter, ["reactive"])] == ["none"]
+
+
+def test_closed_loop_params_are_checked():
+    with pytest.raises(ParamsError, match="people"):
+        wayfinding_closed_loop.Params(people=["curious"])
+    with pytest.raises(ParamsError, match="safety"):
+        wayfinding_closed_loop.Params(safety={"slow_factor": 2.0})
+    with pytest.raises(ParamsError, match="controllers"):
+        wayfinding_closed_loop.Params(controllers=["teleport"])
     with pytest.raises(ParamsError, match="goal"):
         wayfinding_closed_loop.Params(scenarios={"second_room": {"gaol": [1, 2]}})
 
