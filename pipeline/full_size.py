@@ -41,6 +41,32 @@ def run_full(stage_name: str, params_path: str = "params.toml", out: str = "buil
     log.info("%s at full size in %.0f s", stage.name, time.perf_counter() - started)
 
 
+def main(stage, full: dict, argv: list[str] | None = None) -> None:
+    """``python -m stages.<stage> --full``: the stages that keep their full sizes in a module
+    constant ``FULL`` rather than a ``[STAGE.full]`` table (the Bayesian-map and wayfinding
+    stages) run here with their params.toml table updated by ``full``; inputs from the last
+    ``make all``, outputs under ``build/full/`` as in :func:`run_full`."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog=f"python -m stages.{stage.name}")
+    parser.add_argument("--full", action="store_true", required=True,
+                        help=f"run at the full size: {full}")
+    parser.add_argument("--params", default="params.toml")
+    parser.add_argument("--out", default="build/full")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    graph = Graph(args.params)
+    params = dataclasses.replace(graph.params[stage.name], **full)
+    inputs = {a: artifacts.load(graph.path(a)) for a in stage.inputs}
+    started = time.perf_counter()
+    outputs = stage.run(inputs, params)
+    for name, value in outputs.items():
+        target = Path(args.out) / Path(graph.path(name)).name
+        artifacts.save(target, value)
+        log.info("%s (full size: %s): %s -> %s", stage.name, full, name, target)
+    log.info("%s at full size in %.0f s", stage.name, time.perf_counter() - started)
+
+
 if __name__ == "__main__":
     import sys
 

@@ -21,10 +21,13 @@ NO_PEOPLE = "none"
 
 def variants(closed: Mapping[str, Any]) -> Iterator[tuple[str, str, str, Mapping]]:
     """(scenario, people kind, controller, result) for every run batch, in stage order."""
+    order = list(closed.get("controllers", ()))
     for scenario, kinds in closed["results"].items():
         for people, controllers in kinds.items():
-            for controller, result in controllers.items():
-                yield scenario, people, controller, result
+            # the stage's controller order (artifacts store their keys sorted)
+            for controller in sorted(controllers, key=lambda c: (c not in order, order.index(c)
+                                                                 if c in order else 0, c)):
+                yield scenario, people, controller, controllers[controller]
 
 
 def pooled(closed: Mapping[str, Any], people: str, controller: str) -> dict | None:
