@@ -44,10 +44,13 @@ class Params:
     person_speed: list[float] = field(default_factory=lambda: [0.3, 1.0])
     goal_ahead_m: float = 2.0
     eval_robots: int = 24
+    people: str = "non_reactive"  # the people of the moving / both lanes (and their test)
 
     def __post_init__(self) -> None:
         if min(self.robots, self.episodes, self.eval_robots) < 1:
             raise ValueError("robots, episodes and eval_robots must be >= 1")
+        if self.people not in ("non_reactive", "reactive"):
+            raise ValueError(f"people must be 'non_reactive' or 'reactive', got {self.people!r}")
 
 
 def make_env(params: Params, kind: str, n: int, seed: int):
@@ -60,7 +63,7 @@ def make_env(params: Params, kind: str, n: int, seed: int):
     return AvoidanceEnv(n, kind, params.episode_s, params.dt, params.cruise, reward,
                         goal_ahead_m=params.goal_ahead_m, offset_max=params.offset_max,
                         person_speed=tuple(params.person_speed), progress_m=params.progress_m,
-                        seed=seed)
+                        seed=seed, people=params.people)
 
 
 def greedy_rollout(env, choose, seed: int) -> dict:
@@ -107,6 +110,7 @@ def run(inputs: dict, params: Params) -> dict:
         "policies": policies, "evaluation": evaluation, "actions": list(ob.ACTION_NAMES),
         "commands": ob.actions(params.cruise).tolist(), "n_obs": ob.N_OBS,
         "observation": ob.__doc__.strip(),
+        "people": params.people,
         "sizes": {"robots": params.robots, "episodes": params.episodes,
                   "episode_s": params.episode_s}}}
 

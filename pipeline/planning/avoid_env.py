@@ -25,12 +25,17 @@ step the policy drives costs dt·(``time_weight`` + ``distance_weight``·|v| +
 ground truth here (danger labels of the scan, people known by their colour); the loop feeds the
 learned classifiers' answers in their place.
 
+People: ``people="non_reactive"`` (scripted walkers who do not look, the worst case) or
+``"reactive"`` (they steer round the robot by social forces, ``pipeline/sim/movers.py``), the
+kinds the closed loop meets.
+
 Autoreset: none (``AutoresetMode.DISABLED``): the lanes of a batch are one world in time, so a
 finished robot stays finished (reward 0) until :meth:`reset` draws a new batch of lanes.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -51,6 +56,7 @@ from pipeline.planning.encounters import (
 from pipeline.planning.perception import true_side_states
 from pipeline.planning.pure_pursuit import PurePursuit
 from pipeline.sim.geometry import COLOUR_IDS
+from pipeline.sim.movers import PEOPLE_KINDS
 from pipeline.sim.robot import wrap_angle
 
 
@@ -72,9 +78,12 @@ class AvoidanceEnv(VectorEnv):
     def __init__(self, num_envs: int, kind: str, episode_s: float = 10.0, dt: float = 0.1,
                  cruise: float = 0.35, reward: Reward | None = None, goal_ahead_m: float = 2.0,
                  offset_max: float = 0.8, person_speed: tuple[float, float] = (0.3, 1.0),
-                 progress_m: float = 1.0, seed: int = 0) -> None:
+                 progress_m: float = 1.0, seed: int = 0, people: str = "non_reactive") -> None:
         if kind not in ("static", "moving", "both"):
             raise ValueError(f"kind must be 'static', 'moving' or 'both', got {kind!r}")
+        if people not in PEOPLE_KINDS:
+            raise ValueError(f"people must be one of {PEOPLE_KINDS}, got {people!r}")
+        self.people = people
         self.num_envs, self.kind, self.dt, self.cruise = num_envs, kind, dt, cruise
         self.steps = int(round(episode_s / dt))
         self.reward, self.goal_ahead_m = reward or Reward(), goal_ahead_m
@@ -100,6 +109,7 @@ class AvoidanceEnv(VectorEnv):
         if len(encounters) != self.num_envs:
             raise ValueError(f"need {self.num_envs} encounters, got {len(encounters)}")
         scenario, starts, self.lane_y = lanes(encounters, self.steps * self.dt)
+        scenario = dataclasses.replace(scenario, people=self.people)
         self.sim = BatchSim(scenario, self.num_envs, self.laser, rng=self._rng, dt=self.dt,
                             robot=WAYFINDER, colours=True, start_poses=starts)
         self.follow = PurePursuit(self.num_envs, speed=self.cruise)

@@ -54,3 +54,22 @@ def test_observation_codes_round_trip_and_bad_kind_is_rejected():
     assert ob.decode(codes[1]) == {"left": 3, "right": 0, "kind": 1, "goal": 0}
     with pytest.raises(ValueError, match="kind"):
         AvoidanceEnv(2, "cats")
+
+
+def test_reactive_people_steer_round_a_robot_that_stands_still():
+    """A person on a collision track: the blind one walks into the stopped robot, the
+    reactive one steers round it; an unknown kind of people is an error."""
+    person = Encounter(kind="moving", robot_speed=0.0, person_speed=0.8, miss_m=-0.5,
+                       meet_s=3.0)
+    hit = {}
+    for people in ("non_reactive", "reactive"):
+        env = AvoidanceEnv(1, "moving", episode_s=8.0, seed=0, people=people)
+        env.reset(seed=0, options={"encounters": [person]})
+        touched = False
+        for _ in range(env.steps):
+            env.sim.step(np.zeros((1, 2)))  # the robot stands where the person is headed
+            touched |= bool(env.sim.contact[0])
+        hit[people] = touched
+    assert hit == {"non_reactive": True, "reactive": False}
+    with pytest.raises(ValueError, match="people"):
+        AvoidanceEnv(1, "moving", people="curious")
