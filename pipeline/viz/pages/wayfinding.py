@@ -24,4 +24,6 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
         intro="The wayfinding robot of the danger-state study (a TurtleBot-3-sized robot, "
               "front half of a 360° LDS) in the simulator: A* on the scenario's grid, pure "
               "pursuit, danger and static/moving models trained on simulated scans, avoidance "
-              "policies by tabular Q-learning, replanning. Camera models: not built yet.")
+              "policies by tabular Q-learning, replanning; judged against path following alone "
+              "and with issue 11's scripted safety layer, among reactive and non-reactive "
+              "people. Camera models: not built yet.")
