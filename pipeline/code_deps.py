@@ -8,6 +8,10 @@ names in a module-level ``DATA_FILES`` tuple of glob patterns relative to its ow
 
     DATA_FILES = ("scenarios/*.toml",)
 
+Imports under ``if __name__ == "__main__":`` are left out: that block is the module's command
+line (e.g. a stage's ``--full`` entry, which drives the runner), not code its ``run`` uses, and
+counting it would re-run every such stage whenever the runner changed.
+
 Only modules under the code root (``pipeline/``, ``stages/``) count; third-party libraries are
 pinned in ``pyproject.toml``. Dynamic imports (``importlib.import_module(name)``) are not seen:
 the runner's own discovery of stages is the one place that uses them.
@@ -21,6 +25,10 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from pipeline.file_cache import FileCache
+
+#: The file cache's key for a file's imports; a new rule for reading them needs a new key, so
+#: imports cached under the old rule are read again.
+IMPORTS_KEY = "imports-v2"
 
 #: Top-level packages whose modules are project code.
 PROJECT_PACKAGES = ("pipeline", "stages")
@@ -65,14 +73,14 @@ class CodeIndex:
     def _imports(self, file: Path) -> tuple[list[str], list[str]]:
         """(module names imported anywhere in the file, its DATA_FILES patterns)."""
         if self.cache is not None:
-            known = self.cache.get(file, "imports")
+            known = self.cache.get(file, IMPORTS_KEY)
             if known is not None:
                 return known["names"], known["data"]
         tree = ast.parse(file.read_bytes(), filename=str(file))
         here = self._module_name(file)
         package = here if file.name == "__init__.py" else here.rpartition(".")[0]
         names: list[str] = []
-        for node in ast.walk(tree):
+        for node in _walk_outside_main(tree):
             if isinstance(node, ast.Import):
                 names.extend(alias.name for alias in node.names)
             elif isinstance(node, ast.ImportFrom):
@@ -87,7 +95,7 @@ class CodeIndex:
         names = [n for n in dict.fromkeys(names) if n.split(".")[0] in self.packages]
         patterns = data_patterns(tree, file)
         if self.cache is not None:
-            self.cache.put(file, "imports", {"names": names, "data": patterns})
+            self.cache.put(file, IMPORTS_KEY, {"names": names, "data": patterns})
         return names, patterns
 
     def direct(self, file: Path) -> tuple[Path, ...]:
@@ -121,6 +129,31 @@ class CodeIndex:
             if current.suffix == ".py":
                 stack.extend(self.direct(current))
         return sorted(seen)
+
+
+def _is_main_guard(node: ast.AST) -> bool:
+    """``if __name__ == "__main__":``"""
+    if not isinstance(node, ast.If) or not isinstance(node.test, ast.Compare):
+        return False
+    test = node.test
+    sides = [test.left, *test.comparators]
+    return (len(test.ops) == 1 and isinstance(test.ops[0], ast.Eq)
+            and any(isinstance(s, ast.Name) and s.id == "__name__" for s in sides)
+            and any(isinstance(s, ast.Constant) and s.value == "__main__" for s in sides))
+
+
+def _walk_outside_main(tree: ast.AST):
+    """Every node of ``tree`` except the body of a module-level ``__main__`` guard (its
+    ``else`` branch still runs on import, so it counts)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        if isinstance(node, ast.Module):
+            for child in node.body:
+                todo.extend(child.orelse if _is_main_guard(child) else [child])
+        else:
+            todo.extend(ast.iter_child_nodes(node))
 
 
 def data_patterns(tree: ast.Module, file: Path) -> list[str]:

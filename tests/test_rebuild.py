@@ -97,6 +97,9 @@ def test_import_graph_sees_lazy_relative_and_submodule_imports(tmp_path):
             def run():
                 from pipeline.io.lazy import X
                 return X
+
+            if __name__ == "__main__":  # the command line, not the stage's code
+                from pipeline.unused import main
             """,
     })
     index = CodeIndex(tmp_path)
