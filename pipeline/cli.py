@@ -133,17 +133,25 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
 
 def _closed_loop_ci(args: argparse.Namespace) -> dict:
     """The reduced closed loop `make test` gates, run on the models of the last `make all`."""
+    import tempfile
+
     from pipeline.evaluation import regression_gate as gate
-    from stages import replay_closed_loop
+    from stages import dagger, replay_closed_loop
 
     graph = Graph(args.params)
     inputs = {}
-    for name in ("bayesnet_models", "knn_models"):
+    for name in ("bayesnet_models", "knn_models", *dagger.STAGE.inputs):
         if not graph.path(name).exists():
             raise FileNotFoundError(f"{graph.path(name)}: no {name}; run `make all` first")
         inputs[name] = artifacts.load(graph.path(name))
-    log.info("running the reduced closed loop the CI gate recomputes (about a minute)")
-    results = replay_closed_loop.gate_results(inputs, graph.params["replay_closed_loop"])
+    log.info("training the reduced DAgger and running the reduced closed loop the CI gate "
+             "recomputes (about a minute)")
+    small = dagger.reduced_for_ci(graph.params["dagger"])
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "dagger"
+        artifacts.save(folder, dagger.run(inputs, small)["dagger_models"])
+        results = replay_closed_loop.gate_results({**inputs, "dagger_models": folder},
+                                                  graph.params["replay_closed_loop"])
     return gate.closed_loop_section(results)
 
 

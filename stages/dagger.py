@@ -17,6 +17,7 @@ model back exactly (the estimators are deterministic given their seed).
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import logging
 from dataclasses import dataclass, field
@@ -178,6 +179,15 @@ def run(inputs: dict, params: Params) -> dict:
         meta["models"][name] = {"spec": spec, "file": f"{name}.npz", "history": history}
     files["dagger.json"] = to_json(meta).encode()
     return {"dagger_models": files}
+
+
+def reduced_for_ci(params: Params) -> Params:
+    """The DAgger the closed-loop CI gate trains and gates (tests/stages/test_closed_loop_gate.py
+    and ``python -m pipeline baseline --update`` both use this one definition): one iteration
+    in uci_room only, so the gate stays about a minute; its held-out verdict would say more
+    about the reduction than about DAgger, so it is gated in uci_room alone."""
+    return dataclasses.replace(params, iterations=1, training_rooms=["uci_room"],
+                               runs_per_room=3, n_steps=900)
 
 
 def load_dagger_model(folder, name: str) -> Any:

@@ -5,7 +5,6 @@ uci_room only (a reduced DAgger's held-out verdict says more about the reduction
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -26,8 +25,7 @@ def stored_models(repo_graph, uci_inputs, tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("models")
     artifacts.save(folder / "kth_set_knn", knn)
     # DAgger reduced for CI: one iteration in uci_room (training rooms only, as the stage).
-    small = dataclasses.replace(repo_graph.params["dagger"], iterations=1,
-                                training_rooms=["uci_room"], runs_per_room=3, n_steps=900)
+    small = dagger.reduced_for_ci(repo_graph.params["dagger"])
     artifacts.save(folder / "dagger", dagger.run(uci_inputs, small)["dagger_models"])
     return {"bayesnet_models": networks, "knn_models": folder / "kth_set_knn",
             "dagger_models": folder / "dagger"}

@@ -107,8 +107,8 @@ def test_missing_numbers_read_not_yet_measured_never_zero(built):
     parsed = html_check.parse(site / "index.html")
     targets = read_toml(ROOT / "reports" / "targets.toml")
     missing = [f"{family}/{row['key']}" for family, table in targets.items()
-               for row in table["rows"]
-               if metrics["families"].get(family, {}).get(row["key"]) is None]
+               for row in table["rows"] if row.get("summary", True)
+               and metrics["families"].get(family, {}).get(row["key"]) is None]
     # planned families (NARMAX, Bayesian Maps, ...) and the fixture's absent numbers
     assert "danger/fused/bayesnet/min_recall_present" in missing
     for key in missing:
