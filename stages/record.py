@@ -92,6 +92,7 @@ def _real_logs(writer: _Writer, inputs: dict, params: Params) -> None:
 
 def _uci(writer: _Writer, inputs: dict, params: Params) -> None:
     from pipeline.models.stored import StoredBayesNet
+    from pipeline.record.model_outputs import add_action_model, stored_knn
     from pipeline.record.sources import uci_log
 
     config, variant = params.uci_model
@@ -100,8 +101,12 @@ def _uci(writer: _Writer, inputs: dict, params: Params) -> None:
     belief = model.predict_proba(arcs[model.feature_names])
     scan_log = uci_log(inputs["uci_readings_24"], belief, list(model.network.classes_),
                        params=params.danger)
+    knn = stored_knn(inputs["knn_models"], params.uci_knn)
+    readings = inputs[f"uci_readings_{params.uci_knn}"]
+    add_action_model(scan_log, "k-NN", knn.predict(readings))
     writer.log(scan_log, f"UCI sonar log: 24 sonars as a ring, the action taken, the Bayesian "
-               f"network's belief per action ({config} sensors, {variant})",
+               f"network's belief per action ({config} sensors, {variant}), the k-th-set "
+               f"k-NN's action ({params.uci_knn} sensors) and where it differs",
                "logs/uci/sensor_readings_24.data")
 
 
@@ -123,6 +128,30 @@ def _demos(writer: _Writer, inputs: dict, params: Params) -> None:
         writer.log(scan_log, f"simulated demonstration: {demo['controller']} in "
                    f"{demo['scenario']} ({demo['sensor']}), point of view rendered",
                    f"{folder.name}/{name}.mcap")
+
+
+def _narmax_demos(writer: _Writer, inputs: dict, params: Params) -> None:
+    """The first run of each fitted NARMAX experiment's demonstration, with the models'
+    one-step v and ω beside the commanded ones."""
+    from pipeline.io.artifacts import read_json
+    from pipeline.record.model_outputs import narmax_demo, narmax_demo_log
+    from pipeline.sim import load_scenario
+
+    folder = Path(inputs["narmax_demo_logs"])
+    index = read_json(folder / "demos.json")
+    models = inputs["narmax_models"]
+    for experiment in params.narmax_experiments:
+        demo = narmax_demo(models, experiment)
+        runs = sorted(index["demos"][demo]["runs"])
+        mcap = folder / f"{runs[0]}.mcap"
+        scan_log = narmax_demo_log(mcap, load_scenario(index["demos"][demo]["scenario"]),
+                                   models, experiment, dt=index.get("dt"), params=params.danger)
+        scan_log.name = f"narmax_{runs[0]}"
+        scan_log.notes.append(f"models: fit_narmax {experiment}'s one-step outputs on this "
+                              f"run's scans (run 1 of {len(runs)} of {demo} recorded)")
+        writer.log(scan_log, f"NARMAX demonstration {runs[0]}: commanded v and ω beside the "
+                   f"fitted {experiment} models' one-step outputs ("
+                   + ", ".join(sorted(scan_log.predicted)) + ")", f"{folder.name}/{mcap.name}")
 
 
 def _contacts(scan_log: Any) -> np.ndarray:
@@ -197,6 +226,7 @@ def run(inputs: dict, params: Params) -> dict:
         _real_logs(writer, inputs, params)
         _uci(writer, inputs, params)
         _demos(writer, inputs, params)
+        _narmax_demos(writer, inputs, params)
         _closed_loop(writer, inputs, params)
     except BaseException:  # the runner writes nothing then; leave no scratch behind either
         shutil.rmtree(writer.scratch, ignore_errors=True)
@@ -210,7 +240,8 @@ STAGE = Stage(
     name="record",
     run=run,
     inputs=("scan_tables", "danger_tables", "demo_logs", "closed_loop", "closed_loop_runs",
-            "uci_readings_24", "uci_readings_4", "bayesnet_models"),
+            "uci_readings_24", "uci_readings_4", "bayesnet_models", "knn_models",
+            "narmax_demo_logs", "narmax_models"),
     outputs=("recordings", "recording_index"),
     params_type=Params,
     description="rerun recordings of every log and run (reports/recordings/*.rrd)",

@@ -49,7 +49,9 @@ class ScanLog:
     sim time ``t``). ``poses`` (N, 3) world x, y, theta (NaN rows = unpaired), ``v``/``omega``
     (N,), ``states`` {"left", "right", "fused"} -> (N,) int8 danger states. ``scene`` and
     ``movers`` (N, K, 3) for simulated worlds, ``route`` (R, 2) waypoints, ``series`` extra
-    scalar series (name -> (N,)), ``events`` (index, text) lines for the text log,
+    scalar series (name -> (N,)), ``predicted`` models' commands beside ``v``/``omega``
+    ("v/NAME" or "omega/NAME" -> (N,)), ``actions`` the action taken ("taken") and models'
+    actions per sample (name -> (N,) str), ``events`` (index, text) lines for the text log,
     ``notes`` what the recording leaves out or decimates (said in the recording)."""
 
     name: str
@@ -60,6 +62,7 @@ class ScanLog:
     range_min: float = 0.0
     range_max: float = np.inf
     laser_xy: tuple[float, float] = (0.0, 0.0)
+    laser_yaw: float = 0.0  # the mounting yaw already in ``angles``
     log_time_ns: np.ndarray | None = None
     step: np.ndarray | None = None
     poses: np.ndarray | None = None
@@ -72,6 +75,8 @@ class ScanLog:
     route: np.ndarray | None = None
     robot_radius: float = 0.29
     series: dict[str, np.ndarray] = field(default_factory=dict)
+    predicted: dict[str, np.ndarray] = field(default_factory=dict)
+    actions: dict[str, np.ndarray] = field(default_factory=dict)
     labels: dict[str, list[str]] = field(default_factory=dict)  # per-step text, e.g. action
     events: list[tuple[int, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)

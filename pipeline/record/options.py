@@ -31,11 +31,19 @@ class RecordParams:
     overview_every: int = 9            # steps between robot positions in the overviews
     route_tolerance_m: float = 0.3     # farther from a scenario's route: it left the route
     uci_model: list[str] = field(default_factory=lambda: ["4", "hill_climb"])  # config, variant
+    uci_knn: str = "4"                 # the k-NN (fit_knn configuration) beside the action
+    # fit_narmax experiments whose first demonstration run is recorded with the models' v and ω
+    narmax_experiments: list[str] = field(default_factory=lambda: ["e1", "e3"])
 
     def __post_init__(self) -> None:
         from pipeline.params import ParamsError
         from pipeline.record.closed_loop import CHOICES
+        from pipeline.record.model_outputs import NARMAX_EXPERIMENTS
 
+        wrong = set(self.narmax_experiments) - set(NARMAX_EXPERIMENTS)
+        if wrong:
+            raise ParamsError(f"narmax_experiments: {sorted(wrong)} not among "
+                              f"{NARMAX_EXPERIMENTS}")
         unknown = set(self.closed_loop_runs) - set(CHOICES)
         if unknown:
             raise ParamsError(f"closed_loop_runs: {sorted(unknown)} not among {CHOICES}")

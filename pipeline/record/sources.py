@@ -71,6 +71,7 @@ def from_scan_table(name: str, scalars: pd.DataFrame, ranges: np.ndarray,
                      "ingest keeps")
     log = ScanLog(name=name, kind=kind, t=scalars["t"].to_numpy(np.float64), ranges=ranges,
                   angles=angles, range_min=range_min, range_max=range_max, laser_xy=(lx, ly),
+                  laser_yaw=yaw,
                   log_time_ns=scalars["log_time_ns"].to_numpy(np.int64), poses=poses,
                   v=_column(scalars, "v"), omega=_column(scalars, "omega"), notes=notes)
     if danger is not None:

@@ -23,13 +23,22 @@ def log_blueprint(log: Any, has_grid: bool, has_pov: bool) -> Any:
     if has_pov:
         rows.append(rrb.Spatial2DView(origin="pov", name="point of view (danger band below)"))
         shares.append(2)
-    series = [rrb.TimeSeriesView(origin="commands", name="v and ω")] if (
-        log.v is not None or log.omega is not None) else []
+    if log.predicted:  # each command beside the models' one-step outputs of it
+        series = [rrb.TimeSeriesView(origin=f"commands/{c}", name=f"{label}: commanded and "
+                                     "models") for c, label in (("v", "v"), ("omega", "ω"))
+                  if getattr(log, c) is not None or any(k.startswith(f"{c}/")
+                                                        for k in log.predicted)]
+    else:
+        series = [rrb.TimeSeriesView(origin="commands", name="v and ω")] if (
+            log.v is not None or log.omega is not None) else []
     if log.series:
         series.append(rrb.TimeSeriesView(origin="series", name="model outputs"))
     if log.route is not None and log.has_poses:
         series.append(rrb.TimeSeriesView(origin="route", name="distance to the route"))
-    rows.append(rrb.Horizontal(rrb.StateTimelineView(origin="state", name="safety state"),
+    states = [rrb.StateTimelineView(origin="state", name="safety state")]
+    if log.actions:
+        states.append(rrb.StateTimelineView(origin="action", name="action taken and models"))
+    rows.append(rrb.Horizontal(*states,
                                *series, rrb.TextLogView(origin="events", name="events"),
                                rrb.TextDocumentView(origin="notes", name="notes")))
     shares.append(2)

@@ -14,7 +14,11 @@ things (map, styling, notes) use ``log``. Entities (all optional but the ego sca
   degrees), with the per-column danger band in its bottom rows;
 - ``state/left``, ``state/right``, ``state/fused`` (StateChange at every change), ``events``
   (text log: state changes with side and distance, actions, collisions);
-- ``commands/v``, ``commands/omega``, ``series/*`` (e.g. the network's belief per action).
+- ``commands/v``, ``commands/omega``, ``series/*`` (e.g. the network's belief per action);
+  models' one-step commands beside the commanded ones: ``commands/v/NAME``,
+  ``commands/omega/NAME``;
+- ``action/taken``, ``action/NAME`` (StateChange at every change of the action taken and of a
+  model's action), and an ``events`` line where a model's action starts to differ.
 
 rerun is imported inside the functions: it is heavy and only needed when writing.
 """
@@ -261,6 +265,7 @@ def _series(rec, log: ScanLog) -> dict[str, int]:
 
     counts = {}
     named = {"commands/v": log.v, "commands/omega": log.omega,
+             **{f"commands/{k}": v for k, v in log.predicted.items()},
              **{f"series/{k}": v for k, v in log.series.items()}}
     for path, values in named.items():
         if values is None:
@@ -270,6 +275,46 @@ def _series(rec, log: ScanLog) -> dict[str, int]:
                          columns=rr.Scalars.columns(scalars=np.asarray(values)[rows]))
         counts[path] = len(rows)
     return counts
+
+
+#: Colours of the actions on the action timeline, in order of first appearance.
+ACTION_RGB = ((40, 170, 60), (235, 200, 30), (200, 60, 40), (60, 110, 230), (150, 80, 200))
+
+
+def disagreements(taken: np.ndarray, model: np.ndarray) -> list[tuple[int, int]]:
+    """(first index, length) of every stretch where the model's action differs from the one
+    taken."""
+    differ = np.asarray(taken) != np.asarray(model)
+    starts = np.flatnonzero(differ & ~np.r_[False, differ[:-1]])
+    ends = np.flatnonzero(differ & ~np.r_[differ[1:], False])
+    return [(int(a), int(b - a + 1)) for a, b in zip(starts, ends, strict=True)]
+
+
+def _actions(rec, log: ScanLog) -> tuple[dict[str, int], list[tuple[int, str]]]:
+    """The action taken and each model's action as state timelines; an event where a model
+    starts to disagree with the action taken."""
+    import rerun as rr
+
+    if not log.actions:
+        return {}, []
+    values = list(dict.fromkeys(str(a) for v in log.actions.values() for a in v))
+    config = rr.StateConfiguration(values=values, labels=values,
+                                   colors=[ACTION_RGB[k % len(ACTION_RGB)]
+                                           for k in range(len(values))])
+    counts, events = {}, []
+    taken = log.actions.get("taken")
+    for name, actions in log.actions.items():
+        change = state_changes(actions)
+        rec.log(f"action/{name}", config, static=True)
+        rec.send_columns(f"action/{name}", indexes=_indexes(log, change),
+                         columns=rr.StateChange.columns(state=[str(a) for a in actions[change]]))
+        counts[f"action/{name}"] = len(change)
+        if name == "taken" or taken is None:
+            continue
+        for k, length in disagreements(taken, actions):
+            events.append((k, f"{name}: {actions[k]}, action taken: {taken[k]} "
+                              f"({length} sample{'s' if length > 1 else ''})"))
+    return counts, events
 
 
 def _route(rec, log: ScanLog, tolerance: float) -> tuple[dict[str, int], list]:
@@ -345,12 +390,15 @@ def write_log_rrd(path: str | Path, log: ScanLog, grid: OccupancyGrid | None = N
     state_counts, events = _states(rec, log)
     counts.update(state_counts)
     counts.update(_series(rec, log))
+    action_counts, action_events = _actions(rec, log)
+    counts.update(action_counts)
     route_counts, route_events = _route(rec, log, detail.route_tolerance_m)
     counts.update(route_counts)
-    counts["events"] = _events(rec, log, events + route_events)
+    counts["events"] = _events(rec, log, events + route_events + action_events)
     rec.flush()
     rec.disconnect()
     return counts
 
 
-__all__ = ["Detail", "NO_HIT", "write_log_rrd", "timeline_name", "side_distances"]
+__all__ = ["Detail", "NO_HIT", "write_log_rrd", "timeline_name", "side_distances",
+           "disagreements"]

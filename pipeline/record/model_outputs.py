@@ -1,0 +1,114 @@
+"""Model outputs beside what the log did, for the recordings: the k-th-set k-NN's action on the
+UCI log, and the fitted NARMAX models' one-step v and ω on their demonstration runs.
+
+Why here and not in the writer: the predictions are the models' own (``StoredKnn.predict``,
+``RegionController.predict``, ``NarmaxRegressor.predict``) on the log's rows, so a recording
+shows exactly what the model says; the writer only draws arrays.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.record.log import ScanLog
+
+#: fit_narmax's experiments, by the key of the narmax_models artifact.
+NARMAX_EXPERIMENTS = ("e1", "e2", "e3")
+
+
+def stored_knn(folder: str | Path, config: str) -> Any:
+    """The fit_knn stage's model of one configuration ("24", "4", "2") from its folder."""
+    from pipeline.io.artifacts import read_json
+    from pipeline.models.stored import StoredKnn
+
+    folder = Path(folder)
+    meta = read_json(folder / "models.json")
+    if config not in meta["configs"]:
+        raise ValueError(f"{folder / 'models.json'}: no k-NN of configuration {config!r} "
+                         f"(has {sorted(meta['configs'])})")
+    entry = meta["configs"][config]
+    return StoredKnn(entry, folder / entry["file"])
+
+
+def add_action_model(log: ScanLog, name: str, predicted: Any) -> ScanLog:
+    """Put a model's action per sample beside the action taken (``log.labels["action"]``)."""
+    taken = log.labels.get("action")
+    if taken is None:
+        raise ValueError(f"{log.name}: the log has no action taken to compare {name} with")
+    predicted = np.asarray([str(a) for a in predicted])
+    if len(predicted) != log.n:
+        raise ValueError(f"{log.name}: {name} gives {len(predicted)} actions for {log.n} samples")
+    log.actions.setdefault("taken", np.asarray(taken))
+    log.actions[name] = predicted
+    return log
+
+
+def demo_sectors(log: ScanLog) -> np.ndarray:
+    """u1..u11 of the log's scans, as fit_narmax computes them from the scan table (the beam
+    angles without the laser's mounting yaw: the table's angle_min)."""
+    from pipeline.features.narmax_inputs import sector_matrix
+
+    increment = float(log.angles[1] - log.angles[0])
+    return sector_matrix(log.ranges, float(log.angles[0]) - log.laser_yaw, increment,
+                         log.range_min, log.range_max)
+
+
+def narmax_outputs(models: Mapping[str, Any], experiment: str, U: np.ndarray,
+                   omega: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """One-step outputs of an experiment's fitted models on sector inputs ``U`` (n, 11):
+    {"v/NAME" or "omega/NAME": (n,)}. Static models (all lags 0) need no measured output;
+    ``omega`` (the commanded ω) feeds any output lags of E3's ω model."""
+    from pipeline.features.narmax_inputs import SECTORS, input_matrix
+    from pipeline.models.narmax import NarmaxRegressor
+    from pipeline.models.regions import RegionController
+
+    out: dict[str, np.ndarray] = {}
+    if experiment == "e1":
+        for variant, fitted in models["e1"].items():
+            controller = RegionController.from_dict(fitted["controller"], NarmaxRegressor)
+            names = list(fitted["inputs"])
+            X = pd.DataFrame(input_matrix(U, names), columns=names)
+            pred = controller.predict(U, X)
+            for k, output in enumerate(controller.outputs_):
+                out[f"{output}/narmax_{variant}"] = pred[:, k]
+    elif experiment == "e2":
+        for label in ("regions", "single"):
+            controller = RegionController.from_dict(models["e2"][label]["controller"],
+                                                    NarmaxRegressor)
+            out[f"omega/narmax_{label}"] = controller.predict(U, pd.DataFrame(U, columns=SECTORS))[
+                :, controller.outputs_.index("omega")]
+    elif experiment == "e3":
+        X = pd.DataFrame(U, columns=SECTORS)
+        e3 = models["e3"]
+        out["omega/narmax"] = NarmaxRegressor.from_dict(e3["model"]).predict(X, omega)
+        # the learned v as the closed-loop controller drives it: clipped to [0, v_max]
+        out["v/narmax_learned_v"] = np.clip(
+            NarmaxRegressor.from_dict(e3["v_model"]).predict(X), 0.0, e3["v_max"])
+    else:
+        raise ValueError(f"unknown NARMAX experiment {experiment!r}: expected one of "
+                         f"{NARMAX_EXPERIMENTS}")
+    return out
+
+
+def narmax_demo_log(mcap: str | Path, scenario: Any, models: Mapping[str, Any],
+                    experiment: str, dt: float | None = None, **danger: Any) -> ScanLog:
+    """A NARMAX demonstration run's MCAP as a simulated log (the SCITOS G5 the demonstrations
+    drive), with ``experiment``'s models' one-step v and ω in ``predicted``."""
+    from pipeline.record.sources import read_sim_log
+    from pipeline.sim.robot import SCITOS_G5
+
+    log = read_sim_log(mcap, scenario, SCITOS_G5.radius, dt=dt, **danger)
+    log.predicted = narmax_outputs(models, experiment, demo_sectors(log), log.omega)
+    return log
+
+
+def narmax_demo(models: Mapping[str, Any], experiment: str) -> str:
+    """The demonstration an experiment's models were fitted on (e.g. "e1_wall")."""
+    if experiment == "e1":
+        return str(models["e1_demo"])
+    return str(models[experiment]["demo"])
