@@ -104,6 +104,9 @@ def _uci(writer: _Writer, inputs: dict, params: Params) -> None:
     knn = stored_knn(inputs["knn_models"], params.uci_knn)
     readings = inputs[f"uci_readings_{params.uci_knn}"]
     add_action_model(scan_log, "k-NN", knn.predict(readings))
+    differ = int((scan_log.actions["k-NN"] != scan_log.actions["taken"]).sum())
+    scan_log.notes.append(f"k-NN ({params.uci_knn} sensors) fitted on this very log: its action "
+                          f"differs from the one taken in {differ} of {scan_log.n} samples")
     writer.log(scan_log, f"UCI sonar log: 24 sonars as a ring, the action taken, the Bayesian "
                f"network's belief per action ({config} sensors, {variant}), the k-th-set "
                f"k-NN's action ({params.uci_knn} sensors) and where it differs",
