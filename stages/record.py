@@ -1,8 +1,10 @@
 """Stage record: a rerun recording (reports/recordings/NAME.rrd) of every log and run.
 
 Real logs (scan tables and their danger states, occupancy grid from the logged poses), the UCI
-sonar log (ring, action, the Bayesian network's belief), the simulated demonstrations (scenario,
-movers, first-person camera), and per controller and scenario of the closed-loop sweep the
+sonar log (ring, action, the Bayesian network's belief, the k-NN's action and where it differs),
+the simulated demonstrations (scenario, movers, first-person camera), the first run of each
+fitted NARMAX experiment's demonstration (the models' one-step v and ω beside the commanded
+ones), and per controller and scenario of the closed-loop sweep the
 first, best and worst run in full detail beside the all-runs overview. The stage owns every
 closed-loop .rrd; nothing reads them (their bytes differ on every write), so the index
 (``recording_index``: what each shows, rows per entity, notes) is what the report reads.

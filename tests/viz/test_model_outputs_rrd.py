@@ -15,6 +15,7 @@ from pipeline.record.model_outputs import add_action_model, narmax_demo_log, sto
 from pipeline.record.sources import uci_log
 from pipeline.sim import BatchSim, hokuyo_240, load_scenario
 from pipeline.sim.recording import write_run_mcap
+from pipeline.viz.blueprints import log_blueprint
 from pipeline.viz.log_rrd import Detail, disagreements, write_log_rrd
 from stages import fit_knn
 from stages.fit_narmax import (
@@ -29,6 +30,18 @@ from tests.viz.rrd_readback import column
 
 N_UCI = 400  # samples of the UCI log recorded
 N_DEMO = 120  # 30 s at 4 Hz
+
+
+def _views(blueprint) -> set[tuple[str, str]]:
+    """(view type, origin) of every view in a blueprint."""
+    found, todo = set(), [blueprint.root_container]
+    while todo:
+        item = todo.pop()
+        if hasattr(item, "origin"):  # a view (views have contents too: their queries)
+            found.add((type(item).__name__, str(item.origin)))
+        else:
+            todo.extend(item.contents)
+    return found
 
 
 def _per_sample(steps: np.ndarray, states: list, sample: np.ndarray) -> list[str]:
@@ -65,6 +78,7 @@ def test_uci_recording_holds_the_knn_action_and_where_it_differs(uci_inputs, rep
     recorded = [(int(k), t[0]) for k, t in zip(steps, texts, strict=True)
                 if t[0].startswith("k-NN:")]
     assert [k for k, _ in recorded] == [int(sample[i]) for i, _ in stretches]
+    assert ("StateTimelineView", "action") in _views(log_blueprint(log, False, False))
     i, n = stretches[0]
     assert recorded[0][1] == (f"k-NN: {predicted[i]}, action taken: {taken[i]} "
                               f"({n} sample{'s' if n > 1 else ''})")
@@ -130,4 +144,6 @@ def test_narmax_demo_recording_holds_the_models_one_step_v_and_omega(demo, tmp_p
         assert set(log.predicted) == ({"v/narmax_published_inputs",
                                        "omega/narmax_published_inputs"} if experiment == "e1"
                                       else {"omega/narmax", "v/narmax_learned_v"})
+        views = _views(log_blueprint(log, False, False))  # commanded beside the models
+        assert {("TimeSeriesView", "commands/v"), ("TimeSeriesView", "commands/omega")} <= views
     assert np.ptp(expected["omega/narmax"]) > 0  # the model's ω does vary along the run
