@@ -12,8 +12,9 @@ JOBS   ?= 2
 all: $(STAMP)
 	$(BIN)/python -m pipeline run all --jobs $(JOBS)
 
+# The suite on $(JOBS) worker processes (pytest-xdist); `make test JOBS=1` runs it in one.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(JOBS)
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
