@@ -52,6 +52,8 @@ class Params:
     confirm: int = 3
     per_behaviour: bool = True
     decide_on: Literal["posterior", "argmax"] = "posterior"
+    switch_rule: Literal["hysteresis", "type_change", "dwell"] = "type_change"
+    compare_rules: tuple[str, ...] = ()
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -60,6 +62,10 @@ class Params:
         for name in ("recogniser_runs", "goal_runs", "goal_steps", "confirm", "lum_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        from pipeline.models.bayesmap.arena import SWITCH_RULES
+        for rule in (self.switch_rule, *self.compare_rules):
+            if rule not in SWITCH_RULES:
+                raise ValueError(f"switch rules are {SWITCH_RULES}, got {rule!r}")
         if not 0.0 <= self.decay < 1.0:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
         load_koala_scenario(self.arena)
@@ -117,15 +123,14 @@ def run(inputs: dict, params: Params) -> dict:
 
     from pipeline.models.bayesmap.arena import (
         ForgettingPosterior,
-        behaviour_distribution,
-        choose,
         policy_table,
+        residence_decisions,
         transition_table,
     )
     from pipeline.models.bayesmap.interaction import lum_sectors
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
-    from pipeline.sim.koala_runs import Drive, random_start
+    from pipeline.sim.koala_runs import Drive
     from pipeline.sim.koala_scenario import load_koala_scenario
 
     bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
@@ -156,57 +161,73 @@ def run(inputs: dict, params: Params) -> dict:
     transitions = transition_table(counts)
     policy = policy_table(transitions)
 
-    rng = np.random.default_rng(seeds[2])
-    runs = []
-    for r in range(params.goal_runs):
-        goal = r % len(TYPES)
-        world = KoalaWorld(load_koala_scenario(params.arena), rng)
-        world.pose = random_start(world, rng, max_clearance=0.6)
-        cur = {"beh": int(rng.integers(0, 2)), "switches": 0}
-
-        def goal_beh(p_env: np.ndarray, _n: int, goal=goal, cur=cur) -> int:
-            if params.decide_on == "posterior":  # Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
-                p = behaviour_distribution(transitions, p_env, goal)
-            else:
-                p = policy[int(np.argmax(p_env)), goal]
-            new = choose(p, cur["beh"], params.hysteresis)
-            cur["switches"] += int(new != cur["beh"])
-            cur["beh"] = new
-            return new
-
-        def reached_goal(d: list, goal=goal) -> bool:
-            return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])
-
-        d = _drive(world, bm, ForgettingPosterior(table, params.decay), goal_beh,
-                   params.goal_steps, hold, every, params.lum_every, drive, rng, sectors,
-                   until=reached_goal)
-        envs = np.array([x[0] for x in d])
-        hit = np.convolve(envs == goal, np.ones(params.confirm), "valid") >= params.confirm
-        reached = int(np.argmax(hit)) + params.confirm if hit.any() else None
-        runs.append({"goal": TYPES[goal], "reached": reached is not None,
-                     "time_s": None if reached is None else reached * params.dt,
-                     "switches": cur["switches"], "decisions": len(d)})
-    times = [x["time_s"] for x in runs if x["reached"]]
+    rules = (params.switch_rule, *(r for r in params.compare_rules if r != params.switch_rule))
+    run_seeds = seeds[2].spawn(params.goal_runs)  # one per run, the same under every rule
+    goal_reaching = {rule: _goal_runs(bm, params, table, transitions, rule, drive, hold, every,
+                                      sectors, run_seeds) for rule in rules}
     out = {
         "types": list(TYPES), "behaviours": ["FWLeft", "FWRight"],
         "recogniser_table": table.tolist(),
         "transition_counts": counts.tolist(), "transitions": transitions.tolist(),
         "policy": policy.tolist(),
-        "goal_reaching": {"n_runs": len(runs), "successes": len(times),
-                          "success_rate": len(times) / len(runs),
-                          "median_time_s": float(np.median(times)) if times else None,
-                          # Over the time driven: a run stops when its goal is reached.
-                          "switches_per_minute": float(sum(x["switches"] for x in runs) / (
-                              sum(x["decisions"] for x in runs) * every * drive.dt / 60.0)),
-                          "runs": runs},
+        "goal_reaching": goal_reaching[params.switch_rule],
+        # The same starts and goals (the same generator seed) under each switching rule.
+        "switch_rules": goal_reaching,
+        "residence_s": [[params.dt * residence_decisions(transitions, e, b) for b in range(2)]
+                        for e in range(len(TYPES))],
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
                    "confirm": params.confirm, "per_behaviour": params.per_behaviour,
-                   "decide_on": params.decide_on},
+                   "decide_on": params.decide_on, "switch_rule": params.switch_rule},
     }
-    log.info("bayes_arena: %d/%d goals reached, median %s s", len(times), len(runs),
-             out["goal_reaching"]["median_time_s"])
+    for rule, g in goal_reaching.items():
+        log.info("bayes_arena: %s: %d/%d goals reached, median %s s, %.2f switches a minute",
+                 rule, g["successes"], g["n_runs"], g["median_time_s"], g["switches_per_minute"])
     return {"bayes_arena": out}
+
+
+def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, rule: str,
+               drive: Drive, hold: int, every: int, sectors,
+               run_seeds: list[np.random.SeedSequence]) -> dict:
+    """Goal reaching from ``goal_runs`` random starts (goal types in turn) with the switching
+    rule ``rule``: success rate, median time, behaviour switches a minute driven. Run ``r``
+    draws from its own generator (``run_seeds[r]``), so every rule starts from the same
+    poses with the same first behaviour."""
+    from pipeline.models.bayesmap.arena import BehaviourChooser, ForgettingPosterior
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import random_start
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    runs = []
+    for r, run_seed in enumerate(run_seeds):
+        goal = r % len(TYPES)
+        rng = np.random.default_rng(run_seed)
+        world = KoalaWorld(load_koala_scenario(params.arena), rng)
+        world.pose = random_start(world, rng, max_clearance=0.6)
+        chooser = BehaviourChooser(transitions, goal, int(rng.integers(0, 2)), rule,
+                                   params.hysteresis, params.confirm, params.decide_on)
+
+        def reached_goal(d: list, goal=goal) -> bool:
+            return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])
+
+        d = _drive(world, bm, ForgettingPosterior(table, params.decay),
+                   lambda p_env, _n, c=chooser: c(p_env), params.goal_steps, hold, every,
+                   params.lum_every, drive, rng, sectors, until=reached_goal)
+        envs = np.array([x[0] for x in d])
+        hit = np.convolve(envs == goal, np.ones(params.confirm), "valid") >= params.confirm
+        reached = int(np.argmax(hit)) + params.confirm if hit.any() else None
+        runs.append({"goal": TYPES[goal], "reached": reached is not None,
+                     "time_s": None if reached is None else reached * params.dt,
+                     "switches": chooser.switches, "questions": chooser.questions,
+                     "decisions": len(d)})
+    times = [x["time_s"] for x in runs if x["reached"]]
+    return {"rule": rule, "n_runs": len(runs), "successes": len(times),
+            "success_rate": len(times) / len(runs),
+            "median_time_s": float(np.median(times)) if times else None,
+            # Over the time driven: a run stops when its goal is reached.
+            "switches_per_minute": float(sum(x["switches"] for x in runs) / (
+                sum(x["decisions"] for x in runs) * every * drive.dt / 60.0)),
+            "runs": runs}
 
 
 STAGE = Stage(

@@ -50,7 +50,8 @@ def _groups() -> dict[str, tuple[str, ...]]:
 @dataclass(frozen=True)
 class Params:
     seed: int = 0
-    train_runs: int = 6
+    train_runs: int = 5
+    tune_runs: int = 2
     test_runs: int = 6
     steps: int = 80
     lum_every: int = 2
@@ -62,7 +63,7 @@ class Params:
     def __post_init__(self) -> None:
         check_full_sizes(self, "bayes_recognition")
         from pipeline.sim.koala_scenario import load_koala_scenario
-        for name in ("train_runs", "test_runs", "steps", "lum_every"):
+        for name in ("train_runs", "tune_runs", "test_runs", "steps", "lum_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         for group, envs in self.groups.items():
@@ -108,8 +109,15 @@ def _rates(m: np.ndarray) -> list[float]:
 
 
 def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator) -> dict:
-    """Drawn, argmax and per-run confusion of a fitted term on the test runs."""
-    from pipeline.models.bayesmap.interaction import confusion
+    """Drawn, argmax and per-run confusion of a fitted term on the test runs; and the same
+    with the evidence accumulated over the run (P(Env | Lum_1..k) at each observation k, a
+    product of the per-observation likelihoods tempered by ``tau``, chosen on the tuning
+    runs)."""
+    from pipeline.models.bayesmap.interaction import (
+        accumulated_posteriors,
+        choose_tau,
+        confusion,
+    )
 
     test_x = np.concatenate([np.concatenate(runs[e]["test"]) for e in members])
     test_y = np.concatenate([np.full(sum(map(len, runs[e]["test"])), i)
@@ -120,10 +128,24 @@ def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator) 
         [i for i, e in enumerate(members) for _ in runs[e]["test"]],
         [int(np.argmax(term.run_posterior(r))) for e in members for r in runs[e]["test"]],
         len(members))
+    tune = [r for e in members for r in runs[e]["tune"]]
+    tau = choose_tau(term.table_, tune, [i for i, e in enumerate(members)
+                                         for _ in runs[e]["tune"]])
+    post = np.concatenate([accumulated_posteriors(term.table_, r, tau)
+                           for e in members for r in runs[e]["test"]])
+    u = draw_rng.random(len(post))[:, None]
+    acc_drawn = confusion(test_y, np.minimum(np.sum(np.cumsum(post, axis=1) < u, axis=1),
+                                             len(members) - 1), len(members))
+    acc_argmax = confusion(test_y, np.argmax(post, axis=1), len(members))
     return {"table": term.table_.tolist(),
             "drawn": {"confusion": drawn.tolist(), "rates": _rates(drawn)},
             "argmax": {"confusion": argmax.tolist(), "rates": _rates(argmax)},
-            "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)}}
+            "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)},
+            "accumulated": {"tau": tau,
+                            "drawn": {"confusion": acc_drawn.tolist(),
+                                      "rates": _rates(acc_drawn)},
+                            "argmax": {"confusion": acc_argmax.tolist(),
+                                       "rates": _rates(acc_argmax)}}}
 
 
 def _fit(runs: dict, members: tuple, kind: str, n_lum: int):
@@ -153,9 +175,12 @@ def run(inputs: dict, params: Params) -> dict:
     runs: dict[str, dict[str, list[np.ndarray]]] = {}
     dark_runs: dict[str, dict[str, list[np.ndarray]]] = {}
     for env, seq in zip(envs, seeds[:-1], strict=True):
-        rng = np.random.default_rng(seq)
         runs[env], dark_runs[env] = {}, {}
-        for part, n in (("train", params.train_runs), ("test", params.test_runs)):
+        # Training, tuning and test placements from three separate seeds.
+        for part, n, part_seed in zip(("train", "tune", "test"),
+                                      (params.train_runs, params.tune_runs, params.test_runs),
+                                      seq.spawn(3), strict=True):
+            rng = np.random.default_rng(part_seed)
             runs[env][part], dark_runs[env][part] = [], []
             for _ in range(n):
                 levels: list[float] = []
@@ -181,11 +206,14 @@ def run(inputs: dict, params: Params) -> dict:
                                  members, dark_rng)
         out["groups"][group] = res
         log.info("bayes_recognition: %s: drawn %s, argmax %s (gaussian); argmax %s (histogram);"
-                 " drawn %s (dark value)", group,
-                 np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
+                 " drawn %s (dark value); accumulated drawn %s (gaussian, tau %g), %s (dark)",
+                 group, np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
                  np.round(res["gaussian"]["argmax"]["rates"], 2).tolist(),
                  np.round(res["histogram"]["argmax"]["rates"], 2).tolist(),
-                 np.round(res["dark"]["drawn"]["rates"], 2).tolist())
+                 np.round(res["dark"]["drawn"]["rates"], 2).tolist(),
+                 np.round(res["gaussian"]["accumulated"]["drawn"]["rates"], 2).tolist(),
+                 res["gaussian"]["accumulated"]["tau"],
+                 np.round(res["dark"]["accumulated"]["drawn"]["rates"], 2).tolist())
     out["dark_fraction"] = {e: float(np.mean(np.concatenate(r["train"] + r["test"]) == N_LUM))
                             for e, r in dark_runs.items()}
     out["light_sources"] = {e: light_sources(e, 11) for e in ("I0", "I1", "I2") if e in runs}
@@ -197,7 +225,8 @@ def run(inputs: dict, params: Params) -> dict:
     trace = _trace(bm, members[0], members, term, params, drive, sectors, hold,
                    np.random.default_rng(seeds[-1].spawn(1)[0]))
     out["recording"] = {"group": group, "environment": members[0]}
-    out["params"] = {"train_runs": params.train_runs, "test_runs": params.test_runs,
+    out["params"] = {"train_runs": params.train_runs, "tune_runs": params.tune_runs,
+                     "test_runs": params.test_runs,
                      "steps": params.steps, "lum_every": params.lum_every,
                      "observations_per_run": math.ceil(params.steps / params.lum_every),
                      "dark_level": params.dark_level}

@@ -334,9 +334,51 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
               f" turn, the goal recognised {arena['params'].get('confirm', 3)} decisions in a"
               f" row): {g['successes']}/{g['n_runs']} reached, median"
               f" {_fmt(g['median_time_s']) if g['median_time_s'] is not None else '–'} s;"
-              f" {g['switches_per_minute']:.2f} behaviour switches a minute with hysteresis"
-              f" {arena['params']['hysteresis']:g}. " + _arena_types_note(arena) + "</p>"]
+              f" {g['switches_per_minute']:.2f} behaviour switches a minute"
+              f" ({html.escape(SWITCH_RULE_NAMES.get(g.get('rule', 'hysteresis'), ''))}). "
+              + _arena_types_note(arena) + "</p>"]
+    if len(arena.get("switch_rules", {})) > 1:
+        parts.append(_switch_rules_html(arena))
     return "\n".join(parts), metrics
+
+
+SWITCH_RULE_NAMES = {
+    "hysteresis": "asked every decision, the other behaviour when it beats the current one by"
+                  " the hysteresis margin",
+    "type_change": "committed to a behaviour until the recognised type changes (the new type"
+                   " held for the goal's confirmation count), then asked again with the"
+                   " hysteresis margin",
+    "dwell": "a started behaviour held for the expected residence time in its type (from the"
+             " learned transitions), then asked every decision with the hysteresis margin",
+}
+
+
+def _switch_rules_html(arena: dict) -> str:
+    """The switching rules side by side on the same starts and goals."""
+    rows = []
+    for rule, g in arena["switch_rules"].items():
+        rows.append((rule + (" (used)" if rule == arena["params"].get("switch_rule") else ""),
+                     html.escape(SWITCH_RULE_NAMES.get(rule, "")),
+                     f"{g['successes']}/{g['n_runs']}",
+                     _fmt(g["median_time_s"]) if g["median_time_s"] is not None else "–",
+                     f"{g['switches_per_minute']:.2f}"))
+    res = arena.get("residence_s")
+    note = ""
+    if res is not None:
+        note = (" Expected residence times from the learned transitions, dt / (1 − P(stay)):"
+                + ", ".join(f" {html.escape(t)} {res[i][0]:.1f} / {res[i][1]:.1f} s"
+                            for i, t in enumerate(arena["types"]))
+                + " (FWLeft / FWRight): the recognised type changes every few seconds, so a"
+                " rule that asks at every decision (every"
+                f" {arena['params']['dt']:g} s) answers the recogniser's wobble.")
+    return ("<p>Switching between behaviours, the same starts, goals and first behaviour"
+            " under each rule (the first answer, at t = 0 before the robot moves, is not"
+            " counted as a switch). P(Beh | Env_t, goal) is a function of Env_t: while the"
+            " type is unchanged the question has the same answer, and a new answer is the"
+            " recogniser's noise — the published system, asking every 900 ms, dithered."
+            + note + "</p>"
+            + _table(("rule", "what", "goal reached", "median time (s)",
+                      "switches a minute"), rows))
 
 
 def _arena_types_note(arena: dict) -> str:

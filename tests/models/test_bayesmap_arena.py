@@ -10,12 +10,14 @@ import pytest
 
 from pipeline.io.artifacts import to_json
 from pipeline.models.bayesmap.arena import (
+    BehaviourChooser,
     ForgettingPosterior,
     behaviour_distribution,
     choose,
     mirror_lum,
     mirrored_tables,
     policy_table,
+    residence_decisions,
     transition_table,
 )
 from pipeline.params import build
@@ -78,17 +80,78 @@ def test_per_behaviour_tables_recognise_a_place_seen_the_other_way():
         ForgettingPosterior(left)
 
 
+def _loop_transitions() -> np.ndarray:
+    """Four types on a loop: FWLeft goes 0 -> 1 -> 2 -> 3 -> 0, FWRight the other way; each
+    type is kept 3 decisions in 4."""
+    counts = np.zeros((4, 2, 4))
+    for e in range(4):
+        counts[e, :, e] = 30
+        counts[e, 0, (e + 1) % 4] = 10
+        counts[e, 1, (e - 1) % 4] = 10
+    return transition_table(counts, alpha=0.0)
+
+
+def test_residence_time_is_the_geometric_mean_stay():
+    t = _loop_transitions()
+    assert residence_decisions(t, 2, 0) == pytest.approx(4.0)
+
+
+def test_type_change_rule_answers_once_per_place_and_ignores_the_recognisers_wobble():
+    """The posterior wobbles between leaning to type 1 and to type 3 while the recognised type
+    stays 2: hysteresis switches on every wobble that beats its margin; the type-change rule
+    answers once at type 2 and again only when type 3 has been recognised 3 decisions."""
+    t = _loop_transitions()
+    goal = 0   # from 2, either way is two steps: the lean of the posterior decides
+    lean_1 = np.array([0.0, 0.45, 0.55, 0.0])
+    lean_3 = np.array([0.0, 0.0, 0.55, 0.45])
+    wobble = [lean_1, lean_3] * 5
+    hyst = BehaviourChooser(t, goal, current=0, rule="hysteresis", hysteresis=0.05)
+    [hyst(p) for p in wobble]
+    assert hyst.switches >= 8
+    commit = BehaviourChooser(t, goal, current=0, rule="type_change", hysteresis=0.05)
+    chosen = [commit(p) for p in wobble]
+    assert commit.switches == 0 and commit.questions == 1 and len(set(chosen)) == 1
+    assert chosen[-1] == 1                       # leaning to 1: FWRight goes 1 -> 0
+    at_3 = np.eye(4)[3]
+    assert commit(at_3) == 1 and commit(at_3) == 1          # type 3 for 1, 2 decisions
+    assert commit(at_3) == 0 and commit.questions == 2      # confirmed: FWLeft goes 3 -> 0
+    assert commit.switches == 1
+    with pytest.raises(ValueError, match="rule must be one of"):
+        BehaviourChooser(t, goal, current=0, rule="never")
+
+
+def test_dwell_rule_holds_a_started_behaviour_its_residence_time():
+    t = _loop_transitions()
+    at_3 = np.eye(4)[3]                          # from 3 the goal 0 is FWLeft's next type
+    dwell = BehaviourChooser(t, 0, current=1, rule="dwell", hysteresis=0.0)
+    assert dwell(at_3) == 0 and dwell.switches == 0     # the first answer is not a switch
+    at_1 = np.eye(4)[1]                          # from 1 the goal is FWRight's next type
+    held = [dwell(at_1) for _ in range(3)]       # residence 4 decisions: 3 more held
+    assert held == [0, 0, 0] and dwell(at_1) == 1 and dwell.switches == 1
+
+
 def test_arena_stage_tiny():
     prox = bayes_maps.run({}, build(bayes_maps.Params, {
         "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
         "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "wall_steps": 5,
         "pgmpy_checks": 1}, "t"))
     params = build(bayes_arena.Params, {"recogniser_runs": 1, "recogniser_steps": 10,
-                                        "learn_minutes": 0.2, "goal_runs": 1,
-                                        "goal_steps": 30}, "t")
+                                        "learn_minutes": 0.2, "goal_runs": 2,
+                                        "goal_steps": 30,
+                                        "compare_rules": ["hysteresis", "type_change"]}, "t")
     out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
     arena = json.loads(to_json(out["bayes_arena"]))
     assert np.asarray(arena["transitions"]).shape == (4, 2, 4)
     assert np.asarray(arena["recogniser_table"]).shape == (2, 4, 8)
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
+    rules = arena["switch_rules"]
+    assert set(rules) == {"hysteresis", "type_change"}
+    assert arena["goal_reaching"] == rules["type_change"]
+    # Every rule starts its runs from the same poses with the same goals.
+    assert [r["goal"] for r in rules["hysteresis"]["runs"]] == ["E0", "E1"]
+    assert np.asarray(arena["residence_s"]).shape == (4, 2)
+    again = json.loads(to_json(bayes_arena.run({"bayesmap_prox_model":
+                                                prox["bayesmap_prox_model"]}, params)
+                               ["bayes_arena"]))
+    assert again["switch_rules"] == rules

@@ -13,6 +13,8 @@ from pipeline.io.artifacts import to_json
 from pipeline.models.bayesmap.interaction import (
     DARK_LUM,
     LumGivenEnv,
+    accumulated_posteriors,
+    choose_tau,
     confusion,
     lum_of,
     lum_sectors,
@@ -59,6 +61,33 @@ def test_drawn_rule_follows_the_posterior_and_confusion_counts():
     assert m.tolist() == [[1, 1], [0, 1]]
     with pytest.raises(ValueError, match=r"environments \[1\] have no observations"):
         LumGivenEnv(2).fit(np.array([[0], [1]]), np.array([0, 0]))
+
+
+def test_accumulated_posterior_is_the_run_posterior_and_tempering_flattens_it():
+    term = LumGivenEnv(2, "histogram").fit(np.array([[3], [3], [4], [5], [5], [4]]),
+                                           np.array([0, 0, 0, 1, 1, 1]))
+    lums = np.array([3, 4, 3, 3, 5])
+    post = accumulated_posteriors(term.table_, lums)
+    assert post.shape == (5, 2)
+    np.testing.assert_allclose(post[-1], term.run_posterior(lums), atol=1e-12)
+    np.testing.assert_allclose(post[0], term.predict_proba(lums[:1, None])[0], atol=1e-12)
+    tempered = accumulated_posteriors(term.table_, lums, tau=4.0)
+    assert 0.5 < tempered[-1, 0] < post[-1, 0]
+    with pytest.raises(ValueError, match="tau must be > 0"):
+        accumulated_posteriors(term.table_, lums, tau=0.0)
+
+
+def test_tau_chosen_on_runs_is_larger_when_a_runs_observations_repeat_each_other():
+    """Two types, Lum 0 at 60 % / 40 %: observations drawn independently favour the plain
+    product (tau 1); runs whose every observation repeats one draw (one placement, one view)
+    make the product overconfident, and the tuning runs choose a large tau."""
+    table = np.array([[0.6, 0.4], [0.4, 0.6]])
+    rng = np.random.default_rng(0)
+    truth = [0, 1] * 40
+    iid = [rng.choice(2, 30, p=table[t]) for t in truth]
+    repeated = [np.full(30, rng.choice(2, p=table[t])) for t in truth]
+    assert choose_tau(table, iid, truth) <= 2.0
+    assert choose_tau(table, repeated, truth) >= 13.0
 
 
 def test_dark_value_makes_full_shadow_recognisable_where_the_argmax_of_noise_cannot():
@@ -125,7 +154,7 @@ def test_recognition_stage_tiny(tmp_path):
     prox = bayes_maps.run({}, tiny_prox)
     model = prox["bayesmap_prox_model"]
     params = build(bayes_recognition.Params, {
-        "train_runs": 1, "test_runs": 1, "steps": 10, "lum_every": 2,
+        "train_runs": 1, "tune_runs": 1, "test_runs": 1, "steps": 10, "lum_every": 2,
         "groups": {"H": ["H0", "H1"]}}, "t")
     out = bayes_recognition.run({"bayesmap_prox_model": json.loads(json.dumps(model))}, params)
     group = out["bayes_recognition"]["groups"]["H"]
@@ -133,6 +162,8 @@ def test_recognition_stage_tiny(tmp_path):
     assert np.sum(group["gaussian"]["drawn"]["confusion"]) == 2 * 5
     assert np.sum(group["dark"]["drawn"]["confusion"]) == 2 * 5
     assert np.asarray(group["dark"]["table"]).shape == (2, 9)
+    acc = group["gaussian"]["accumulated"]
+    assert acc["tau"] > 0 and np.sum(acc["drawn"]["confusion"]) == 2 * 5
     again = bayes_recognition.run({"bayesmap_prox_model": model}, params)
     assert again["bayes_recognition"]["groups"] == out["bayes_recognition"]["groups"]
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])),

@@ -79,3 +79,83 @@ def choose(p: np.ndarray, current: int, hysteresis: float) -> int:
     than ``hysteresis``."""
     other = 1 - current
     return other if p[other] > p[current] + hysteresis else current
+
+
+def residence_decisions(transitions: np.ndarray, env: int, behaviour: int) -> float:
+    """Expected number of decisions spent in ``env`` under ``behaviour`` from the learned
+    P(Env_t+dt | Env_t Beh): 1 / (1 − P(stay)), the geometric residence time."""
+    stay = float(np.asarray(transitions)[env, behaviour, env])
+    return 1.0 / max(1.0 - stay, 1e-9)
+
+
+SWITCH_RULES = ("hysteresis", "type_change", "dwell")
+
+
+@dataclass
+class BehaviourChooser:
+    """The behaviour for a goal, asked every decision, with a switching rule:
+
+    * ``hysteresis``: asked at every decision; the other behaviour only when its probability
+      beats the current one's by ``hysteresis`` (the posterior's wobble still flips it);
+    * ``type_change``: asked only when the recognised type (the posterior's argmax) has
+      changed since the last answer and held for ``confirm`` decisions — P(Beh | Env_t, goal)
+      is a function of Env_t, so while the type stays the question has the same answer and a
+      new answer is only the recogniser's noise;
+    * ``dwell``: a behaviour once started (the first answer or a switch) is held for the
+      expected residence time in the current type under it (:func:`residence_decisions`,
+      from the learned transitions), then asked as under ``hysteresis``.
+
+    ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
+    policy row of the most probable type."""
+
+    transitions: np.ndarray
+    goal: int
+    current: int
+    rule: str = "type_change"
+    hysteresis: float = 0.2
+    confirm: int = 3
+    decide_on: str = "posterior"
+
+    def __post_init__(self) -> None:
+        if self.rule not in SWITCH_RULES:
+            raise ValueError(f"rule must be one of {SWITCH_RULES}, got {self.rule!r}")
+        if self.confirm < 1:
+            raise ValueError(f"confirm must be >= 1, got {self.confirm}")
+        self.switches = 0
+        self.questions = 0
+        self._calls = 0
+        self._anchor: int | None = None     # the type the last answer was given at
+        self._seen, self._run = -1, 0       # the recognised type and for how many decisions
+        self._hold = 0
+
+    def _ask(self, p_env: np.ndarray) -> int:
+        self.questions += 1
+        if self.decide_on == "posterior":
+            p = behaviour_distribution(self.transitions, p_env, self.goal)
+        else:
+            p = policy_table(self.transitions)[int(np.argmax(p_env)), self.goal]
+        return choose(p, self.current, self.hysteresis)
+
+    def __call__(self, p_env: np.ndarray) -> int:
+        env = int(np.argmax(p_env))
+        self._run = self._run + 1 if env == self._seen else 1
+        self._seen = env
+        new = self.current
+        if self.rule == "hysteresis":
+            new = self._ask(p_env)
+        elif self.rule == "type_change":
+            if self._anchor is None or (env != self._anchor and self._run >= self.confirm):
+                new, self._anchor = self._ask(p_env), env
+        elif self._hold > 0:
+            self._hold -= 1
+        else:
+            first = self.questions == 0
+            new = self._ask(p_env)
+            if first or new != self.current:  # a behaviour (re)started: held its dwell time
+                self._hold = max(0, round(residence_decisions(self.transitions, env, new)) - 1)
+        # The first answer is given at t = 0, before the robot has moved: it picks the
+        # behaviour to start with and is not a switch.
+        self.switches += int(new != self.current and self._calls > 0)
+        self._calls += 1
+        self.current = new
+        return new

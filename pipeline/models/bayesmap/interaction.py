@@ -112,3 +112,38 @@ def confusion(truth: np.ndarray, predicted: np.ndarray, n: int) -> np.ndarray:
     m = np.zeros((n, n), dtype=np.int64)
     np.add.at(m, (np.asarray(truth), np.asarray(predicted)), 1)
     return m
+
+
+#: Candidate temperatures of the accumulated evidence (observations per independent one).
+TAU_GRID = (1.0, 2.0, 3.0, 5.0, 8.0, 13.0, 20.0, 40.0)
+
+
+def accumulated_posteriors(table: np.ndarray, lums: np.ndarray, tau: float = 1.0) -> np.ndarray:
+    """(n, n_env) P(Env | Lum_1..k) after each observation k of one run: the product of the
+    per-observation likelihoods P(Lum_j | Env), each raised to 1/``tau``. ``tau`` = 1 takes the
+    observations as independent given Env; successive observations along one run are not (the
+    placement and the light's place along the board carry over), and ``tau`` > 1 counts ``tau``
+    of them as one (a tempered product)."""
+    if tau <= 0:
+        raise ValueError(f"tau must be > 0, got {tau}")
+    ll = np.cumsum(np.log(np.asarray(table)[:, np.asarray(lums, dtype=np.int64)].T), axis=0)
+    ll = ll / tau
+    p = np.exp(ll - ll.max(axis=1, keepdims=True))
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def accumulated_log_score(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
+                          tau: float) -> float:
+    """Mean log P(true Env | Lum so far) over every observation of ``runs`` (a proper score:
+    rewards being right and calibrated, unlike the hit rate)."""
+    scores = [np.log(np.maximum(accumulated_posteriors(table, r, tau)[:, t], 1e-300))
+              for r, t in zip(runs, truth, strict=True)]
+    return float(np.mean(np.concatenate(scores)))
+
+
+def choose_tau(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
+               grid: tuple[float, ...] = TAU_GRID) -> float:
+    """The temperature in ``grid`` with the best :func:`accumulated_log_score` on ``runs``
+    (tuning runs: neither the training nor the test placements)."""
+    scores = [accumulated_log_score(table, runs, truth, tau) for tau in grid]
+    return float(grid[int(np.argmax(scores))])
