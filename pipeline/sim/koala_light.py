@@ -194,6 +194,9 @@ def diffuse_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario,
     seen = ~occluded(np.repeat(pos, P, axis=0), np.tile(c, (n_s, 1)),
                      np.full(n_s * P, SENSOR_HEIGHT), np.full(n_s * P, SENSOR_HEIGHT), sc,
                      np.tile(owner, n_s)).reshape(n_s, P)
-    value = (sc.diffuse[owner][None] * lit * cos_out * length[None] / (np.pi * (dw2 + EPS_D2))
+    # A patch's area is its length times the wall's height (the lamp, above the boards,
+    # lights the whole face): radiance ρ E / π times area times the cosines over d².
+    area = length * sc.height[owner]
+    value = (sc.diffuse[owner][None] * lit * cos_out * area[None] / (np.pi * (dw2 + EPS_D2))
              * resp)
     return np.sum(np.where(seen, value, 0.0), axis=1)

@@ -149,7 +149,7 @@ EXPLAIN = {
     "E": "E0–E2 put the lamp ahead, ahead-right and right: Lum peaks at 4, 3 and 2, one sector"
          " apart, so wall-following wobble moves observations into the neighbour's peak (the"
          " paper's 70 % has the same cause; our 16 sensors are symmetric, the Koala has only two"
-         " on its right).",
+         " on its right). Accumulated over the run the wobble averages out.",
     "EF": "F (the robot in the board's shadow) gets no light at all in the simulator: Lum is"
           " the argmax of 16 noisy zeros, uniform over 0..7, so F wins only the observations"
           " that fall outside the E types' peaks (Lum 0 and 5–7, about half), and each E type"
@@ -158,28 +158,40 @@ EXPLAIN = {
           " almost always and E2 is not confused with it. The paper's E2 (45 %, confused with"
           " F) says its F was not quite dark: light passing over the board and reflected by"
           " the hall fell on the Koala's right, where E2's lamp is; our hall's walls are black"
-          " (2 % reflected, below the diffuse term's cut) and there is no floor or ceiling.",
+          " (2 % reflected, below the diffuse term's cut) and there is no floor or ceiling."
+          " Accumulated over the run, F is recognised with the published Lum 0..7 too: a flat"
+          " Lum histogram is unlike every E type's peak.",
     "H": "H0's low wall leaves the robot lit (Lum peaks at 2, like E2); H1's tall wall, taller"
          " than the lamp, puts it in full shadow (Lum uniform, as F). A uniform Lum falls in"
          " H0's peak about one observation in eight, and H0's observations just off its peak"
          " go to H1, so single observations miss where the paper's did not (100 % / 100 %);"
          " with the dark value H1 is always dark and H0 never, and both are recognised"
-         " (nearly) always; whole runs separate them either way.",
-    "I": "A spot lamp ahead-right aimed at the board. What the sensors see differs by surface"
-         " (table below): the white board's mirror image lights the brightest sensor at most"
-         " poses, the blue boxes' at about half (a second light), carpet never. But between a"
-         " point lamp and a wall the image is always farther than the lamp, so it wins only"
-         " where the beam favours the wall, and image and lamp fall into neighbouring Lum"
-         " sectors (3–5) along the path. Hence: I1 is never the argmax (as published: each of"
-         " its Lum values is more likely under I0 or I2); I2 keeps nearly all its observations"
-         " by argmax (published 100 %) but fewer when drawn, losing the Lum-4 ones it shares"
-         " with I0 and I1; I0 stays well below the paper's 90 %, because its image is the"
-         " brightest source only part of the way and then at Lum 4–5, where I1 also puts"
-         " mass; whole runs help little, since a run that passes where the lamp outshines the"
-         " image looks like I1 or I2 throughout. In the paper the white board's image was the"
-         " strongest source throughout;"
-         " our 2-D lamp (no height-dependent beam, no floor) cannot make it so from between"
-         " lamp and wall.",
+         " (nearly) always; whole runs separate them either way, and so does the evidence"
+         " accumulated over the run.",
+    "I": "A spot lamp ahead-right aimed at the board. The reflections are what the paper"
+         " describes: a mirror image of the lamp for the white board (specular 0.9), a weaker"
+         " one for the blue boxes (0.6), a Lambertian glow for carpet (its diffuse term counts"
+         " a patch's area, length × board height; it used the length alone, which made a lit"
+         " matte wall brighter at a sensor than its own exitance). What the sensors see differs"
+         " by surface (table below), yet Lum separates the surfaces less, for a reason of"
+         " geometry: the lamp sees the reflection point at the same angle from the board's"
+         " line as the robot sees the image, so a beam can favour the image over the lamp by"
+         " no more than the angle between the two at the robot. Near the lamp's foot they are"
+         " far apart in Lum (lamp 2–3, image 5–6) but the beam hardly favours the image and"
+         " the nearer lamp wins; far from it the beam makes the image win, but lamp and image"
+         " are both ahead, and the ±10° sensors see both (Lum 4). Here the white board's image"
+         " wins until the robot enters the beam (Lum 4–5), the lamp after it (Lum 3, as for"
+         " carpet); a run that enters the beam looks like I1 or I2. Other placements do not"
+         " escape it: with the lamp 4 m ahead and aimed at the board's far end, the white"
+         " board's image wins at every pose along the stretch, and Lum is 4 at nearly all of"
+         " them for all three surfaces; over 360 placements behind-right (position, aim, beam"
+         " width), at best 75 % of the white board's poses have the image side brightest while"
+         " carpet keeps the lamp side at 56 %. Hence: I1 is never the argmax per observation"
+         " (as published: each of its Lum values is more likely under I0 or I2); I0 and I2"
+         " stay below the paper's 90 % and 100 %, per observation and accumulated over the run."
+         " The paper's I0 and I2 need the white board's image to be the brightest source in a"
+         " direction of its own throughout; a point lamp beside a board followed at 35 cm"
+         " cannot give both in our 2-D hall (no floor, ceiling or height-dependent beam).",
 }
 
 
@@ -197,9 +209,17 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
     parts = ["<h3>Environment recognition (BM_prox drives, BM_light observes)</h3>",
              f"<p>BM_prox follows the board on its left (FWLeft) in each environment type;"
              f" Lum is observed every {p['lum_every'] / 10:g} s ({p['observations_per_run']}"
-             f" observations a run, {p['train_runs']} training and {p['test_runs']} test runs"
-             " per type). Rates per observation: the type drawn from P(Env | Lum, FWLeft) (the"
-             " published rule), its argmax, and per run from all its observations.</p>"]
+             f" observations a run, {p['train_runs']} training"
+             + (f", {p['tune_runs']} tuning" if "tune_runs" in p else "")
+             + f" and {p['test_runs']} test runs per type, each set from its own seed). Rates"
+             " per observation: the type drawn from P(Env | Lum, FWLeft) (the published rule),"
+             " its argmax, and per run from all its observations. <b>Accumulated</b>: the"
+             " published recogniser observes Lum over the behaviour; at each observation k the"
+             " type is drawn from P(Env | Lum_1..k, FWLeft) ∝ Π_j P(Lum_j | FWLeft, Env)^(1/τ),"
+             " a product of the per-observation likelihoods tempered by τ (successive"
+             " observations of one run repeat each other: the placement and where the light is"
+             " along the board carry over), τ chosen on the tuning runs by the mean log"
+             " probability of the true type (never on the test runs).</p>"]
     if "recording" in rec:
         r = rec["recording"]
         parts.append(f"<p>A rerun recording of one test run in {html.escape(r['environment'])}"
@@ -213,22 +233,39 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
         published = rec["published"].get(group, {})
         rows = []
         dark = res.get("dark")
+        g, h = res["gaussian"], res["histogram"]
+        acc = g.get("accumulated")
+        dark_acc = dark.get("accumulated") if dark else None
         for i, t in enumerate(types):
-            g, h = res["gaussian"], res["histogram"]
             rows.append((t, _pct(published[t]) if t in published else "–",
                          _pct(g["drawn"]["rates"][i]), _pct(g["argmax"]["rates"][i]),
                          _pct(h["argmax"]["rates"][i]), _pct(g["per_run"]["rates"][i]),
-                         _pct(dark["drawn"]["rates"][i]) if dark else "–"))
+                         _pct(acc["drawn"]["rates"][i]) if acc else "–",
+                         _pct(acc["argmax"]["rates"][i]) if acc else "–",
+                         _pct(dark["drawn"]["rates"][i]) if dark else "–",
+                         _pct(dark_acc["drawn"]["rates"][i]) if dark_acc else "–"))
             metrics[f"recognition.{group}.{t}.drawn"] = g["drawn"]["rates"][i]
             metrics[f"recognition.{group}.{t}.argmax"] = g["argmax"]["rates"][i]
+            if acc:
+                metrics[f"recognition.{group}.{t}.accumulated_drawn"] = acc["drawn"]["rates"][i]
             if dark:
                 metrics[f"recognition.{group}.{t}.dark_drawn"] = dark["drawn"]["rates"][i]
+            if dark_acc:
+                metrics[f"recognition.{group}.{t}.dark_accumulated_drawn"] = (
+                    dark_acc["drawn"]["rates"][i])
+        taus = (f" (τ = {acc['tau']:g}" + (f"; dark value τ = {dark_acc['tau']:g}"
+                                           if dark_acc else "") + ")") if acc else ""
         parts += [f"<h4>Group {html.escape(group)}: {', '.join(types)}</h4>",
                   _table(("type", "published", "drawn (Gaussian)", "argmax (Gaussian)",
                           "argmax (histogram)", "per run (Gaussian)",
-                          "drawn, Lum with a dark value"), rows),
-                  "<p>Confusion (Gaussian term, drawn):</p>",
-                  _confusion_table(types, res["gaussian"]["drawn"]["confusion"])]
+                          "accumulated, drawn (Gaussian)", "accumulated, argmax (Gaussian)",
+                          "drawn, Lum with a dark value",
+                          "accumulated, drawn, dark value"), rows),
+                  "<p>Confusion (Gaussian term, drawn per observation: the published rule):</p>",
+                  _confusion_table(types, g["drawn"]["confusion"])]
+        if acc:
+            parts += [f"<p>Confusion (Gaussian term, accumulated over the run, drawn){taus}:</p>",
+                      _confusion_table(types, acc["drawn"]["confusion"])]
         if dark and group in ("EF", "H"):
             parts += ["<p>Confusion with the dark value (histogram term, drawn):</p>",
                       _confusion_table(types, dark["drawn"]["confusion"])]
