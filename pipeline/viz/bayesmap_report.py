@@ -154,7 +154,8 @@ EXPLAIN = {
           " the argmax of 16 noisy zeros, uniform over 0..7, so F wins only the observations"
           " that fall outside the E types' peaks (Lum 0 and 5–7, about half), and each E type"
           " loses to F the few of its own that fall outside its peak. The paper's 86 % needs"
-          " darkness to be recognisable: with the dark value (last column) F is recognised"
+          " darkness to be recognisable: with the dark value (\"drawn, Lum with a dark"
+          " value\") F is recognised"
           " almost always and E2 is not confused with it. The paper's E2 (45 %, confused with"
           " F) says its F was not quite dark: light passing over the board and reflected by"
           " the hall fell on the Koala's right, where E2's lamp is; our hall's walls are black"
@@ -186,9 +187,11 @@ EXPLAIN = {
          " board's image wins at every pose along the stretch, and Lum is 4 at nearly all of"
          " them for all three surfaces; over 360 placements behind-right (position, aim, beam"
          " width), at best 75 % of the white board's poses have the image side brightest while"
-         " carpet keeps the lamp side at 56 %. Hence: I1 is never the argmax per observation"
-         " (as published: each of its Lum values is more likely under I0 or I2); I0 and I2"
-         " stay below the paper's 90 % and 100 %, per observation and accumulated over the run."
+         " carpet keeps the lamp side at 56 %. Hence: I1, between the two, is confused with"
+         " both (published: never recognised), and with the Gaussian term is seldom or never"
+         " the argmax per observation, depending on the placements; I0 and I2 stay below the"
+         " paper's 90 % and 100 %, per observation and accumulated over the run, and move by"
+         " tens of points between placement seeds."
          " The paper's I0 and I2 need the white board's image to be the brightest source in a"
          " direction of its own throughout; a point lamp beside a board followed at 35 cm"
          " cannot give both in our 2-D hall (no floor, ceiling or height-dependent beam).",
@@ -371,8 +374,8 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
               f" turn, the goal recognised {arena['params'].get('confirm', 3)} decisions in a"
               f" row): {g['successes']}/{g['n_runs']} reached, median"
               f" {_fmt(g['median_time_s']) if g['median_time_s'] is not None else '–'} s;"
-              f" {g['switches_per_minute']:.2f} behaviour switches a minute"
-              f" ({html.escape(SWITCH_RULE_NAMES.get(g.get('rule', 'hysteresis'), ''))}). "
+              f" {g['switches_per_minute']:.2f} behaviour switches a minute, the behaviour"
+              f" {html.escape(SWITCH_RULE_NAMES.get(g.get('rule', 'hysteresis'), ''))}. "
               + _arena_types_note(arena) + "</p>"]
     if len(arena.get("switch_rules", {})) > 1:
         parts.append(_switch_rules_html(arena))
@@ -382,9 +385,8 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
 SWITCH_RULE_NAMES = {
     "hysteresis": "asked every decision, the other behaviour when it beats the current one by"
                   " the hysteresis margin",
-    "type_change": "committed to a behaviour until the recognised type changes (the new type"
-                   " held for the goal's confirmation count), then asked again with the"
-                   " hysteresis margin",
+    "type_change": "committed until the recognised type changes (the new type held for the"
+                   " goal's confirmation count), then asked again with the hysteresis margin",
     "dwell": "a started behaviour held for the expected residence time in its type (from the"
              " learned transitions), then asked every decision with the hysteresis margin",
 }
@@ -395,7 +397,7 @@ def _switch_rules_html(arena: dict) -> str:
     rows = []
     for rule, g in arena["switch_rules"].items():
         rows.append((rule + (" (used)" if rule == arena["params"].get("switch_rule") else ""),
-                     html.escape(SWITCH_RULE_NAMES.get(rule, "")),
+                     SWITCH_RULE_NAMES.get(rule, ""),
                      f"{g['successes']}/{g['n_runs']}",
                      _fmt(g["median_time_s"]) if g["median_time_s"] is not None else "–",
                      f"{g['switches_per_minute']:.2f}"))
