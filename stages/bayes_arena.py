@@ -10,9 +10,13 @@
    are the published transition tables.
 3. Goal reaching: from random starts near a wall, with a goal type, the behaviour is chosen by
    P(Beh | Lum so far, Env_t+dt = goal) ∝ Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh)
-   (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) with
-   hysteresis; success when the goal type is recognised for ``confirm`` decisions in a row
-   (the run stops there). Success rate, median time, behaviour switches a minute driven.
+   (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) under a
+   switching rule (``switch_rule``, arena.BehaviourChooser): by default committed to a
+   behaviour until the recognised type changes (held ``confirm`` decisions), then asked again
+   with the hysteresis margin; ``compare_rules`` run on the same starts (one generator per
+   run). Success when the goal type is recognised for ``confirm`` decisions in a row (the run
+   stops there). Success rate, median time, behaviour switches a minute driven (the first
+   answer, at t = 0, is not a switch).
 """
 
 from __future__ import annotations

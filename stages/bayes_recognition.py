@@ -7,6 +7,11 @@ per observation, the type drawn at random from that posterior (the published rul
 argmax, and per run from all of its observations. Both terms are reported: the published
 Gaussian over Lum and a histogram (which can represent a two-peaked Lum distribution).
 
+Accumulated evidence (``accumulated``): the published recogniser observes Lum over the
+behaviour; at each observation k the type is drawn from P(Env | Lum_1..k) ∝ Π_j P(Lum_j | Env)
+^(1/τ) (and its argmax), τ chosen on tuning runs by the mean log probability of the true type.
+Training, tuning and test placements come from three separate seeds per type.
+
 The types are compared in the published groups (each group a recogniser of its own): E0–E2;
 E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
 
