@@ -24,6 +24,10 @@ balancing where they support it. Variants:
   precision traded for recall, explicitly;
 - ``early_warning_ordinal_worst``: the same, for the horizon-aware label ``target_worst`` (the
   worst state of the scans up to the horizon), with ``persistence_worst`` as its reference;
+- ``early_warning_ordinal_floor``, ``early_warning_ordinal_worst_floor``: the same fits as
+  their parent (no fitting of their own), the rule chosen on the inner folds with the
+  "floor" objective (:func:`~pipeline.models.danger_warning.choose_rules`): no state below
+  persistence first, the goals second;
 - ``persistence``: no model, the state stays as it is now: the reference every forecast must
   beat, on every state.
 
@@ -60,14 +64,20 @@ from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
 VARIANTS = ("fused", "stacked", "joint", "early_warning", "early_warning_escalated",
-            "early_warning_ordinal", "early_warning_ordinal_worst", "persistence",
-            "persistence_worst")
+            "early_warning_ordinal", "early_warning_ordinal_worst", "early_warning_ordinal_floor",
+            "early_warning_ordinal_worst_floor", "persistence", "persistence_worst")
 FORECASTS = ("early_warning", "early_warning_escalated", "early_warning_ordinal",
-             "early_warning_ordinal_worst", "persistence", "persistence_worst")
+             "early_warning_ordinal_worst", "early_warning_ordinal_floor",
+             "early_warning_ordinal_worst_floor", "persistence", "persistence_worst")
 #: Variants of the ordinal warning: their one "model" is [fit_danger.warning], not a zoo model.
-ORDINAL = ("early_warning_ordinal", "early_warning_ordinal_worst")
+ORDINAL = ("early_warning_ordinal", "early_warning_ordinal_worst", "early_warning_ordinal_floor",
+           "early_warning_ordinal_worst_floor")
+#: The ordinal variants whose rule has the "floor" objective, and the variant whose fits they
+#: share (they are no job of their own).
+FLOOR = {"early_warning_ordinal_floor": "early_warning_ordinal",
+         "early_warning_ordinal_worst_floor": "early_warning_ordinal_worst"}
 #: The horizon-aware label's variants (the others forecast the state at the horizon).
-WORST = ("early_warning_ordinal_worst", "persistence_worst")
+WORST = ("early_warning_ordinal_worst", "early_warning_ordinal_worst_floor", "persistence_worst")
 PART_FEATURES = ("nearest", "p10", "n_close")
 NAMES = np.asarray(list(STATE_NAMES.values()))
 
@@ -113,6 +123,10 @@ class Params:
             unknown = [n for n in names if n not in self.models]
             if unknown:
                 raise ParamsError(f"fit_danger.variants.{variant}: unknown models {unknown}")
+        for floor, parent in FLOOR.items():
+            if floor in self.variants and parent not in self.variants:
+                raise ParamsError(f"fit_danger.variants.{floor}: needs {parent} too (it "
+                                  f"shares its fits)")
         escalated = self.variants.get("early_warning_escalated", [])
         missing = [n for n in escalated if n not in self.variants.get("early_warning", [])]
         if missing:
@@ -190,12 +204,19 @@ def _forecast(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
         columns = warning_columns(columns, params.history_s)
         goals = {list(NAMES).index(state): g
                  for state, g in params.warning.goals.items()}
-        predicted, folds = ordinal_forecast(frame, columns, y_true, params.n_folds,
-                                            params.forecast_gap_s, params.warning, goals,
-                                            params.seed)
-        result = _scores(y_true, predicted, len(columns), logs)
-        result["folds"] = folds
-        return [(variant, model_name, result)]
+        floors = [f for f, parent in FLOOR.items() if parent == variant
+                  and f in params.variants]
+        objectives = ("margin", "floor") if floors else ("margin",)
+        forecasts = ordinal_forecast(frame, columns, y_true, params.n_folds,
+                                     params.forecast_gap_s, params.warning, goals,
+                                     params.seed, objectives)
+        out = []
+        for name, objective in [(variant, "margin"), *((f, "floor") for f in floors)]:
+            predicted, folds = forecasts[objective]
+            result = _scores(y_true, predicted, len(columns), logs)
+            result["folds"] = folds
+            out.append((name, model_name, result))
+        return out
     columns = [c for c in columns if not c.endswith("_rrate")]  # as before the ordinal
     splits = blocked_kfold_time_gap(logs, frame["t"].to_numpy(), params.n_folds,
                                     params.forecast_gap_s)
@@ -253,7 +274,7 @@ def run(inputs: dict, params: Params) -> dict:
     # early_warning_escalated comes out of the early_warning fits: not a job of its own.
     jobs = [(variant, name, params.models.get(name, {}), data, params)
             for variant, names in params.variants.items() for name in names
-            if variant != "early_warning_escalated"]
+            if variant != "early_warning_escalated" and variant not in FLOOR]
     parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
     results: dict = {}
     predictions = data[["log"]].assign(scan=data.groupby("log").cumcount())

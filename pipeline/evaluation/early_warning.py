@@ -5,7 +5,9 @@ Per outer fold (blocked in time per log, a gap in seconds that covers history an
 inner folds; the model fitted on each inner training part gives probabilities on its inner test
 block, and the rule's thresholds are chosen on those (:func:`choose_thresholds`); the model is
 then refitted on the whole outer training set and the chosen rule applied to the outer test
-fold. The test fold is never seen while fitting or choosing.
+fold. The test fold is never seen while fitting or choosing. Several objectives
+(:data:`~pipeline.models.danger_warning.OBJECTIVES`) are chosen from the same fits, so a
+second rule costs no model fitting.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.evaluation.forecast_folds import blocked_kfold_time_gap, inner_folds
-from pipeline.models.danger_warning import OrdinalWarning, choose_thresholds
+from pipeline.models.danger_warning import OrdinalWarning, choose_rules, decide
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,9 @@ class WarningParams:
     max_leaf_nodes: int = 31
     min_samples_leaf: int = 20
     n_inner_folds: int = 2
+    # levels below hold_from get a second threshold for rows already at or above them (a
+    # change of state only where the model is confident of it; see decide())
+    two_way: bool = True
     threshold_grid: list[float] = field(
         default_factory=lambda: [0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6])
     # state -> the recall the rule aims at (its targets), besides beating persistence
@@ -56,14 +61,15 @@ class WarningParams:
 
 def ordinal_forecast(frame: pd.DataFrame, columns: list[str], y: np.ndarray, n_folds: int,
                      gap_s: float, params: WarningParams, goals: Mapping[int, float],
-                     seed: int) -> tuple[np.ndarray, list[dict]]:
-    """Out-of-fold predicted states of every row of ``frame`` and, per outer fold, the chosen
-    thresholds and what they reached on the inner folds."""
+                     seed: int, objectives: Sequence[str] = ("margin",)
+                     ) -> dict[str, tuple[np.ndarray, list[dict]]]:
+    """Per objective: the out-of-fold predicted states of every row of ``frame`` and, per
+    outer fold, the chosen thresholds and what they reached on the inner folds."""
     logs, t = frame["log"].to_numpy(), frame["t"].to_numpy()
     now = frame["state_now"].to_numpy()
     X = frame[columns]
-    predicted = np.empty(len(frame), dtype=np.int64)
-    chosen = []
+    predicted = {o: np.empty(len(frame), dtype=np.int64) for o in objectives}
+    chosen: dict[str, list[dict]] = {o: [] for o in objectives}
     for train, test in blocked_kfold_time_gap(logs, t, n_folds, gap_s):
         probabilities, rows = [], []
         for inner_train, inner_test in inner_folds(logs, t, train, params.n_inner_folds, gap_s):
@@ -71,10 +77,15 @@ def ordinal_forecast(frame: pd.DataFrame, columns: list[str], y: np.ndarray, n_f
             probabilities.append(inner.level_probabilities(X.iloc[inner_test]))
             rows.append(inner_test)
         rows_all = np.concatenate(rows)
-        thresholds, reached = choose_thresholds(
-            np.concatenate(probabilities), y[rows_all], now[rows_all], params.levels,
-            params.hold_from, params.threshold_grid, goals)
-        model = params.model(seed, thresholds).fit(X.iloc[train], y[train])
-        predicted[test] = model.predict(X.iloc[test])
-        chosen.append({"thresholds": [float(v) for v in thresholds], "inner": reached})
-    return predicted, chosen
+        rules = choose_rules(np.concatenate(probabilities), y[rows_all], now[rows_all],
+                             params.levels, params.hold_from, params.threshold_grid, goals,
+                             objectives, params.two_way)
+        model = params.model(seed).fit(X.iloc[train], y[train])
+        outer = model.level_probabilities(X.iloc[test])
+        for objective, rule in rules.items():
+            predicted[objective][test] = decide(outer, now[test], params.levels,
+                                                rule.thresholds, params.hold_from, rule.stay)
+            chosen[objective].append({"thresholds": [float(v) for v in rule.thresholds],
+                                      "stay": [float(v) for v in rule.stay],
+                                      "inner": rule.info})
+    return {o: (predicted[o], chosen[o]) for o in objectives}

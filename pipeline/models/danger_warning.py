@@ -10,17 +10,32 @@ probability reaches its threshold; states at or above ``hold_from`` now persist 
 danger now is warned, whatever the trend says); otherwise "not in view" if nothing is in view
 now, else "in view, safe". The thresholds are chosen by :func:`choose_thresholds` on folds the
 test data plays no part in (the stage's inner folds).
+
+Two refinements (issue 11):
+
+* a level may have a second threshold, ``stay``, for rows already at or above it now (below
+  ``hold_from``): the rule then changes the current state only where the model is confident of
+  the change, escalating past one threshold and clearing below the other, and falls back to
+  the current state (persistence) in between;
+* :func:`choose_rules` chooses the rule for several objectives from one set of held-out
+  probabilities: ``"margin"`` (the worst margin over "above persistence per state" and "reach
+  the goal per level", as :func:`choose_thresholds`) and ``"floor"`` (first no state below
+  persistence, then the goals' worst margin): a warning that may reach its goals less often
+  but, on the rows it was chosen on, loses no state to the persistence forecast.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 NOT_IN_VIEW, SAFE = 0, 1
+#: The objectives :func:`choose_rules` knows (see the module doc).
+OBJECTIVES = ("margin", "floor")
 
 
 class OrdinalWarning(ClassifierMixin, BaseEstimator):
@@ -32,9 +47,11 @@ class OrdinalWarning(ClassifierMixin, BaseEstimator):
     def __init__(self, levels: Sequence[int] = (2, 3), thresholds: Sequence[float] | None = None,
                  hold_from: int = 3, now_column: str = "state_now", max_iter: int = 100,
                  learning_rate: float = 0.1, max_leaf_nodes: int = 31,
-                 min_samples_leaf: int = 20, random_state: int = 0):
+                 min_samples_leaf: int = 20, random_state: int = 0,
+                 stay_thresholds: Sequence[float] | None = None):
         self.levels = levels
         self.thresholds = thresholds
+        self.stay_thresholds = stay_thresholds
         self.hold_from = hold_from
         self.now_column = now_column
         self.max_iter = max_iter
@@ -60,6 +77,11 @@ class OrdinalWarning(ClassifierMixin, BaseEstimator):
         if self.thresholds_.shape != (len(levels),):
             raise ValueError(f"OrdinalWarning: one threshold per level {levels}, got "
                              f"{self.thresholds}")
+        self.stay_thresholds_ = (self.thresholds_ if self.stay_thresholds is None else
+                                 np.asarray(self.stay_thresholds, dtype=np.float64))
+        if self.stay_thresholds_.shape != (len(levels),):
+            raise ValueError(f"OrdinalWarning: one stay threshold per level {levels}, got "
+                             f"{self.stay_thresholds}")
         self.classes_ = np.unique(y)
         self.feature_names_in_ = np.asarray(X.columns, dtype=object)
         self.models_ = []
@@ -84,21 +106,90 @@ class OrdinalWarning(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: pd.DataFrame) -> np.ndarray:
         return decide(self.level_probabilities(X), X[self.now_column].to_numpy(),
-                      self.levels, self.thresholds_, self.hold_from)
+                      self.levels, self.thresholds_, self.hold_from, self.stay_thresholds_)
 
 
 def decide(probabilities: np.ndarray, now: np.ndarray, levels: Sequence[int],
-           thresholds: Sequence[float], hold_from: int) -> np.ndarray:
-    """The decision rule of the module doc, for level probabilities (n, n_levels)."""
+           thresholds: Sequence[float], hold_from: int,
+           stay: Sequence[float] | None = None) -> np.ndarray:
+    """The decision rule of the module doc, for level probabilities (n, n_levels): level k
+    where its probability reaches ``thresholds`` (rows below k now) or ``stay`` (rows at or
+    above k now; default: the same thresholds)."""
     now = np.asarray(now, dtype=np.int64)
+    stay = thresholds if stay is None else stay
     out = np.where(now == NOT_IN_VIEW, NOT_IN_VIEW, SAFE)
-    for j, (k, tau) in enumerate(zip(levels, thresholds, strict=True)):
-        out = np.where(probabilities[:, j] >= tau, k, out)
+    for j, (k, tau, keep) in enumerate(zip(levels, thresholds, stay, strict=True)):
+        out = np.where(probabilities[:, j] >= np.where(now >= k, keep, tau), k, out)
     return np.where(now >= hold_from, np.maximum(out, now), out)
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A chosen decision rule: thresholds and stay thresholds per level, and what they reached
+    on the rows they were chosen on (``worst_margin``, ``floor_margin``: the worst recall minus
+    persistence's over the states, ``recall`` per state)."""
+
+    thresholds: np.ndarray
+    stay: np.ndarray
+    info: dict = field(default_factory=dict)
 
 
 def _recalls(y: np.ndarray, predicted: np.ndarray, states: np.ndarray) -> np.ndarray:
     return np.array([np.mean(predicted[y == s] == s) for s in states])
+
+
+def choose_rules(probabilities: np.ndarray, y: np.ndarray, now: np.ndarray,
+                 levels: Sequence[int], hold_from: int, grid: Sequence[float],
+                 goals: Mapping[int, float], objectives: Sequence[str] = OBJECTIVES,
+                 two_way: bool = True) -> dict[str, Rule]:
+    """Per objective (:data:`OBJECTIVES`), the rule from ``grid`` that is best on these
+    (held-out) rows. Every level gets a threshold; with ``two_way`` the levels below
+    ``hold_from`` get a stay threshold of their own, searched on the same grid. Keys, larger
+    is better: ``"margin"``: (the worst margin over each state's recall minus persistence's and
+    each level's recall minus its goal, the sum of recalls); ``"floor"``: (the worst recall
+    minus persistence's, capped at 0, then the worst margin over the goals, then the sum)."""
+    unknown = [o for o in objectives if o not in OBJECTIVES]
+    if unknown:
+        raise ValueError(f"choose_rules: unknown objectives {unknown}; known: {OBJECTIVES}")
+    y, now = np.asarray(y, dtype=np.int64), np.asarray(now, dtype=np.int64)
+    probabilities = np.asarray(probabilities, dtype=np.float64)
+    states = np.unique(y)
+    index = np.searchsorted(states, y)
+    counts = np.bincount(index, minlength=len(states)).astype(np.float64)
+
+    def recalls(predicted: np.ndarray) -> np.ndarray:
+        return np.bincount(index[predicted == y], minlength=len(states)) / counts
+
+    reference = recalls(now)
+    goal_index = [(int(np.flatnonzero(states == k)[0]), g) for k, g in goals.items()
+                  if k in states]
+    levels = [int(k) for k in levels]
+    free = [j for j, k in enumerate(levels) if two_way and k < hold_from]
+    grid = np.asarray(grid, dtype=np.float64)
+    axes = [grid] * (len(levels) + len(free))
+    mesh = np.meshgrid(*axes, indexing="ij")
+    best: dict[str, tuple] = {}
+    for combo in np.column_stack([m.ravel() for m in mesh]):
+        thresholds = combo[:len(levels)]
+        stay = thresholds.copy()
+        stay[free] = combo[len(levels):]
+        recall = recalls(decide(probabilities, now, levels, thresholds, hold_from, stay))
+        to_reference = float((recall - reference).min())
+        to_goals = min((recall[i] - g for i, g in goal_index), default=0.0)
+        total = float(recall.sum())
+        keys = {"margin": (min(to_reference, to_goals), total),
+                "floor": (min(to_reference, 0.0), to_goals, total)}
+        for objective in objectives:
+            if objective not in best or keys[objective] > best[objective][0]:
+                best[objective] = (keys[objective], thresholds, stay, recall, to_reference,
+                                   to_goals)
+    out = {}
+    for objective, (_, thresholds, stay, recall, to_reference, to_goals) in best.items():
+        out[objective] = Rule(thresholds, stay, {
+            "worst_margin": min(to_reference, to_goals), "floor_margin": to_reference,
+            "goal_margin": to_goals,
+            "recall": dict(zip(states.tolist(), recall.tolist(), strict=True))})
+    return out
 
 
 def choose_thresholds(probabilities: np.ndarray, y: np.ndarray, now: np.ndarray,

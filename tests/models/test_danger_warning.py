@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.models.danger_warning import OrdinalWarning, choose_thresholds, decide
+from pipeline.models.danger_warning import OrdinalWarning, choose_rules, choose_thresholds, decide
 
 
 def closing_rows(n: int = 3000, seed: int = 0):
@@ -72,3 +72,44 @@ def test_bad_input_is_named():
         OrdinalWarning(thresholds=[0.5]).fit(X, y)
     with pytest.raises(ValueError, match="levels must increase"):
         OrdinalWarning(levels=(3, 2)).fit(X, y)
+
+
+def test_stay_thresholds_keep_the_current_state_unless_the_model_is_confident():
+    # P(>= avoidance needed) 0.4: between the stay threshold (0.3) and the threshold (0.6)
+    p = np.array([[0.4, 0.0], [0.4, 0.0], [0.2, 0.0], [0.7, 0.0]])
+    now = np.array([1, 2, 2, 1])
+    np.testing.assert_array_equal(decide(p, now, (2, 3), (0.6, 0.5), 3, stay=(0.3, 0.5)),
+                                  [1, 2, 1, 2])  # no escalation, kept, cleared, escalated
+    # without stay thresholds: one threshold for both directions, as before
+    np.testing.assert_array_equal(decide(p, now, (2, 3), (0.6, 0.5), 3), [1, 1, 1, 2])
+    model = OrdinalWarning(max_iter=5, thresholds=[0.6, 0.5], stay_thresholds=[0.3])
+    with pytest.raises(ValueError, match="one stay threshold per level"):
+        model.fit(*closing_rows(100))
+
+
+def test_the_floor_objective_loses_no_state_to_persistence_where_the_margin_one_does():
+    X, y = closing_rows(4000, seed=1)
+    model = OrdinalWarning(max_iter=30).fit(X.iloc[:2000], y[:2000])
+    p, test = model.level_probabilities(X.iloc[2000:]), y[2000:]
+    now = X["state_now"].to_numpy()[2000:]
+    # a goal out of reach: the margin objective trades other states' recall for it
+    rules = choose_rules(p, test, now, (2, 3), 3, [0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9],
+                         {2: 0.999})
+    reference = {s: np.mean(now[test == s] == s) for s in (0, 1, 2, 3)}
+
+    def recall(rule):
+        pred = decide(p, now, (2, 3), rule.thresholds, 3, rule.stay)
+        return {s: np.mean(pred[test == s] == s) for s in (0, 1, 2, 3)}
+
+    floor, margin = recall(rules["floor"]), recall(rules["margin"])
+    assert all(floor[s] >= reference[s] for s in reference)
+    assert rules["floor"].info["floor_margin"] >= 0.0
+    assert min(margin[s] - reference[s] for s in reference) < 0.0
+    assert margin[2] > floor[2]  # what the margin objective bought with it
+    assert rules["floor"].info["recall"][2] == pytest.approx(floor[2])
+    # two-way rules search the stay threshold: at least as good as one threshold per level
+    one_way = choose_rules(p, test, now, (2, 3), 3, [0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9],
+                           {2: 0.999}, two_way=False)
+    assert rules["margin"].info["worst_margin"] >= one_way["margin"].info["worst_margin"]
+    with pytest.raises(ValueError, match="unknown objectives"):
+        choose_rules(p, test, now, (2, 3), 3, [0.5], {}, objectives=("best",))

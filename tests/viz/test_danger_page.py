@@ -40,3 +40,21 @@ def test_forecasts_stand_beside_persistence():
     assert page.metrics["persistence/persistence/recall/dangerous"] == 0.75
     details = "".join(page.details.values())
     assert "intel" in details and "0.35, 0.2" in details and "-0.012" in details
+
+
+def test_the_floor_rule_stands_beside_persistence_with_its_stay_thresholds():
+    inputs = danger_inputs()
+    validation = inputs["danger_validation"]
+    floor = _entry({"in_view_safe": 0.96, "avoidance_needed": 0.87, "dangerous": 0.77}, 0.7)
+    floor["folds"] = [{"thresholds": [0.5, 0.25], "stay": [0.15, 0.25],
+                       "inner": {"worst_margin": -0.03, "floor_margin": 0.004}}]
+    validation["variants"] = {
+        "early_warning_ordinal_floor": {"ordinal": floor},
+        "persistence": {"persistence": _entry(
+            {"in_view_safe": 0.95, "avoidance_needed": 0.86, "dangerous": 0.75}, 0.75)}}
+    validation["labels"].update(ordinal="ordinal warning", persistence="persistence")
+    page = danger.build(inputs)
+    assert 'class="good">96.0 %' in page.headline  # safe: above persistence's 95 %
+    assert page.metrics["early_warning_ordinal_floor/ordinal/recall/in_view_safe"] == 0.96
+    details = "".join(page.details.values())
+    assert "0.15, 0.25" in details and "+0.004" in details and "-0.030" in details

@@ -12,7 +12,9 @@ INPUTS = ("danger_validation", "danger_summary")
 #: The forecasts of the state ahead, with the reference each is judged against.
 FORECASTS = {"early_warning": "persistence", "early_warning_escalated": "persistence",
              "early_warning_ordinal": "persistence",
-             "early_warning_ordinal_worst": "persistence_worst"}
+             "early_warning_ordinal_worst": "persistence_worst",
+             "early_warning_ordinal_floor": "persistence",
+             "early_warning_ordinal_worst_floor": "persistence_worst"}
 
 
 def headline_numbers(validation: Mapping[str, Any]) -> dict:
@@ -76,13 +78,18 @@ def _per_log_table(validation: Mapping[str, Any], names: list[str]) -> str:
 
 def _rule_table(validation: Mapping[str, Any]) -> str:
     rows = []
-    for variant in ("early_warning_ordinal", "early_warning_ordinal_worst"):
+    for variant in FORECASTS:
         for r in validation["variants"].get(variant, {}).values():
             for k, fold in enumerate(r.get("folds", [])):
+                inner = fold["inner"]
+                floor = inner.get("floor_margin")
                 rows.append([variant, k, ", ".join(f"{t:g}" for t in fold["thresholds"]),
-                             f"{fold['inner']['worst_margin']:+.3f}"])
+                             ", ".join(f"{t:g}" for t in fold.get("stay", fold["thresholds"])),
+                             f"{inner['worst_margin']:+.3f}",
+                             "" if floor is None else f"{floor:+.3f}"])
     return table(["forecast", "outer fold", "thresholds (avoidance needed, dangerous)",
-                  "worst margin on its inner folds"], rows, left=1)
+                  "stay thresholds (rows at the level now)", "worst margin on its inner folds",
+                  "worst recall − persistence's on its inner folds"], rows, left=1)
 
 
 def _terminal_note(validation: Mapping[str, Any], horizon: float) -> str:
@@ -158,7 +165,14 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
                "test block (history + horizon). The target is judged on the state at the "
                "horizon (the label of every row above); the horizon-aware label, the worst "
                "state of the scans up to the horizon, is reported beside it with its own "
-               "persistence. Green/red: recall above/below the reference's.")
+               "persistence. Avoidance needed has a second, 'stay' threshold for rows in it "
+               "now, so the state changes only where the model is confident of a change "
+               "(persistence in between). The _floor forecasts are the same fits with the "
+               "rule chosen for no state below persistence on the inner folds first, the "
+               "goals second. 'Not in view' can only be tied: the rule never forecasts a "
+               "change into it (a scan with no return in the front 180°, whose few "
+               "transitions the ego-motion forecast does not foresee either). "
+               "Green/red: recall above/below the reference's.")
         + _forecast_table(validation, names)
         + _terminal_note(validation, validation["horizon_s"]))
     return FamilyPage(
