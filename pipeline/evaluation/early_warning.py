@@ -34,6 +34,7 @@ class WarningParams:
     learning_rate: float = 0.15
     max_leaf_nodes: int = 31
     min_samples_leaf: int = 20
+    l2_regularization: float = 0.0
     n_inner_folds: int = 2
     # levels below hold_from get a second threshold for rows already at or above them (a
     # change of state only where the model is confident of it; see decide())
@@ -56,7 +57,8 @@ class WarningParams:
                               hold_from=self.hold_from, max_iter=self.max_iter,
                               learning_rate=self.learning_rate,
                               max_leaf_nodes=self.max_leaf_nodes,
-                              min_samples_leaf=self.min_samples_leaf, random_state=seed)
+                              min_samples_leaf=self.min_samples_leaf,
+                              l2_regularization=self.l2_regularization, random_state=seed)
 
 
 def ordinal_forecast(frame: pd.DataFrame, columns: list[str], y: np.ndarray, n_folds: int,

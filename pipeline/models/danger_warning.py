@@ -48,7 +48,8 @@ class OrdinalWarning(ClassifierMixin, BaseEstimator):
                  hold_from: int = 3, now_column: str = "state_now", max_iter: int = 100,
                  learning_rate: float = 0.1, max_leaf_nodes: int = 31,
                  min_samples_leaf: int = 20, random_state: int = 0,
-                 stay_thresholds: Sequence[float] | None = None):
+                 stay_thresholds: Sequence[float] | None = None,
+                 l2_regularization: float = 0.0):
         self.levels = levels
         self.thresholds = thresholds
         self.stay_thresholds = stay_thresholds
@@ -59,6 +60,7 @@ class OrdinalWarning(ClassifierMixin, BaseEstimator):
         self.max_leaf_nodes = max_leaf_nodes
         self.min_samples_leaf = min_samples_leaf
         self.random_state = random_state
+        self.l2_regularization = l2_regularization
 
     def fit(self, X: pd.DataFrame, y: np.ndarray) -> OrdinalWarning:
         from sklearn.ensemble import HistGradientBoostingClassifier
@@ -93,7 +95,8 @@ class OrdinalWarning(ClassifierMixin, BaseEstimator):
             model = HistGradientBoostingClassifier(
                 max_iter=self.max_iter, learning_rate=self.learning_rate,
                 max_leaf_nodes=self.max_leaf_nodes, min_samples_leaf=self.min_samples_leaf,
-                early_stopping=False, random_state=self.random_state)
+                l2_regularization=self.l2_regularization, early_stopping=False,
+                random_state=self.random_state)
             self.models_.append(model.fit(X.to_numpy(np.float64), above))
         return self
 
@@ -165,24 +168,41 @@ def choose_rules(probabilities: np.ndarray, y: np.ndarray, now: np.ndarray,
                   if k in states]
     levels = [int(k) for k in levels]
     free = [j for j, k in enumerate(levels) if two_way and k < hold_from]
+    # combo = (threshold per level, stay threshold per free level); a level's stay threshold
+    # is its threshold unless it is free
+    stay_at = [len(levels) + free.index(j) if j in free else j for j in range(len(levels))]
     grid = np.asarray(grid, dtype=np.float64)
-    axes = [grid] * (len(levels) + len(free))
-    mesh = np.meshgrid(*axes, indexing="ij")
+    n_axes = len(levels) + len(free)
+    # A row's forecast depends only on the thresholds that apply to its current state: per
+    # group of rows with the same state now, the hits per state for every setting of those
+    # (a table over their axes of the grid), summed over the groups by broadcasting.
+    hits = np.zeros((len(grid),) * n_axes + (len(states),))
+    for n in np.unique(now):
+        rows = np.flatnonzero(now == n)
+        used = sorted({stay_at[j] if n >= k else j for j, k in enumerate(levels)})
+        table = np.zeros((len(grid),) * len(used) + (len(states),))
+        for at in np.ndindex(*table.shape[:-1]):
+            combo = np.zeros(n_axes)
+            combo[used] = grid[list(at)]
+            predicted = decide(probabilities[rows], now[rows], levels, combo[:len(levels)],
+                               hold_from, combo[stay_at])
+            table[at] = np.bincount(index[rows][predicted == y[rows]], minlength=len(states))
+        shape = [len(grid) if axis in used else 1 for axis in range(n_axes)]
+        hits = hits + table.reshape(*shape, len(states))
+    recall = hits.reshape(-1, len(states)) / counts
+    combos = np.column_stack([m.ravel() for m in np.meshgrid(*[grid] * n_axes, indexing="ij")])
+    to_reference = (recall - reference).min(axis=1)
+    to_goals = np.min([recall[:, i] - g for i, g in goal_index], axis=0) if goal_index else \
+        np.zeros(len(combos))
+    total = recall.sum(axis=1)
+    first = -np.arange(len(combos))  # ties: the first combination of the grid
+    keys = {"margin": (first, total, np.minimum(to_reference, to_goals)),
+            "floor": (first, total, to_goals, np.minimum(to_reference, 0.0))}
     best: dict[str, tuple] = {}
-    for combo in np.column_stack([m.ravel() for m in mesh]):
-        thresholds = combo[:len(levels)]
-        stay = thresholds.copy()
-        stay[free] = combo[len(levels):]
-        recall = recalls(decide(probabilities, now, levels, thresholds, hold_from, stay))
-        to_reference = float((recall - reference).min())
-        to_goals = min((recall[i] - g for i, g in goal_index), default=0.0)
-        total = float(recall.sum())
-        keys = {"margin": (min(to_reference, to_goals), total),
-                "floor": (min(to_reference, 0.0), to_goals, total)}
-        for objective in objectives:
-            if objective not in best or keys[objective] > best[objective][0]:
-                best[objective] = (keys[objective], thresholds, stay, recall, to_reference,
-                                   to_goals)
+    for objective in objectives:
+        i = int(np.lexsort(keys[objective])[-1])
+        best[objective] = (None, combos[i, :len(levels)], combos[i, stay_at], recall[i],
+                           float(to_reference[i]), float(to_goals[i]))
     out = {}
     for objective, (_, thresholds, stay, recall, to_reference, to_goals) in best.items():
         out[objective] = Rule(thresholds, stay, {
