@@ -60,6 +60,7 @@ class Params:
     alpha: float = 0.1
     min_var: float = 0.1
     shrinkage: float = 10.0
+    pool_dir: int | None = None
     mirror_augment: bool = True
     hold_for_dt: bool = True
     behaviour_runs: int = 20
@@ -68,6 +69,7 @@ class Params:
     behaviour_steps: int = 200
     wall_steps: int = 300
     pgmpy_checks: int = 25
+    map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -145,7 +147,8 @@ def _prediction(params: Params, log_run, lag: int) -> tuple:
     cpt = TransitionCPT(N_LOCATIONS, 3, params.alpha).fit(np.c_[lt, a], lt1)
     by_pgmpy = learn_transition_with_pgmpy(lt, a, lt1, N_LOCATIONS, 3, params.alpha)
     term = cpt if params.prediction == "cpt" else GaussianTransition(
-        min_var=params.min_var, shrinkage=params.shrinkage).fit(np.c_[lt, a], lt1)
+        min_var=params.min_var, shrinkage=params.shrinkage,
+        pool_dir=params.pool_dir).fit(np.c_[lt, a], lt1)
     seen = counts.sum(axis=2) > 0
     return term, {"kind": params.prediction, "n_pairs": int(len(lt)),
                   "cells_seen": int(seen.sum()), "cells": int(seen.size),
@@ -238,15 +241,15 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
     return out
 
 
-def run(inputs: dict, params: Params) -> dict:
-    import json
-
+def _learn(params: Params, seed: int) -> tuple:
+    """Learn BM_prox under ``seed``: the sensor model, the random behaviour, dt and the
+    prediction term; returns the map, its reports, the random log, the seeds and the lag."""
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import KoalaWorld
     from pipeline.sim.koala_runs import Drive, random_behaviour
     from pipeline.sim.koala_scenario import load_koala_scenario
 
-    seeds = np.random.SeedSequence(params.seed).spawn(8 + len(BEHAVIOURS))
+    seeds = np.random.SeedSequence(seed).spawn(8 + len(BEHAVIOURS))
     rngs = [np.random.default_rng(s) for s in seeds[:8]]
     drive = Drive(params.v, params.omega, params.control_dt)
     sensor, sensor_report = _sensor_model(params, rngs)
@@ -256,6 +259,27 @@ def run(inputs: dict, params: Params) -> dict:
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
     bm = BMProx(sensor, prediction, dt=lag * params.control_dt)
+    return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
+
+
+def _map_seed_runs(params: Params) -> dict:
+    """Robustness across the learned map: each behaviour's successes with the map learned
+    (and the runs drawn) under each seed of ``map_seeds``."""
+    out = {}
+    for seed in params.map_seeds:
+        bm, drive, *_, seeds, _rngs, lag = _learn(params, seed)
+        runs = _behaviour_runs(params, bm, drive, seeds[8:], lag)
+        out[str(seed)] = {"dt_s": round(lag * params.control_dt, 6),
+                          **{b: {k: v for k, v in r.items() if k != "runs"}
+                             for b, r in runs.items()}}
+    return out
+
+
+def run(inputs: dict, params: Params) -> dict:
+    import json
+
+    (bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs,
+     lag) = _learn(params, params.seed)
     check = _pgmpy_check(bm, random_log.readings, rngs[4], params.pgmpy_checks)
     behaviours = _behaviour_runs(params, bm, drive, seeds[8:], lag)
     result = {
@@ -266,6 +290,7 @@ def run(inputs: dict, params: Params) -> dict:
                                                                     minlength=3).tolist()},
                     "prediction": prediction_report, "pgmpy_check": check,
                     "behaviours": behaviours,
+                    "map_seeds": _map_seed_runs(params),
                     "wall_following": {"seek": params.wall_seek, "steps": params.wall_steps,
                                        "start_max_m": params.wall_start_max_m}},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,

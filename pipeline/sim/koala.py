@@ -15,8 +15,9 @@ Location of the proximity map: the nearest obstacle (walls and ball) from the ro
 
 Collisions: the body is a disc of ``RADIUS`` for contact (the square's inscribed circle plus a
 margin); a step that would overlap a wall keeps the rotation and cancels the translation. The
-ball is pushed kinematically: moved along the centre line until tangent, and if that would push
-it into a wall it stays and the robot stops.
+ball is pushed kinematically: moved along the centre line until tangent; pushed into a wall it
+rolls along it (the push's component into the wall is cancelled), and the robot stops only when
+the ball cannot give way (pushed head-on into a wall, or into a corner).
 """
 
 from __future__ import annotations
@@ -167,6 +168,25 @@ class KoalaWorld:
     def _wall_clearance(self, point: np.ndarray) -> float:
         return float(point_clearance_numpy(point[None], self._walls)[0][0])
 
+    def _slide(self, push: np.ndarray, robot: np.ndarray) -> np.ndarray | None:
+        """Where a ball pushed to ``push`` by the robot at ``robot`` ends: there if it is free;
+        pushed against a wall, it rolls along the wall away from the robot to where it just
+        touches the robot's body; None when it cannot give way (pushed head-on, within 10° of
+        the wall's normal, or into a corner)."""
+        d, normal = point_clearance_numpy(push[None], self._walls)
+        if d[0] >= self.ball_radius:
+            return push
+        n = normal[0]
+        t = np.array([-n[1], n[0]])
+        reach = RADIUS + self.ball_radius
+        w = push + n * (self.ball_radius - d[0]) - robot  # the ball on the wall, from the robot
+        along = float(w @ t)
+        if abs(along) < reach * math.sin(math.radians(10.0)):
+            return None
+        s = -along + math.copysign(math.sqrt(along * along - float(w @ w) + reach * reach), along)
+        slid = robot + w + s * t
+        return slid if self._wall_clearance(slid) >= self.ball_radius - 1e-9 else None
+
     def step(self, v: float, omega: float, dt: float) -> None:
         """Move by (v, ω) for ``dt`` s; sets ``contact`` when the translation was blocked."""
         x, y, th = self.pose
@@ -181,8 +201,8 @@ class KoalaWorld:
             dist = float(np.hypot(*gap))
             reach = RADIUS + self.ball_radius
             if dist < reach:
-                push = self.ball - gap / max(dist, 1e-9) * (reach - dist)
-                if self._wall_clearance(push) < self.ball_radius:
+                push = self._slide(self.ball - gap / max(dist, 1e-9) * (reach - dist), new)
+                if push is None:
                     self.contact, new = True, np.array([x, y])
                 else:
                     self.ball = push

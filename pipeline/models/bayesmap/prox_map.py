@@ -42,6 +42,7 @@ SEEKING = ("wall_left", "wall_right")
 #: The seeking goal over (L_t, L_t+dt): the location unchanged.
 SEEK_GOAL = np.eye(N_LOCATIONS)
 _FORMAT = "BMProx/1"
+AVOID_MIN_DIR = {1: 2, 2: 3}
 
 
 def loc(direction: int, prox: int) -> int:
@@ -64,7 +65,8 @@ def behaviour_goals(name: str) -> list[np.ndarray]:
         return [one((2, 1)), one((3, 1)), one((4, 1))]
     if name == "avoidance":
         cells = [(d, 0) for d in range(-5, 7)]
-        cells += [(d, p) for d in range(-5, 7) for p in (1, 2) if abs(d) >= 3]
+        cells += [(d, 1) for d in range(-5, 7) if abs(d) >= AVOID_MIN_DIR[1]]
+        cells += [(d, 2) for d in range(-5, 7) if abs(d) >= AVOID_MIN_DIR[2]]
         return [one(*cells)] * 3
     raise ValueError(f"unknown behaviour {name!r}; known: {', '.join(BEHAVIOURS)}")
 

@@ -123,13 +123,15 @@ class GaussianTransition(BaseEstimator):
     """
 
     def __init__(self, n_dir: int = 12, n_prox: int = 3, n_actions: int = 3,
-                 min_var: float = 0.1, min_samples: int = 5, shrinkage: float = 0.0):
+                 min_var: float = 0.1, min_samples: int = 5, shrinkage: float = 0.0,
+                 pool_dir: int | None = None):
         self.n_dir = n_dir
         self.n_prox = n_prox
         self.n_actions = n_actions
         self.min_var = min_var
         self.min_samples = min_samples
         self.shrinkage = shrinkage
+        self.pool_dir = pool_dir
 
     def _split(self, loc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return loc // self.n_prox, loc % self.n_prox
@@ -150,16 +152,16 @@ class GaussianTransition(BaseEstimator):
         means = np.zeros((n_l, self.n_actions, 2))
         covs = np.zeros((n_l, self.n_actions, 2, 2))
         counts = np.zeros((n_l, self.n_actions), dtype=np.int64)
-        pooled = {}
-        for p in range(self.n_prox):
-            for act in range(self.n_actions):
-                rows = (p0 == p) & (a == act)
-                pooled[p, act] = self._gaussian(z[rows])
+        half = self.n_dir // 2
         for loc in range(n_l):
             for act in range(self.n_actions):
                 rows = (lt == loc) & (a == act)
                 n = counts[loc, act] = rows.sum()
-                pm, pc = pooled[loc % self.n_prox, act]
+                near = (p0 == loc % self.n_prox) & (a == act)
+                if self.pool_dir is not None:  # only the neighbouring Dir (circular)
+                    gap = (d0 - loc // self.n_prox + half) % self.n_dir - half
+                    near &= np.abs(gap) <= self.pool_dir
+                pm, pc = self._gaussian(z[near])
                 if n < self.min_samples:
                     m, c = pm, pc
                 else:
