@@ -183,3 +183,15 @@ def test_seeking_question_equals_pgmpy_and_drives_straight_on(placements, transi
     p = bm.posterior(close)
     np.testing.assert_array_equal(bm.action_distribution("wall_left", p, seek=True),
                                   bm.action_distribution("wall_left", p))
+
+
+def test_avoidance_turns_away_from_an_obstacle_dead_ahead_at_prox_1(transitions):
+    """At Prox 1 with the obstacle dead ahead, driving on closes in on it and one dt of turning
+    cannot yet put it abeam: the goal must count Prox 1 off the axis (|Dir| ≥ 2) as safe, or
+    every action looks alike and the robot drives on into contact."""
+    lt, a, lt1 = transitions
+    table = GaussianTransition().fit(np.c_[lt, a], lt1).table_
+    q = goal_table(table, behaviour_goals("avoidance")[1])
+    p = action_distribution(np.eye(36)[loc(0, 1)], q)
+    assert p[1] < 0.5 * min(p[0], p[2])
+    assert abs(p[0] - p[2]) < 0.05  # left and right alike

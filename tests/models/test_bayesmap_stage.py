@@ -58,3 +58,12 @@ def test_bad_params_are_rejected_with_the_key():
         build(bayes_maps.Params, {"behaviour_stepz": 3}, "params.toml [bayes_maps]")
     with pytest.raises(ParamsError, match="no Koala scenario 'nowhere'"):
         build(bayes_maps.Params, {"room": "nowhere"}, "params.toml [bayes_maps]")
+
+
+def test_map_seeds_rerun_every_behaviour_with_another_learned_map(tiny_result):
+    params = build(bayes_maps.Params, {**TINY, "map_seeds": [1]}, "test [bayes_maps]")
+    out = bayes_maps.run({}, params)["bayes_maps"]["bm_prox"]
+    row = out["map_seeds"]["1"]
+    assert set(row) == {"dt_s", *bayes_maps.BEHAVIOURS}
+    assert all(0 <= row[b]["successes"] <= row[b]["n_runs"] == 1 for b in bayes_maps.BEHAVIOURS)
+    assert tiny_result[1]["bayes_maps"]["bm_prox"]["map_seeds"] == {}

@@ -105,3 +105,23 @@ def test_scenario_errors_name_the_file_and_key():
         parse_koala_scenario({"wall": [{"points": [[0, 0], [1, 0]], "surface": "whte"}]}, "t")
     with pytest.raises(KoalaScenarioError, match="no Koala scenario 'bm_rom'.*bm_room"):
         load_koala_scenario("bm_rom")
+
+
+def test_a_ball_pushed_obliquely_into_a_wall_rolls_along_it_head_on_it_stops_the_robot():
+    sc = parse_koala_scenario({"wall": [{"points": [[1.0, -3.0], [1.0, 3.0]]}],
+                               "ball": {"position": [0.94, 0.0], "radius": 0.06}}, "test.toml")
+    # Head-on: the ball is against the wall straight ahead and cannot give way.
+    w = KoalaWorld(sc, np.random.default_rng(0))
+    w.pose = np.array([0.94 - 0.22, 0.0, 0.0])
+    w.step(0.1, 0.0, 0.1)
+    assert w.contact and np.allclose(w.ball, [0.94, 0.0])
+    # At 45° to the wall: the ball rolls along it (away from the robot), the robot keeps going.
+    w = KoalaWorld(sc, np.random.default_rng(0))
+    w.pose = np.array([0.94 - 0.22 * math.cos(math.pi / 4), -0.22 * math.sin(math.pi / 4),
+                       math.pi / 4])
+    start = w.pose.copy()
+    for _ in range(5):
+        w.step(0.1, 0.0, 0.1)
+        assert not w.contact
+    assert w.ball[1] > 0.05 and abs(w.ball[0] - 0.94) < 1e-9
+    assert np.hypot(*(w.pose[:2] - start[:2])) > 0.04

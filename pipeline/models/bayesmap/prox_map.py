@@ -6,10 +6,13 @@ proximity readings. Its behaviours are goals over L_t+dt:
 * ``wall_left``: Dir −2 / −3 / −4 at Prox 1 when the current Prox is 0 / 1 / 2 (steer towards a
   far wall, keep a wall at the right distance abeam, steer away from a near one);
   ``wall_right``: the mirror image, Dir +2 / +3 / +4;
-* ``avoidance``: nothing near (Prox 0, any Dir), or what is near is abeam or behind
-  (|Dir| ≥ 3): at a fixed forward speed an obstacle beside or behind cannot be hit. (A goal of
-  Prox 0 alone says nothing once the robot is close: turning in place does not change Prox
-  within dt, so every action would look alike.)
+* ``avoidance``: nothing near (Prox 0, any Dir); at Prox 1 anything off the axis
+  (|Dir| ≥ 2, ``AVOID_MIN_DIR``); at Prox 2 only abeam or behind (|Dir| ≥ 3): at a fixed forward
+  speed an obstacle beside or behind cannot be hit. (A goal of Prox 0 alone says nothing once
+  the robot is close: turning in place does not change Prox within dt. With Prox 1 safe only at
+  |Dir| ≥ 3, an obstacle dead ahead at Prox 1 cannot reach the goal in one dt of turning (30° or
+  so), every action looked alike (0.36 / 0.29 / 0.36) and at 60 s the robot drove on into
+  contact in 5 of 20 runs; turned at Prox 2 it is too late: the turning radius v/ω = 10 cm.)
 
 The current Prox of the wall-following rule is the most probable one under P(L_t | p).
 
@@ -42,6 +45,7 @@ SEEKING = ("wall_left", "wall_right")
 #: The seeking goal over (L_t, L_t+dt): the location unchanged.
 SEEK_GOAL = np.eye(N_LOCATIONS)
 _FORMAT = "BMProx/1"
+#: avoidance: the smallest |Dir| counted safe at Prox 1 and Prox 2 (Prox 0 is always safe).
 AVOID_MIN_DIR = {1: 2, 2: 3}
 
 
