@@ -126,8 +126,23 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         _wall_following_note(bm.get("wall_following")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
+        _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
     ]
     return "\n".join(parts), metrics
+
+
+def _map_seeds_html(seeds: dict, behaviours: dict) -> str:
+    """Successful runs of every behaviour with the map learned under other seeds."""
+    if not seeds:
+        return ""
+    names = list(behaviours)
+    rows = [("this map", *(f"{behaviours[b]['successes']}/{behaviours[b]['n_runs']}"
+                            for b in names))]
+    rows += [(f"seed {k}", *(f"{r[b]['successes']}/{r[b]['n_runs']}" for b in names))
+             for k, r in seeds.items()]
+    return ("<p><b>Other learned maps.</b> The whole map (sensor model, random behaviour, dt,"
+            " prediction term) learned again under other seeds, every behaviour run again:</p>"
+            + _table(("map", *names), rows))
 
 
 def _wall_following_note(wf: dict | None) -> str:
