@@ -61,6 +61,7 @@ class Params:
     min_var: float = 0.1
     shrinkage: float = 10.0
     pool_dir: int | None = None
+    jump_dir: int | None = None
     mirror_augment: bool = True
     hold_for_dt: bool = True
     behaviour_runs: int = 20
@@ -69,6 +70,8 @@ class Params:
     behaviour_steps: int = 200
     wall_steps: int = 300
     pgmpy_checks: int = 25
+    filter_location: bool = False
+    filter_floor: float = 0.01
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -148,7 +151,7 @@ def _prediction(params: Params, log_run, lag: int) -> tuple:
     by_pgmpy = learn_transition_with_pgmpy(lt, a, lt1, N_LOCATIONS, 3, params.alpha)
     term = cpt if params.prediction == "cpt" else GaussianTransition(
         min_var=params.min_var, shrinkage=params.shrinkage,
-        pool_dir=params.pool_dir).fit(np.c_[lt, a], lt1)
+        pool_dir=params.pool_dir, jump_dir=params.jump_dir).fit(np.c_[lt, a], lt1)
     seen = counts.sum(axis=2) > 0
     return term, {"kind": params.prediction, "n_pairs": int(len(lt)),
                   "cells_seen": int(seen.sum()), "cells": int(seen.size),
@@ -217,11 +220,17 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
                 near = params.wall_start_max_m if b.startswith("wall") else math.inf
                 world.pose = random_start(world, rng, max_clearance=near)
 
-            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek}
+            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek,
+                     "belief": None}
 
             def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
                 if state["k"] % hold == 0:
-                    post = bm.posterior(readings)
+                    if params.filter_location:
+                        post = bm.filtered(state["belief"], state["a"], readings,
+                                           params.filter_floor)
+                        state["belief"] = post
+                    else:
+                        post = bm.posterior(readings)
                     # The seeking phase ends for good once a wall is perceived: a wall lost at
                     # a corner is turned round by the follower's own goal, not driven away from.
                     state["found"] = state["found"] or bm.current_prox(post) > 0

@@ -124,7 +124,7 @@ class GaussianTransition(BaseEstimator):
 
     def __init__(self, n_dir: int = 12, n_prox: int = 3, n_actions: int = 3,
                  min_var: float = 0.1, min_samples: int = 5, shrinkage: float = 0.0,
-                 pool_dir: int | None = None):
+                 pool_dir: int | None = None, jump_dir: int | None = None):
         self.n_dir = n_dir
         self.n_prox = n_prox
         self.n_actions = n_actions
@@ -132,6 +132,7 @@ class GaussianTransition(BaseEstimator):
         self.min_samples = min_samples
         self.shrinkage = shrinkage
         self.pool_dir = pool_dir
+        self.jump_dir = jump_dir
 
     def _split(self, loc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return loc // self.n_prox, loc % self.n_prox
@@ -152,7 +153,14 @@ class GaussianTransition(BaseEstimator):
         means = np.zeros((n_l, self.n_actions, 2))
         covs = np.zeros((n_l, self.n_actions, 2, 2))
         counts = np.zeros((n_l, self.n_actions), dtype=np.int64)
-        half = self.n_dir // 2
+        # A jump (|ΔDir| ≥ jump_dir within dt) is another obstacle becoming the nearest (a
+        # corner, the box), not the motion: kept out of the Gaussian, as its own histogram.
+        jump = (np.abs(dd) >= self.jump_dir) if self.jump_dir is not None else np.zeros(
+            len(dd), dtype=bool)
+        hist = np.zeros((len(dd), self.n_dir, self.n_prox))
+        hist[np.arange(len(dd)), dd + half, p1] = 1.0
+        jumps = np.zeros((n_l, self.n_actions, self.n_dir, self.n_prox))
+        share = np.zeros((n_l, self.n_actions))
         for loc in range(n_l):
             for act in range(self.n_actions):
                 rows = (lt == loc) & (a == act)
@@ -161,20 +169,37 @@ class GaussianTransition(BaseEstimator):
                 if self.pool_dir is not None:  # only the neighbouring Dir (circular)
                     gap = (d0 - loc // self.n_prox + half) % self.n_dir - half
                     near &= np.abs(gap) <= self.pool_dir
-                pm, pc = self._gaussian(z[near])
+                pm, pc = self._gaussian(z[near & ~jump])
+                pf, ph = np.mean(jump[near]) if near.any() else 0.0, hist[near & jump].sum(0)
                 if n < self.min_samples:
-                    m, c = pm, pc
+                    m, c, f, h = pm, pc, pf, ph / max(ph.sum(), 1.0)
                 else:
-                    m, c = self._gaussian(z[rows])
+                    m, c = self._gaussian(z[rows & ~jump])
                     w = n / (n + self.shrinkage)
                     # Mixture moments of the case and the pooled Gaussian, weights w and 1 − w.
                     mix = w * m + (1 - w) * pm
                     c = (w * (c + np.outer(m - mix, m - mix))
                          + (1 - w) * (pc + np.outer(pm - mix, pm - mix)))
                     m = mix
+                    f = w * np.mean(jump[rows]) + (1 - w) * pf
+                    hc = hist[rows & jump].sum(0)
+                    h = (w * hc / max(hc.sum(), 1.0) + (1 - w) * ph / max(ph.sum(), 1.0))
+                    h = h / max(h.sum(), 1e-300)
                 means[loc, act], covs[loc, act] = m, c
+                if h.sum() > 0:
+                    jumps[loc, act], share[loc, act] = h, f
         self.means_, self.covs_, self.counts_ = means, covs, counts
-        self.table_ = self._discretise(means, covs)
+        self.jump_share_ = share
+        table = self._discretise(means, covs)
+        if self.jump_dir is not None:
+            for loc in range(n_l):
+                end = (loc // self.n_prox + np.arange(-half, self.n_dir - half)) % self.n_dir
+                for act in range(self.n_actions):
+                    row = np.zeros((self.n_dir, self.n_prox))
+                    row[end] = jumps[loc, act]
+                    table[loc, act] = ((1 - share[loc, act]) * table[loc, act]
+                                       + share[loc, act] * row.reshape(-1))
+        self.table_ = table
         return self
 
     def _gaussian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
