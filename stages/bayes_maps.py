@@ -8,13 +8,17 @@
 4. Prediction term P(L_t+dt | L_t Rot) at that dt: the published 2-D Gaussian per (location,
    action), or a CPT; the CPT learned by counting is checked against pgmpy's own learner, and
    the behaviours' answers from numpy tables against pgmpy variable elimination on the same map
-   as a DiscreteBayesianNetwork.
+   as a DiscreteBayesianNetwork. A transition in which Dir jumps (``jump_dir``: another obstacle
+   became the nearest, at a corner) is kept out of the Gaussian, as its own histogram.
 5. Each behaviour (ball pushing, left/right wall following, obstacle avoidance) over N runs,
    the action drawn from P(Rot | p, goal) and held for dt (``hold_for_dt``: the prediction term
    means "A held for dt"; redrawing every 100 ms makes the robot dither between left and right
    when both are good), measured on the true poses. The wall followers start with a seeking
    phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
    P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
+
+``map_seeds``: every behaviour again with the map learned (and the runs drawn) under other
+seeds — how robust the behaviours are to the learned map (none in ``make all``).
 
 Sizes in ``make all`` are reduced (``behaviour_steps``); the full size is one command:
 ``python -m stages.bayes_maps --full`` (outputs under build/full/; see params.toml).
@@ -70,8 +74,6 @@ class Params:
     behaviour_steps: int = 200
     wall_steps: int = 300
     pgmpy_checks: int = 25
-    filter_location: bool = False
-    filter_floor: float = 0.01
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -154,6 +156,7 @@ def _prediction(params: Params, log_run, lag: int) -> tuple:
         pool_dir=params.pool_dir, jump_dir=params.jump_dir).fit(np.c_[lt, a], lt1)
     seen = counts.sum(axis=2) > 0
     return term, {"kind": params.prediction, "n_pairs": int(len(lt)),
+                  "jump_dir": params.jump_dir, "pool_dir": params.pool_dir,
                   "cells_seen": int(seen.sum()), "cells": int(seen.size),
                   "cpt_max_abs_diff_vs_pgmpy_learner": float(np.abs(by_pgmpy - cpt.table_).max())}
 
@@ -220,17 +223,11 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
                 near = params.wall_start_max_m if b.startswith("wall") else math.inf
                 world.pose = random_start(world, rng, max_clearance=near)
 
-            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek,
-                     "belief": None}
+            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek}
 
             def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
                 if state["k"] % hold == 0:
-                    if params.filter_location:
-                        post = bm.filtered(state["belief"], state["a"], readings,
-                                           params.filter_floor)
-                        state["belief"] = post
-                    else:
-                        post = bm.posterior(readings)
+                    post = bm.posterior(readings)
                     # The seeking phase ends for good once a wall is perceived: a wall lost at
                     # a corner is turned round by the follower's own goal, not driven away from.
                     state["found"] = state["found"] or bm.current_prox(post) > 0

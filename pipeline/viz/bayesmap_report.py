@@ -114,7 +114,7 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         "</figure>",
         f"<p>Prediction term: {html.escape(pred['kind'])} per (location, action) from"
         f" {pred['n_pairs']} transitions ({pred['cells_seen']}/{pred['cells']} (location,"
-        f" action) cases seen). Checks: the counted CPT equals pgmpy's learner to"
+        f" action) cases seen){_jump_note(pred)}. Checks: the counted CPT equals pgmpy's learner to"
         f" {pred['cpt_max_abs_diff_vs_pgmpy_learner']:.1e}; the behaviours' table answers equal"
         f" pgmpy variable elimination on the same DiscreteBayesianNetwork to"
         f" {metrics['bm_prox.pgmpy_max_abs_diff']:.1e} over {chk['n_queries']} queries"
@@ -129,6 +129,15 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
     ]
     return "\n".join(parts), metrics
+
+
+def _jump_note(pred: dict) -> str:
+    if pred.get("jump_dir") is None or pred["kind"] != "gaussian":
+        return ""
+    return (f"; a transition in which Dir jumps by {pred['jump_dir']} bins or more within dt"
+            " (another obstacle became the nearest: a corner, the box) is kept out of the"
+            " Gaussian, as its own histogram — a few such jumps made the Gaussians of some learned"
+            " maps so broad that wall following lost the wall at corners")
 
 
 def _map_seeds_html(seeds: dict, behaviours: dict) -> str:

@@ -195,3 +195,21 @@ def test_avoidance_turns_away_from_an_obstacle_dead_ahead_at_prox_1(transitions)
     p = action_distribution(np.eye(36)[loc(0, 1)], q)
     assert p[1] < 0.5 * min(p[0], p[2])
     assert abs(p[0] - p[2]) < 0.05  # left and right alike
+
+
+def test_jumps_of_the_nearest_obstacle_stay_out_of_the_gaussian():
+    """Rot +1 moves Dir by +1; in a fifth of the cases another obstacle becomes the nearest
+    (Dir jumps by 4). Kept in the Gaussian, the jumps blow up its ΔDir variance and the one-bin
+    move loses its probability; with ``jump_dir`` they keep their own share at their own cell."""
+    rng = np.random.default_rng(2)
+    lt = np.full(500, loc(-3, 1))
+    a = np.full(500, 2)
+    jump = rng.random(500) < 0.2
+    lt1 = np.where(jump, loc(1, 1), loc(-2, 1))
+    plain = GaussianTransition().fit(np.c_[lt, a], lt1)
+    split = GaussianTransition(jump_dir=3).fit(np.c_[lt, a], lt1)
+    assert plain.covs_[loc(-3, 1), 2, 0, 0] > 1.0 > split.covs_[loc(-3, 1), 2, 0, 0]
+    row = split.table_[loc(-3, 1), 2]
+    assert row[loc(-2, 1)] > 0.6 > plain.table_[loc(-3, 1), 2, loc(-2, 1)]
+    assert abs(row[loc(1, 1)] - jump.mean()) < 0.05
+    np.testing.assert_allclose(split.table_.sum(axis=2), 1.0, atol=1e-12)

@@ -104,23 +104,6 @@ class BMProx:
         """(L,) P(L_t | p) for one reading vector."""
         return self.sensor.predict_proba(readings[None])[0]
 
-    def filtered(self, belief: np.ndarray | None, action: int, readings: np.ndarray,
-                 floor: float = 0.01) -> np.ndarray:
-        """(L,) P(L_t | p_0..t, a_0..t−dt): the map's own prediction term carries the previous
-        belief over dt under the action held, the sensor model weighs it by the reading (a
-        Bayes filter on the map's joint distribution). ``floor`` mixes a share of the uniform
-        into the prediction (the term learned under random behaviour is not exact). Out of the
-        sensors' range (Prox 0) every Dir reads alike, so the filter keeps where the wall
-        went; without a belief (the first step) it is P(L_t | p)."""
-        ll = self.sensor.log_likelihood(readings[None])[0]
-        if belief is None:
-            post = np.exp(ll - ll.max())
-            return post / post.sum()
-        prior = (1.0 - floor) * (belief @ self.prediction.table_[:, action, :]) + floor / len(ll)
-        logp = np.log(prior) + ll
-        post = np.exp(logp - logp.max())
-        return post / post.sum()
-
     def current_prox(self, posterior: np.ndarray) -> int:
         return int(np.argmax(posterior.reshape(N_DIR, N_PROX).sum(axis=0)))
 

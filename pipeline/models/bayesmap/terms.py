@@ -118,7 +118,17 @@ class GaussianTransition(BaseEstimator):
     ``min_samples`` times borrows the Gaussian pooled over all Dir with the same Prox and action
     (rotating the robot's surroundings does not change what an action does to them), and with
     ``shrinkage`` = k every case is pulled towards that pooled Gaussian as if it had k extra
-    samples from it (sparse cases of a 5-minute log are otherwise decided by a handful of runs).
+    samples from it (sparse cases of a 5-minute log are otherwise decided by a handful of runs);
+    ``pool_dir`` = k pools over the Dir within ±k only.
+
+    ``jump_dir`` = j: a transition with |ΔDir| ≥ j within dt is not the robot's motion (one dt
+    of turning moves Dir by about one bin) but another obstacle becoming the nearest — a corner,
+    the box. One 2-D Gaussian cannot hold "Dir moves by one" and "Dir jumps by four": a few
+    jumps blew a case's ΔDir variance up to 2–9 bins² and flattened the behaviours' answers
+    (left wall following with the wall abeam: 0.25 / 0.43 / 0.32 under one seed, 0.03 / 0.96 /
+    0.02 under another). So the jumps are kept out of the Gaussian and enter as their own
+    histogram over (ΔDir, Prox_t+dt), weighted by their share of the case (both shrunk to the
+    pooled ones like the Gaussian): the row is (1 − share) · Gaussian + share · histogram.
     X rows (L_t, A) with L = (Dir + 5) · n_prox + Prox, y = L_t+dt; ``table_`` is (L, A, L).
     """
 
