@@ -127,8 +127,9 @@ class GaussianTransition(BaseEstimator):
     jumps blew a case's ΔDir variance up to 2–9 bins² and flattened the behaviours' answers
     (left wall following with the wall abeam: 0.25 / 0.43 / 0.32 under one seed, 0.03 / 0.96 /
     0.02 under another). So the jumps are kept out of the Gaussian and enter as their own
-    histogram over (ΔDir, Prox_t+dt), weighted by their share of the case (both shrunk to the
-    pooled ones like the Gaussian): the row is (1 − share) · Gaussian + share · histogram.
+    histogram over (ΔDir, Prox_t+dt), weighted by their share of the case (shrunk like the
+    Gaussian, w = n / (n + shrinkage); a jump depends on where the robot is, so it is never
+    borrowed from other Dir): the row is (1 − share) · Gaussian + share · histogram.
     X rows (L_t, A) with L = (Dir + 5) · n_prox + Prox, y = L_t+dt; ``table_`` is (L, A, L).
     """
 
@@ -180,9 +181,9 @@ class GaussianTransition(BaseEstimator):
                     gap = (d0 - loc // self.n_prox + half) % self.n_dir - half
                     near &= np.abs(gap) <= self.pool_dir
                 pm, pc = self._gaussian(z[near & ~jump])
-                pf, ph = np.mean(jump[near]) if near.any() else 0.0, hist[near & jump].sum(0)
+                f, h = 0.0, np.zeros((self.n_dir, self.n_prox))
                 if n < self.min_samples:
-                    m, c, f, h = pm, pc, pf, ph / max(ph.sum(), 1.0)
+                    m, c = pm, pc
                 else:
                     m, c = self._gaussian(z[rows & ~jump])
                     w = n / (n + self.shrinkage)
@@ -191,13 +192,12 @@ class GaussianTransition(BaseEstimator):
                     c = (w * (c + np.outer(m - mix, m - mix))
                          + (1 - w) * (pc + np.outer(pm - mix, pm - mix)))
                     m = mix
-                    f = w * np.mean(jump[rows]) + (1 - w) * pf
-                    hc = hist[rows & jump].sum(0)
-                    h = (w * hc / max(hc.sum(), 1.0) + (1 - w) * ph / max(ph.sum(), 1.0))
-                    h = h / max(h.sum(), 1e-300)
+                    # A jump depends on where the robot is (which obstacle comes next): the
+                    # case's own jumps only, their share shrunk like the Gaussian.
+                    f, h = w * np.mean(jump[rows]), hist[rows & jump].sum(0)
                 means[loc, act], covs[loc, act] = m, c
                 if h.sum() > 0:
-                    jumps[loc, act], share[loc, act] = h, f
+                    jumps[loc, act], share[loc, act] = h / h.sum(), f
         self.means_, self.covs_, self.counts_ = means, covs, counts
         self.jump_share_ = share
         table = self._discretise(means, covs)
