@@ -71,7 +71,8 @@ def test_a_full_size_run_writes_under_build_full_only(project):
             "random_minutes = 0.2\nbehaviour_runs = 1\nbehaviour_steps = 5\nwall_steps = 5\n"
             "pgmpy_checks = 1\n")
     text = project.params.read_text()
-    text = re.sub(r"\[bayes_maps\.full\][^\[]*", tiny + "\n", text)
+    # The table runs to the next line that opens a table (its values may hold arrays).
+    text = re.sub(r"\[bayes_maps\.full\][^\n]*\n(?:(?!\[)[^\n]*\n)*", tiny + "\n", text)
     project.params.write_text(text)
     written = full_size.run_full(["bayes_maps"], str(project.params))
     full = project.root / "build" / "full"
