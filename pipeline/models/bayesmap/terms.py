@@ -118,18 +118,32 @@ class GaussianTransition(BaseEstimator):
     ``min_samples`` times borrows the Gaussian pooled over all Dir with the same Prox and action
     (rotating the robot's surroundings does not change what an action does to them), and with
     ``shrinkage`` = k every case is pulled towards that pooled Gaussian as if it had k extra
-    samples from it (sparse cases of a 5-minute log are otherwise decided by a handful of runs).
+    samples from it (sparse cases of a 5-minute log are otherwise decided by a handful of runs);
+    ``pool_dir`` = k pools over the Dir within ±k only.
+
+    ``jump_dir`` = j: a transition with |ΔDir| ≥ j within dt is not the robot's motion (one dt
+    of turning moves Dir by about one bin) but another obstacle becoming the nearest — a corner,
+    the box. One 2-D Gaussian cannot hold "Dir moves by one" and "Dir jumps by four": a few
+    jumps blew a case's ΔDir variance up to 2–9 bins² and flattened the behaviours' answers
+    (left wall following with the wall abeam: 0.25 / 0.43 / 0.32 under one seed, 0.03 / 0.96 /
+    0.02 under another). So the jumps are kept out of the Gaussian and enter as their own
+    histogram over (ΔDir, Prox_t+dt), weighted by their share of the case (shrunk like the
+    Gaussian, w = n / (n + shrinkage); a jump depends on where the robot is, so it is never
+    borrowed from other Dir): the row is (1 − share) · Gaussian + share · histogram.
     X rows (L_t, A) with L = (Dir + 5) · n_prox + Prox, y = L_t+dt; ``table_`` is (L, A, L).
     """
 
     def __init__(self, n_dir: int = 12, n_prox: int = 3, n_actions: int = 3,
-                 min_var: float = 0.1, min_samples: int = 5, shrinkage: float = 0.0):
+                 min_var: float = 0.1, min_samples: int = 5, shrinkage: float = 0.0,
+                 pool_dir: int | None = None, jump_dir: int | None = None):
         self.n_dir = n_dir
         self.n_prox = n_prox
         self.n_actions = n_actions
         self.min_var = min_var
         self.min_samples = min_samples
         self.shrinkage = shrinkage
+        self.pool_dir = pool_dir
+        self.jump_dir = jump_dir
 
     def _split(self, loc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return loc // self.n_prox, loc % self.n_prox
@@ -150,29 +164,52 @@ class GaussianTransition(BaseEstimator):
         means = np.zeros((n_l, self.n_actions, 2))
         covs = np.zeros((n_l, self.n_actions, 2, 2))
         counts = np.zeros((n_l, self.n_actions), dtype=np.int64)
-        pooled = {}
-        for p in range(self.n_prox):
-            for act in range(self.n_actions):
-                rows = (p0 == p) & (a == act)
-                pooled[p, act] = self._gaussian(z[rows])
+        # A jump (|ΔDir| ≥ jump_dir within dt) is another obstacle becoming the nearest (a
+        # corner, the box), not the motion: kept out of the Gaussian, as its own histogram.
+        jump = (np.abs(dd) >= self.jump_dir) if self.jump_dir is not None else np.zeros(
+            len(dd), dtype=bool)
+        hist = np.zeros((len(dd), self.n_dir, self.n_prox))
+        hist[np.arange(len(dd)), dd + half, p1] = 1.0
+        jumps = np.zeros((n_l, self.n_actions, self.n_dir, self.n_prox))
+        share = np.zeros((n_l, self.n_actions))
         for loc in range(n_l):
             for act in range(self.n_actions):
                 rows = (lt == loc) & (a == act)
                 n = counts[loc, act] = rows.sum()
-                pm, pc = pooled[loc % self.n_prox, act]
+                near = (p0 == loc % self.n_prox) & (a == act)
+                if self.pool_dir is not None:  # only the neighbouring Dir (circular)
+                    gap = (d0 - loc // self.n_prox + half) % self.n_dir - half
+                    near &= np.abs(gap) <= self.pool_dir
+                pm, pc = self._gaussian(z[near & ~jump])
+                f, h = 0.0, np.zeros((self.n_dir, self.n_prox))
                 if n < self.min_samples:
                     m, c = pm, pc
                 else:
-                    m, c = self._gaussian(z[rows])
+                    m, c = self._gaussian(z[rows & ~jump])
                     w = n / (n + self.shrinkage)
                     # Mixture moments of the case and the pooled Gaussian, weights w and 1 − w.
                     mix = w * m + (1 - w) * pm
                     c = (w * (c + np.outer(m - mix, m - mix))
                          + (1 - w) * (pc + np.outer(pm - mix, pm - mix)))
                     m = mix
+                    # A jump depends on where the robot is (which obstacle comes next): the
+                    # case's own jumps only, their share shrunk like the Gaussian.
+                    f, h = w * np.mean(jump[rows]), hist[rows & jump].sum(0)
                 means[loc, act], covs[loc, act] = m, c
+                if h.sum() > 0:
+                    jumps[loc, act], share[loc, act] = h / h.sum(), f
         self.means_, self.covs_, self.counts_ = means, covs, counts
-        self.table_ = self._discretise(means, covs)
+        self.jump_share_ = share
+        table = self._discretise(means, covs)
+        if self.jump_dir is not None:
+            for loc in range(n_l):
+                end = (loc // self.n_prox + np.arange(-half, self.n_dir - half)) % self.n_dir
+                for act in range(self.n_actions):
+                    row = np.zeros((self.n_dir, self.n_prox))
+                    row[end] = jumps[loc, act]
+                    table[loc, act] = ((1 - share[loc, act]) * table[loc, act]
+                                       + share[loc, act] * row.reshape(-1))
+        self.table_ = table
         return self
 
     def _gaussian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
