@@ -65,6 +65,10 @@ class Params:
     clearance_m: float = 0.7071     # pipeline.planning.astar.passing_clearance() of the states
     map_aware: bool = True          # only what the static map does not explain hands over
     map_tolerance: float = 0.1      # m: a reading this near its map prediction is the map's
+    shield: bool = True             # veto policy actions that drive into the scan (shield.py)
+    shield_s: float = 0.5           # s: the look-ahead of a command's arc
+    shield_m: float = 0.05          # m: blocked if the body would come nearer than this
+    replan_seen_m: float = 0.0      # > 0: a replan avoids the unmapped readings this near
     controllers: list[str] = field(default_factory=lambda: list(CONTROLLERS))
     people: list[str] = field(default_factory=lambda: ["reactive", "non_reactive"])
     safety: dict[str, float] = field(default_factory=dict)  # SafetyPolicy fields
@@ -110,9 +114,11 @@ def people_worlds(scenario, people: list[str]) -> list[tuple[str, Any]]:
 
 def _wayfinder(controller: str, grid, goals: np.ndarray, params: Params, classifiers: dict,
                policies: dict, laser, angles: np.ndarray, scene=None):
+    from pipeline.planning.encounters import WAYFINDER
     from pipeline.planning.known_map import KnownMap
     from pipeline.planning.perception import Perception
     from pipeline.planning.scripted_safety import ScriptedSafety
+    from pipeline.planning.shield import Shield
     from pipeline.planning.wayfinder import Wayfinder
 
     learned = controller == "learned_policies"
@@ -125,7 +131,11 @@ def _wayfinder(controller: str, grid, goals: np.ndarray, params: Params, classif
         cooldown_steps=int(round(params.cooldown_s / params.dt)), safety=safety,
         clearance={"clearance_weight": params.clearance_weight, "prefer_m": params.clearance_m},
         known_map=KnownMap(scene, *laser.rays(), laser.max_range, params.map_tolerance)
-        if params.map_aware and scene is not None else None)
+        if params.map_aware and scene is not None else None,
+        shield=Shield(WAYFINDER.radius, laser.range_min, params.shield_s, params.shield_m)
+        if learned and params.shield else None,
+        replan_seen=params.replan_seen_m if learned else 0.0,
+        inflate=WAYFINDER.radius + params.inflate_margin)
 
 
 def run(inputs: dict, params: Params) -> dict:
@@ -168,6 +178,9 @@ def run(inputs: dict, params: Params) -> dict:
                     recorder, result.runs, spec.get("file", name), params.dt, angles,
                     laser.range_min, laser.range_max, WAYFINDER.radius, sim.movers.colours,
                     np.array(ACTION_NAMES))
+                if wayfinder.shield is not None:
+                    for i, r in enumerate(result.runs):
+                        r["shielded_steps"] = int(wayfinder.shielded[i])
                 if wayfinder.safety is not None:
                     layer = wayfinder.safety.layer
                     for i, r in enumerate(result.runs):
@@ -187,7 +200,9 @@ def run(inputs: dict, params: Params) -> dict:
         "planner": {"inflate_m": WAYFINDER.radius + params.inflate_margin,
                     "clearance_m": params.clearance_m,
                     "clearance_weight": params.clearance_weight,
-                    "map_aware": params.map_aware, "map_tolerance_m": params.map_tolerance},
+                    "map_aware": params.map_aware, "map_tolerance_m": params.map_tolerance,
+                    "shield": params.shield, "shield_s": params.shield_s,
+                    "shield_m": params.shield_m, "replan_seen_m": params.replan_seen_m},
         "safety_policy": {k: v for k, v in dataclasses.asdict(_policy(params)).items()
                           if k != "danger"}}, "wayfinding_traces": traces}
 

@@ -62,3 +62,34 @@ def rasterise(scenario: Scenario, resolution: float = 0.1, inflate: float = 0.2,
         occupied |= inside_polygon(points, solid)
     return OccupancyGrid(occupied.reshape(ny, nx), (float(x0), float(y0)), float(resolution),
                          np.where(occupied, 0.0, clearance).reshape(ny, nx))
+
+
+def with_points(grid: OccupancyGrid, points: np.ndarray, inflate: float) -> OccupancyGrid:
+    """``grid`` with surface points (P, 2) it does not know (what the laser sees off the map:
+    a person standing in the way) added: cells nearer than ``inflate`` to one are occupied and
+    the clearance is the nearer of the map's and the points'. The grid itself is unchanged."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(points) == 0:
+        return grid
+    ny, nx = grid.shape
+    res = grid.resolution
+    cx = grid.origin[0] + (np.arange(nx) + 0.5) * res
+    cy = grid.origin[1] + (np.arange(ny) + 0.5) * res
+    # only the window the points can reach (their clearance matters up to a few metres)
+    reach = inflate + 1.0
+    cols = np.flatnonzero((cx >= points[:, 0].min() - reach) & (cx <= points[:, 0].max() + reach))
+    rows = np.flatnonzero((cy >= points[:, 1].min() - reach) & (cy <= points[:, 1].max() + reach))
+    occupied = grid.occupied.copy()
+    clearance = None if grid.clearance is None else grid.clearance.copy()
+    if len(cols) == 0 or len(rows) == 0:
+        return grid
+    gx, gy = np.meshgrid(cx[cols], cy[rows])
+    d = np.full(gx.shape, np.inf)
+    for chunk in np.array_split(points, max(1, len(points) // 64)):
+        d = np.minimum(d, np.min(np.hypot(gx[..., None] - chunk[:, 0], gy[..., None] - chunk[:, 1]),
+                                 axis=-1))
+    window = np.ix_(rows, cols)
+    occupied[window] |= d < inflate
+    if clearance is not None:
+        clearance[window] = np.where(occupied[window], 0.0, np.minimum(clearance[window], d))
+    return OccupancyGrid(occupied, grid.origin, grid.resolution, clearance)

@@ -38,7 +38,7 @@ import numpy as np
 from pipeline.features.danger import AVOIDANCE_NEEDED, DANGEROUS, SAFE
 from pipeline.planning import observation as ob
 from pipeline.planning.astar import NoPathError, passing_clearance, path_length, plan
-from pipeline.planning.grid import OccupancyGrid
+from pipeline.planning.grid import OccupancyGrid, with_points
 from pipeline.planning.perception import Perception, true_side_states
 from pipeline.planning.pure_pursuit import PurePursuit
 from pipeline.sim.robot import wrap_angle
@@ -55,13 +55,18 @@ class Wayfinder:
                  cooldown_steps: int = 20,
                  safety: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                  pursuit: Mapping | None = None, clearance: Mapping | None = None,
-                 known_map=None) -> None:
+                 known_map=None, shield=None, replan_seen: float = 0.0,
+                 inflate: float = 0.205) -> None:
         if policies is not None and perception is None:
             raise ValueError("the learned policies need a perception (danger and kind models)")
         self.grid, self.goals = grid, np.asarray(goals, dtype=np.float64).reshape(-1, 2)
         self.n = len(self.goals)
         self.perception, self.policies, self.safety = perception, policies, safety
         self.known_map = known_map
+        self.shield = shield  # a pipeline.planning.shield.Shield on the policies' actions
+        # replan_seen > 0: a replan also avoids the unmapped readings within this many metres
+        # (the cells within ``inflate`` of them occupied), as a local costmap would
+        self.replan_seen, self.inflate = float(replan_seen), float(inflate)
         self.commands = ob.actions(cruise)
         self.safe_steps, self.goal_ahead_m = safe_steps, goal_ahead_m
         self.avoid_max_steps, self.cooldown_steps = avoid_max_steps, cooldown_steps
@@ -77,6 +82,7 @@ class Wayfinder:
         self.cooldown = np.zeros(self.n, dtype=np.int64)
         self.replans = np.zeros(self.n, dtype=np.int64)
         self.avoid_steps = np.zeros(self.n, dtype=np.int64)
+        self.shielded = np.zeros(self.n, dtype=np.int64)  # steps the shield changed the action
         self.last = {"action": np.full(self.n, -1), "q": np.zeros((self.n, len(self.commands))),
                      "state": np.zeros(self.n, dtype=np.int64), "kind": np.full(self.n, -1)}
         if self.perception is not None:
@@ -90,12 +96,29 @@ class Wayfinder:
             lengths[i] = path_length(path)
         return lengths
 
-    def _replan(self, i: int, pose: np.ndarray) -> None:
-        try:
-            self.follow.set_path(i, plan(self.grid, pose[:2], self.goals[i], **self.clearance))
-            self.replans[i] += 1
-        except NoPathError:
-            pass  # keep the old path: the next safe spell tries again
+    def _seen_points(self, ranges: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """World points (P, 2) of the readings nearer than ``replan_seen`` that the static map
+        does not explain (all of them without a known map)."""
+        r = np.asarray(ranges, dtype=np.float64)[None, :]
+        if self.known_map is not None:
+            r = self.known_map.unmapped(r, pose[None, :])
+        r = np.where(r[0] == -np.inf, 0.12, r[0])
+        keep = np.isfinite(r) & (r > 0) & (r <= self.replan_seen)
+        a = pose[2] + self.perception.angles[keep]
+        return np.column_stack([pose[0] + r[keep] * np.cos(a), pose[1] + r[keep] * np.sin(a)])
+
+    def _replan(self, i: int, pose: np.ndarray, ranges: np.ndarray | None = None) -> None:
+        grid = self.grid
+        if self.replan_seen > 0 and ranges is not None and self.perception is not None:
+            grid = with_points(self.grid, self._seen_points(ranges, pose), self.inflate)
+        for g in ((grid, self.grid) if grid is not self.grid else (grid,)):
+            try:
+                self.follow.set_path(i, plan(g, pose[:2], self.goals[i], **self.clearance))
+                self.replans[i] += 1
+                return
+            except NoPathError:
+                continue  # what is seen closes the way: plan on the map alone
+        # keep the old path: the next safe spell tries again
 
     def _bearing(self, poses: np.ndarray) -> np.ndarray:
         ahead = int(round(self.goal_ahead_m / self.follow.spacing))
@@ -119,6 +142,27 @@ class Wayfinder:
                                     self.perception.angles, self.perception.params)
         return np.where(moving, states, np.minimum(states, np.maximum(unmapped, SAFE)))
 
+    def _shielded(self, rows: np.ndarray, q: np.ndarray, action: np.ndarray,
+                  commands: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """The shield's veto (in place on ``commands``): a chosen command (a primitive, or the
+        path follower's where the row is unknown) that would drive into the scan is replaced
+        by the best unblocked primitive by Q, or, with none, by the one keeping the most
+        clearance. Returns the actions (-1: the follower's command kept)."""
+        k = len(self.commands)
+        candidates = np.concatenate([np.broadcast_to(self.commands, (len(rows), k, 2)),
+                                     commands[rows][:, None, :]], axis=1)
+        blocked, after = self.shield.blocked(ranges[rows], self.perception.angles, candidates)
+        veto = blocked[:, -1]
+        if not veto.any():
+            return action
+        value = np.where(blocked[:, :k] | np.isnan(q), -np.inf, q)
+        usable = np.isfinite(value).any(axis=1)
+        alt = np.where(usable, np.argmax(value, axis=1), np.argmax(after[:, :k], axis=1))
+        action = np.where(veto, alt, action)
+        commands[rows[veto]] = self.commands[alt[veto]]
+        self.shielded[rows[veto]] += 1
+        return action
+
     def __call__(self, ranges: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """Commands (N, 2) for front-laser scans ``ranges`` (N, B) at odometry ``poses``."""
         if self.policies is None:
@@ -137,7 +181,7 @@ class Wayfinder:
                                                         | timed_out)):
             self.mode[i] = FOLLOW
             self.avoid_for[i] = 0
-            self._replan(i, poses[i])
+            self._replan(i, poses[i], ranges[i])
         self.cooldown[timed_out] = self.cooldown_steps
         engage = unsafe & ((self.cooldown == 0) | (fused >= DANGEROUS))
         self.mode[engage] = AVOID
@@ -161,6 +205,8 @@ class Wayfinder:
                 known = ~np.isnan(q).all(axis=1)
                 action = np.where(known, np.argmax(np.nan_to_num(q, nan=-np.inf), axis=1), -1)
                 commands[rows[known]] = self.commands[action[known]]
+                if self.shield is not None:
+                    action = self._shielded(rows, q, action, commands, ranges)
                 self.last["action"][rows] = action
                 self.last["q"][rows] = q
                 self.last["kind"][rows] = k
