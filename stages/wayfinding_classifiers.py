@@ -59,6 +59,7 @@ class Params:
     camera_every: int = 2
     camera_estimators: int = 20
     inner_folds: int = 3
+    kind_threshold: str = "inner"  # "inner": P(moving) cut chosen on inner folds; "half": 0.5
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -75,6 +76,9 @@ class Params:
                 f"camera_width {self.camera_width} must split into 2 halves of camera_blocks "
                 f"{self.camera_blocks} strips, camera_height {self.camera_height} into "
                 f"2 x camera_rows {self.camera_rows} bands")
+        if self.kind_threshold not in ("inner", "half"):
+            raise ValueError(f"kind_threshold must be 'inner' or 'half', got "
+                             f"{self.kind_threshold!r}")
         if not self.lags or min(self.lags) < 1:
             raise ValueError(f"lags must be positive step counts, got {self.lags}")
 
@@ -168,6 +172,28 @@ def kind_rows(table, lags: tuple[int, ...]):
     return np.vstack(xs), np.concatenate(ys), np.concatenate(groups)
 
 
+def kind_cut(make_model, X: np.ndarray, y: np.ndarray, groups: np.ndarray,
+             inner_folds: int) -> float:
+    """The P(moving) cut that maximises the smaller of the two classes' recalls on inner
+    out-of-fold predictions of the training rows (GroupKFold by run): the target is per class,
+    and the forest's 0.5 favours the far larger static class. Only training rows are seen."""
+    from sklearn.model_selection import GroupKFold
+
+    proba = np.empty(len(y))
+    for train, test in GroupKFold(inner_folds).split(X, y, groups):
+        proba[test] = _moving_proba(make_model().fit(X[train], y[train]), X[test])
+    cuts = np.linspace(0.05, 0.95, 91)
+    worst = [min(np.mean(proba[~y] < c), np.mean(proba[y] >= c)) for c in cuts]
+    return float(cuts[int(np.argmax(worst))])
+
+
+def _moving_proba(model, X: np.ndarray) -> np.ndarray:
+    classes = list(model.classes_)
+    if True not in classes:
+        return np.zeros(len(X))
+    return model.predict_proba(X)[:, classes.index(True)]
+
+
 def _recalls(y_true: np.ndarray, y_pred: np.ndarray, names) -> dict:
     return {name: (float(np.mean(y_pred[y_true == k] == k)) if np.any(y_true == k) else None)
             for k, name in enumerate(names)}
@@ -202,9 +228,14 @@ def run(inputs: dict, params: Params) -> dict:
                                       class_weight="balanced", random_state=params.seed, n_jobs=1)
 
     X, y, groups = kind_rows(table, lags)
+    y = y.astype(bool)
     kind_pred = np.empty_like(y)
+    cuts = []
     for train, test in folds.split(X, y, groups):
-        kind_pred[test] = kind_model().fit(X[train], y[train]).predict(X[test])
+        cut = (kind_cut(kind_model, X[train], y[train], groups[train], params.inner_folds)
+               if params.kind_threshold == "inner" else 0.5)
+        cuts.append(cut)
+        kind_pred[test] = _moving_proba(kind_model().fit(X[train], y[train]), X[test]) >= cut
     kind_recall = _recalls(y.astype(int), kind_pred.astype(int), ("static", "moving"))
 
     final_danger = danger_model().fit(table, Y)
@@ -217,12 +248,17 @@ def run(inputs: dict, params: Params) -> dict:
         danger_tables[side] = entry
     kind_table = forest_to_dict(kind_model().fit(X, y), side_feature_names("side", lags))
     kind_table["classes"] = [int(c) for c in kind_table["classes"]]
+    # the loop's cut on P(moving), chosen on inner folds of all the rows (as in each fold)
+    kind_table["moving_cut"] = (kind_cut(kind_model, X, y, groups, params.inner_folds)
+                                if params.kind_threshold == "inner" else 0.5)
     counts = np.bincount(Y[:, 2], minlength=5)
     out = {
         "danger": {"per_class_recall": _recalls(Y[:, 2], predicted, STATE_NAMES),
                    "accuracy": float(np.mean(predicted == Y[:, 2])),
                    "state_counts": dict(zip(STATE_NAMES, counts.tolist(), strict=True))},
         "kind": {"per_class_recall": kind_recall, "n_static": int(np.sum(~y)),
+                 "threshold": params.kind_threshold, "fold_cuts": [round(c, 4) for c in cuts],
+                 "moving_cut": kind_table["moving_cut"],
                  "n_moving": int(np.sum(y)), "accuracy": float(np.mean(kind_pred == y))},
         "n_scans": len(table), "n_runs": int(table["run"].nunique()), "n_folds": params.n_folds,
         "lags": list(lags), "dt": params.dt,

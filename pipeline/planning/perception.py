@@ -60,6 +60,8 @@ class Perception:
                  danger: DangerParams | None = None) -> None:
         self.danger = {side: TreeTable(models["danger"][side]) for side in SIDES}
         self.kind = TreeTable(models["kind"])
+        cut = models["kind"].get("moving_cut")
+        self.moving_cut = None if cut is None else float(cut)
         self.lags, self.angles = tuple(lags), np.asarray(angles)
         self.params = DangerParams() if danger is None else danger
         self.history: deque = deque(maxlen=max(self.lags) + 1)
@@ -81,9 +83,19 @@ class Perception:
         earlier = {lag: self.history[-1 - lag] for lag in self.lags}
         feats = motion_features(ranges, poses, earlier, self.angles, self.params.view_limit_m)
         return np.column_stack([
-            self.kind.predict(np.column_stack([feats[n] for n in side_feature_names(side,
-                                                                                   self.lags)]))
+            self._moving(np.column_stack([feats[n] for n in side_feature_names(side,
+                                                                              self.lags)]))
             for side in SIDES]).astype(bool)
+
+    def _moving(self, X: np.ndarray) -> np.ndarray:
+        """Moving where P(moving) reaches the stored cut (``moving_cut``, chosen on inner
+        folds by the classifiers stage; a table without one: the forest's vote)."""
+        if self.moving_cut is None:
+            return self.kind.predict(X).astype(bool)
+        classes = list(self.kind.classes_)
+        if 1 not in classes:
+            return np.zeros(len(X), dtype=bool)
+        return self.kind.predict_proba(X)[:, classes.index(1)] >= self.moving_cut
 
     def update(self, ranges: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ranges = np.asarray(ranges, dtype=np.float64)
