@@ -21,8 +21,10 @@ Camera (artifact ``wayfinding_camera``): the point-of-view image (``pipeline/sim
 right halves; per half a random forest on image features only
 (``pipeline/features/camera_image.py``: pooled pixels, floor-line edges, hue shares), against
 the laser trees and fused with them by averaging, accuracy weighting and stacking, on the same
-blocked folds (``pipeline/evaluation/camera_danger.py``). The camera models are compared here,
-not stored: the loop reads the laser.
+blocked folds (``pipeline/evaluation/camera_danger.py``). The final camera models (every camera
+row) are stored in the same artifact as JSON tables (``models``: per side the laser tree, the
+image forest and their fusion, ``pipeline/models/camera_danger.py``); the loop reads them when
+``[wayfinding_closed_loop] perception = "fused"``.
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ class Params:
     camera_every: int = 2
     camera_estimators: int = 20
     inner_folds: int = 3
+    camera_fusion: str = "stacked"  # the stored camera models' fusion for the loop
     kind_threshold: str = "inner"  # "inner": P(moving) cut chosen on inner folds; "half": 0.5
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -76,6 +79,9 @@ class Params:
                 f"camera_width {self.camera_width} must split into 2 halves of camera_blocks "
                 f"{self.camera_blocks} strips, camera_height {self.camera_height} into "
                 f"2 x camera_rows {self.camera_rows} bands")
+        if self.camera_fusion not in ("average", "weighted", "stacked"):
+            raise ValueError(f"camera_fusion must be average, weighted or stacked, got "
+                             f"{self.camera_fusion!r}")
         if self.kind_threshold not in ("inner", "half"):
             raise ValueError(f"kind_threshold must be 'inner' or 'half', got "
                              f"{self.kind_threshold!r}")
@@ -152,11 +158,49 @@ def camera_study(table, camera: dict, params: Params) -> dict:
         sub[f"{s}_state"].to_numpy(), view[s])} for s in ("left", "right")}
     scores["scan"]["view_state"] = class_scores(sub["state"].to_numpy(),
                                                 np.maximum(view["left"], view["right"]))
-    return {**scores, "n_rows": len(rows), "every": params.camera_every,
+    models = camera_models(sub, camera, rows, params)
+    return {**scores, "models": models, "n_rows": len(rows), "every": params.camera_every,
             "image": [params.camera_width, params.camera_height], "fov_deg": 54.0,
             "n_image_features": len(image_feature_names(params.camera_blocks,
                                                         params.camera_rows)),
             "depth_features": depth_feature_names(params.camera_blocks)}
+
+
+def camera_models(sub, camera: dict, rows: np.ndarray, params: Params) -> dict:
+    """The stored camera models: per side the laser tree and the image forest fused
+    (:class:`~pipeline.models.source_fusion.SourceFusionClassifier`, inner folds by run), fit
+    on every camera row, as JSON tables (:mod:`pipeline.models.camera_danger`)."""
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.tree import DecisionTreeClassifier
+
+    from pipeline.features.camera_image import image_feature_names
+    from pipeline.models.camera_danger import fusion_to_dict
+    from pipeline.models.source_fusion import SourceFusionClassifier
+    from pipeline.planning.scan_table import danger_side_features
+
+    image_names = image_feature_names(params.camera_blocks, params.camera_rows)
+    laser_names = [f"f{i}" for i in range(len(danger_side_features("left")))]
+    sides = {}
+    for side in ("left", "right"):
+        laser_X = sub[danger_side_features(side)].to_numpy()
+        X = np.hstack([laser_X, camera[f"{side}_image"][rows]])
+        n = laser_X.shape[1]
+        fused = SourceFusionClassifier(
+            [("laser", DecisionTreeClassifier(class_weight="balanced",
+                                              random_state=params.seed), range(n)),
+             ("camera", RandomForestClassifier(
+                 params.camera_estimators, min_samples_leaf=params.min_samples_leaf,
+                 class_weight="balanced", random_state=params.seed, n_jobs=1),
+              range(n, X.shape[1]))],
+            fusion=params.camera_fusion, inner_folds=params.inner_folds,
+            random_state=params.seed).fit(X, sub[f"{side}_state"].to_numpy(),
+                                          groups=sub["run"].to_numpy())
+        sides[side] = fusion_to_dict(fused, laser_names, image_names)
+    return {"fusion": params.camera_fusion, "sides": sides,
+            "image": [params.camera_width, params.camera_height],
+            "blocks": params.camera_blocks, "rows": params.camera_rows,
+            "laser_features": danger_side_features("side"),
+            "image_features": image_names}
 
 
 def kind_rows(table, lags: tuple[int, ...]):

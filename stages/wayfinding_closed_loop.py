@@ -16,7 +16,10 @@ scenario):
   ``pipeline/sim/safety.py``);
 * ``learned_policies``: path following with the danger and kind models watching and the
   learned policies driving while the fused state is "avoidance needed" or worse, then a
-  replan.
+  replan;
+* ``learned_fused``: the same with each side's danger state from the stored laser + camera
+  fusion (artifact ``wayfinding_camera``: the robot's 54-degree point-of-view image rendered
+  every step, ``pipeline.planning.perception.SimCamera``); the kind model stays the laser's.
 
 Verdicts: ``pipeline/planning/closed_loop.py``. The first, best and worst run of each batch
 are kept as traces (``wayfinding_traces``, ``pipeline/planning/loop_trace.py``) for stage
@@ -38,7 +41,7 @@ from pipeline.sim.movers import PEOPLE_KINDS
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
-CONTROLLERS = ("path_following", "scripted_safety", "learned_policies")
+CONTROLLERS = ("path_following", "scripted_safety", "learned_policies", "learned_fused")
 NO_PEOPLE = "none"  # the people kind of a scenario without people
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -113,19 +116,29 @@ def people_worlds(scenario, people: list[str]) -> list[tuple[str, Any]]:
 
 
 def _wayfinder(controller: str, grid, goals: np.ndarray, params: Params, classifiers: dict,
-               policies: dict, laser, angles: np.ndarray, scene=None):
+               policies: dict, laser, angles: np.ndarray, scene=None, camera: dict | None = None,
+               sim=None):
+    from pipeline.models.camera_danger import CameraDanger
     from pipeline.planning.encounters import WAYFINDER
     from pipeline.planning.known_map import KnownMap
-    from pipeline.planning.perception import Perception
+    from pipeline.planning.perception import Perception, SimCamera
     from pipeline.planning.scripted_safety import ScriptedSafety
     from pipeline.planning.shield import Shield
     from pipeline.planning.wayfinder import Wayfinder
 
-    learned = controller == "learned_policies"
+    learned = controller in ("learned_policies", "learned_fused")
+    fused = {}
+    if controller == "learned_fused":
+        models = camera["models"]
+        width, height = models["image"]
+        fused = {"camera": CameraDanger(models),
+                 "camera_source": SimCamera(sim, scene, width, height, models["blocks"],
+                                            models["rows"])}
     safety = (ScriptedSafety(laser, params.dt, _policy(params))
               if controller == "scripted_safety" else None)
     return Wayfinder(
-        grid, goals, Perception(classifiers["models"], tuple(classifiers["lags"]), angles)
+        grid, goals, Perception(classifiers["models"], tuple(classifiers["lags"]), angles,
+                                **fused)
         if learned else None, policies if learned else None, params.cruise,
         params.safe_steps, avoid_max_steps=int(round(params.avoid_max_s / params.dt)),
         cooldown_steps=int(round(params.cooldown_s / params.dt)), safety=safety,
@@ -170,7 +183,8 @@ def run(inputs: dict, params: Params) -> dict:
                 sim = BatchSim(world, params.runs, laser, rng=np.random.default_rng(int(seed)),
                                dt=params.dt, robot=WAYFINDER)
                 wayfinder = _wayfinder(controller, grid, goals, params, classifiers, policies,
-                                       laser, angles, scenario.scene)
+                                       laser, angles, scenario.scene,
+                                       inputs.get("wayfinding_camera"), sim)
                 recorder = LoopRecorder()
                 result = run_loop(sim, wayfinder, int(round(params.max_s / params.dt)),
                                   laser.n_beams, recorder)
@@ -216,7 +230,7 @@ def _policy(params: Params):
 STAGE = Stage(
     name="wayfinding_closed_loop",
     run=run,
-    inputs=("wayfinding_classifiers", "wayfinding_policies"),
+    inputs=("wayfinding_classifiers", "wayfinding_policies", "wayfinding_camera"),
     outputs=("wayfinding_closed_loop", "wayfinding_traces"),
     params_type=Params,
     description="wayfinding: path following alone, with the scripted safety layer, with the "

@@ -52,12 +52,44 @@ def true_side_states(ranges: np.ndarray, angles: np.ndarray,
                             for side in SIDES]).astype(np.int64)
 
 
+class SimCamera:
+    """The point-of-view camera (``pipeline/sim/camera.py``) of every robot of a running
+    :class:`~pipeline.sim.batch.BatchSim`, featurised per image half as the classifiers stage
+    featurised its lanes (``pipeline/features/camera_image.py``): :meth:`features` reads the
+    simulator's state of this step (call it after ``sim.sense()``, before ``sim.step``)."""
+
+    def __init__(self, sim, scene, width: int = 64, height: int = 32, blocks: int = 4,
+                 rows: int = 8) -> None:
+        from pipeline.sim.camera import ColumnCamera
+
+        self.sim, self.scene = sim, scene
+        self.view = ColumnCamera(width=width, height=height)
+        self.blocks, self.rows = blocks, rows
+
+    def features(self) -> dict[str, np.ndarray]:
+        from pipeline.features.camera_image import half_features, halves
+
+        sim = self.sim
+        movers = None
+        if sim.movers.count:
+            pos = sim.movers.positions[sim.world_of]                  # (N, K, 2)
+            radii = np.broadcast_to(sim.movers.radii, pos.shape[:2])[..., None]
+            movers = np.concatenate([pos, radii], axis=-1)
+        dist, ids = self.view.cast_many(self.scene, sim.poses, movers, sim.movers.colours)
+        images = self.view.render(dist, self.view.colours(ids))
+        return {side: half_features(half, self.blocks, self.rows)
+                for side, half in halves(images).items()}
+
+
 class Perception:
     """``update(ranges, poses)`` once per step; returns side states (N, 2) and side moving
-    flags (N, 2) (False until ``max(lags)`` earlier scans exist)."""
+    flags (N, 2) (False until ``max(lags)`` earlier scans exist). With ``camera`` (a
+    :class:`~pipeline.models.camera_danger.CameraDanger`) and ``camera_source`` (a
+    :class:`SimCamera`), the side states are the stored laser + camera fusion's."""
 
     def __init__(self, models: Mapping[str, Any], lags: tuple[int, ...], angles: np.ndarray,
-                 danger: DangerParams | None = None) -> None:
+                 danger: DangerParams | None = None, camera=None,
+                 camera_source: SimCamera | None = None) -> None:
         self.danger = {side: TreeTable(models["danger"][side]) for side in SIDES}
         self.kind = TreeTable(models["kind"])
         cut = models["kind"].get("moving_cut")
@@ -65,12 +97,22 @@ class Perception:
         self.lags, self.angles = tuple(lags), np.asarray(angles)
         self.params = DangerParams() if danger is None else danger
         self.history: deque = deque(maxlen=max(self.lags) + 1)
+        self.camera, self.camera_source = camera, camera_source
+        if (camera is None) != (camera_source is None):
+            raise ValueError("the fused perception needs both camera models and a camera")
 
     def reset(self) -> None:
         self.history.clear()
 
     def side_states(self, ranges: np.ndarray) -> np.ndarray:
         feats = danger_feature_arrays(ranges, self.angles, self.params)
+        if self.camera is not None:
+            image = self.camera_source.features()
+            return np.column_stack([
+                self.camera.predict(side, np.column_stack([feats[n] for n in
+                                                           danger_side_features(side)]),
+                                    image[side])
+                for side in SIDES]).astype(np.int64)
         return np.column_stack([
             self.danger[side].predict(np.column_stack([feats[n] for n in
                                                        danger_side_features(side)]))
