@@ -71,8 +71,8 @@ class Params:
     shield: bool = True             # veto policy actions that drive into the scan (shield.py)
     shield_s: float = 0.5           # s: the look-ahead of a command's arc
     shield_m: float = 0.05          # m: blocked if the body would come nearer than this
-    replan_seen_m: float = 0.0      # > 0: a replan avoids the unmapped readings this near
-    controllers: list[str] = field(default_factory=lambda: list(CONTROLLERS))
+    replan_seen_m: float = 1.5      # > 0: a replan avoids the unmapped readings this near
+    controllers: list[str] = field(default_factory=lambda: list(CONTROLLERS[:3]))
     people: list[str] = field(default_factory=lambda: ["reactive", "non_reactive"])
     safety: dict[str, float] = field(default_factory=dict)  # SafetyPolicy fields
     scenarios: dict[str, dict[str, Any]] = field(default_factory=_default_scenarios)

@@ -157,3 +157,52 @@ def test_camera_params_are_checked():
         wayfinding_classifiers.Params(camera_width=60)
     with pytest.raises(ValueError, match="inner_folds must be >= 2"):
         wayfinding_classifiers.Params(inner_folds=1)
+
+
+def test_the_kind_cut_is_chosen_on_inner_folds_and_stored(classifiers):
+    kind = classifiers["kind"]
+    assert kind["threshold"] == "inner" and len(kind["fold_cuts"]) == 3
+    assert 0.0 < classifiers["models"]["kind"]["moving_cut"] < 1.0
+    with pytest.raises(ValueError, match="kind_threshold"):
+        wayfinding_classifiers.Params(kind_threshold="test_folds")
+
+
+def test_kind_cut_balances_the_two_recalls_on_the_training_rows_alone():
+    from sklearn.ensemble import RandomForestClassifier
+
+    rng = np.random.default_rng(0)
+    groups = np.repeat(np.arange(60), 20)
+    y = np.repeat(rng.random(60) < 0.15, 20)            # a rare "moving" class, whole runs
+    X = (y[:, None] * 0.8 + rng.normal(0, 1.0, (len(y), 3)))  # overlapping classes
+    cut = wayfinding_classifiers.kind_cut(
+        lambda: RandomForestClassifier(10, min_samples_leaf=5, random_state=0), X, y, groups, 3)
+    # the forest's 0.5 favours the common class; the chosen cut lies below it
+    assert cut < 0.5
+
+
+def test_camera_models_are_stored_and_read_back(classifier_outputs):
+    from pipeline.models.camera_danger import CameraDanger
+
+    camera = classifier_outputs["wayfinding_camera"]
+    models = CameraDanger(camera["models"])
+    n_laser = len(camera["models"]["laser_features"])
+    n_image = len(camera["models"]["image_features"])
+    X_laser, X_image = np.zeros((2, n_laser)), np.zeros((2, n_image))
+    for side in ("left", "right"):
+        p = models.fused_proba(side, X_laser, X_image)
+        assert p.shape == (2, len(camera["models"]["sides"][side]["classes"]))
+        assert np.allclose(p.sum(axis=1), 1.0)
+        assert set(models.predict(side, X_laser, X_image)) <= {1, 2, 3, 4}
+
+
+def test_the_fused_loop_runs_on_the_stored_camera_models(classifier_outputs, policies):
+    params = wayfinding_closed_loop.Params(
+        runs=2, max_s=2.0, people=["reactive"], controllers=["learned_policies", "learned_fused"],
+        scenarios={"second_room": {"goal": [2.8, 5.4]}})
+    out = wayfinding_closed_loop.run({**classifier_outputs, "wayfinding_policies": policies},
+                                     params)["wayfinding_closed_loop"]
+    room = out["results"]["second_room"]["reactive"]
+    assert set(room) == {"learned_policies", "learned_fused"}
+    assert room["learned_fused"]["starts"] == room["learned_policies"]["starts"]
+    assert len(room["learned_fused"]["timeline"]) == 20
+    assert out["planner"]["shield"] and out["planner"]["replan_seen_m"] > 0
