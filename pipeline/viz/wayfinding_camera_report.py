@@ -69,7 +69,13 @@ def camera_section(camera: Mapping[str, Any]) -> tuple[str, dict[str, float | No
              "reads (the last row: the state the thresholds give on the exact nearest "
              "distance in the camera's view, what a perfect 54° sensor would say), and in the "
              "simulator the "
-             "laser has no failure for the camera to cover."),
+             "laser has no failure for the camera to cover."
+             + (f" The final models (every camera row) are stored in this artifact as JSON "
+                f"tables (per side the laser tree, the image forest, the weights and the "
+                f"stacker: pipeline/models/camera_danger.py); the closed loop's controller "
+                f"learned_fused reads its side states from their {camera['models']['fusion']} "
+                "fusion on the image rendered every step (full size only)."
+                if camera.get("models") else "")),
         details("Per side: recall and precision of every state",
                 "<h4>left half / left side</h4>" + _side_table(camera, "left")
                 + "<h4>right half / right side</h4>" + _side_table(camera, "right")),

@@ -154,7 +154,14 @@ def planner_note(closed: Mapping[str, Any]) -> str:
             + (f" Map-aware hand-off: a side called static counts only readings nearer than the "
                f"static map predicts (by more than {p['map_tolerance_m']:g} m), and the scripted "
                "layer sees only those; mapped clutter is the planner's."
-               if p.get("map_aware") else ""))
+               if p.get("map_aware") else "")
+            + (f" Learned policies: a replan also avoids the readings off the map within "
+               f"{p['replan_seen_m']:g} m (a person standing on the path; the map alone if "
+               "that closes the way)" if p.get("replan_seen_m") else "")
+            + (f"; a shield vetoes a command whose {p['shield_s']:g} s arc would bring the body "
+               f"within {p['shield_m']:g} m of a scan point (and nearer than now): the best "
+               "unblocked primitive drives instead (pipeline/planning/shield.py)."
+               if p.get("shield") else ("." if p.get("replan_seen_m") else "")))
 
 
 def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, dict]:
@@ -196,7 +203,12 @@ def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, 
             f"{classifiers['kind']['n_static']} static and {classifiers['kind']['n_moving']} "
             "moving unsafe sides (state avoidance needed or dangerous), "
             f"{classifiers['n_runs']} runs, {classifiers['n_folds']} folds by run; scan "
-            f"differences against {classifiers['lags']} steps back, odometry-compensated.")),
+            f"differences against {classifiers['lags']} steps back, odometry-compensated."
+            + (f" Moving when the forest's P(moving) reaches a cut chosen on inner folds by run "
+               f"of each training fold (the smaller recall maximised; folds' cuts "
+               f"{', '.join(f'{c:.2f}' for c in classifiers['kind']['fold_cuts'])}; the loop's "
+               f"{classifiers['kind']['moving_cut']:.2f})"
+               if classifiers["kind"].get("threshold") == "inner" else ""))),
         details("Avoidance policies (tabular Q-learning)", table(
             ["kind", "greedy success", "greedy collisions", "path following: collisions"],
             [[k, pct(policies["evaluation"][k]["policy"]["success_rate"]),
