@@ -27,6 +27,14 @@ a side the kind model calls static counts only what the map does not explain (it
 capped by that of the unmapped readings, exact thresholds), and the scripted layer sees only
 the unmapped readings: the planner already plans round the mapped clutter. Sides with a
 moving obstacle keep the learned state.
+
+Guards (issue 15, second_room's collisions with reactive people): with ``replan_seen`` > 0 a
+replan also avoids the readings off the static map within that range (a person standing on
+the path: :func:`~pipeline.planning.grid.with_points`, the map alone if that closes the way),
+so the hand-back no longer leads straight back into what the policy just avoided; with
+``shield`` (:class:`~pipeline.planning.shield.Shield`) a policy's command, or the follower's
+on a never-visited row, that would drive the body into the scan is replaced by the best
+unblocked primitive (``shielded``: steps per robot the shield changed the command).
 """
 
 from __future__ import annotations
