@@ -70,6 +70,13 @@ def lead_times(live: Mapping[str, Any]) -> bytes:
     return _png(fig)
 
 
+def _max_q(step: Mapping[str, Any]) -> float:
+    """The largest known Q-value of a step the policy acted on (NaN otherwise: the follower
+    drove, or the shield chose on a row training never visited, stored as null)."""
+    known = [q for q in step["q"] if q is not None and np.isfinite(q)]
+    return max(known) if step["action"] >= 0 and known else np.nan
+
+
 def timeline(closed: Mapping[str, Any], scenario: str, people: str) -> bytes | None:
     """Run 0 of the learned loop: fused state, who drives, the policy's action and its best
     Q-value over time."""
@@ -89,8 +96,7 @@ def timeline(closed: Mapping[str, Any], scenario: str, people: str) -> bytes | N
           "time")
     a.legend(fontsize=7)
     b.step(t, [s["action"] for s in steps], where="post", color="tab:purple", label="action")
-    b.plot(t, [max(s["q"]) if s["action"] >= 0 else np.nan for s in steps], color="tab:orange",
-           label="max Q")
+    b.plot(t, [_max_q(s) for s in steps], color="tab:orange", label="max Q")
     b.set(xlabel="t (s)", ylabel="action id / Q")
     b.legend(fontsize=7)
     return _png(fig)
