@@ -21,8 +21,10 @@ Camera (artifact ``wayfinding_camera``): the point-of-view image (``pipeline/sim
 right halves; per half a random forest on image features only
 (``pipeline/features/camera_image.py``: pooled pixels, floor-line edges, hue shares), against
 the laser trees and fused with them by averaging, accuracy weighting and stacking, on the same
-blocked folds (``pipeline/evaluation/camera_danger.py``). The camera models are compared here,
-not stored: the loop reads the laser.
+blocked folds (``pipeline/evaluation/camera_danger.py``). The final camera models (every camera
+row) are stored in the same artifact as JSON tables (``models``: per side the laser tree, the
+image forest and their fusion, ``pipeline/models/camera_danger.py``); the loop reads them when
+``[wayfinding_closed_loop] perception = "fused"``.
 """
 
 from __future__ import annotations
@@ -59,6 +61,8 @@ class Params:
     camera_every: int = 2
     camera_estimators: int = 20
     inner_folds: int = 3
+    camera_fusion: str = "stacked"  # the stored camera models' fusion for the loop
+    kind_threshold: str = "inner"  # "inner": P(moving) cut chosen on inner folds; "half": 0.5
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -75,6 +79,12 @@ class Params:
                 f"camera_width {self.camera_width} must split into 2 halves of camera_blocks "
                 f"{self.camera_blocks} strips, camera_height {self.camera_height} into "
                 f"2 x camera_rows {self.camera_rows} bands")
+        if self.camera_fusion not in ("average", "weighted", "stacked"):
+            raise ValueError(f"camera_fusion must be average, weighted or stacked, got "
+                             f"{self.camera_fusion!r}")
+        if self.kind_threshold not in ("inner", "half"):
+            raise ValueError(f"kind_threshold must be 'inner' or 'half', got "
+                             f"{self.kind_threshold!r}")
         if not self.lags or min(self.lags) < 1:
             raise ValueError(f"lags must be positive step counts, got {self.lags}")
 
@@ -148,11 +158,49 @@ def camera_study(table, camera: dict, params: Params) -> dict:
         sub[f"{s}_state"].to_numpy(), view[s])} for s in ("left", "right")}
     scores["scan"]["view_state"] = class_scores(sub["state"].to_numpy(),
                                                 np.maximum(view["left"], view["right"]))
-    return {**scores, "n_rows": len(rows), "every": params.camera_every,
+    models = camera_models(sub, camera, rows, params)
+    return {**scores, "models": models, "n_rows": len(rows), "every": params.camera_every,
             "image": [params.camera_width, params.camera_height], "fov_deg": 54.0,
             "n_image_features": len(image_feature_names(params.camera_blocks,
                                                         params.camera_rows)),
             "depth_features": depth_feature_names(params.camera_blocks)}
+
+
+def camera_models(sub, camera: dict, rows: np.ndarray, params: Params) -> dict:
+    """The stored camera models: per side the laser tree and the image forest fused
+    (:class:`~pipeline.models.source_fusion.SourceFusionClassifier`, inner folds by run), fit
+    on every camera row, as JSON tables (:mod:`pipeline.models.camera_danger`)."""
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.tree import DecisionTreeClassifier
+
+    from pipeline.features.camera_image import image_feature_names
+    from pipeline.models.camera_danger import fusion_to_dict
+    from pipeline.models.source_fusion import SourceFusionClassifier
+    from pipeline.planning.scan_table import danger_side_features
+
+    image_names = image_feature_names(params.camera_blocks, params.camera_rows)
+    laser_names = [f"f{i}" for i in range(len(danger_side_features("left")))]
+    sides = {}
+    for side in ("left", "right"):
+        laser_X = sub[danger_side_features(side)].to_numpy()
+        X = np.hstack([laser_X, camera[f"{side}_image"][rows]])
+        n = laser_X.shape[1]
+        fused = SourceFusionClassifier(
+            [("laser", DecisionTreeClassifier(class_weight="balanced",
+                                              random_state=params.seed), range(n)),
+             ("camera", RandomForestClassifier(
+                 params.camera_estimators, min_samples_leaf=params.min_samples_leaf,
+                 class_weight="balanced", random_state=params.seed, n_jobs=1),
+              range(n, X.shape[1]))],
+            fusion=params.camera_fusion, inner_folds=params.inner_folds,
+            random_state=params.seed).fit(X, sub[f"{side}_state"].to_numpy(),
+                                          groups=sub["run"].to_numpy())
+        sides[side] = fusion_to_dict(fused, laser_names, image_names)
+    return {"fusion": params.camera_fusion, "sides": sides,
+            "image": [params.camera_width, params.camera_height],
+            "blocks": params.camera_blocks, "rows": params.camera_rows,
+            "laser_features": danger_side_features("side"),
+            "image_features": image_names}
 
 
 def kind_rows(table, lags: tuple[int, ...]):
@@ -166,6 +214,28 @@ def kind_rows(table, lags: tuple[int, ...]):
         ys.append(table.loc[sel, f"{side}_moving"].to_numpy())
         groups.append(table.loc[sel, "run"].to_numpy())
     return np.vstack(xs), np.concatenate(ys), np.concatenate(groups)
+
+
+def kind_cut(make_model, X: np.ndarray, y: np.ndarray, groups: np.ndarray,
+             inner_folds: int) -> float:
+    """The P(moving) cut that maximises the smaller of the two classes' recalls on inner
+    out-of-fold predictions of the training rows (GroupKFold by run): the target is per class,
+    and the forest's 0.5 favours the far larger static class. Only training rows are seen."""
+    from sklearn.model_selection import GroupKFold
+
+    proba = np.empty(len(y))
+    for train, test in GroupKFold(inner_folds).split(X, y, groups):
+        proba[test] = _moving_proba(make_model().fit(X[train], y[train]), X[test])
+    cuts = np.linspace(0.05, 0.95, 91)
+    worst = [min(np.mean(proba[~y] < c), np.mean(proba[y] >= c)) for c in cuts]
+    return float(cuts[int(np.argmax(worst))])
+
+
+def _moving_proba(model, X: np.ndarray) -> np.ndarray:
+    classes = list(model.classes_)
+    if True not in classes:
+        return np.zeros(len(X))
+    return model.predict_proba(X)[:, classes.index(True)]
 
 
 def _recalls(y_true: np.ndarray, y_pred: np.ndarray, names) -> dict:
@@ -202,9 +272,14 @@ def run(inputs: dict, params: Params) -> dict:
                                       class_weight="balanced", random_state=params.seed, n_jobs=1)
 
     X, y, groups = kind_rows(table, lags)
+    y = y.astype(bool)
     kind_pred = np.empty_like(y)
+    cuts = []
     for train, test in folds.split(X, y, groups):
-        kind_pred[test] = kind_model().fit(X[train], y[train]).predict(X[test])
+        cut = (kind_cut(kind_model, X[train], y[train], groups[train], params.inner_folds)
+               if params.kind_threshold == "inner" else 0.5)
+        cuts.append(cut)
+        kind_pred[test] = _moving_proba(kind_model().fit(X[train], y[train]), X[test]) >= cut
     kind_recall = _recalls(y.astype(int), kind_pred.astype(int), ("static", "moving"))
 
     final_danger = danger_model().fit(table, Y)
@@ -217,12 +292,17 @@ def run(inputs: dict, params: Params) -> dict:
         danger_tables[side] = entry
     kind_table = forest_to_dict(kind_model().fit(X, y), side_feature_names("side", lags))
     kind_table["classes"] = [int(c) for c in kind_table["classes"]]
+    # the loop's cut on P(moving), chosen on inner folds of all the rows (as in each fold)
+    kind_table["moving_cut"] = (kind_cut(kind_model, X, y, groups, params.inner_folds)
+                                if params.kind_threshold == "inner" else 0.5)
     counts = np.bincount(Y[:, 2], minlength=5)
     out = {
         "danger": {"per_class_recall": _recalls(Y[:, 2], predicted, STATE_NAMES),
                    "accuracy": float(np.mean(predicted == Y[:, 2])),
                    "state_counts": dict(zip(STATE_NAMES, counts.tolist(), strict=True))},
         "kind": {"per_class_recall": kind_recall, "n_static": int(np.sum(~y)),
+                 "threshold": params.kind_threshold, "fold_cuts": [round(c, 4) for c in cuts],
+                 "moving_cut": kind_table["moving_cut"],
                  "n_moving": int(np.sum(y)), "accuracy": float(np.mean(kind_pred == y))},
         "n_scans": len(table), "n_runs": int(table["run"].nunique()), "n_folds": params.n_folds,
         "lags": list(lags), "dt": params.dt,

@@ -70,6 +70,13 @@ def lead_times(live: Mapping[str, Any]) -> bytes:
     return _png(fig)
 
 
+def _max_q(step: Mapping[str, Any]) -> float:
+    """The largest known Q-value of a step the policy acted on (NaN otherwise: the follower
+    drove, or the shield chose on a row training never visited, stored as null)."""
+    known = [q for q in step["q"] if q is not None and np.isfinite(q)]
+    return max(known) if step["action"] >= 0 and known else np.nan
+
+
 def timeline(closed: Mapping[str, Any], scenario: str, people: str) -> bytes | None:
     """Run 0 of the learned loop: fused state, who drives, the policy's action and its best
     Q-value over time."""
@@ -89,8 +96,7 @@ def timeline(closed: Mapping[str, Any], scenario: str, people: str) -> bytes | N
           "time")
     a.legend(fontsize=7)
     b.step(t, [s["action"] for s in steps], where="post", color="tab:purple", label="action")
-    b.plot(t, [max(s["q"]) if s["action"] >= 0 else np.nan for s in steps], color="tab:orange",
-           label="max Q")
+    b.plot(t, [_max_q(s) for s in steps], color="tab:orange", label="max Q")
     b.set(xlabel="t (s)", ylabel="action id / Q")
     b.legend(fontsize=7)
     return _png(fig)
@@ -154,7 +160,14 @@ def planner_note(closed: Mapping[str, Any]) -> str:
             + (f" Map-aware hand-off: a side called static counts only readings nearer than the "
                f"static map predicts (by more than {p['map_tolerance_m']:g} m), and the scripted "
                "layer sees only those; mapped clutter is the planner's."
-               if p.get("map_aware") else ""))
+               if p.get("map_aware") else "")
+            + (f" Learned policies: a replan also avoids the readings off the map within "
+               f"{p['replan_seen_m']:g} m (a person standing on the path; the map alone if "
+               "that closes the way)" if p.get("replan_seen_m") else "")
+            + (f"; a shield vetoes a command whose {p['shield_s']:g} s arc would bring the body "
+               f"within {p['shield_m']:g} m of a scan point (and nearer than now): the best "
+               "unblocked primitive drives instead (pipeline/planning/shield.py)."
+               if p.get("shield") else ("." if p.get("replan_seen_m") else "")))
 
 
 def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, dict]:
@@ -196,7 +209,12 @@ def wayfinding_section(classifiers, live, policies, closed) -> tuple[str, dict, 
             f"{classifiers['kind']['n_static']} static and {classifiers['kind']['n_moving']} "
             "moving unsafe sides (state avoidance needed or dangerous), "
             f"{classifiers['n_runs']} runs, {classifiers['n_folds']} folds by run; scan "
-            f"differences against {classifiers['lags']} steps back, odometry-compensated.")),
+            f"differences against {classifiers['lags']} steps back, odometry-compensated."
+            + (f" Moving when the forest's P(moving) reaches a cut chosen on inner folds by run "
+               f"of each training fold (the smaller recall maximised; folds' cuts "
+               f"{', '.join(f'{c:.2f}' for c in classifiers['kind']['fold_cuts'])}; the loop's "
+               f"{classifiers['kind']['moving_cut']:.2f})"
+               if classifiers["kind"].get("threshold") == "inner" else ""))),
         details("Avoidance policies (tabular Q-learning)", table(
             ["kind", "greedy success", "greedy collisions", "path following: collisions"],
             [[k, pct(policies["evaluation"][k]["policy"]["success_rate"]),
