@@ -79,16 +79,30 @@ class SafetyPolicy:
     forecast_s: float = 0.0  # > 0: also act on the state this far ahead (the forecast)
     forecast_lag_s: float = 0.33  # range rate over this long
     max_closing: float = 2.0  # m/s, closing speeds clipped to this
+    # > 0: yield to what moves ahead (see the module docstring, "Yielding to people"): stand
+    # still while a moving thing is within this range (m, from the laser) of the front sector
+    yield_range: float = 0.0
+    yield_half_angle_deg: float = 60.0  # the front sector: bearings within +- this
+    moving_m: float = 0.08  # a hit point this far from the earlier scan's surface moved
+    motion_lag_s: float = 0.33  # ... over this long (odometry-compensated)
+    min_moving_beams: int = 3  # beams in the front sector that must see motion
+    yield_memory_s: float = 1.0  # keep waiting this long after motion was last seen ahead
+    max_wait_s: float = 10.0  # hand back after waiting this long (a person who stays put)
     danger: DangerParams = field(default_factory=DangerParams)
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.slow_factor <= 1.0 and self.turn_rate >= 0.0
                 and self.reverse_speed >= 0.0 and self.hold_s >= 0.0 and self.yield_s >= 0.0
                 and self.forecast_s >= 0.0 and self.forecast_lag_s > 0.0
-                and self.max_closing > 0.0):
+                and self.max_closing > 0.0 and self.yield_range >= 0.0
+                and 0.0 < self.yield_half_angle_deg <= 180.0 and self.moving_m > 0.0
+                and self.motion_lag_s > 0.0 and self.min_moving_beams >= 1
+                and self.yield_memory_s >= 0.0 and self.max_wait_s >= 0.0):
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1, turn_rate, "
                              f"reverse_speed, yield_s, hold_s, forecast_s >= 0 and "
-                             f"forecast_lag_s, max_closing > 0, got {self}")
+                             f"forecast_lag_s, max_closing > 0, yield_range >= 0, "
+                             f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, min_moving_beams >= 1 and "
+                             f"yield_memory_s, max_wait_s >= 0, got {self}")
 
 
 class ScanDanger:
@@ -189,7 +203,23 @@ class SafetyLayer:
         self.hold_steps = int(math.ceil(policy.hold_s / dt)) if policy.hold_s > 0 else 0
         self.yield_steps = int(math.ceil(policy.yield_s / dt)) if policy.yield_s > 0 else 0
         self.lag_steps = max(1, int(round(policy.forecast_lag_s / dt)))
+        self.motion_steps = max(1, int(round(policy.motion_lag_s / dt)))
+        self.memory_steps = int(math.ceil(policy.yield_memory_s / dt))
+        self.wait_steps = int(math.ceil(policy.max_wait_s / dt))
         self.dt = dt
+        # Motion is measured on the scan with its beams in order of bearing and the front in
+        # the middle: a 360-degree scanner's beams are rolled by half a turn, so that the
+        # beams either side of straight ahead are neighbours (the residuals do not wrap).
+        angles = beam_angles(laser.n_beams, laser.angle_min, laser.angle_increment)
+        full_turn = abs(laser.n_beams * laser.angle_increment - 2 * math.pi) \
+            < 1.5 * laser.angle_increment
+        self._roll = laser.n_beams // 2 if full_turn else 0
+        angles = np.roll(angles, self._roll)
+        if self._roll:
+            angles = np.unwrap(np.arctan2(np.sin(angles), np.cos(angles)))
+        self._angles = angles
+        bearing = np.arctan2(np.sin(angles), np.cos(angles))
+        self._ahead = np.abs(bearing) <= math.radians(policy.yield_half_angle_deg)
         self._since: np.ndarray | None = None
 
     def reset(self, n: int | None = None) -> None:
@@ -206,6 +236,12 @@ class SafetyLayer:
         self.forecast_only = np.zeros(n, np.int64)  # overridden for a danger only forecast
         self._scan_history: list[np.ndarray] = []  # the last lag_steps scans ...
         self._command_history: list[np.ndarray] = []  # ... and the commands given since
+        self.waiting = np.zeros(n, np.int64)  # steps stood still yielding to a mover ahead
+        self.yields = np.zeros(n, np.int64)  # yield engagements
+        self._pose = np.zeros((n, 3))  # odometry (the commands integrated), for motion
+        self._motion_history: list[tuple[np.ndarray, np.ndarray]] = []  # (scan, laser pose)
+        self._seen_moving = np.full(n, np.iinfo(np.int64).max // 2)  # steps since
+        self._waited = np.zeros(n, np.int64)  # steps of the current wait
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
         """Commands (N, 2) for readings (N, n_inner + laser beams)."""
@@ -228,7 +264,17 @@ class SafetyLayer:
         self._turn = np.where(danger_now, out[:, 1], self._turn)
         holding = ~danger_now & (self._since <= self.hold_steps)
         out[holding] = np.column_stack([np.zeros(holding.sum()), self._turn[holding]])
-        engaged = danger_now | holding
+        if self.policy.yield_range > 0:
+            wait = self._yield(scan)
+            # stand still, unless terminal now (backing off stays the danger rule's)
+            still = wait & (np.maximum(left, right) < TERMINAL)
+            out[still] = 0.0
+            self.waiting += wait
+            self.yields += wait & (self._waited == 1)
+            self._odometry(out)
+        else:
+            wait = np.zeros(len(out), dtype=bool)
+        engaged = danger_now | holding | wait
         self.steps += 1
         self.slowed += ~engaged & (np.maximum(left, right) == AVOIDANCE_NEEDED)
         self.overridden += engaged
@@ -238,6 +284,53 @@ class SafetyLayer:
         if self.policy.forecast_s > 0:
             self._command_history = [*self._command_history, out][-self.lag_steps:]
         return out
+
+    def moving_ahead(self, scan: np.ndarray, scan_then: np.ndarray, pose_now: np.ndarray,
+                     pose_then: np.ndarray) -> np.ndarray:
+        """(N,) bool: at least ``min_moving_beams`` hits of ``scan`` within ``yield_range`` of
+        the front sector lie farther than ``moving_m`` from the surface ``scan_then`` saw (both
+        (N, B), taken at laser poses (N, 3) in the odometry frame): something there moved."""
+        from pipeline.features.scan_motion import residuals
+
+        scan, scan_then = (np.roll(x, self._roll, axis=1) for x in (scan, scan_then))
+        res = residuals(scan, scan_then, pose_now, pose_then, self._angles)
+        zone = self._ahead[None, :] & np.isfinite(scan) & (scan > 0) & (
+            scan <= self.policy.yield_range)
+        # NaN: no earlier surface near the beam at all (nothing to compare): not "moved"
+        moved = zone & (np.nan_to_num(res, nan=0.0) > self.policy.moving_m)
+        return moved.sum(axis=1) >= self.policy.min_moving_beams
+
+    def _laser_pose(self) -> np.ndarray:
+        x, y, th = self._pose.T
+        m = self.laser.mount_x
+        return np.column_stack([x + m * np.cos(th), y + m * np.sin(th), th])
+
+    def _yield(self, scan: np.ndarray) -> np.ndarray:
+        """(N,) bool: wait this step. A robot waits while motion was seen ahead within the
+        last ``yield_memory_s`` and the current wait is under ``max_wait_s``; after a full
+        wait it goes on (not waiting again until the front sector has been still for
+        ``yield_memory_s``)."""
+        pose = self._laser_pose()
+        history = self._motion_history
+        self._motion_history = [*history, (scan, pose)][-self.motion_steps:]
+        if len(history) < self.motion_steps:
+            return np.zeros(len(scan), dtype=bool)
+        scan_then, pose_then = history[0]
+        moving = self.moving_ahead(scan, scan_then, pose, pose_then)
+        self._seen_moving = np.where(moving, 0, self._seen_moving + 1)
+        recent = self._seen_moving <= self.memory_steps
+        wait = recent & (self._waited < self.wait_steps)
+        # a wait that ran out stays over while motion keeps being seen ahead
+        self._waited = np.where(recent, self._waited + wait, 0)
+        return wait
+
+    def _odometry(self, commands: np.ndarray) -> None:
+        """Dead reckoning of the commands just given over one control period."""
+        v, w = commands[:, 0], commands[:, 1]
+        th = self._pose[:, 2]
+        mid = th + 0.5 * w * self.dt
+        self._pose = np.column_stack([self._pose[:, 0] + v * self.dt * np.cos(mid),
+                                      self._pose[:, 1] + v * self.dt * np.sin(mid), th + w * self.dt])
 
     def _with_forecast(self, scan: np.ndarray, near: dict[str, np.ndarray],
                        *now: np.ndarray) -> tuple[np.ndarray, ...]:
