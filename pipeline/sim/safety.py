@@ -88,6 +88,8 @@ class SafetyPolicy:
     min_moving_beams: int = 3  # beams in the front sector that must see motion
     yield_memory_s: float = 1.0  # keep waiting this long after motion was last seen ahead
     max_wait_s: float = 10.0  # hand back after waiting this long (a person who stays put)
+    # > 0: wait only while the controller would swerve (|omega| >= this, rad/s) meanwhile
+    yield_turn: float = 0.0
     danger: DangerParams = field(default_factory=DangerParams)
 
     def __post_init__(self) -> None:
@@ -97,12 +99,13 @@ class SafetyPolicy:
                 and self.max_closing > 0.0 and self.yield_range >= 0.0
                 and 0.0 < self.yield_half_angle_deg <= 180.0 and self.moving_m > 0.0
                 and self.motion_lag_s > 0.0 and self.min_moving_beams >= 1
-                and self.yield_memory_s >= 0.0 and self.max_wait_s >= 0.0):
+                and self.yield_memory_s >= 0.0 and self.max_wait_s >= 0.0
+                and self.yield_turn >= 0.0):
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1, turn_rate, "
                              f"reverse_speed, yield_s, hold_s, forecast_s >= 0 and "
                              f"forecast_lag_s, max_closing > 0, yield_range >= 0, "
                              f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, min_moving_beams >= 1 and "
-                             f"yield_memory_s, max_wait_s >= 0, got {self}")
+                             f"yield_memory_s, max_wait_s, yield_turn >= 0, got {self}")
 
 
 class ScanDanger:
@@ -265,7 +268,7 @@ class SafetyLayer:
         holding = ~danger_now & (self._since <= self.hold_steps)
         out[holding] = np.column_stack([np.zeros(holding.sum()), self._turn[holding]])
         if self.policy.yield_range > 0:
-            wait = self._yield(scan)
+            wait = self._yield(scan, base)
             # stand still, unless terminal now (backing off stays the danger rule's)
             still = wait & (np.maximum(left, right) < TERMINAL)
             out[still] = 0.0
@@ -298,14 +301,15 @@ class SafetyLayer:
             scan <= self.policy.yield_range)
         # NaN: no earlier surface near the beam at all (nothing to compare): not "moved"
         moved = zone & (np.nan_to_num(res, nan=0.0) > self.policy.moving_m)
-        return moved.sum(axis=1) >= self.policy.min_moving_beams
+        self.moving_beams = moved.sum(axis=1)  # (N,) the last step's, for diagnostics
+        return self.moving_beams >= self.policy.min_moving_beams
 
     def _laser_pose(self) -> np.ndarray:
         x, y, th = self._pose.T
         m = self.laser.mount_x
         return np.column_stack([x + m * np.cos(th), y + m * np.sin(th), th])
 
-    def _yield(self, scan: np.ndarray) -> np.ndarray:
+    def _yield(self, scan: np.ndarray, base: np.ndarray) -> np.ndarray:
         """(N,) bool: wait this step. A robot waits while motion was seen ahead within the
         last ``yield_memory_s`` and the current wait is under ``max_wait_s``; after a full
         wait it goes on (not waiting again until the front sector has been still for
@@ -320,6 +324,8 @@ class SafetyLayer:
         self._seen_moving = np.where(moving, 0, self._seen_moving + 1)
         recent = self._seen_moving <= self.memory_steps
         wait = recent & (self._waited < self.wait_steps)
+        if self.policy.yield_turn > 0:
+            wait &= np.abs(base[:, 1]) >= self.policy.yield_turn
         # a wait that ran out stays over while motion keeps being seen ahead
         self._waited = np.where(recent, self._waited + wait, 0)
         return wait
