@@ -296,13 +296,15 @@ class SafetyLayer:
         from pipeline.features.scan_motion import residuals
 
         scan, scan_then = (np.roll(x, self._roll, axis=1) for x in (scan, scan_then))
-        res = residuals(scan, scan_then, pose_now, pose_then, self._angles)
         zone = self._ahead[None, :] & np.isfinite(scan) & (scan > 0) & (
             scan <= self.policy.yield_range)
+        # only the zone's beams are compared (the kernel skips a beam without a hit)
+        res = residuals(np.where(zone, scan, np.nan), scan_then, pose_now, pose_then,
+                        self._angles)
         # NaN: no earlier surface near the beam at all (nothing to compare): not "moved"
         moved = zone & (np.nan_to_num(res, nan=0.0) > self.policy.moving_m)
-        self.moving_beams = moved.sum(axis=1)  # (N,) the last step's, for diagnostics
-        return self.moving_beams >= self.policy.min_moving_beams
+        self._last_moving_beams = moved.sum(axis=1)
+        return self._last_moving_beams >= self.policy.min_moving_beams
 
     def _laser_pose(self) -> np.ndarray:
         x, y, th = self._pose.T
@@ -320,7 +322,19 @@ class SafetyLayer:
         if len(history) < self.motion_steps:
             return np.zeros(len(scan), dtype=bool)
         scan_then, pose_then = history[0]
-        moving = self.moving_ahead(scan, scan_then, pose, pose_then)
+        # Motion is only measured where it could matter (a cost of the scan's size per robot):
+        # something within range ahead and, with yield_turn, a controller about to swerve.
+        ranges = np.roll(scan, self._roll, axis=1)
+        near = self._ahead[None, :] & np.isfinite(ranges) & (ranges > 0) & (
+            ranges <= self.policy.yield_range)
+        ask = near.any(axis=1)
+        if self.policy.yield_turn > 0:
+            ask &= np.abs(base[:, 1]) >= self.policy.yield_turn
+        moving = np.zeros(len(scan), dtype=bool)
+        self.moving_beams = np.zeros(len(scan), dtype=np.int64)
+        if ask.any():
+            moving[ask] = self.moving_ahead(scan[ask], scan_then[ask], pose[ask], pose_then[ask])
+            self.moving_beams[ask] = self._last_moving_beams
         self._seen_moving = np.where(moving, 0, self._seen_moving + 1)
         recent = self._seen_moving <= self.memory_steps
         wait = recent & (self._waited < self.wait_steps)
