@@ -90,6 +90,10 @@ class SafetyPolicy:
     max_wait_s: float = 10.0  # hand back after waiting this long (a person who stays put)
     # > 0: wait only while the controller would swerve (|omega| >= this, rad/s) meanwhile
     yield_turn: float = 0.0
+    # > 0: a danger that clears for less than this (s) does not restart the dangerous state's
+    # yield_s (a person pressed against a standing robot flickers dangerous / avoidance needed,
+    # and without this the robot never turns away: it stands still for the rest of the run)
+    yield_hold_s: float = 0.0
     danger: DangerParams = field(default_factory=DangerParams)
 
     def __post_init__(self) -> None:
@@ -100,12 +104,12 @@ class SafetyPolicy:
                 and 0.0 < self.yield_half_angle_deg <= 180.0 and self.moving_m > 0.0
                 and self.motion_lag_s > 0.0 and self.min_moving_beams >= 1
                 and self.yield_memory_s >= 0.0 and self.max_wait_s >= 0.0
-                and self.yield_turn >= 0.0):
+                and self.yield_turn >= 0.0 and self.yield_hold_s >= 0.0):
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1, turn_rate, "
                              f"reverse_speed, yield_s, hold_s, forecast_s >= 0 and "
                              f"forecast_lag_s, max_closing > 0, yield_range >= 0, "
                              f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, min_moving_beams >= 1 and "
-                             f"yield_memory_s, max_wait_s, yield_turn >= 0, got {self}")
+                             f"yield_memory_s, max_wait_s, yield_turn, yield_hold_s >= 0, got {self}")
 
 
 class ScanDanger:
@@ -209,6 +213,7 @@ class SafetyLayer:
         self.motion_steps = max(1, int(round(policy.motion_lag_s / dt)))
         self.memory_steps = int(math.ceil(policy.yield_memory_s / dt))
         self.wait_steps = int(math.ceil(policy.max_wait_s / dt))
+        self.yield_hold_steps = int(math.ceil(policy.yield_hold_s / dt))
         self.dt = dt
         # Motion is measured on the scan with its beams in order of bearing and the front in
         # the middle: a 360-degree scanner's beams are rolled by half a turn, so that the
@@ -260,7 +265,12 @@ class SafetyLayer:
             left, right, near_left, near_right = self._with_forecast(
                 scan, near, left, right, near_left, near_right)
         danger_now = np.maximum(left, right) >= DANGEROUS
-        self._danger_run = np.where(danger_now, self._danger_run + 1, 0)
+        if self.yield_hold_steps:  # the run survives a short clearing (counted, not reset)
+            self._danger_run = np.where(
+                danger_now, self._danger_run + 1,
+                np.where(self._since < self.yield_hold_steps, self._danger_run, 0))
+        else:
+            self._danger_run = np.where(danger_now, self._danger_run + 1, 0)
         out = safety_override(base, left, right, near_left, near_right, self.policy,
                               yielding=self._danger_run <= self.yield_steps)
         self._since = np.where(danger_now, 0, self._since + 1)
@@ -270,7 +280,9 @@ class SafetyLayer:
         if self.policy.yield_range > 0:
             wait = self._yield(scan, base)
             # stand still, unless terminal now (backing off stays the danger rule's)
-            still = wait & (np.maximum(left, right) < TERMINAL)
+            # and not once the danger rule's own yield_s ran out (it turns away on the spot)
+            still = wait & (np.maximum(left, right) < TERMINAL) & ~(
+                danger_now & (self._danger_run > self.yield_steps))
             out[still] = 0.0
             self.waiting += wait
             self.yields += wait & (self._waited == 1)
