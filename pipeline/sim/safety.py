@@ -108,8 +108,9 @@ class SafetyPolicy:
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1, turn_rate, "
                              f"reverse_speed, yield_s, hold_s, forecast_s >= 0 and "
                              f"forecast_lag_s, max_closing > 0, yield_range >= 0, "
-                             f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, min_moving_beams >= 1 and "
-                             f"yield_memory_s, max_wait_s, yield_turn, yield_hold_s >= 0, got {self}")
+                             f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, "
+                             f"min_moving_beams >= 1 and yield_memory_s, max_wait_s, "
+                             f"yield_turn, yield_hold_s >= 0, got {self}")
 
 
 class ScanDanger:
@@ -362,7 +363,8 @@ class SafetyLayer:
         th = self._pose[:, 2]
         mid = th + 0.5 * w * self.dt
         self._pose = np.column_stack([self._pose[:, 0] + v * self.dt * np.cos(mid),
-                                      self._pose[:, 1] + v * self.dt * np.sin(mid), th + w * self.dt])
+                                      self._pose[:, 1] + v * self.dt * np.sin(mid),
+                                      th + w * self.dt])
 
     def _with_forecast(self, scan: np.ndarray, near: dict[str, np.ndarray],
                        *now: np.ndarray) -> tuple[np.ndarray, ...]:
