@@ -185,3 +185,101 @@ def test_the_layer_leaves_a_wall_follower_that_meets_no_danger_unchanged(repo_gr
             assert controller.slowed.sum() > 0  # it was in "avoidance needed" ...
             assert controller.overridden.sum() == 0  # ... and never dangerous
     np.testing.assert_array_equal(paths[0], paths[1])
+
+
+# ---- yielding to what moves ahead (issue 11: SafetyPolicy.yield_range) -------------------
+
+YIELD = dict(yield_range=1.6, moving_m=0.05, yield_turn=0.5)
+
+
+def _wall_scan(laser, x_wall: float, pose: np.ndarray) -> np.ndarray:
+    """(1, beams): a wall x = ``x_wall`` (world) seen from the laser at ``pose`` (x, y, th),
+    heading +x; beams that miss it read +inf."""
+    angles = laser.angle_min + laser.angle_increment * np.arange(laser.n_beams) + pose[2]
+    c = np.cos(angles)
+    r = np.where(c > 1e-6, (x_wall - pose[0]) / np.where(c > 1e-6, c, 1.0), np.inf)
+    return np.where(r <= laser.range_max, r, np.inf)[None, :]
+
+
+def test_motion_ahead_is_measured_after_the_robots_own_motion():
+    from pipeline.evaluation.replay import safety_laser
+
+    laser = safety_laser()
+    layer = SafetyLayer(lambda r: np.zeros((len(r), 2)), laser, 0, 0.1, SafetyPolicy(**YIELD))
+    then, now = np.array([[0.0, 0.0, 0.0]]), np.array([[0.1, 0.0, 0.0]])
+    seen_then = _wall_scan(laser, 1.2, then[0])
+    # The robot drove 0.1 m at a static wall: it came nearer, it did not move.
+    assert not layer.moving_ahead(_wall_scan(laser, 1.2, now[0]), seen_then, now, then)[0]
+    # The same scan twice from where the robot drove to: the wall came 0.1 m nearer.
+    assert layer.moving_ahead(_wall_scan(laser, 1.2, then[0]), seen_then, now, then)[0]
+    # Beyond yield_range it does not count.
+    far_then = _wall_scan(laser, 2.5, then[0])
+    assert not layer.moving_ahead(_wall_scan(laser, 2.5, then[0]), far_then, now, then)[0]
+
+
+def _crossing(person: bool) -> Scenario:
+    from pipeline.sim.movers import PathMover
+
+    walls = polyline_segments(np.array([[0, 0], [8, 0], [8, 4], [0, 4]], float), True)
+    movers = (PathMover(waypoints=np.array([[2.6, 0.4], [2.6, 3.6]]), speed=0.6, radius=0.25,
+                        loop=False),) if person else ()
+    return Scenario("crossing", Scene.build(walls, [1] * len(walls)), movers=movers)
+
+
+def _swerver(readings: np.ndarray) -> np.ndarray:
+    """A wall follower's reflex: something within 0.9 m ahead (sonars S11..S15) -> sharp right."""
+    front = readings[:, 10:15].min(axis=1)
+    return np.where((front <= 0.9)[:, None], [0.1, -1.0], [0.3, 0.0])
+
+
+def _drive_across(policy: SafetyPolicy, person: bool = True):
+    from pipeline.evaluation.replay import safety_laser
+
+    laser = safety_laser()
+    sim = BatchSim(_crossing(person), 1, SonarRing(), rng=np.random.default_rng(0), laser=laser,
+                   start_poses=np.array([[0.6, 2.0, 0.0]]))
+    layer = SafetyLayer(_swerver, laser, 24, sim.dt, policy)
+    log = sim.run(layer, 150)
+    return layer, log
+
+
+def test_the_layer_waits_for_a_person_crossing_ahead_instead_of_swerving():
+    # A person who does not look crosses the robot's lane 2 m ahead. Behind the plain layer
+    # the reflex turns the robot off its lane; yielding, it stands still, the person passes,
+    # and it drives on straight along its lane.
+    def off_lane(log) -> float:
+        """How far the robot left its lane (y = 2) before it got past x = 3.5 (all run if
+        it never did)."""
+        x, y = log.poses[:, 0, 0], log.poses[:, 0, 1]
+        past = np.flatnonzero(x >= 3.5)
+        return float(np.abs(y[:past[0] + 1 if len(past) else len(y)] - 2.0).max())
+
+    plain, plain_log = _drive_across(SafetyPolicy())
+    yielding, log = _drive_across(SafetyPolicy(**YIELD))
+    assert plain.waiting.sum() == 0
+    assert off_lane(plain_log) > 0.3
+    assert yielding.waiting[0] >= 5 and yielding.yields[0] >= 1
+    assert off_lane(log) < 0.02
+    # (This walker does not look: once it is past the reflex's view the robot drives on and
+    # may still touch its back; the people of replay_people who react keep off.)
+    # Without the person the same robot never waits: the walls ahead do not move.
+    alone, _ = _drive_across(SafetyPolicy(**YIELD), person=False)
+    assert alone.waiting.sum() == 0
+
+
+def test_a_flickering_danger_keeps_the_yield_timer_with_yield_hold():
+    # A person pressed against a standing robot: "dangerous" and "avoidance needed" in turn.
+    # The danger rule stands still for yield_s, then turns away; a clearing of one step
+    # restarted its timer, so the robot stood still for good. With yield_hold_s it turns.
+    from pipeline.evaluation.replay import safety_laser
+
+    laser = safety_laser()
+    scans = [_ahead_scan(laser, d) for d in (0.4, 0.7)]
+
+    def turned(policy: SafetyPolicy) -> bool:
+        layer = SafetyLayer(lambda r: np.tile([0.3, 0.0], (len(r), 1)), laser, 0, 0.1, policy)
+        omegas = [layer(scans[k % 2])[0, 1] for k in range(60)]
+        return bool(np.any(np.abs(omegas) > 0))
+
+    assert not turned(SafetyPolicy(yield_s=2.0, hold_s=0.0))
+    assert turned(SafetyPolicy(yield_s=2.0, hold_s=0.0, yield_hold_s=0.5))
