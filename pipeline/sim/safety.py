@@ -42,6 +42,24 @@ the pillar, turned into it; its own approach to walls is the state now's job.) T
 then acts on the worse of the state now and the state forecast, per side: stop and yield at
 "dangerous" ahead before it is dangerous now (backing off stays for a terminal state now).
 
+**Yielding to people** (``yield_range`` > 0; off by default). A wall follower's own reflex
+is the danger among people: the UCI rule turns sharp right at anything within 0.9 m ahead, a
+person included, and so leaves its wall and circles in the open (issue 11: the failed
+``second_room`` runs of every wall follower, 15-25 % of them, and never a collision). The
+layer therefore tells what moves from what stands: each hit point of the front sector
+(``yield_half_angle_deg``) within ``yield_range`` is compared with the surface the scan of
+``motion_lag_s`` before saw, moved into the current frame by odometry (the commands given,
+integrated; :func:`pipeline.features.scan_motion.residuals`); ``min_moving_beams`` hits
+farther than ``moving_m`` off it are something that moved. While motion was seen ahead
+within ``yield_memory_s`` and the controller would swerve (``|omega| >= yield_turn``), the
+robot stands still instead — people who react walk round a robot that stands — for at most
+``max_wait_s`` per wait; a terminal state still backs off, and once the dangerous state's
+own ``yield_s`` has run out its turn away wins. Walls and furniture never move, so a robot
+alone never waits (tests/sim/test_safety.py). ``yield_hold_s`` > 0: a danger that clears for
+less than this does not restart ``yield_s`` (a person pressed against a standing robot
+flickers between "dangerous" and "avoidance needed", and the robot then stood still for the
+rest of the run).
+
 Control is handed back once the state has been below dangerous for ``hold_s`` (the layer
 keeps turning a little longer, so it does not flicker between the two controllers).
 :class:`SafetyLayer` wraps any controller ``readings -> commands`` whose readings are followed
