@@ -181,6 +181,9 @@ def forecast_nearest(now: dict[str, np.ndarray], before: dict[str, np.ndarray],
     return out
 
 
+#: Beams either side of the yield's front sector that motion is also compared on (rad).
+MOTION_PAD = math.radians(45.0)
+
 #: Cosine of a part's mid angle (inner 0..45°, outer 45..90°): the share of the robot's own
 #: forward speed in the range rate of what the part sees.
 PART_COSINE = {"inner": math.cos(math.radians(22.5)), "outer": math.cos(math.radians(67.5))}
@@ -234,19 +237,17 @@ class SafetyLayer:
         self.wait_steps = int(math.ceil(policy.max_wait_s / dt))
         self.yield_hold_steps = int(math.ceil(policy.yield_hold_s / dt))
         self.dt = dt
-        # Motion is measured on the scan with its beams in order of bearing and the front in
-        # the middle: a 360-degree scanner's beams are rolled by half a turn, so that the
-        # beams either side of straight ahead are neighbours (the residuals do not wrap).
-        angles = beam_angles(laser.n_beams, laser.angle_min, laser.angle_increment)
-        full_turn = abs(laser.n_beams * laser.angle_increment - 2 * math.pi) \
-            < 1.5 * laser.angle_increment
-        self._roll = laser.n_beams // 2 if full_turn else 0
-        angles = np.roll(angles, self._roll)
-        if self._roll:
-            angles = np.unwrap(np.arctan2(np.sin(angles), np.cos(angles)))
-        self._angles = angles
-        bearing = np.arctan2(np.sin(angles), np.cos(angles))
-        self._ahead = np.abs(bearing) <= math.radians(policy.yield_half_angle_deg)
+        # Motion is measured on the beams of the front sector and MOTION_PAD either side (the
+        # most a robot turns within motion_lag_s), in order of bearing: a 360-degree scan's
+        # beams either side of straight ahead are then neighbours (the residuals do not wrap).
+        bearing = beam_angles(laser.n_beams, laser.angle_min, laser.angle_increment)
+        bearing = np.arctan2(np.sin(bearing), np.cos(bearing))
+        half = math.radians(policy.yield_half_angle_deg)
+        keep = np.flatnonzero(np.abs(bearing) <= half + MOTION_PAD)
+        self._cols = keep[np.argsort(bearing[keep], kind="stable")]
+        self._angles = bearing[self._cols]
+        self._ahead = np.abs(self._angles) <= half
+        self._ahead_cols = self._cols[self._ahead]
         self._since: np.ndarray | None = None
 
     def reset(self, n: int | None = None) -> None:
@@ -326,7 +327,7 @@ class SafetyLayer:
         (N, B), taken at laser poses (N, 3) in the odometry frame): something there moved."""
         from pipeline.features.scan_motion import residuals
 
-        scan, scan_then = (np.roll(x, self._roll, axis=1) for x in (scan, scan_then))
+        scan, scan_then = scan[:, self._cols], scan_then[:, self._cols]
         zone = self._ahead[None, :] & np.isfinite(scan) & (scan > 0) & (
             scan <= self.policy.yield_range)
         # only the zone's beams are compared (the kernel skips a beam without a hit)
@@ -355,9 +356,8 @@ class SafetyLayer:
         scan_then, pose_then = history[0]
         # Motion is only measured where it could matter (a cost of the scan's size per robot):
         # something within range ahead and, with yield_turn, a controller about to swerve.
-        ranges = np.roll(scan, self._roll, axis=1)
-        near = self._ahead[None, :] & np.isfinite(ranges) & (ranges > 0) & (
-            ranges <= self.policy.yield_range)
+        ranges = scan[:, self._ahead_cols]
+        near = np.isfinite(ranges) & (ranges > 0) & (ranges <= self.policy.yield_range)
         ask = near.any(axis=1)
         if self.policy.yield_turn > 0:
             ask &= np.abs(base[:, 1]) >= self.policy.yield_turn
