@@ -42,6 +42,24 @@ the pillar, turned into it; its own approach to walls is the state now's job.) T
 then acts on the worse of the state now and the state forecast, per side: stop and yield at
 "dangerous" ahead before it is dangerous now (backing off stays for a terminal state now).
 
+**Yielding to people** (``yield_range`` > 0; off by default). A wall follower's own reflex
+is the danger among people: the UCI rule turns sharp right at anything within 0.9 m ahead, a
+person included, and so leaves its wall and circles in the open (issue 11: the failed
+``second_room`` runs of every wall follower, 15-25 % of them, and never a collision). The
+layer therefore tells what moves from what stands: each hit point of the front sector
+(``yield_half_angle_deg``) within ``yield_range`` is compared with the surface the scan of
+``motion_lag_s`` before saw, moved into the current frame by odometry (the commands given,
+integrated; :func:`pipeline.features.scan_motion.residuals`); ``min_moving_beams`` hits
+farther than ``moving_m`` off it are something that moved. While motion was seen ahead
+within ``yield_memory_s`` and the controller would swerve (``|omega| >= yield_turn``), the
+robot stands still instead — people who react walk round a robot that stands — for at most
+``max_wait_s`` per wait; a terminal state still backs off, and once the dangerous state's
+own ``yield_s`` has run out its turn away wins. Walls and furniture never move, so a robot
+alone never waits (tests/sim/test_safety.py). ``yield_hold_s`` > 0: a danger that clears for
+less than this does not restart ``yield_s`` (a person pressed against a standing robot
+flickers between "dangerous" and "avoidance needed", and the robot then stood still for the
+rest of the run).
+
 Control is handed back once the state has been below dangerous for ``hold_s`` (the layer
 keeps turning a little longer, so it does not flicker between the two controllers).
 :class:`SafetyLayer` wraps any controller ``readings -> commands`` whose readings are followed
@@ -79,16 +97,38 @@ class SafetyPolicy:
     forecast_s: float = 0.0  # > 0: also act on the state this far ahead (the forecast)
     forecast_lag_s: float = 0.33  # range rate over this long
     max_closing: float = 2.0  # m/s, closing speeds clipped to this
+    # > 0: yield to what moves ahead (see the module docstring, "Yielding to people"): stand
+    # still while a moving thing is within this range (m, from the laser) of the front sector
+    yield_range: float = 0.0
+    yield_half_angle_deg: float = 60.0  # the front sector: bearings within +- this
+    moving_m: float = 0.08  # a hit point this far from the earlier scan's surface moved
+    motion_lag_s: float = 0.33  # ... over this long (odometry-compensated)
+    min_moving_beams: int = 3  # beams in the front sector that must see motion
+    yield_memory_s: float = 1.0  # keep waiting this long after motion was last seen ahead
+    max_wait_s: float = 10.0  # hand back after waiting this long (a person who stays put)
+    # > 0: wait only while the controller would swerve (|omega| >= this, rad/s) meanwhile
+    yield_turn: float = 0.0
+    # > 0: a danger that clears for less than this (s) does not restart the dangerous state's
+    # yield_s (a person pressed against a standing robot flickers dangerous / avoidance needed,
+    # and without this the robot never turns away: it stands still for the rest of the run)
+    yield_hold_s: float = 0.0
     danger: DangerParams = field(default_factory=DangerParams)
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.slow_factor <= 1.0 and self.turn_rate >= 0.0
                 and self.reverse_speed >= 0.0 and self.hold_s >= 0.0 and self.yield_s >= 0.0
                 and self.forecast_s >= 0.0 and self.forecast_lag_s > 0.0
-                and self.max_closing > 0.0):
+                and self.max_closing > 0.0 and self.yield_range >= 0.0
+                and 0.0 < self.yield_half_angle_deg <= 180.0 and self.moving_m > 0.0
+                and self.motion_lag_s > 0.0 and self.min_moving_beams >= 1
+                and self.yield_memory_s >= 0.0 and self.max_wait_s >= 0.0
+                and self.yield_turn >= 0.0 and self.yield_hold_s >= 0.0):
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1, turn_rate, "
                              f"reverse_speed, yield_s, hold_s, forecast_s >= 0 and "
-                             f"forecast_lag_s, max_closing > 0, got {self}")
+                             f"forecast_lag_s, max_closing > 0, yield_range >= 0, "
+                             f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, "
+                             f"min_moving_beams >= 1 and yield_memory_s, max_wait_s, "
+                             f"yield_turn, yield_hold_s >= 0, got {self}")
 
 
 class ScanDanger:
@@ -141,6 +181,9 @@ def forecast_nearest(now: dict[str, np.ndarray], before: dict[str, np.ndarray],
     return out
 
 
+#: Beams either side of the yield's front sector that motion is also compared on (rad).
+MOTION_PAD = math.radians(45.0)
+
 #: Cosine of a part's mid angle (inner 0..45°, outer 45..90°): the share of the robot's own
 #: forward speed in the range rate of what the part sees.
 PART_COSINE = {"inner": math.cos(math.radians(22.5)), "outer": math.cos(math.radians(67.5))}
@@ -189,7 +232,22 @@ class SafetyLayer:
         self.hold_steps = int(math.ceil(policy.hold_s / dt)) if policy.hold_s > 0 else 0
         self.yield_steps = int(math.ceil(policy.yield_s / dt)) if policy.yield_s > 0 else 0
         self.lag_steps = max(1, int(round(policy.forecast_lag_s / dt)))
+        self.motion_steps = max(1, int(round(policy.motion_lag_s / dt)))
+        self.memory_steps = int(math.ceil(policy.yield_memory_s / dt))
+        self.wait_steps = int(math.ceil(policy.max_wait_s / dt))
+        self.yield_hold_steps = int(math.ceil(policy.yield_hold_s / dt))
         self.dt = dt
+        # Motion is measured on the beams of the front sector and MOTION_PAD either side (the
+        # most a robot turns within motion_lag_s), in order of bearing: a 360-degree scan's
+        # beams either side of straight ahead are then neighbours (the residuals do not wrap).
+        bearing = beam_angles(laser.n_beams, laser.angle_min, laser.angle_increment)
+        bearing = np.arctan2(np.sin(bearing), np.cos(bearing))
+        half = math.radians(policy.yield_half_angle_deg)
+        keep = np.flatnonzero(np.abs(bearing) <= half + MOTION_PAD)
+        self._cols = keep[np.argsort(bearing[keep], kind="stable")]
+        self._angles = bearing[self._cols]
+        self._ahead = np.abs(self._angles) <= half
+        self._ahead_cols = self._cols[self._ahead]
         self._since: np.ndarray | None = None
 
     def reset(self, n: int | None = None) -> None:
@@ -206,6 +264,12 @@ class SafetyLayer:
         self.forecast_only = np.zeros(n, np.int64)  # overridden for a danger only forecast
         self._scan_history: list[np.ndarray] = []  # the last lag_steps scans ...
         self._command_history: list[np.ndarray] = []  # ... and the commands given since
+        self.waiting = np.zeros(n, np.int64)  # steps stood still yielding to a mover ahead
+        self.yields = np.zeros(n, np.int64)  # yield engagements
+        self._pose = np.zeros((n, 3))  # odometry (the commands integrated), for motion
+        self._motion_history: list[tuple[np.ndarray, np.ndarray]] = []  # (scan, laser pose)
+        self._seen_moving = np.full(n, np.iinfo(np.int64).max // 2)  # steps since
+        self._waited = np.zeros(n, np.int64)  # steps of the current wait
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
         """Commands (N, 2) for readings (N, n_inner + laser beams)."""
@@ -221,14 +285,31 @@ class SafetyLayer:
             left, right, near_left, near_right = self._with_forecast(
                 scan, near, left, right, near_left, near_right)
         danger_now = np.maximum(left, right) >= DANGEROUS
-        self._danger_run = np.where(danger_now, self._danger_run + 1, 0)
+        if self.yield_hold_steps:  # the run survives a short clearing (counted, not reset)
+            self._danger_run = np.where(
+                danger_now, self._danger_run + 1,
+                np.where(self._since < self.yield_hold_steps, self._danger_run, 0))
+        else:
+            self._danger_run = np.where(danger_now, self._danger_run + 1, 0)
         out = safety_override(base, left, right, near_left, near_right, self.policy,
                               yielding=self._danger_run <= self.yield_steps)
         self._since = np.where(danger_now, 0, self._since + 1)
         self._turn = np.where(danger_now, out[:, 1], self._turn)
         holding = ~danger_now & (self._since <= self.hold_steps)
         out[holding] = np.column_stack([np.zeros(holding.sum()), self._turn[holding]])
-        engaged = danger_now | holding
+        if self.policy.yield_range > 0:
+            wait = self._yield(scan, base)
+            # stand still, unless terminal now (backing off stays the danger rule's)
+            # and not once the danger rule's own yield_s ran out (it turns away on the spot)
+            still = wait & (np.maximum(left, right) < TERMINAL) & ~(
+                danger_now & (self._danger_run > self.yield_steps))
+            out[still] = 0.0
+            self.waiting += wait
+            self.yields += wait & (self._waited == 1)
+            self._odometry(out)
+        else:
+            wait = np.zeros(len(out), dtype=bool)
+        engaged = danger_now | holding | wait
         self.steps += 1
         self.slowed += ~engaged & (np.maximum(left, right) == AVOIDANCE_NEEDED)
         self.overridden += engaged
@@ -238,6 +319,70 @@ class SafetyLayer:
         if self.policy.forecast_s > 0:
             self._command_history = [*self._command_history, out][-self.lag_steps:]
         return out
+
+    def moving_ahead(self, scan: np.ndarray, scan_then: np.ndarray, pose_now: np.ndarray,
+                     pose_then: np.ndarray) -> np.ndarray:
+        """(N,) bool: at least ``min_moving_beams`` hits of ``scan`` within ``yield_range`` of
+        the front sector lie farther than ``moving_m`` from the surface ``scan_then`` saw (both
+        (N, B), taken at laser poses (N, 3) in the odometry frame): something there moved."""
+        from pipeline.features.scan_motion import residuals
+
+        scan, scan_then = scan[:, self._cols], scan_then[:, self._cols]
+        zone = self._ahead[None, :] & np.isfinite(scan) & (scan > 0) & (
+            scan <= self.policy.yield_range)
+        # only the zone's beams are compared (the kernel skips a beam without a hit)
+        res = residuals(np.where(zone, scan, np.nan), scan_then, pose_now, pose_then,
+                        self._angles)
+        # NaN: no earlier surface near the beam at all (nothing to compare): not "moved"
+        moved = zone & (np.nan_to_num(res, nan=0.0) > self.policy.moving_m)
+        self._last_moving_beams = moved.sum(axis=1)
+        return self._last_moving_beams >= self.policy.min_moving_beams
+
+    def _laser_pose(self) -> np.ndarray:
+        x, y, th = self._pose.T
+        m = self.laser.mount_x
+        return np.column_stack([x + m * np.cos(th), y + m * np.sin(th), th])
+
+    def _yield(self, scan: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """(N,) bool: wait this step. A robot waits while motion was seen ahead within the
+        last ``yield_memory_s`` and the current wait is under ``max_wait_s``; after a full
+        wait it goes on (not waiting again until the front sector has been still for
+        ``yield_memory_s``)."""
+        pose = self._laser_pose()
+        history = self._motion_history
+        self._motion_history = [*history, (scan, pose)][-self.motion_steps:]
+        if len(history) < self.motion_steps:
+            return np.zeros(len(scan), dtype=bool)
+        scan_then, pose_then = history[0]
+        # Motion is only measured where it could matter (a cost of the scan's size per robot):
+        # something within range ahead and, with yield_turn, a controller about to swerve.
+        ranges = scan[:, self._ahead_cols]
+        near = np.isfinite(ranges) & (ranges > 0) & (ranges <= self.policy.yield_range)
+        ask = near.any(axis=1)
+        if self.policy.yield_turn > 0:
+            ask &= np.abs(base[:, 1]) >= self.policy.yield_turn
+        moving = np.zeros(len(scan), dtype=bool)
+        self.moving_beams = np.zeros(len(scan), dtype=np.int64)
+        if ask.any():
+            moving[ask] = self.moving_ahead(scan[ask], scan_then[ask], pose[ask], pose_then[ask])
+            self.moving_beams[ask] = self._last_moving_beams
+        self._seen_moving = np.where(moving, 0, self._seen_moving + 1)
+        recent = self._seen_moving <= self.memory_steps
+        wait = recent & (self._waited < self.wait_steps)
+        if self.policy.yield_turn > 0:
+            wait &= np.abs(base[:, 1]) >= self.policy.yield_turn
+        # a wait that ran out stays over while motion keeps being seen ahead
+        self._waited = np.where(recent, self._waited + wait, 0)
+        return wait
+
+    def _odometry(self, commands: np.ndarray) -> None:
+        """Dead reckoning of the commands just given over one control period."""
+        v, w = commands[:, 0], commands[:, 1]
+        th = self._pose[:, 2]
+        mid = th + 0.5 * w * self.dt
+        self._pose = np.column_stack([self._pose[:, 0] + v * self.dt * np.cos(mid),
+                                      self._pose[:, 1] + v * self.dt * np.sin(mid),
+                                      th + w * self.dt])
 
     def _with_forecast(self, scan: np.ndarray, near: dict[str, np.ndarray],
                        *now: np.ndarray) -> tuple[np.ndarray, ...]:
