@@ -55,9 +55,16 @@ class Params:
     unscored_steps: int = 0  # the thesis' code: 1
     rerun_winner: bool = True  # a new champion runs once more before it is edited
     collision: str = "stop"  # "slide": a blocked move keeps its part along the obstacle
+    # "slide" with Coulomb friction: ARGoS' dynamics2d, foot-bot 0.7 × wall 0.1 = 0.07
+    friction: float = 0.0
     # (1+1)-online's recovery period: with re-evaluation, the first steps of every test go
     # unscored, so a network is not charged for where the previous one left the robot.
     recovery_steps: int = 0
+    # With re-evaluation: "replace" the champion's record by its new score ((1+1)-online) or
+    # keep the "mean" of all its evaluations (a (1+1)-online variant).
+    combine: str = "replace"
+    fitness_lag: bool = False  # their code: a step's readings scored with the last wheels
+    zero_state: bool = False  # their code: every node starts at 0 (ours: random)
     n_chunks: int = 1  # jobs per re-evaluation setting
     scheduler: str = ""
     n_workers: int = 2
@@ -74,6 +81,10 @@ class Params:
                               f"n_nodes={self.n_nodes}")
         if self.collision not in ("stop", "slide"):
             raise ParamsError(f"collision must be 'stop' or 'slide', got {self.collision!r}")
+        if not self.friction >= 0.0:
+            raise ParamsError(f"friction must be ≥ 0, got {self.friction}")
+        if self.combine not in ("replace", "mean"):
+            raise ParamsError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
         if not (self.speed > 0.0 and 0.0 < self.saturate <= 1.0
                 and 0 <= self.unscored_steps + self.recovery_steps < self.test_steps
                 and min(self.unscored_steps, self.recovery_steps) >= 0):
@@ -112,7 +123,12 @@ def make_jobs(params: Params) -> list:
                     unscored_steps=params.unscored_steps
                     + (params.recovery_steps if reeval > 0 else 0),
                     rerun_winner=params.rerun_winner,
-                    collision=params.collision))
+                    collision=params.collision, friction=params.friction,
+                    combine=params.combine,
+                    fitness_lag=params.fitness_lag, zero_state=params.zero_state,
+                    # the recovery period is adaptation's; the re-measurement is the same
+                    # for every variant
+                    remeasure_unscored=params.unscored_steps))
     return jobs
 
 
@@ -162,6 +178,9 @@ def run(inputs: dict, params: Params) -> dict:
                                "rerun_winner": params.rerun_winner,
                                "collision": params.collision,
                                "recovery_steps": params.recovery_steps,
+                               "friction": params.friction, "combine": params.combine,
+                               "fitness_lag": params.fitness_lag,
+                               "zero_state": params.zero_state,
                                "biases": list(params.biases), "summary": summary,
                                "robots": [_compact(r) for r in robots]}}
 

@@ -44,6 +44,13 @@ class BoolnetJob:
     unscored_steps: int = 1  # the thesis' code scores 1199 of 1200 steps, Braccini's all
     rerun_winner: bool = False  # Braccini et al.'s rule: a new champion runs once more
     collision: str = "stop"  # or "slide" (along the obstacle, as ARGoS' dynamics2d lets it)
+    friction: float = 0.0  # "slide": Coulomb coefficient at a wall (ARGoS: 0.7 × 0.1)
+    combine: str = "replace"  # re-evaluation: replace the champion's record or average it
+    fitness_lag: bool = False  # Braccini et al.'s code: readings scored with the last wheels
+    zero_state: bool = False  # Braccini et al.'s code: every node starts at 0
+    # Unscored steps of the re-measuring tests (None: ``unscored_steps``); a recovery period
+    # belongs to adaptation, not to the measurement.
+    remeasure_unscored: int | None = None
 
     @property
     def n_inputs(self) -> int:
@@ -54,7 +61,8 @@ class BoolnetJob:
         return ProximityEnvironment(scenario, len(self.processes),
                                     np.random.default_rng([self.seed, stream]),
                                     noise=self.noise, speed=self.speed, block=self.block,
-                                    saturate=self.saturate, collision=self.collision)
+                                    saturate=self.saturate, collision=self.collision,
+                                    friction=self.friction)
 
 
 def _remeasure(job: BoolnetJob, champion, scenario: str,
@@ -67,7 +75,8 @@ def _remeasure(job: BoolnetJob, champion, scenario: str,
         return nan, nan
     net = champion.copy()
     env = job.environment(scenario, stream)
-    scores = np.array([run_test(env, net, job.test_steps, job.unscored_steps)
+    unscored = job.unscored_steps if job.remeasure_unscored is None else job.remeasure_unscored
+    scores = np.array([run_test(env, net, job.test_steps, unscored, lag=job.fitness_lag)
                        for _ in range(job.remeasure_tests)])
     return scores.mean(axis=0), (scores.std(axis=0) if len(scores) > 1 else nan)
 
@@ -95,6 +104,17 @@ def robot_record(job: BoolnetJob, res, i: int, **measured: float | str | None) -
             **measured}
 
 
+def initial_networks(job: BoolnetJob, codes: np.ndarray, rng: np.random.Generator):
+    """The job's random networks; with ``zero_state`` every node starts at 0 (the states are
+    drawn all the same, so the networks and every later draw are those of a random start)."""
+    net = random_networks(rng, len(job.processes), job.n_nodes,
+                          np.asarray(job.biases, np.float64), n_in=job.n_inputs,
+                          capacity=node_slots(job, codes))
+    if job.zero_state:
+        net.state[:] = 0
+    return net
+
+
 def run_job(job: BoolnetJob) -> dict:
     """Adapt every robot of the job; per robot: test fitness history, champion record, the
     re-measured champion fitness in both arenas, the champion's node count history."""
@@ -102,13 +122,13 @@ def run_job(job: BoolnetJob) -> dict:
     codes = np.array([PROCESSES.index(EDITS_OF.get(p, p)) for p in job.processes], np.int64)
     bias = np.asarray(job.biases, np.float64)
     edit_rng = np.random.default_rng([job.seed, 0])
-    net = random_networks(edit_rng, r, job.n_nodes, bias, n_in=job.n_inputs,
-                          capacity=node_slots(job, codes))
+    net = initial_networks(job, codes, edit_rng)
     env = job.environment(job.arena, 1)
     config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
                               reevaluate=job.reevaluate, n_edits=job.n_edits,
                               n_nodes=job.n_nodes, unscored_steps=job.unscored_steps,
-                              rerun_winner=job.rerun_winner)
+                              rerun_winner=job.rerun_winner, combine=job.combine,
+                              fitness_lag=job.fitness_lag)
     res = adapt(env, net, codes, bias, config, edit_rng)
     results = []
     remeasured, spread = _remeasure(job, res.champion, job.arena, 2)
@@ -151,7 +171,8 @@ def trace_champions(champions: list[dict[str, np.ndarray]], picks: list[tuple[in
     net = Networks(**{n: np.stack([row(n, j, i) for j, i in picks]) for n in names})
     env = ProximityEnvironment(job.arena, len(picks), np.random.default_rng([seed, 9]),
                                noise=job.noise, speed=job.speed, block=job.block,
-                               saturate=job.saturate, collision=job.collision)
+                               saturate=job.saturate, collision=job.collision,
+                               friction=job.friction)
     t_max = job.test_steps
     poses = np.empty((t_max, len(picks), 3))
     readings = np.empty((t_max, len(picks), 24))  # the raw ring, whatever the coupling

@@ -31,7 +31,9 @@ start_poses=None, parallel=None, laser=None)``
 * ``shared_world=False``: each robot alone in its own copy of the world (own movers); ``True``:
   one world, robots see each other (colour ``robot.colour``) and collide (in robot order).
 * ``collision``: ``"stop"`` (a step into an obstacle is rejected; the heading still turns) or
-  ``"slide"`` (only the part of the step tangential to the obstacle is made).
+  ``"slide"`` (only the part of the step tangential to the obstacle is made; with
+  ``friction`` μ > 0 that part shrinks by μ times the blocked push into the obstacle,
+  Coulomb friction, down to 0: ARGoS' dynamics2d has μ = 0.7 × 0.1 for a foot-bot on a wall).
 * ``engine="numpy"`` runs the plain-numpy reference (same results, slower); ``parallel`` forces
   the compiled kernels' prange over robots on/off (default: on from 256 robots).
 * ``colours=True`` / ``light=True`` append columns to the readings (see :meth:`BatchSim.sense`).

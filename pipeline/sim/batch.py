@@ -86,9 +86,12 @@ class BatchSim:
                  collision: str = "stop", engine: str = "numba", colours: bool = False,
                  light: bool = False, light_occlusion: bool = False,
                  start_poses: np.ndarray | None = None, parallel: bool | None = None,
-                 laser: Sensor | None = None) -> None:
+                 laser: Sensor | None = None, friction: float = 0.0) -> None:
         if collision not in COLLISION_MODES:
             raise ValueError(f"collision {collision!r} is not one of {', '.join(COLLISION_MODES)}")
+        if not friction >= 0.0:
+            raise ValueError(f"friction must be ≥ 0, got {friction}")
+        self.friction = float(friction)  # "slide": Coulomb coefficient at the contact
         if engine not in ("numba", "numpy"):
             raise ValueError(f"engine {engine!r} is not 'numba' or 'numpy'")
         if n_robots < 1 or not dt > 0.0:
@@ -241,7 +244,8 @@ class BatchSim:
             self.movers.advance(self.time, self.dt, self._robots_by_world())
         scene, m = self.scenario.scene, self.movers
         args = (self.poses, commands, eps, self._drive, self.dt, self.world_of)
-        state = (self.shared_world, float(self.robot.radius), self.collision == "slide",
+        slide = self.friction if self.collision == "slide" else -1.0
+        state = (self.shared_world, float(self.robot.radius), slide,
                  self.contact, self.contact_events, self.contact_steps)
         if self.engine == "numba":
             kernel = (kernels.step_parallel if self._parallel and not self.shared_world

@@ -115,11 +115,17 @@ def _resolve(old, proposed, robots, poses, world_of, scene, dyn_pos, dyn_radius,
     accept = (c_new >= 0.0) | (c_new >= c_old)
     final = np.where(accept[:, None], proposed, old)
     c_fin = np.where(accept, c_new, c_old)
-    if slide:
+    if slide >= 0.0:  # slide = the friction coefficient; < 0: stop
         delta = proposed - old
         dot = np.sum(delta * normal, axis=1)
         try_slide = ~accept & (dot < 0.0)
-        slid = old + (delta - dot[:, None] * normal)
+        tangent = delta - dot[:, None] * normal
+        if slide > 0.0:  # Coulomb: the push into the obstacle brakes the slide
+            tn = np.hypot(tangent[:, 0], tangent[:, 1])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                keep = np.where(tn > 0.0, np.maximum(0.0, 1.0 - slide * (-dot) / tn), 0.0)
+            tangent = tangent * keep[:, None]
+        slid = old + tangent
         c_s, _ = clearance(slid, robots, *args)
         take = try_slide & ((c_s >= 0.0) | (c_s >= c_old))
         final = np.where(take[:, None], slid, final)

@@ -262,11 +262,16 @@ def _step_one(i, poses, commands, eps, drive, dt, world_of, segments, circles, d
     fx, fy, c_fin = xn, yn, c_new
     if not (c_new >= 0.0 or c_new >= c_old):
         fx, fy, c_fin = x, y, c_old
-        if slide:
+        if slide >= 0.0:  # slide = the friction coefficient; < 0: stop
             ddx, ddy = xn - x, yn - y
             dot = ddx * nx + ddy * ny
             if dot < 0.0:
-                sx, sy = x + (ddx - dot * nx), y + (ddy - dot * ny)
+                tx, ty = ddx - dot * nx, ddy - dot * ny
+                if slide > 0.0:  # Coulomb: the push into the obstacle brakes the slide
+                    tn = np.sqrt(tx * tx + ty * ty)
+                    keep = max(0.0, 1.0 - slide * (-dot) / tn) if tn > 0.0 else 0.0
+                    tx, ty = tx * keep, ty * keep
+                sx, sy = x + tx, y + ty
                 c_s, _, _ = _clearance(i, sx, sy, w, poses, segments, circles, dyn_pos,
                                        dyn_radius, shared, radius)
                 if c_s >= 0.0 or c_s >= c_old:

@@ -48,10 +48,11 @@ class ProximityEnvironment:
 
     def __init__(self, scenario: str, n_robots: int, rng: np.random.Generator,
                  noise: float = 0.03, speed: float = SPEED, dt: float = DT,
-                 collision: str = "stop", block: int = BLOCK, saturate: float = 1.0) -> None:
+                 collision: str = "stop", block: int = BLOCK, saturate: float = 1.0,
+                 friction: float = 0.0) -> None:
         robot = dataclasses.replace(FOOTBOT, noise_v=noise, noise_omega=noise)
         self.sim = BatchSim(scenario, n_robots, IRRing(noise_level=noise), rng=rng, dt=dt,
-                            robot=robot, collision=collision)
+                            robot=robot, collision=collision, friction=friction)
         self.speed, self.block, self.saturate = speed, block, saturate
         self.last_readings: np.ndarray | None = None
 

@@ -18,6 +18,8 @@ circles and, in a shared world, the other robots' discs). A step is proposed by 
 * ``"slide"``: as "stop", but a rejected move is first replaced by its component tangential to
   the nearest obstacle at the proposed position (the part of the displacement into the
   obstacle's normal is removed); that is kept if it passes the same test, else the robot stays.
+  ``BatchSim(friction=μ)`` brakes it as Coulomb friction does: the tangential part shrinks by
+  μ times the removed normal part (to 0 when the push is within atan(μ) of the normal).
 
 A robot is *in contact* during a step when the proposed or the final position has clearance
 < 0 (it pushes against something, or something overlaps it). A *contact event* is a step in

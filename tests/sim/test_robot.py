@@ -136,3 +136,19 @@ def test_shared_world_robots_collide_with_each_other(engine):
     apart = make_sim(poses, n=2, engine=engine)
     drive(apart, [0.5, 0.0], 40)
     assert apart.poses[0, 0] == pytest.approx(2.0) and not apart.contact.any()
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_friction_brakes_the_slide_by_mu_times_the_push(engine):
+    # 45° into the wall: the step's normal and tangential parts are equal, v·dt·sin 45° each.
+    heading = math.radians(45.0)
+    part = 0.05 * math.sin(heading)
+    for mu, expected in ((0.25, part * (1 - 0.25)), (0.8, part * (1 - 0.8)), (1.5, 0.0)):
+        sim = make_sim((1.5, 0.0, heading), WALL, engine=engine, collision="slide",
+                       friction=mu)
+        track = drive(sim, [0.5, 0.0], 30)
+        dy = np.diff(track[-10:, 0, 1])
+        np.testing.assert_allclose(dy, expected, rtol=1e-9, atol=1e-12)
+        assert track[:, 0, 0].max() <= 2.0 - 0.3
+    with pytest.raises(ValueError, match="friction"):
+        make_sim((1.5, 0.0, heading), WALL, collision="slide", friction=-0.1)

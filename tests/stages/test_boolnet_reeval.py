@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 
 from pipeline.params import ParamsError, build
@@ -89,3 +90,38 @@ def test_spread_between_fresh_tests_is_kept_when_there_are_two():
     assert all(0.0 <= s <= 0.5 for s in spreads)
     assert two["summary"]["remeasured_spread_median"]["reeval_0"] == sorted(spreads)[1]
     assert "Median spread" in fragment(two) and "Median spread" not in fragment(one)
+
+
+def test_variants_reach_the_jobs_and_the_remeasurement_is_the_same_for_all():
+    from pipeline.evaluation.boolnet_runs import initial_networks
+
+    plain = make_jobs(_params(recovery_steps=5))[1]
+    variant = make_jobs(_params(recovery_steps=5, collision="slide", friction=0.07,
+                                combine="mean", fitness_lag=True, zero_state=True))[1]
+    assert (plain.combine, plain.fitness_lag, plain.zero_state, plain.friction) == (
+        "replace", False, False, 0.0)
+    assert (variant.combine, variant.fitness_lag, variant.zero_state, variant.friction) == (
+        "mean", True, True, 0.07)
+    # recovery steps go unscored in adaptation only; the fresh tests score every step
+    assert variant.unscored_steps == 5 and variant.remeasure_unscored == 0
+    assert variant.environment(variant.arena, 1).sim.friction == 0.07
+    codes = np.zeros(3, np.int64)
+    a = initial_networks(plain, codes, np.random.default_rng(1))
+    b = initial_networks(variant, codes, np.random.default_rng(1))
+    assert a.state.any() and not b.state.any()
+    np.testing.assert_array_equal(a.tables, b.tables)
+    for bad in (dict(combine="median"), dict(friction=-1.0)):
+        with pytest.raises(ParamsError, match=next(iter(bad))):
+            _params(**bad)
+
+
+def test_mean_reevaluation_variant_runs_and_reports_its_settings():
+    from stages.boolnet_reeval import run
+
+    out = run({}, _params(n_tests=12, reevaluate=[0.2], combine="mean", fitness_lag=True,
+                          zero_state=True, collision="slide", friction=0.07,
+                          recovery_steps=4))["boolnet_reeval"]
+    assert (out["combine"], out["fitness_lag"], out["zero_state"], out["friction"]) == (
+        "mean", True, True, 0.07)
+    for r in out["robots"]:
+        assert 0 <= r["remeasured"] <= 1 and r["n_reevaluated"] >= 1

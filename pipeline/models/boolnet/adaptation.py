@@ -15,6 +15,15 @@ at once: the next test runs it again, and its record becomes the larger of the t
 (a draw that can only raise it); it runs again after every win, and is edited only after
 a test that did not beat the record.
 
+With ``combine = "mean"`` (a (1+1)-online variant), the champion's record is the mean of all
+its evaluations (the test that made it champion, every re-evaluation, and the re-run of a
+new winner, which then counts as a re-evaluation), not the last one: one bad spell no longer
+wipes a record out, and a lucky one is averaged away.
+
+With ``fitness_lag`` (Braccini et al.'s code), a step's fitness pairs its readings with the
+wheels of the *previous* step (the ones that moved the robot there: the output nodes' states
+before the update), not the wheels the network now chooses.
+
 The network is never reset, nor is the robot moved between tests. The loop talks to the world
 only through an :class:`Environment`, so the model never imports the simulator.
 
@@ -58,6 +67,12 @@ class AdaptationConfig:
     n_nodes: int = 25  # size of a fresh network for the "random" process
     follow_weight: float = 0.0  # robot following: weight of F2 (the thesis: 2/3)
     rerun_winner: bool = False  # Braccini et al.: a new champion runs once more, unedited
+    combine: str = "replace"  # re-evaluation: "replace" the record or take the "mean"
+    fitness_lag: bool = False  # score readings with the previous step's wheels (their code)
+
+    def __post_init__(self) -> None:
+        if self.combine not in ("replace", "mean"):
+            raise ValueError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
 
 
 @dataclass
@@ -77,17 +92,20 @@ def step_fitness(pmax: np.ndarray, wheels: np.ndarray) -> np.ndarray:
 
 
 def run_test(env: Environment, net: Networks, n_steps: int, unscored: int = 1,
-             follow_weight: float | np.ndarray = 0.0) -> np.ndarray:
+             follow_weight: float | np.ndarray = 0.0, lag: bool = False) -> np.ndarray:
     """Run every robot's network for n_steps; mean step fitness over the scored steps
-    (with ``follow_weight`` w, scalar or (R,): (1 − w)·F_avoid + w·F2, F2 = env.on_target())."""
+    (with ``follow_weight`` w, scalar or (R,): (1 − w)·F_avoid + w·F2, F2 = env.on_target();
+    with ``lag``, the readings are scored with the previous step's wheels)."""
     total = np.zeros(net.n_robots)
     w = np.broadcast_to(np.asarray(follow_weight, np.float64), (net.n_robots,))
     following = bool(np.any(w > 0.0))
+    rows = np.arange(net.n_robots)[:, None]
     for k in range(n_steps):
         bits, pmax = env.sense()
+        before = net.state[rows, net.output_nodes] if lag else None
         wheels = step(net, bits)
         if k >= unscored:
-            f = step_fitness(pmax, wheels)
+            f = step_fitness(pmax, wheels if before is None else before)
             if following:
                 f = (1.0 - w) * f + w * env.on_target()
             total += f
@@ -113,19 +131,31 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
     sizes = np.zeros((r, t_max), np.int64)
     champion = net.copy()
     rerun = np.zeros(r, bool)  # rerun_winner: the network under test is the new champion
+    mean = config.combine == "mean"
+    n_evals = np.zeros(r, np.int64)  # combine = "mean": the champion's evaluations so far
     for t in range(t_max):
         again = np.zeros(r, bool)
         if t > 0:
             if config.reevaluate > 0.0:
                 again = rng.random(r) < config.reevaluate
             again |= switch == t  # the fitness changes: the champion is scored anew
+            if mean:  # the new winner's re-run is one more evaluation of the champion
+                again |= rerun
             apply_edits(net, np.flatnonzero(~again & ~rerun), process, rng, bias,
                         config.n_nodes, config.n_edits)
         weight = np.where(t < switch, 0.0,
                           config.follow_weight if follow_weight is None else follow_weight)
-        f = run_test(env, net, config.test_steps, config.unscored_steps, weight)
+        f = run_test(env, net, config.test_steps, config.unscored_steps, weight,
+                     config.fitness_lag)
         better = ~again & (f > champ_fit)
-        champ_fit = np.where(better | again, f, champ_fit)
+        if mean:
+            fresh = again & (switch == t)  # a new fitness scale: the mean starts again
+            n_evals = np.where(better | fresh, 1, np.where(again, n_evals + 1, n_evals))
+            old = np.where(np.isfinite(champ_fit), champ_fit, f)
+            combined = old + (f - old) / np.maximum(n_evals, 1)
+            champ_fit = np.where(better | fresh, f, np.where(again, combined, champ_fit))
+        else:
+            champ_fit = np.where(better | again, f, champ_fit)
         champion.assign(np.flatnonzero(better | again), net)
         net.assign(np.flatnonzero(~(better | again)), champion)
         fitness[:, t], champ_hist[:, t] = f, champ_fit

@@ -129,3 +129,53 @@ def test_rerun_winner_runs_a_new_champion_again_unedited_and_keeps_the_larger_sc
     assert not (res.accepted[:, 1:] & after_win).any()
     assert (res.accepted[:, 1:] == (won & ~after_win)).all()
     assert (won & after_win).any()  # re-runs do raise some records
+
+
+def test_mean_reevaluation_keeps_the_mean_of_the_champions_evaluations():
+    r = 60
+    rng = np.random.default_rng(3)
+    process = np.full(r, PROCESSES.index("input_rewiring"))
+    bias = np.full(r, 0.79)
+    net = random_networks(rng, r, 12, bias)
+    config = AdaptationConfig(n_tests=25, test_steps=40, n_nodes=12, reevaluate=0.3,
+                              rerun_winner=True, combine="mean", unscored_steps=0)
+    res = adapt(NoisyWorld(r, 3), net, process, bias, config, rng)
+    for i in range(r):  # replay the record from the test scores and the flags
+        evals: list[float] = []
+        for t in range(config.n_tests):
+            if res.accepted[i, t] or t == 0:
+                evals = [res.fitness[i, t]]  # a new champion: its winning test
+            elif res.reevaluated[i, t]:
+                evals.append(res.fitness[i, t])
+            else:  # a rejected challenger: no higher than the record
+                assert res.fitness[i, t] <= res.champion_fitness[i, t - 1]
+            np.testing.assert_allclose(res.champion_fitness[i, t], np.mean(evals), rtol=1e-12)
+    # a new winner's re-run is one of its evaluations, not a second win
+    won = res.accepted[:, :-1]
+    assert res.reevaluated[:, 1:][won].all()
+    # one bad evaluation no longer sets the record to that score
+    lowered = res.reevaluated & (res.fitness < np.roll(res.champion_fitness, 1, axis=1))
+    lowered[:, 0] = False
+    assert lowered.any() and (res.champion_fitness[lowered] > res.fitness[lowered]).all()
+
+
+def test_fitness_lag_scores_the_readings_with_the_previous_wheels():
+    from pipeline.models.boolnet.adaptation import run_test
+    from pipeline.models.boolnet.network import step
+
+    r, n_steps = 40, 30
+    net = random_networks(np.random.default_rng(4), r, 12, np.full(r, 0.5))
+    rows = np.arange(r)[:, None]
+    expect_now, expect_lag = np.zeros(r), np.zeros(r)
+    replay, world = net.copy(), NoisyWorld(r, 5)
+    for _ in range(n_steps):  # the same draws as run_test makes
+        bits, pmax = world.sense()
+        before = replay.state[rows, replay.output_nodes].copy()
+        wheels = step(replay, bits)
+        expect_now += step_fitness(pmax, wheels)
+        expect_lag += step_fitness(pmax, before)
+    lagged = run_test(NoisyWorld(r, 5), net.copy(), n_steps, 0, lag=True)
+    plain = run_test(NoisyWorld(r, 5), net.copy(), n_steps, 0)
+    np.testing.assert_allclose(lagged, expect_lag / n_steps, rtol=1e-12)
+    np.testing.assert_allclose(plain, expect_now / n_steps, rtol=1e-12)
+    assert not np.allclose(lagged, plain)
