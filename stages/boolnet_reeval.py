@@ -19,6 +19,7 @@ attempt (``input_remap``), and a new champion run once more before it is edited
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,9 @@ from pipeline.stage import Stage
 log = logging.getLogger("pipeline")
 #: Braccini et al.: 100 runs of 1.44 M steps (1,200 tests of 1,200 steps).
 FULL = {"n_runs": 100, "n_tests": 1200}
+#: What a ``[boolnet_reeval.variants.NAME]`` table may change (``reevaluate`` is required).
+VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combine",
+                "fitness_lag", "zero_state")
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,11 @@ class Params:
     combine: str = "replace"
     fitness_lag: bool = False  # their code: a step's readings scored with the last wheels
     zero_state: bool = False  # their code: every node starts at 0 (ours: random)
+    # Protocol variants run beside the ``reevaluate`` settings (same sizes and coupling), each
+    # a table of VARIANT_KEYS overrides; their numbers go under summary["variants"][NAME].
+    variants: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # The setting whose re-measured fitness fills the goal rows (a reevaluate key or a variant).
+    goal_setting: str = "reeval_0.2"
     n_chunks: int = 1  # jobs per re-evaluation setting
     scheduler: str = ""
     n_workers: int = 2
@@ -91,10 +100,37 @@ class Params:
             raise ParamsError(f"need speed > 0, 0 < saturate ≤ 1 and 0 ≤ unscored_steps, "
                               f"recovery_steps with their sum < test_steps, got {self.speed}, "
                               f"{self.saturate}, {self.unscored_steps}, {self.recovery_steps}")
+        for name, table in self.variants.items():
+            unknown = set(table) - set(VARIANT_KEYS)
+            if unknown or "reevaluate" not in table:
+                raise ParamsError(f"variants.{name}: needs reevaluate and may only set "
+                                  f"{', '.join(VARIANT_KEYS)}, got {sorted(table)}")
+            if name.startswith("reeval_"):
+                raise ParamsError(f"variants.{name}: reeval_* names the reevaluate settings")
+            self.variant(name)  # its checks
+        if not (self.goal_setting.startswith("reeval_") or self.goal_setting in self.variants):
+            raise ParamsError(f"goal_setting {self.goal_setting!r} is neither reeval_P nor "
+                              f"one of the variants ({', '.join(self.variants) or 'none'})")
         if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks,
                self.remeasure_tests) < 1:
             raise ParamsError("n_runs, n_tests, test_steps, n_chunks and remeasure_tests must "
                               "be ≥ 1 (the protocol is the re-measured fitness)")
+
+    def variant(self, name: str) -> Params:
+        """The parameters of variant ``name``: these, with its overrides, as one setting."""
+        table = dict(self.variants[name])
+        reeval = float(table.pop("reevaluate"))
+        return dataclasses.replace(self, **table, reevaluate=[reeval], variants={}, full={},
+                                   goal_setting=f"reeval_{reeval:g}")
+
+    def setting_names(self) -> list[str]:
+        return [f"reeval_{p:g}" for p in self.reevaluate] + list(self.variants)
+
+    def settings(self) -> list[tuple[str, float, Params]]:
+        """(name, re-evaluation probability, parameters) of every setting, in job order."""
+        base = [(f"reeval_{p:g}", float(p), self) for p in self.reevaluate]
+        return base + [(n, float(self.variants[n]["reevaluate"]), self.variant(n))
+                       for n in self.variants]
 
     def sizes(self) -> dict[str, int]:
         return dict(FULL) if self.preset == "full" else {"n_runs": self.n_runs,
@@ -102,33 +138,39 @@ class Params:
 
 
 def make_jobs(params: Params) -> list:
+    return [job for _, job in setting_jobs(params)]
+
+
+def setting_jobs(params: Params) -> list[tuple[str, Any]]:
+    """(setting name, BoolnetJob) of every setting: the ``reevaluate`` ones, then the
+    variants, each with its own seeds."""
     from pipeline.evaluation.boolnet_runs import BoolnetJob
 
     sizes = params.sizes()
     cells = [(p, b) for p in params.processes for b in params.biases
              for _ in range(sizes["n_runs"])]
     jobs = []
-    for v, reeval in enumerate(params.reevaluate):
-        for c, part in enumerate(np.array_split(np.arange(len(cells)), params.n_chunks)):
+    for v, (name, reeval, sp) in enumerate(params.settings()):
+        for c, part in enumerate(np.array_split(np.arange(len(cells)), sp.n_chunks)):
             if len(part):
-                jobs.append(BoolnetJob(
-                    seed=params.seed * 1000 + 500 + v * 100 + c,
+                jobs.append((name, BoolnetJob(
+                    seed=sp.seed * 1000 + 500 + v * 100 + c,
                     processes=tuple(cells[i][0] for i in part),
                     biases=tuple(float(cells[i][1]) for i in part), reevaluate=float(reeval),
-                    n_nodes=params.n_nodes, n_tests=sizes["n_tests"],
-                    test_steps=params.test_steps, noise=params.noise, arena=params.arena,
-                    generalisation_arena=params.generalisation_arena,
-                    remeasure_tests=params.remeasure_tests, behaviour=True,
-                    block=params.block, speed=params.speed, saturate=params.saturate,
-                    unscored_steps=params.unscored_steps
-                    + (params.recovery_steps if reeval > 0 else 0),
-                    rerun_winner=params.rerun_winner,
-                    collision=params.collision, friction=params.friction,
-                    combine=params.combine,
-                    fitness_lag=params.fitness_lag, zero_state=params.zero_state,
+                    n_nodes=sp.n_nodes, n_tests=sizes["n_tests"],
+                    test_steps=sp.test_steps, noise=sp.noise, arena=sp.arena,
+                    generalisation_arena=sp.generalisation_arena,
+                    remeasure_tests=sp.remeasure_tests, behaviour=True,
+                    block=sp.block, speed=sp.speed, saturate=sp.saturate,
+                    unscored_steps=sp.unscored_steps
+                    + (sp.recovery_steps if reeval > 0 else 0),
+                    rerun_winner=sp.rerun_winner,
+                    collision=sp.collision, friction=sp.friction,
+                    combine=sp.combine,
+                    fitness_lag=sp.fitness_lag, zero_state=sp.zero_state,
                     # the recovery period is adaptation's; the re-measurement is the same
                     # for every variant
-                    remeasure_unscored=params.unscored_steps))
+                    remeasure_unscored=sp.unscored_steps)))
     return jobs
 
 
@@ -136,7 +178,8 @@ def _compact(robot: dict) -> dict:
     """A run's record without its per-test lists (1,200 of them at full size)."""
     fit, champ = robot["fitness"], robot["champion_fitness"]
     return {"process": robot["process"], "bias": robot["bias"],
-            "reevaluate": robot["reevaluate"], "recorded": champ[-1], "best": max(fit),
+            "reevaluate": robot["reevaluate"], "setting": robot.get("setting"),
+            "recorded": champ[-1], "best": max(fit),
             "final": fit[-1], "remeasured": robot["remeasured"],
             "remeasured_spread": robot.get("remeasured_spread"),
             "generalisation": robot["generalisation"], "n_accepted": robot["n_accepted"],
@@ -154,9 +197,16 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.evaluation.boolnet_runs import run_job
     from pipeline.evaluation.boolnet_summary import summarise
 
-    _, robots = run_jobs(run_job, make_jobs(params), params.scheduler, params.n_workers)
+    named = setting_jobs(params)
+    results, _ = run_jobs(run_job, [job for _, job in named], params.scheduler,
+                          params.n_workers)
     from pipeline.evaluation.boolnet_behaviour import kind_shares
 
+    robots, by_variant = [], {name: [] for name in params.variants}
+    for (name, _), res in zip(named, results, strict=True):
+        for r in res["robots"]:
+            r["setting"] = name
+            by_variant.get(name, robots).append(r)
     summary = summarise(robots)
     summary["behaviour"] = {  # what the champions do on one more fresh test, per setting
         f"reeval_{p:g}": kind_shares([r["behaviour"]["kind"] for r in robots
@@ -164,11 +214,20 @@ def run(inputs: dict, params: Params) -> dict:
     summary["remeasured_spread_median"] = {  # None unless ≥ 2 fresh tests per champion
         f"reeval_{p:g}": _median([r.get("remeasured_spread") for r in robots
                                   if r["reevaluate"] == p]) for p in params.reevaluate}
-    for key, h in summary["headline"].items():
+    summary["variants"] = {
+        name: {**summarise(rows)["headline"][f"reeval_{rows[0]['reevaluate']:g}"],
+               "settings": dict(params.variants[name]), "n_runs": len(rows),
+               "n_accepted_median": float(np.median([r["n_accepted"] for r in rows])),
+               "remeasured_spread_median": _median([r.get("remeasured_spread")
+                                                    for r in rows]),
+               "behaviour": kind_shares([r["behaviour"]["kind"] for r in rows])}
+        for name, rows in by_variant.items()}
+    for key, h in {**summary["headline"], **summary["variants"]}.items():
         log.info("boolnet_reeval: %s median recorded %.3f (≥ 0.7: %.0f %%), re-measured %.3f "
                  "(≥ 0.7: %.0f %%)", key, h["recorded"]["median"],
                  100 * h["recorded"]["frac_ge_0_7"], h["remeasured"]["median"],
                  100 * h["remeasured"]["frac_ge_0_7"])
+    robots += [r for rows in by_variant.values() for r in rows]
     return {"boolnet_reeval": {"preset": params.preset, **params.sizes(),
                                "n_nodes": params.n_nodes, "test_steps": params.test_steps,
                                "remeasure_tests": params.remeasure_tests,
@@ -181,6 +240,7 @@ def run(inputs: dict, params: Params) -> dict:
                                "friction": params.friction, "combine": params.combine,
                                "fitness_lag": params.fitness_lag,
                                "zero_state": params.zero_state,
+                               "goal_setting": params.goal_setting,
                                "biases": list(params.biases), "summary": summary,
                                "robots": [_compact(r) for r in robots]}}
 

@@ -30,7 +30,9 @@ def reeval_metrics(reeval: dict) -> dict[str, float]:
         for kind in ("recorded", "remeasured"):
             out[f"protocol/{key}/{kind}_median"] = h[kind]["median"]
             out[f"protocol/{key}/{kind}_frac_ge_0_7"] = h[kind]["frac_ge_0_7"]
-    chosen = reeval["summary"]["headline"].get("reeval_0.2")
+    summary = reeval["summary"]
+    goal = reeval.get("goal_setting", "reeval_0.2")  # older artifacts: the (1+1)-online rule
+    chosen = summary["headline"].get(goal, summary.get("variants", {}).get(goal))
     if chosen is not None:
         out["remeasured/median_best"] = chosen["remeasured"]["median"]
         out["remeasured/share_above_0_7"] = chosen["remeasured"]["frac_ge_0_7"]
@@ -45,6 +47,19 @@ def _coupling(reeval: dict) -> str:
             f"{reeval.get('noise', 0.03):g}, {reeval.get('arena', 'arena_thesis')}, "
             f"{reeval.get('collision', 'stop')} on contact"
             f"{', a new champion re-run once' if reeval.get('rerun_winner') else ''}. ")
+
+
+def variant_changes(settings: dict) -> str:
+    """A variant's overrides in words."""
+    words = {"reevaluate": lambda v: f"re-evaluation {v:g}",
+             "combine": lambda v: "record = mean of its evaluations" if v == "mean"
+             else "record replaced",
+             "recovery_steps": lambda v: f"{v} unscored recovery steps",
+             "collision": lambda v: f"{v} on contact",
+             "friction": lambda v: f"friction {v:g}",
+             "fitness_lag": lambda v: "readings scored with the last wheels" if v else "",
+             "zero_state": lambda v: "nodes start at 0" if v else ""}
+    return ", ".join(w for k, v in settings.items() if (w := words[k](v)))
 
 
 def fragment(reeval: dict) -> str:
@@ -72,6 +87,17 @@ def fragment(reeval: dict) -> str:
     html = intro + table(["setting", "recorded median", "recorded ≥ 0.7", "re-measured median",
                           "re-measured ≥ 0.7", "inflation", *[f"record @{n}" for n in
                                                               CHECKPOINTS]], rows)
+    variants = reeval["summary"].get("variants")
+    if variants:  # the protocol's variants, beside the settings above
+        html += (f"<p class=\"note\">Variants of the protocol (same runs, sizes and "
+                 f"coupling, the changes listed); the goal rows read "
+                 f"{reeval.get('goal_setting', 'reeval_0.2').replace('_', ' ')}.</p>"
+                 + table(["variant", "changes", "runs", "recorded median", "recorded ≥ 0.7",
+                          "re-measured median", "re-measured ≥ 0.7", "acceptances (median)"],
+                         [[name, variant_changes(v["settings"]), v["n_runs"],
+                           v["recorded"]["median"], v["recorded"]["frac_ge_0_7"],
+                           v["remeasured"]["median"], v["remeasured"]["frac_ge_0_7"],
+                           v["n_accepted_median"]] for name, v in variants.items()]))
     spread = {k: v for k, v in reeval["summary"].get("remeasured_spread_median", {}).items()
               if v is not None}
     if spread:  # a small spread: a champion's score is steady, its record was a lucky spell

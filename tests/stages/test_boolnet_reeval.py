@@ -125,3 +125,39 @@ def test_mean_reevaluation_variant_runs_and_reports_its_settings():
         "mean", True, True, 0.07)
     for r in out["robots"]:
         assert 0 <= r["remeasured"] <= 1 and r["n_reevaluated"] >= 1
+
+
+def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
+    from pipeline.viz.boolnet_reeval_report import fragment, reeval_metrics
+    from stages.boolnet_reeval import run, setting_jobs
+
+    variants = {"mean_rec": {"reevaluate": 0.2, "combine": "mean", "recovery_steps": 3},
+                "friction": {"reevaluate": 0.0, "collision": "slide", "friction": 0.07}}
+    p = _params(n_tests=6, variants=variants, goal_setting="mean_rec")
+    named = setting_jobs(p)
+    assert [n for n, _ in named] == ["reeval_0", "reeval_0.2", "mean_rec", "friction"]
+    plain = make_jobs(_params(n_tests=6))  # the settings' jobs do not change beside variants
+    assert [j for _, j in named[:2]] == plain
+    mean_rec, fric = named[2][1], named[3][1]
+    assert (mean_rec.combine, mean_rec.unscored_steps, mean_rec.reevaluate) == ("mean", 3, 0.2)
+    assert (fric.collision, fric.friction, fric.unscored_steps) == ("slide", 0.07, 0)
+    assert len({j.seed for _, j in named}) == 4
+    out = run({}, p)["boolnet_reeval"]
+    assert set(out["summary"]["headline"]) == {"reeval_0", "reeval_0.2"}
+    v = out["summary"]["variants"]
+    assert set(v) == set(variants) and all(x["n_runs"] == 3 for x in v.values())
+    rows = [r for r in out["robots"] if r["setting"] == "mean_rec"]
+    assert len(rows) == 3 and len(out["robots"]) == 12
+    assert v["mean_rec"]["remeasured"]["median"] == np.median([r["remeasured"] for r in rows])
+    m = reeval_metrics(out)
+    assert m["remeasured/median_best"] == v["mean_rec"]["remeasured"]["median"]
+    html = fragment(out)
+    assert "record = mean of its evaluations, 3 unscored recovery steps" in html
+    assert "slide on contact, friction 0.07" in html
+    for bad in ({"x": {"combine": "mean"}}, {"x": {"reevaluate": 0.2, "speed": 1.0}},
+                {"reeval_1": {"reevaluate": 0.2}}, {"x": {"reevaluate": 0.2,
+                                                          "combine": "median"}}):
+        with pytest.raises(ParamsError):
+            _params(variants=bad)
+    with pytest.raises(ParamsError, match="goal_setting"):
+        _params(goal_setting="nothing")
