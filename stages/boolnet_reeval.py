@@ -74,6 +74,9 @@ class Params:
     variants: dict[str, dict[str, Any]] = field(default_factory=dict)
     # The setting whose re-measured fitness fills the goal rows (a reevaluate key or a variant).
     goal_setting: str = "reeval_0.2"
+    # Robots running a hand-written reactive avoider on the goal setting's coupling and
+    # fresh tests (pipeline/evaluation/boolnet_ceiling.py): a yardstick; 0 = not run.
+    ceiling_robots: int = 0
     n_chunks: int = 1  # jobs per re-evaluation setting
     scheduler: str = ""
     n_workers: int = 2
@@ -111,6 +114,9 @@ class Params:
         if not (self.goal_setting.startswith("reeval_") or self.goal_setting in self.variants):
             raise ParamsError(f"goal_setting {self.goal_setting!r} is neither reeval_P nor "
                               f"one of the variants ({', '.join(self.variants) or 'none'})")
+        if self.ceiling_robots > 0 and self.block != 1:
+            raise ParamsError("ceiling_robots: the reactive avoider reads every sensor "
+                              "(block = 1)")
         if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks,
                self.remeasure_tests) < 1:
             raise ParamsError("n_runs, n_tests, test_steps, n_chunks and remeasure_tests must "
@@ -228,6 +234,15 @@ def run(inputs: dict, params: Params) -> dict:
                  100 * h["recorded"]["frac_ge_0_7"], h["remeasured"]["median"],
                  100 * h["remeasured"]["frac_ge_0_7"])
     robots += [r for rows in by_variant.values() for r in rows]
+    if params.ceiling_robots > 0:
+        from pipeline.evaluation.boolnet_ceiling import ceiling
+
+        goal = [job for name, job in named if name == params.goal_setting] or [named[0][1]]
+        summary["ceiling"] = ceiling(goal[0], n_robots=params.ceiling_robots,
+                                     n_tests=params.remeasure_tests, seed=params.seed)
+        log.info("boolnet_reeval: a reactive avoider (span %d) re-measures %.3f (best test "
+                 "%.3f)", summary["ceiling"]["best_span"], summary["ceiling"]["median_mean"],
+                 summary["ceiling"]["best_test"])
     return {"boolnet_reeval": {"preset": params.preset, **params.sizes(),
                                "n_nodes": params.n_nodes, "test_steps": params.test_steps,
                                "remeasure_tests": params.remeasure_tests,

@@ -98,6 +98,13 @@ def fragment(reeval: dict) -> str:
                            v["recorded"]["median"], v["recorded"]["frac_ge_0_7"],
                            v["remeasured"]["median"], v["remeasured"]["frac_ge_0_7"],
                            v["n_accepted_median"]] for name, v in variants.items()]))
+    top = reeval["summary"].get("ceiling")
+    if top:  # the yardstick: a hand-written reactive avoider measured the same way
+        html += (f"<p class=\"note\">Yardstick: a hand-written reactive avoider (turn away "
+                 f"when one of the {top['best_span']} sensors nearest the heading on a side "
+                 f"fires), {top['n_robots']} robots measured like the champions on "
+                 f"{top['n_tests']} fresh test(s): median {top['median_mean']:.3f}, best "
+                 f"single test {top['best_test']:.3f}.</p>")
     spread = {k: v for k, v in reeval["summary"].get("remeasured_spread_median", {}).items()
               if v is not None}
     if spread:  # a small spread: a champion's score is steady, its record was a lucky spell

@@ -133,7 +133,7 @@ def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
 
     variants = {"mean_rec": {"reevaluate": 0.2, "combine": "mean", "recovery_steps": 3},
                 "friction": {"reevaluate": 0.0, "collision": "slide", "friction": 0.07}}
-    p = _params(n_tests=6, variants=variants, goal_setting="mean_rec")
+    p = _params(n_tests=6, variants=variants, goal_setting="mean_rec", ceiling_robots=2)
     named = setting_jobs(p)
     assert [n for n, _ in named] == ["reeval_0", "reeval_0.2", "mean_rec", "friction"]
     plain = make_jobs(_params(n_tests=6))  # the settings' jobs do not change beside variants
@@ -154,6 +154,11 @@ def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
     html = fragment(out)
     assert "record = mean of its evaluations, 3 unscored recovery steps" in html
     assert "slide on contact, friction 0.07" in html
+    top = out["summary"]["ceiling"]
+    assert top["n_robots"] == 2 and 0 <= top["median_mean"] <= top["best_test"] <= 1
+    assert "Yardstick: a hand-written reactive avoider" in html
+    with pytest.raises(ParamsError, match="ceiling_robots"):
+        _params(ceiling_robots=2, block=4)
     for bad in ({"x": {"combine": "mean"}}, {"x": {"reevaluate": 0.2, "speed": 1.0}},
                 {"reeval_1": {"reevaluate": 0.2}}, {"x": {"reevaluate": 0.2,
                                                           "combine": "median"}}):
