@@ -16,7 +16,9 @@ CHECKPOINTS = (30, 120, 300, 1200)  # tests: the thesis' N = 25 and N = 100 leng
 
 def record_after(robots: list[dict], reevaluate: float, n_tests: int) -> float | None:
     """Median champion record after ``n_tests`` tests (from the every-10th-test series)."""
-    series = [r["champion_every_10"] for r in robots if r["reevaluate"] == reevaluate]
+    key = f"reeval_{reevaluate:g}"  # a variant's runs (their own setting) are not this one's
+    series = [r["champion_every_10"] for r in robots
+              if r["reevaluate"] == reevaluate and r.get("setting", key) == key]
     k = n_tests // 10 - 1
     if not series or k < 0 or any(len(s) <= k for s in series):
         return None

@@ -151,6 +151,13 @@ def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
     assert v["mean_rec"]["remeasured"]["median"] == np.median([r["remeasured"] for r in rows])
     m = reeval_metrics(out)
     assert m["remeasured/median_best"] == v["mean_rec"]["remeasured"]["median"]
+    from pipeline.viz.boolnet_reeval_report import record_after
+
+    base = [r for r in out["robots"] if r["setting"] == "reeval_0.2"]
+    assert record_after(out["robots"], 0.2, 10) is None  # 6 tests: no record at 10
+    base_only = [{**r, "champion_every_10": [0.1, 0.2]} for r in base]
+    mixed = base_only + [{**r, "champion_every_10": [0.9, 0.9]} for r in rows]
+    assert record_after(mixed, 0.2, 20) == 0.2  # the variant's runs do not count
     html = fragment(out)
     assert "record = mean of its evaluations, 3 unscored recovery steps" in html
     assert "slide on contact, friction 0.07" in html
