@@ -16,7 +16,9 @@ CHECKPOINTS = (30, 120, 300, 1200)  # tests: the thesis' N = 25 and N = 100 leng
 
 def record_after(robots: list[dict], reevaluate: float, n_tests: int) -> float | None:
     """Median champion record after ``n_tests`` tests (from the every-10th-test series)."""
-    series = [r["champion_every_10"] for r in robots if r["reevaluate"] == reevaluate]
+    key = f"reeval_{reevaluate:g}"  # a variant's runs (their own setting) are not this one's
+    series = [r["champion_every_10"] for r in robots
+              if r["reevaluate"] == reevaluate and r.get("setting", key) == key]
     k = n_tests // 10 - 1
     if not series or k < 0 or any(len(s) <= k for s in series):
         return None
@@ -30,7 +32,9 @@ def reeval_metrics(reeval: dict) -> dict[str, float]:
         for kind in ("recorded", "remeasured"):
             out[f"protocol/{key}/{kind}_median"] = h[kind]["median"]
             out[f"protocol/{key}/{kind}_frac_ge_0_7"] = h[kind]["frac_ge_0_7"]
-    chosen = reeval["summary"]["headline"].get("reeval_0.2")
+    summary = reeval["summary"]
+    goal = reeval.get("goal_setting", "reeval_0.2")  # older artifacts: the (1+1)-online rule
+    chosen = summary["headline"].get(goal, summary.get("variants", {}).get(goal))
     if chosen is not None:
         out["remeasured/median_best"] = chosen["remeasured"]["median"]
         out["remeasured/share_above_0_7"] = chosen["remeasured"]["frac_ge_0_7"]
@@ -45,6 +49,19 @@ def _coupling(reeval: dict) -> str:
             f"{reeval.get('noise', 0.03):g}, {reeval.get('arena', 'arena_thesis')}, "
             f"{reeval.get('collision', 'stop')} on contact"
             f"{', a new champion re-run once' if reeval.get('rerun_winner') else ''}. ")
+
+
+def variant_changes(settings: dict) -> str:
+    """A variant's overrides in words."""
+    words = {"reevaluate": lambda v: f"re-evaluation {v:g}",
+             "combine": lambda v: "record = mean of its evaluations" if v == "mean"
+             else "record replaced",
+             "recovery_steps": lambda v: f"{v} unscored recovery steps",
+             "collision": lambda v: f"{v} on contact",
+             "friction": lambda v: f"friction {v:g}",
+             "fitness_lag": lambda v: "readings scored with the last wheels" if v else "",
+             "zero_state": lambda v: "nodes start at 0" if v else ""}
+    return ", ".join(w for k, v in settings.items() if (w := words[k](v)))
 
 
 def fragment(reeval: dict) -> str:
@@ -72,6 +89,24 @@ def fragment(reeval: dict) -> str:
     html = intro + table(["setting", "recorded median", "recorded ≥ 0.7", "re-measured median",
                           "re-measured ≥ 0.7", "inflation", *[f"record @{n}" for n in
                                                               CHECKPOINTS]], rows)
+    variants = reeval["summary"].get("variants")
+    if variants:  # the protocol's variants, beside the settings above
+        html += (f"<p class=\"note\">Variants of the protocol (same runs, sizes and "
+                 f"coupling, the changes listed); the goal rows read "
+                 f"{reeval.get('goal_setting', 'reeval_0.2').replace('_', ' ')}.</p>"
+                 + table(["variant", "changes", "runs", "recorded median", "recorded ≥ 0.7",
+                          "re-measured median", "re-measured ≥ 0.7", "acceptances (median)"],
+                         [[name, variant_changes(v["settings"]), v["n_runs"],
+                           v["recorded"]["median"], v["recorded"]["frac_ge_0_7"],
+                           v["remeasured"]["median"], v["remeasured"]["frac_ge_0_7"],
+                           v["n_accepted_median"]] for name, v in variants.items()]))
+    top = reeval["summary"].get("ceiling")
+    if top:  # the yardstick: a hand-written reactive avoider measured the same way
+        html += (f"<p class=\"note\">Yardstick: a hand-written reactive avoider (turn away "
+                 f"when one of the {top['best_span']} sensors nearest the heading on a side "
+                 f"fires), {top['n_robots']} robots measured like the champions on "
+                 f"{top['n_tests']} fresh test(s): median {top['median_mean']:.3f}, best "
+                 f"single test {top['best_test']:.3f}.</p>")
     spread = {k: v for k, v in reeval["summary"].get("remeasured_spread_median", {}).items()
               if v is not None}
     if spread:  # a small spread: a champion's score is steady, its record was a lucky spell

@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 
 from pipeline.params import ParamsError, build
@@ -89,3 +90,86 @@ def test_spread_between_fresh_tests_is_kept_when_there_are_two():
     assert all(0.0 <= s <= 0.5 for s in spreads)
     assert two["summary"]["remeasured_spread_median"]["reeval_0"] == sorted(spreads)[1]
     assert "Median spread" in fragment(two) and "Median spread" not in fragment(one)
+
+
+def test_variants_reach_the_jobs_and_the_remeasurement_is_the_same_for_all():
+    from pipeline.evaluation.boolnet_runs import initial_networks
+
+    plain = make_jobs(_params(recovery_steps=5))[1]
+    variant = make_jobs(_params(recovery_steps=5, collision="slide", friction=0.07,
+                                combine="mean", fitness_lag=True, zero_state=True))[1]
+    assert (plain.combine, plain.fitness_lag, plain.zero_state, plain.friction) == (
+        "replace", False, False, 0.0)
+    assert (variant.combine, variant.fitness_lag, variant.zero_state, variant.friction) == (
+        "mean", True, True, 0.07)
+    # recovery steps go unscored in adaptation only; the fresh tests score every step
+    assert variant.unscored_steps == 5 and variant.remeasure_unscored == 0
+    assert variant.environment(variant.arena, 1).sim.friction == 0.07
+    codes = np.zeros(3, np.int64)
+    a = initial_networks(plain, codes, np.random.default_rng(1))
+    b = initial_networks(variant, codes, np.random.default_rng(1))
+    assert a.state.any() and not b.state.any()
+    np.testing.assert_array_equal(a.tables, b.tables)
+    for bad in (dict(combine="median"), dict(friction=-1.0)):
+        with pytest.raises(ParamsError, match=next(iter(bad))):
+            _params(**bad)
+
+
+def test_mean_reevaluation_variant_runs_and_reports_its_settings():
+    from stages.boolnet_reeval import run
+
+    out = run({}, _params(n_tests=12, reevaluate=[0.2], combine="mean", fitness_lag=True,
+                          zero_state=True, collision="slide", friction=0.07,
+                          recovery_steps=4))["boolnet_reeval"]
+    assert (out["combine"], out["fitness_lag"], out["zero_state"], out["friction"]) == (
+        "mean", True, True, 0.07)
+    for r in out["robots"]:
+        assert 0 <= r["remeasured"] <= 1 and r["n_reevaluated"] >= 1
+
+
+def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
+    from pipeline.viz.boolnet_reeval_report import fragment, reeval_metrics
+    from stages.boolnet_reeval import run, setting_jobs
+
+    variants = {"mean_rec": {"reevaluate": 0.2, "combine": "mean", "recovery_steps": 3},
+                "friction": {"reevaluate": 0.0, "collision": "slide", "friction": 0.07}}
+    p = _params(n_tests=6, variants=variants, goal_setting="mean_rec", ceiling_robots=2)
+    named = setting_jobs(p)
+    assert [n for n, _ in named] == ["reeval_0", "reeval_0.2", "mean_rec", "friction"]
+    plain = make_jobs(_params(n_tests=6))  # the settings' jobs do not change beside variants
+    assert [j for _, j in named[:2]] == plain
+    mean_rec, fric = named[2][1], named[3][1]
+    assert (mean_rec.combine, mean_rec.unscored_steps, mean_rec.reevaluate) == ("mean", 3, 0.2)
+    assert (fric.collision, fric.friction, fric.unscored_steps) == ("slide", 0.07, 0)
+    assert len({j.seed for _, j in named}) == 4
+    out = run({}, p)["boolnet_reeval"]
+    assert set(out["summary"]["headline"]) == {"reeval_0", "reeval_0.2"}
+    v = out["summary"]["variants"]
+    assert set(v) == set(variants) and all(x["n_runs"] == 3 for x in v.values())
+    rows = [r for r in out["robots"] if r["setting"] == "mean_rec"]
+    assert len(rows) == 3 and len(out["robots"]) == 12
+    assert v["mean_rec"]["remeasured"]["median"] == np.median([r["remeasured"] for r in rows])
+    m = reeval_metrics(out)
+    assert m["remeasured/median_best"] == v["mean_rec"]["remeasured"]["median"]
+    from pipeline.viz.boolnet_reeval_report import record_after
+
+    base = [r for r in out["robots"] if r["setting"] == "reeval_0.2"]
+    assert record_after(out["robots"], 0.2, 10) is None  # 6 tests: no record at 10
+    base_only = [{**r, "champion_every_10": [0.1, 0.2]} for r in base]
+    mixed = base_only + [{**r, "champion_every_10": [0.9, 0.9]} for r in rows]
+    assert record_after(mixed, 0.2, 20) == 0.2  # the variant's runs do not count
+    html = fragment(out)
+    assert "record = mean of its evaluations, 3 unscored recovery steps" in html
+    assert "slide on contact, friction 0.07" in html
+    top = out["summary"]["ceiling"]
+    assert top["n_robots"] == 2 and 0 <= top["median_mean"] <= top["best_test"] <= 1
+    assert "Yardstick: a hand-written reactive avoider" in html
+    with pytest.raises(ParamsError, match="ceiling_robots"):
+        _params(ceiling_robots=2, block=4)
+    for bad in ({"x": {"combine": "mean"}}, {"x": {"reevaluate": 0.2, "speed": 1.0}},
+                {"reeval_1": {"reevaluate": 0.2}}, {"x": {"reevaluate": 0.2,
+                                                          "combine": "median"}}):
+        with pytest.raises(ParamsError):
+            _params(variants=bad)
+    with pytest.raises(ParamsError, match="goal_setting"):
+        _params(goal_setting="nothing")
