@@ -5,7 +5,8 @@
    on its right heading the other way), one table per behaviour (``per_behaviour``; false: the
    FWLeft table mirrored, which makes both behaviours' transitions alike — see arena.py).
 2. In the arena (a room with a lamp near one corner) the robot follows walls with a behaviour
-   drawn at random and held ``hold_s``; every ``dt`` (published: 900 ms) the recognised type
+   drawn at random (a schedule from its own stream, the same for every learned map) and held
+   ``hold_s``; every ``dt`` (published: 900 ms) the recognised type
    (a forgetting posterior over recent Lum) gives one (Env_t, Beh, Env_t+dt) sample: the counts
    are the published transition tables.
 3. Goal reaching: from random starts near a wall, with a goal type, the behaviour is chosen by
@@ -79,13 +80,16 @@ def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> n
     from pipeline.evaluation.koala_interaction import follow_and_observe
     from pipeline.models.bayesmap.arena import mirrored_tables
     from pipeline.models.bayesmap.interaction import LumGivenEnv
+    from pipeline.sim.koala_runs import child_seed
 
-    rng = np.random.default_rng(seed)
-    tables = []
+    tables, n = [], 0
     for beh in PROX_BEHAVIOUR[:2 if params.per_behaviour else 1]:
         xs, ys = [], []
         for i, env in enumerate(TYPES):
             for _ in range(params.recogniser_runs):
+                # A generator per run, its placement the first draw (the same for every map).
+                rng = np.random.default_rng(child_seed(seed, n))
+                n += 1
                 lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
                                           sectors, hold, behaviour=beh)
                 xs.append(lums)
@@ -142,17 +146,19 @@ def run(inputs: dict, params: Params) -> dict:
     hold = max(1, round(bm.dt / drive.dt))
     every = max(1, round(params.dt / drive.dt))
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
-    seeds = np.random.SeedSequence(params.seed).spawn(3)
+    seeds = np.random.SeedSequence(params.seed).spawn(4)
     table = _recogniser(bm, params, drive, sectors, hold, seeds[0])
 
     rng = np.random.default_rng(seeds[1])
     world = KoalaWorld(load_koala_scenario(params.arena), rng)
     hold_decisions = max(1, round(params.hold_s / params.dt))
     state = {"beh": 0}
+    # The random behaviour's schedule from its own stream: the same for every learned map.
+    schedule = np.random.default_rng(seeds[3])
 
     def random_beh(_p_env: np.ndarray, n: int) -> int:
         if n % hold_decisions == 1:
-            state["beh"] = int(rng.integers(0, 2))
+            state["beh"] = int(schedule.integers(0, 2))
         return state["beh"]
 
     decisions = _drive(world, bm, ForgettingPosterior(table, params.decay), random_beh,

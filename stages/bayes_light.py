@@ -6,8 +6,21 @@
 2. Phototaxis (goal Lum 4) and photophobia (goal: light behind) answer from their tables while
    nothing is near (BM_prox's most probable Prox is 0); otherwise obstacle avoidance drives.
    Each over N runs from random starts: phototaxis succeeds when the robot's centre comes
-   within ``reach_m`` of the lamp; photophobia by the fraction of the run with the lamp behind
-   (bearing beyond ±135°) and by how far it got from the lamp.
+   within ``reach_m`` of the lamp; photophobia by the fraction of the time with the lamp
+   behind (bearing beyond ±135°; chance 0.25) and by how far it got from the lamp.
+
+Starts: drawn from a stream of their own (``start_poses``), before any run, and the same for
+both behaviours: every model is judged on identical starts (as replay_closed_loop judges its
+controllers). Each run's sensor noise and action draws come from its own generator, so no
+model's draws can move another run's start. (Drawn from the stream the actions also used, a
+start depended on how many draws the previous runs made: the light is read only while a light
+behaviour drives, so any change to BM_prox moved every later start.)
+
+Photophobia's headline is the light-behind fraction over the steps where photophobia drives
+(``light_behind_fraction_active``): the behaviour is defined only while nothing is near, and
+a robot that fled to the far wall spends the rest of the run in obstacle avoidance, which
+turns it with no regard to the light. The whole-run fraction, beside it, is what the combined
+system does and depends on how soon the room's walls are reached.
 """
 
 from __future__ import annotations
@@ -56,6 +69,23 @@ def _lamp_bearing(world: KoalaWorld) -> tuple[float, float]:
     return math.hypot(lx - x, ly - y), math.atan2(math.sin(b), math.cos(b))
 
 
+def start_poses(world: KoalaWorld, n: int, min_distance_m: float,
+                rng: np.random.Generator) -> list[np.ndarray]:
+    """``n`` random starts (clearance as ``random_start``) at least ``min_distance_m`` from the
+    lamp when possible (100 tries each), from ``rng`` alone: nothing the model does moves them."""
+    from pipeline.sim.koala_runs import random_start
+
+    starts = []
+    for _ in range(n):
+        for _try in range(100):
+            pose = random_start(world, rng)
+            world.pose = pose
+            if _lamp_bearing(world)[0] >= min_distance_m:
+                break
+        starts.append(pose)
+    return starts
+
+
 def _drive(world: KoalaWorld, bm_prox, bm_light, behaviour: str | None, steps: int,
            hold: int, drive: Drive, rng: np.random.Generator, sectors: np.ndarray,
            log_every: int = 0) -> dict:
@@ -94,7 +124,7 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.models.bayesmap.light_map import LIGHT_GOALS, BMLight, fit_light_term
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
-    from pipeline.sim.koala_runs import Drive, random_start
+    from pipeline.sim.koala_runs import Drive
     from pipeline.sim.koala_scenario import load_koala_scenario
 
     bm_prox = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
@@ -102,7 +132,9 @@ def run(inputs: dict, params: Params) -> dict:
     hold = max(1, round(bm_prox.dt / drive.dt))
     light_every = max(1, round(params.light_dt / drive.dt))
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
-    seeds = np.random.SeedSequence(params.seed).spawn(1 + len(LIGHT_GOALS))
+    # Child i of a SeedSequence does not depend on how many are spawned: the learning stream
+    # (0) is the one it always was; the last child is the starts' own stream.
+    seeds = np.random.SeedSequence(params.seed).spawn(2 + len(LIGHT_GOALS))
     rng = np.random.default_rng(seeds[0])
     world = KoalaWorld(load_koala_scenario(params.hall), rng)
     learn = _drive(world, bm_prox, None, None, round(60 * params.learn_minutes / drive.dt), hold,
@@ -119,30 +151,44 @@ def run(inputs: dict, params: Params) -> dict:
                               "contact_fraction": float(learn["contact"].mean())},
                  "tables": {b: t.tolist() for b, t in bm_light.tables.items()},
                  "behaviours": {}}
-    for behaviour, seq in zip(LIGHT_GOALS, seeds[1:], strict=True):
-        rng = np.random.default_rng(seq)
+    hall = load_koala_scenario(params.hall)
+    starts = start_poses(KoalaWorld(hall, np.random.default_rng(0)), params.runs,
+                         params.min_start_distance_m, np.random.default_rng(seeds[-1]))
+    behind = math.radians(135)
+    for behaviour, seq in zip(LIGHT_GOALS, seeds[1:-1], strict=True):
         runs = []
-        for _ in range(params.runs):
-            world = KoalaWorld(load_koala_scenario(params.hall), rng)
-            for _try in range(100):
-                world.pose = random_start(world, rng)
-                if _lamp_bearing(world)[0] >= params.min_start_distance_m:
-                    break
+        for start, run_seq in zip(starts, seq.spawn(params.runs), strict=True):
+            rng = np.random.default_rng(run_seq)
+            world = KoalaWorld(hall, rng, pose=start.copy())
             r = _drive(world, bm_prox, bm_light, behaviour, params.steps, hold, drive, rng,
                        sectors)
             reached = np.flatnonzero(r["distance"] <= params.reach_m)
+            is_behind = np.abs(r["bearing"]) >= behind
+            on = r["light_on"]
             runs.append({
+                "start": start.tolist(),
                 "start_distance_m": float(r["distance"][0]),
                 "end_distance_m": float(r["distance"][-1]),
                 "reached": bool(len(reached)),
                 "steps_to_reach": int(reached[0]) if len(reached) else None,
-                "light_behind_fraction": float(np.mean(np.abs(r["bearing"]) >= math.radians(135))),
-                "light_behaviour_fraction": float(r["light_on"].mean()),
+                "light_behind_fraction": float(np.mean(is_behind)),
+                "light_behaviour_fraction": float(on.mean()),
+                "light_behaviour_steps": int(on.sum()),
+                "light_behind_steps_active": int(np.sum(is_behind & on)),
+                "light_behind_fraction_active": float(np.mean(is_behind[on])) if on.any()
+                else None,
                 "contact_steps": int(r["contact"].sum())})
+        active = sum(x["light_behaviour_steps"] for x in runs)
         summary = {"n_runs": len(runs),
                    "reached": int(sum(x["reached"] for x in runs)),
                    "light_behind_fraction_mean": float(np.mean(
                        [x["light_behind_fraction"] for x in runs])),
+                   # Pooled over the steps the light behaviour drove (each step weighs alike).
+                   "light_behind_fraction_active": (sum(
+                       x["light_behind_steps_active"] for x in runs) / active) if active
+                   else None,
+                   "light_behaviour_fraction_mean": float(np.mean(
+                       [x["light_behaviour_fraction"] for x in runs])),
                    "distance_gain_m_mean": float(np.mean(
                        [x["end_distance_m"] - x["start_distance_m"] for x in runs])),
                    "runs_with_contact": int(sum(x["contact_steps"] > 0 for x in runs))}

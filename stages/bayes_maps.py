@@ -199,29 +199,54 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
             "pgmpy_query_ms": 1e3 * t_pgmpy / n_q, "table_answer_us": 1e6 * t_table / n_q}
 
 
-def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
+def _start_poses(params: Params, b: str, n: int, rng: np.random.Generator) -> list[tuple]:
+    """``n`` starts of behaviour ``b`` from ``rng`` alone (nothing the map does draws from it):
+    (pose, ball position or None). Ball pushing: the scenario's pose, heading jittered, the
+    ball 30-40 cm ahead within ±15°; the others a random pose in the room (the wall followers
+    near a wall: nothing to follow is seen beyond ~40 cm)."""
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import random_start
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    starts = []
+    if b == "ball_pushing":
+        x, y, th = load_koala_scenario(params.ball_scenario).start
+        for _ in range(n):
+            pose = np.array([x, y, th + rng.normal(0.0, math.radians(10.0))])
+            ahead = th + rng.normal(0.0, math.radians(15.0))
+            reach = 0.30 + rng.uniform(0.0, 0.1)
+            starts.append((pose, np.array([x + reach * math.cos(ahead),
+                                           y + reach * math.sin(ahead)])))
+        return starts
+    world = KoalaWorld(load_koala_scenario(params.room), np.random.default_rng(0))
+    near = params.wall_start_max_m if b.startswith("wall") else math.inf
+    return [(random_start(world, rng, max_clearance=near), None) for _ in range(n)]
+
+
+def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
+                    start_seeds=None) -> dict:
+    """Each behaviour over ``behaviour_runs`` runs. The starts come from their own stream
+    (``start_seeds``, one per behaviour; default: ``seeds``' own), each run's sensor noise and
+    action draws from a generator of its own: maps learned under other seeds are judged on
+    the same starts, and no map's draws move a later run's start."""
     from pipeline.evaluation.koala_behaviours import measure, summarise
     from pipeline.sim.koala import KoalaWorld
-    from pipeline.sim.koala_runs import random_start, run_policy
+    from pipeline.sim.koala_runs import child_seed, run_policy
     from pipeline.sim.koala_scenario import load_koala_scenario
     hold = lag if params.hold_for_dt else 1
     out = {}
-    for b, seq in zip(BEHAVIOURS, seeds, strict=True):
-        rng = np.random.default_rng(seq)
+    start_seeds = seeds if start_seeds is None else start_seeds
+    for b, seq, start_seq in zip(BEHAVIOURS, seeds, start_seeds, strict=True):
+        # Child 0 of the behaviour's seed: its starts; children 1..n: the runs.
+        starts = _start_poses(params, b, params.behaviour_runs,
+                              np.random.default_rng(child_seed(start_seq, 0)))
         runs = []
-        for _ in range(params.behaviour_runs):
-            if b == "ball_pushing":
-                world = KoalaWorld(load_koala_scenario(params.ball_scenario), rng)
-                x, y, th = world.pose
-                world.pose = np.array([x, y, th + rng.normal(0.0, math.radians(10.0))])
-                ahead = th + rng.normal(0.0, math.radians(15.0))
-                reach = 0.30 + rng.uniform(0.0, 0.1)
-                world.ball = np.array([x + reach * math.cos(ahead), y + reach * math.sin(ahead)])
-            else:
-                world = KoalaWorld(load_koala_scenario(params.room), rng)
-                # Wall following starts near a wall (nothing to follow is seen beyond ~40 cm).
-                near = params.wall_start_max_m if b.startswith("wall") else math.inf
-                world.pose = random_start(world, rng, max_clearance=near)
+        for i, (pose, ball) in enumerate(starts):
+            rng = np.random.default_rng(child_seed(seq, 1 + i))
+            scenario = params.ball_scenario if b == "ball_pushing" else params.room
+            world = KoalaWorld(load_koala_scenario(scenario), rng, pose=pose.copy())
+            if ball is not None:
+                world.ball = ball.copy()
 
             state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek}
 
@@ -239,7 +264,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int) -> dict:
 
             steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
             run_log = run_policy(world, policy, steps, drive)
-            runs.append(measure(b, run_log, world.ball_radius))
+            runs.append({**measure(b, run_log, world.ball_radius), "start": pose.tolist()})
         out[b] = {**summarise(runs), "runs": runs}
         log.info("bayes_maps: %s: %d/%d runs succeed, mean fraction %.2f, %d runs touched",
                  b, out[b]["successes"], params.behaviour_runs, out[b]["fraction_mean"],
@@ -268,13 +293,14 @@ def _learn(params: Params, seed: int) -> tuple:
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 
-def _map_seed_runs(params: Params) -> dict:
+def _map_seed_runs(params: Params, start_seeds) -> dict:
     """Robustness across the learned map: each behaviour's successes with the map learned
-    (and the runs drawn) under each seed of ``map_seeds``."""
+    (and the runs' noise and actions drawn) under each seed of ``map_seeds``, from the same
+    starts as the stage's own map (``start_seeds``)."""
     out = {}
     for seed in params.map_seeds:
         bm, drive, *_, seeds, _rngs, lag = _learn(params, seed)
-        runs = _behaviour_runs(params, bm, drive, seeds[8:], lag)
+        runs = _behaviour_runs(params, bm, drive, seeds[8:], lag, start_seeds)
         out[str(seed)] = {"dt_s": round(lag * params.control_dt, 6),
                           **{b: {k: v for k, v in r.items() if k != "runs"}
                              for b, r in runs.items()}}
@@ -296,7 +322,7 @@ def run(inputs: dict, params: Params) -> dict:
                                                                     minlength=3).tolist()},
                     "prediction": prediction_report, "pgmpy_check": check,
                     "behaviours": behaviours,
-                    "map_seeds": _map_seed_runs(params),
+                    "map_seeds": _map_seed_runs(params, seeds[8:]),
                     "wall_following": {"seek": params.wall_seek, "steps": params.wall_steps,
                                        "start_max_m": params.wall_start_max_m}},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,

@@ -10,7 +10,8 @@ Gaussian over Lum and a histogram (which can represent a two-peaked Lum distribu
 Accumulated evidence (``accumulated``): the published recogniser observes Lum over the
 behaviour; at each observation k the type is drawn from P(Env | Lum_1..k) ∝ Π_j P(Lum_j | Env)
 ^(1/τ) (and its argmax), τ chosen on tuning runs by the mean log probability of the true type.
-Training, tuning and test placements come from three separate seeds per type.
+Training, tuning and test placements come from three separate seeds per type, each run from a
+generator of its own whose first draws are its placement (the same for every learned map).
 
 The types are compared in the published groups (each group a recogniser of its own): E0–E2;
 E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
@@ -169,7 +170,7 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.models.bayesmap.interaction import N_LUM, LumGivenEnv, lum_sectors, with_dark
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import SENSOR_ANGLES_DEG
-    from pipeline.sim.koala_runs import Drive
+    from pipeline.sim.koala_runs import Drive, child_seed
 
     bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
     drive = Drive()
@@ -185,9 +186,11 @@ def run(inputs: dict, params: Params) -> dict:
         for part, n, part_seed in zip(("train", "tune", "test"),
                                       (params.train_runs, params.tune_runs, params.test_runs),
                                       seq.spawn(3), strict=True):
-            rng = np.random.default_rng(part_seed)
             runs[env][part], dark_runs[env][part] = [], []
-            for _ in range(n):
+            for i in range(n):
+                # A generator per run, the start its first draw: no map's action draws (their
+                # number follows the map's dt) move a later run's placement.
+                rng = np.random.default_rng(child_seed(part_seed, i))
                 levels: list[float] = []
                 lums = follow_and_observe(bm, env, rng, params.steps, params.lum_every,
                                           params.start_spread_m, drive, sectors, hold,

@@ -35,6 +35,13 @@ class Drive:
     dt: float = 0.1
 
 
+def child_seed(seq: np.random.SeedSequence, i: int) -> np.random.SeedSequence:
+    """Child ``i`` of ``seq`` as ``seq.spawn`` gives it, without spawn's state: the same child
+    however often it is asked for (a run's own stream, e.g. its start, whatever ran before)."""
+    return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, i),
+                                  pool_size=seq.pool_size)
+
+
 def placement_wall(surface: str = "wood") -> KoalaScenario:
     """One long straight wall along x = 1 (the robot is placed in front of it)."""
     return parse_koala_scenario({"wall": [{"points": [[1.0, -5.0], [1.0, 5.0]],

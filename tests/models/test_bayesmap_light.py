@@ -42,3 +42,58 @@ def test_light_stage_tiny():
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])),
                                       light=json.loads(to_json(out)))
     assert "BM_light" in html and "bm_light.phototaxis.reached_rate" in metrics
+
+
+def _tiny_models() -> tuple[dict, dict]:
+    """A tiny learned BM_prox and the same map with another dt (another hold, so another
+    number of action draws a run): two models that draw differently."""
+    bm = bayes_maps._learn(build(bayes_maps.Params, {
+        "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
+        "max_lag": 8}, "t"), 0)[0]
+    a = json.loads(bm.to_json())
+    b = {**a, "dt": a["dt"] + 0.4}
+    return a, b
+
+
+def test_light_runs_start_from_the_same_poses_whatever_the_model():
+    a, b = _tiny_models()
+    params = build(bayes_light.Params, {"learn_minutes": 0.2, "runs": 3, "steps": 30}, "t")
+    out = {k: bayes_light.run({"bayesmap_prox_model": m}, params)["bayes_light"]
+           for k, m in (("a", a), ("b", b))}
+    starts = {k: {beh: [r["start"] for r in o["behaviours"][beh]["runs"]]
+                  for beh in ("phototaxis", "photophobia")} for k, o in out.items()}
+    # Every model and both behaviours: the same three starts, each far enough from the lamp.
+    assert starts["a"]["phototaxis"] == starts["a"]["photophobia"] == starts["b"]["phototaxis"]
+    assert len({tuple(s) for s in starts["a"]["phototaxis"]}) == 3
+    assert all(r["start_distance_m"] >= params.min_start_distance_m
+               for r in out["b"]["behaviours"]["photophobia"]["runs"])
+    # ... while the two models did drive differently.
+    assert out["a"]["tables"] != out["b"]["tables"] or any(
+        ra["end_distance_m"] != rb["end_distance_m"]
+        for ra, rb in zip(out["a"]["behaviours"]["phototaxis"]["runs"],
+                          out["b"]["behaviours"]["phototaxis"]["runs"], strict=True))
+    pp = out["a"]["behaviours"]["photophobia"]
+    steps = sum(r["light_behaviour_steps"] for r in pp["runs"])
+    if steps:  # pooled over the steps photophobia drove, and within the whole-run fraction
+        assert pp["light_behind_fraction_active"] == sum(
+            r["light_behind_steps_active"] for r in pp["runs"]) / steps
+        for r in pp["runs"]:
+            assert r["light_behind_steps_active"] <= round(r["light_behind_fraction"] * 30)
+
+
+def test_prox_behaviour_runs_start_from_the_same_poses_whatever_the_map():
+    from pipeline.models.bayesmap.prox_map import BMProx
+    from pipeline.sim.koala_runs import Drive
+
+    a, b = _tiny_models()
+    params = build(bayes_maps.Params, {"behaviour_runs": 2, "behaviour_steps": 12,
+                                       "wall_steps": 12}, "t")
+    seeds = np.random.SeedSequence(0).spawn(8 + len(bayes_maps.BEHAVIOURS))[8:]
+    other = np.random.SeedSequence(5).spawn(8 + len(bayes_maps.BEHAVIOURS))[8:]
+    drive = Drive()
+    runs = [bayes_maps._behaviour_runs(params, BMProx.from_json(json.dumps(m)), drive, s,
+                                       round(m["dt"] / drive.dt), seeds)
+            for m, s in ((a, seeds), (b, seeds), (b, other))]
+    for beh in bayes_maps.BEHAVIOURS:
+        starts = [[r["start"] for r in out[beh]["runs"]] for out in runs]
+        assert starts[0] == starts[1] == starts[2] and starts[0][0] != starts[0][1]
