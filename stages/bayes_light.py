@@ -52,6 +52,9 @@ class Params:
     steps: int = 300
     reach_m: float = 0.4
     min_start_distance_m: float = 1.5
+    #: A start the lamp can be reached from in time (phototaxis): the judged behaviour, not the
+    #: clock. Beyond reach_m + v · steps · dt no run can succeed.
+    max_start_distance_m: float = math.inf
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -59,6 +62,9 @@ class Params:
         from pipeline.sim.koala_scenario import load_koala_scenario
         if self.runs < 1 or self.steps < 1:
             raise ValueError(f"runs and steps must be >= 1, got {self.runs}, {self.steps}")
+        if not self.min_start_distance_m < self.max_start_distance_m:
+            raise ValueError("min_start_distance_m must be below max_start_distance_m, got "
+                             f"{self.min_start_distance_m}, {self.max_start_distance_m}")
         load_koala_scenario(self.hall)
 
 
@@ -69,20 +75,22 @@ def _lamp_bearing(world: KoalaWorld) -> tuple[float, float]:
     return math.hypot(lx - x, ly - y), math.atan2(math.sin(b), math.cos(b))
 
 
-def start_poses(world: KoalaWorld, n: int, min_distance_m: float,
-                rng: np.random.Generator) -> list[np.ndarray]:
-    """``n`` random starts (clearance as ``random_start``) at least ``min_distance_m`` from the
-    lamp when possible (100 tries each), from ``rng`` alone: nothing the model does moves them."""
+def start_poses(world: KoalaWorld, n: int, distance_m: tuple[float, float],
+                rng: np.random.Generator, tries: int = 1000) -> list[np.ndarray]:
+    """``n`` random starts (clearance as ``random_start``) with the lamp ``distance_m`` (min,
+    max) away, from ``rng`` alone: nothing the model does moves them."""
     from pipeline.sim.koala_runs import random_start
 
     starts = []
     for _ in range(n):
-        for _try in range(100):
-            pose = random_start(world, rng)
-            world.pose = pose
-            if _lamp_bearing(world)[0] >= min_distance_m:
+        for _try in range(tries):
+            world.pose = random_start(world, rng)
+            if distance_m[0] <= _lamp_bearing(world)[0] <= distance_m[1]:
                 break
-        starts.append(pose)
+        else:
+            raise RuntimeError(f"{world.scenario.name}: no start {distance_m} m from the lamp "
+                               f"in {tries} tries")
+        starts.append(world.pose.copy())
     return starts
 
 
@@ -153,7 +161,8 @@ def run(inputs: dict, params: Params) -> dict:
                  "behaviours": {}}
     hall = load_koala_scenario(params.hall)
     starts = start_poses(KoalaWorld(hall, np.random.default_rng(0)), params.runs,
-                         params.min_start_distance_m, np.random.default_rng(seeds[-1]))
+                         (params.min_start_distance_m, params.max_start_distance_m),
+                         np.random.default_rng(seeds[-1]))
     behind = math.radians(135)
     for behaviour, seq in zip(LIGHT_GOALS, seeds[1:-1], strict=True):
         runs = []
@@ -195,7 +204,10 @@ def run(inputs: dict, params: Params) -> dict:
         out["behaviours"][behaviour] = {**summary, "runs": runs}
         log.info("bayes_light: %s: %s", behaviour, summary)
     out["params"] = {"runs": params.runs, "steps": params.steps, "reach_m": params.reach_m,
-                     "light_dt": params.light_dt}
+                     "light_dt": params.light_dt,
+                     "start_distance_m": [params.min_start_distance_m,
+                                          None if math.isinf(params.max_start_distance_m)
+                                          else params.max_start_distance_m]}
     return {"bayes_light": out}
 
 

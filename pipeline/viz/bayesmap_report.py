@@ -335,23 +335,48 @@ def _light_html(light: dict) -> tuple[str, dict]:
     ph, pp = light["behaviours"]["phototaxis"], light["behaviours"]["photophobia"]
     metrics = {"bm_light.phototaxis.reached_rate": ph["reached"] / ph["n_runs"],
                "bm_light.photophobia.light_behind_fraction": pp["light_behind_fraction_mean"]}
+    if pp.get("light_behind_fraction_active") is not None:
+        metrics["bm_light.photophobia.light_behind_fraction_active"] = (
+            pp["light_behind_fraction_active"])
+
+    def active(b: dict) -> str:
+        f = b.get("light_behind_fraction_active")
+        return "–" if f is None else _pct(f)
+
+    def driven(b: dict) -> str:
+        f = b.get("light_behaviour_fraction_mean")
+        return "–" if f is None else _pct(f)
+
     rows = [("phototaxis (goal Lum 4, light ahead)",
              f"lamp within {p['reach_m']:g} m: {ph['reached']}/{ph['n_runs']}",
-             f"{ph['distance_gain_m_mean']:+.2f} m", _pct(ph["light_behind_fraction_mean"]),
-             ph["runs_with_contact"]),
+             f"{ph['distance_gain_m_mean']:+.2f} m", driven(ph), active(ph),
+             _pct(ph["light_behind_fraction_mean"]), ph["runs_with_contact"]),
             ("photophobia (goal Lum 0, light behind)", "–",
-             f"{pp['distance_gain_m_mean']:+.2f} m", _pct(pp["light_behind_fraction_mean"]),
-             pp["runs_with_contact"])]
+             f"{pp['distance_gain_m_mean']:+.2f} m", driven(pp), active(pp),
+             _pct(pp["light_behind_fraction_mean"]), pp["runs_with_contact"])]
+    lo, hi = p.get("start_distance_m", [1.5, None])
+    band = f"{lo:g}–{hi:g} m" if hi is not None else f"≥ {lo:g} m"
     parts = ["<h3>BM_light: the light map</h3>",
              f"<p>Lum = the sector (8 × 45°, 4 ahead, 0 behind) of the brightest of the 16 light"
              f" sensors. Prediction term P(Lum_t+dt | Lum_t Rot), dt = {p['light_dt']:g} s, a"
              f" Gaussian over the change of Lum, learned from {learn['samples']} transitions while"
              " BM_prox's obstacle avoidance drove. The light behaviours answer only while"
              " BM_prox sees nothing near (Prox 0); otherwise obstacle avoidance drives."
-             f" {p['runs']} runs of {p['steps'] / 10:g} s from random starts ≥ 1.5 m from the"
-             " lamp; the paper gives no rates for these behaviours.</p>",
+             f" {p['runs']} runs of {p['steps'] / 10:g} s from random starts {band} from the"
+             " lamp (a start the lamp can be reached from in time), the same starts for both"
+             " behaviours and for every learned BM_prox: they are drawn from a stream of their"
+             " own, not from the one the model's action draws use (before, any change to BM_prox"
+             " moved the starts, and with them photophobia's number). The paper gives no rates"
+             " for these behaviours.</p>",
+             "<p>Photophobia's headline is the time with the light behind (bearing beyond"
+             " ±135°; chance 25 %) <em>while photophobia drives</em>: the behaviour is defined"
+             " only when nothing is near, and a robot that has fled to the far wall spends the"
+             " rest of the run in obstacle avoidance, which turns it regardless of the light."
+             " The whole-run fraction beside it is what the combined system does; it depends on"
+             " how soon the room's walls are reached.</p>",
              _table(("behaviour", "reached", "mean change of distance to the lamp",
-                     "time with the light behind", "runs touching"), rows)]
+                     "time the light behaviour drives", "light behind while it drives",
+                     "light behind (whole run)", "runs touching"), rows)]
     return "\n".join(parts), metrics
 
 
