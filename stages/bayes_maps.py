@@ -17,8 +17,11 @@
    phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
    P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
 
-``map_seeds``: every behaviour again with the map learned (and the runs drawn) under other
-seeds — how robust the behaviours are to the learned map (none in ``make all``).
+``map_seeds``: every behaviour again with the map learned (and the runs' noise and actions
+drawn) under other seeds, from the same starts — how robust the behaviours are to the learned
+map (none in ``make all``). Every run's start comes from a stream of its own (the behaviour's
+seed, child 0), never from the one the map's action draws use: any map is judged on the same
+starts.
 
 Sizes in ``make all`` are reduced (``behaviour_steps``); the full size is one command:
 ``python -m stages.bayes_maps --full`` (outputs under build/full/; see params.toml).

@@ -150,7 +150,8 @@ def _map_seeds_html(seeds: dict, behaviours: dict) -> str:
     rows += [(f"seed {k}", *(f"{r[b]['successes']}/{r[b]['n_runs']}" for b in names))
              for k, r in seeds.items()]
     return ("<p><b>Other learned maps.</b> The whole map (sensor model, random behaviour, dt,"
-            " prediction term) learned again under other seeds, every behaviour run again:</p>"
+            " prediction term) learned again under other seeds, every behaviour run again from"
+            " the same starts:</p>"
             + _table(("map", *names), rows))
 
 
