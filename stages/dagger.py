@@ -83,11 +83,13 @@ class Params:
 
 
 def fit_spec(spec: dict, X, y, seed: int) -> Any:
-    """The model of ``spec`` fitted on ``(X, y)`` (the same call replays use to rebuild it)."""
+    """The model of ``spec`` fitted on ``(X, y)`` (the same call replays use to rebuild it),
+    its controller answers memoised by discrete state (``stored.memoised``)."""
+    from pipeline.models.stored import memoised
     from pipeline.models.zoo import build_model
 
     model_spec = {k: v for k, v in spec.items() if k != "config"}
-    return build_model(model_spec, X.shape[1], {}, seed).fit(X, y)
+    return memoised(build_model(model_spec, X.shape[1], {}, seed).fit(X, y))
 
 
 def _jobs(params: Params, name: str, iteration: int, features: str) -> list[ReplayJob]:

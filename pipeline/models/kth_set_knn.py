@@ -177,6 +177,17 @@ class KthSetKNN(ClassifierMixin, BaseEstimator):
         counts = self._vote_counts(X)
         return counts / counts.sum(axis=1, keepdims=True)
 
+    def predict_unchecked(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`predict` without sklearn's input validation, for a controller's few rows a
+        step (the validation costs more than the vote): ``X`` a finite float64 array in the
+        fitted column order, which the caller guarantees."""
+        check_is_fitted(self)
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
+            raise ValueError(f"X has shape {X.shape}; expected (n, {self.n_features_in_})")
+        counts = np.concatenate([c for _, _, c in self._iter_chunks(X)])
+        return self.classes_[np.argmax(counts, axis=1)]
+
     def kneighbors_sets(self, X: Any) -> list[np.ndarray]:
         """Per query row, indices into ``X_fit_`` of its final neighbourhood, nearest first."""
         out: list[np.ndarray] = []

@@ -28,13 +28,70 @@ class _CodeMemo:
         self.cache: dict[bytes, str] = {}
 
     def __call__(self, codes: np.ndarray) -> np.ndarray:
-        unique, inverse = np.unique(codes, axis=0, return_inverse=True)
-        keys = [row.tobytes() for row in unique]
-        missing = [i for i, key in enumerate(keys) if key not in self.cache]
+        # A dict lookup per row: a controller asks about tens of robots a step, for which
+        # this is ~10x faster than np.unique over rows.
+        codes = np.ascontiguousarray(codes, dtype=np.int64)
+        keys = [row.tobytes() for row in codes]
+        missing: dict[bytes, int] = {}
+        for i, key in enumerate(keys):
+            if key not in self.cache and key not in missing:
+                missing[key] = i
         if missing:
-            for i, action in zip(missing, self.predict_codes(unique[missing]), strict=True):
-                self.cache[keys[i]] = str(action)
-        return np.asarray([self.cache[key] for key in keys], dtype=object)[inverse.ravel()]
+            rows = codes[list(missing.values())]
+            for key, action in zip(missing, self.predict_codes(rows), strict=True):
+                self.cache[key] = str(action)
+        return np.asarray([self.cache[key] for key in keys], dtype=object)
+
+
+class MemoisedSensorModel:
+    """A fitted :class:`~pipeline.models.sensor_model.SensorModel` whose classifier reads
+    discrete codes, answering controllers through a memo keyed by the code row: the DAgger
+    k-NN votes over tens of thousands of samples, but a robot keeps asking about the same few
+    hundred states. The answers are the model's own (the classifier sees only the codes, and
+    its prediction for a row does not depend on the other rows of the batch)."""
+
+    def __init__(self, model: Any):
+        self.model = model
+        self.classes_ = model.classes_
+        self._memo = _CodeMemo(self._predict_codes)
+        self._columns = list(model.transform_features(pd.DataFrame(
+            np.zeros((1, model.n_features_in_)), columns=list(model.feature_names_in_))).columns)
+        # Raw readings straight to codes (the discretiser's own searchsorted) when nothing
+        # comes between them; with coarse coding or scaling the model's own steps run.
+        names = list(model.model_feature_names_)
+        self._direct = model.coder_ is None and model.scaler_ is None
+        self._keep = [names.index(c) for c in self._columns]
+
+    def _predict_codes(self, codes: np.ndarray) -> np.ndarray:
+        return self.model.estimator_.predict(pd.DataFrame(codes, columns=self._columns))
+
+    def predict_array(self, values: np.ndarray, columns) -> np.ndarray:
+        """Fast path for controllers: raw readings (n, p) in ``columns`` order."""
+        if not self._direct:
+            frame = self.model.transform_features(pd.DataFrame(values, columns=list(columns)))
+            return self._memo(frame.to_numpy())
+        _check_columns(columns, self.model.feature_names_in_)
+        values = np.asarray(values, dtype=np.float64)
+        if not np.isfinite(values).all():
+            raise ValueError("readings must be finite (the controller maps no echo to a range)")
+        cuts = self.model.discretiser_.cut_points_
+        codes = np.column_stack([np.searchsorted(cuts[j], values[:, j], side="right")
+                                 for j in self._keep])
+        return self._memo(codes)
+
+    def predict(self, X: pd.DataFrame) -> np.ndarray:
+        return self.model.predict(X)
+
+    def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
+        return self.model.predict_proba(X)
+
+
+def memoised(model: Any) -> Any:
+    """``model`` behind a :class:`MemoisedSensorModel` when its classifier reads discrete
+    codes (a fitted SensorModel with a discretiser), else ``model`` itself."""
+    if getattr(model, "discretiser_", None) is None or not hasattr(model, "estimator_"):
+        return model
+    return MemoisedSensorModel(model)
 
 
 def _check_columns(columns, expected) -> None:
@@ -82,8 +139,8 @@ class StoredKnn:
         self.discretiser = Discretiser.from_dict(meta["discretiser"]) \
             if meta.get("discretiser") else None
         self.knn = KthSetKNN.from_npz(npz)
-        self._memo = _CodeMemo(lambda codes: self.knn.predict(
-            pd.DataFrame(codes.astype(np.float64), columns=self.model_features)))
+        # The codes are built here in the model's column order: no per-step validation.
+        self._memo = _CodeMemo(lambda codes: self.knn.predict_unchecked(codes))
 
     def predict_array(self, values: np.ndarray, columns) -> np.ndarray:
         """Fast path for controllers: raw readings (n, p) in ``columns`` order."""

@@ -333,22 +333,31 @@ class ModelController:
         if not callable(getattr(self.model, "predict", None)):
             raise TypeError(f"{type(self.model).__name__} has no predict(X) method")
 
-    def feature_frame(self, readings: Any) -> pd.DataFrame:
+    def feature_array(self, readings: Any) -> tuple[np.ndarray, list[str]]:
+        """The model's inputs (robots x features) and their column names."""
         ring = _readings(readings, UCI_RING_SIZE)
         if self.no_echo is not None:
             ring[~np.isfinite(ring)] = self.no_echo
         columns = list(SENSOR_COLUMNS[FEATURE_SETS[self.features]])
         if self.features == "24":
-            return pd.DataFrame(ring, columns=columns)
-        return pd.DataFrame(arc_minima(ring, {c: UCI_ARCS[c] for c in columns}), columns=columns)
+            return ring, columns
+        return arc_minima(ring, {c: UCI_ARCS[c] for c in columns}), columns
+
+    def feature_frame(self, readings: Any) -> pd.DataFrame:
+        values, columns = self.feature_array(readings)
+        return pd.DataFrame(values, columns=columns)
 
     def actions(self, readings: Any) -> np.ndarray:
-        X = self.feature_frame(readings)
         fast = getattr(self.model, "predict_array", None)  # skips DataFrame checks per step
-        raw = fast(X.to_numpy(), list(X.columns)) if fast is not None else self.model.predict(X)
+        if fast is not None:
+            values, columns = self.feature_array(readings)
+            raw = fast(values, columns)
+        else:
+            values = self.feature_frame(readings)
+            raw = self.model.predict(values)
         predicted = np.asarray(raw, dtype=object).astype(str).ravel()
-        if len(predicted) != len(X):
-            raise ValueError(f"model predicted {len(predicted)} actions for {len(X)} robots")
+        if len(predicted) != len(values):
+            raise ValueError(f"model predicted {len(predicted)} actions for {len(values)} robots")
         return predicted
 
     def __call__(self, readings: Any) -> np.ndarray:
