@@ -14,10 +14,12 @@
    (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) under a
    switching rule (``switch_rule``, arena.BehaviourChooser): by default committed to a
    behaviour until the recognised type changes (held ``confirm`` decisions), then asked again
-   with the hysteresis margin; ``compare_rules`` run on the same starts (one generator per
-   run). Success when the goal type is recognised for ``confirm`` decisions in a row (the run
-   stops there). Success rate, median time, behaviour switches a minute driven (the first
-   answer, at t = 0, is not a switch).
+   which behaviour, held, reaches the goal sooner (the expected first-passage time from the
+   learned transitions, ``first_passage``; ``type_change``: the one-step question), the other
+   one taken only when it beats the current one by the hysteresis margin; ``compare_rules`` run
+   on the same starts (one generator per run). Success when the goal type is recognised for
+   ``confirm`` decisions in a row (the run stops there). Success rate, median time, behaviour
+   switches a minute driven (the first answer, at t = 0, is not a switch).
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ class Params:
     confirm: int = 3
     per_behaviour: bool = True
     decide_on: Literal["posterior", "argmax"] = "posterior"
-    switch_rule: Literal["hysteresis", "type_change", "dwell"] = "type_change"
+    switch_rule: Literal["hysteresis", "type_change", "dwell", "first_passage"] = "first_passage"
     compare_rules: tuple[str, ...] = ()
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 

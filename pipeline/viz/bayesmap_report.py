@@ -439,6 +439,10 @@ SWITCH_RULE_NAMES = {
                    " goal's confirmation count), then asked again with the hysteresis margin",
     "dwell": "a started behaviour held for the expected residence time in its type (from the"
              " learned transitions), then asked every decision with the hysteresis margin",
+    "first_passage": "committed until the recognised type changes (held for the goal's"
+                     " confirmation count), then asked which behaviour, held, reaches the goal"
+                     " type sooner (expected first-passage time from the learned transitions),"
+                     " the other one only when faster by the hysteresis fraction",
 }
 
 

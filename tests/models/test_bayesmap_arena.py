@@ -14,6 +14,7 @@ from pipeline.models.bayesmap.arena import (
     ForgettingPosterior,
     behaviour_distribution,
     choose,
+    first_passage_decisions,
     mirror_lum,
     mirrored_tables,
     policy_table,
@@ -120,6 +121,47 @@ def test_type_change_rule_answers_once_per_place_and_ignores_the_recognisers_wob
         BehaviourChooser(t, goal, current=0, rule="never")
 
 
+def test_first_passage_time_on_a_loop_is_four_decisions_a_type_away():
+    """On the loop each type is left with probability 1/4 a decision: k types away is 4 k
+    decisions, and the mean return time to the goal is 1 / P(type) = 4."""
+    m = first_passage_decisions(_loop_transitions(), 0)
+    assert m[:, 0] == pytest.approx([4.0, 12.0, 8.0, 4.0])   # FWLeft: 1 -> 2 -> 3 -> 0
+    assert m[:, 1] == pytest.approx([4.0, 4.0, 8.0, 12.0])   # FWRight: 3 -> 2 -> 1 -> 0
+
+
+def _six_loop_with_a_glitch() -> np.ndarray:
+    """Six types on a loop (FWLeft 0 -> 1 -> ... -> 5 -> 0, FWRight the other way) learned
+    with pseudo-counts, and one spurious jump 4 -> 0 under FWRight (a recognition glitch)."""
+    counts = np.zeros((6, 2, 6))
+    for e in range(6):
+        counts[e, :, e] = 30
+        counts[e, 0, (e + 1) % 6] = 10
+        counts[e, 1, (e - 1) % 6] = 10
+    counts[4, 1, 0] = 1
+    return transition_table(counts, alpha=0.5)
+
+
+def test_first_passage_rule_keeps_the_way_round_the_one_step_question_flips():
+    """Goal 0 from type 4: FWLeft gets there in two types (4 -> 5 -> 0), FWRight in four. Two
+    types away the one-step question has no answer but the glitch and says FWRight, then FWLeft
+    at type 5: a switch on the way. The first-passage question says FWLeft at 4 and at 5."""
+    t = _six_loop_with_a_glitch()
+    path = [np.eye(6)[e] for e in (4, 4, 4, 5, 5, 5)]
+    one_step = BehaviourChooser(t, 0, current=1, rule="type_change", hysteresis=0.0)
+    # Type 5 confirmed at its third decision (confirm = 3): asked again there.
+    assert [one_step(p) for p in path] == [1, 1, 1, 1, 1, 0] and one_step.switches == 1
+    passage = BehaviourChooser(t, 0, current=1, rule="first_passage", hysteresis=0.2)
+    assert [passage(p) for p in path] == [0] * 6 and passage.switches == 0
+    assert passage.questions == 2                  # asked at type 4 and again at type 5
+    m = first_passage_decisions(t, 0)
+    assert m[4, 0] < m[4, 1] and m[5, 0] < m[5, 1]
+    # Hysteresis as a fraction of the time: the current behaviour kept unless the other one
+    # is faster by more than it.
+    slow = BehaviourChooser(t, 0, current=1, rule="first_passage",
+                            hysteresis=1.0 - m[4, 0] / m[4, 1] + 0.01)
+    assert slow(path[0]) == 1
+
+
 def test_dwell_rule_holds_a_started_behaviour_its_residence_time():
     t = _loop_transitions()
     at_3 = np.eye(4)[3]                          # from 3 the goal 0 is FWLeft's next type
@@ -139,6 +181,7 @@ def test_arena_stage_tiny():
                                         "learn_minutes": 0.2, "goal_runs": 2,
                                         "goal_steps": 30,
                                         "compare_rules": ["hysteresis", "type_change"]}, "t")
+    assert params.switch_rule == "first_passage"
     out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
     arena = json.loads(to_json(out["bayes_arena"]))
     assert np.asarray(arena["transitions"]).shape == (4, 2, 4)
@@ -146,8 +189,8 @@ def test_arena_stage_tiny():
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
     rules = arena["switch_rules"]
-    assert set(rules) == {"hysteresis", "type_change"}
-    assert arena["goal_reaching"] == rules["type_change"]
+    assert set(rules) == {"first_passage", "hysteresis", "type_change"}
+    assert arena["goal_reaching"] == rules["first_passage"]
     # Every rule starts its runs from the same poses with the same goals.
     assert [r["goal"] for r in rules["hysteresis"]["runs"]] == ["E0", "E1"]
     assert np.asarray(arena["residence_s"]).shape == (4, 2)

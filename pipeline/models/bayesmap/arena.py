@@ -88,7 +88,25 @@ def residence_decisions(transitions: np.ndarray, env: int, behaviour: int) -> fl
     return 1.0 / max(1.0 - stay, 1e-9)
 
 
-SWITCH_RULES = ("hysteresis", "type_change", "dwell")
+def first_passage_decisions(transitions: np.ndarray, goal: int) -> np.ndarray:
+    """(n_env, 2) expected number of decisions until the recognised type is ``goal`` (at a
+    later decision), the behaviour held, from the learned P(Env_t+dt | Env_t Beh): the mean
+    first-passage time m_b(e) = 1 + Σ_{e' ≠ goal} P(e' | e, b) m_b(e') (for e = goal: the
+    mean return time). The one-step question P(goal | Env_t Beh) has no answer when the goal
+    is two types or more away (both behaviours at the pseudo-count level); this one does."""
+    t = np.asarray(transitions, dtype=np.float64)
+    n = t.shape[0]
+    rest = np.array([e for e in range(n) if e != goal], dtype=np.int64)
+    out = np.empty((n, t.shape[1]))
+    for b in range(t.shape[1]):
+        p = t[:, b, :]
+        m = np.linalg.solve(np.eye(len(rest)) - p[np.ix_(rest, rest)], np.ones(len(rest)))
+        out[rest, b] = m
+        out[goal, b] = 1.0 + p[goal, rest] @ m
+    return out
+
+
+SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage")
 
 
 @dataclass
@@ -103,7 +121,13 @@ class BehaviourChooser:
       new answer is only the recogniser's noise;
     * ``dwell``: a behaviour once started (the first answer or a switch) is held for the
       expected residence time in the current type under it (:func:`residence_decisions`,
-      from the learned transitions), then asked as under ``hysteresis``.
+      from the learned transitions), then asked as under ``hysteresis``;
+    * ``first_passage``: asked when ``type_change`` asks, but the question is which behaviour,
+      held, reaches the goal type sooner — the expected first-passage time
+      Σ_Env_t P(Env_t | Lum) m_b(Env_t) (:func:`first_passage_decisions`) — and the other
+      behaviour is taken only when its time is shorter than the current one's by more than
+      the fraction ``hysteresis``. Under the one-step question a goal two types away gets
+      an arbitrary answer at each type on the way, and the robot turns back and forth.
 
     ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
     policy row of the most probable type."""
@@ -127,9 +151,19 @@ class BehaviourChooser:
         self._anchor: int | None = None     # the type the last answer was given at
         self._seen, self._run = -1, 0       # the recognised type and for how many decisions
         self._hold = 0
+        self._passage: np.ndarray | None = None
 
     def _ask(self, p_env: np.ndarray) -> int:
         self.questions += 1
+        if self.rule == "first_passage":
+            if self._passage is None:
+                self._passage = first_passage_decisions(self.transitions, self.goal)
+            if self.decide_on == "posterior":
+                m = np.asarray(p_env) @ self._passage
+            else:
+                m = self._passage[int(np.argmax(p_env))]
+            other = 1 - self.current
+            return other if m[other] < (1.0 - self.hysteresis) * m[self.current] else self.current
         if self.decide_on == "posterior":
             p = behaviour_distribution(self.transitions, p_env, self.goal)
         else:
@@ -143,7 +177,7 @@ class BehaviourChooser:
         new = self.current
         if self.rule == "hysteresis":
             new = self._ask(p_env)
-        elif self.rule == "type_change":
+        elif self.rule in ("type_change", "first_passage"):
             if self._anchor is None or (env != self._anchor and self._run >= self.confirm):
                 new, self._anchor = self._ask(p_env), env
         elif self._hold > 0:
