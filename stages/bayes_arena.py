@@ -57,6 +57,7 @@ class Params:
     goal_runs: int = 12
     goal_steps: int = 600
     confirm: int = 3
+    passage_margin: float = 0.35
     per_behaviour: bool = True
     decide_on: Literal["posterior", "argmax"] = "posterior"
     switch_rule: Literal["hysteresis", "type_change", "dwell", "first_passage"] = "first_passage"
@@ -73,6 +74,8 @@ class Params:
         for rule in (self.switch_rule, *self.compare_rules):
             if rule not in SWITCH_RULES:
                 raise ValueError(f"switch rules are {SWITCH_RULES}, got {rule!r}")
+        if not 0.0 <= self.passage_margin < 1.0:
+            raise ValueError(f"passage_margin must be in [0, 1), got {self.passage_margin}")
         if not 0.0 <= self.decay < 1.0:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
         load_koala_scenario(self.arena)
@@ -190,7 +193,8 @@ def run(inputs: dict, params: Params) -> dict:
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
                    "confirm": params.confirm, "per_behaviour": params.per_behaviour,
-                   "decide_on": params.decide_on, "switch_rule": params.switch_rule},
+                   "decide_on": params.decide_on, "switch_rule": params.switch_rule,
+                   "passage_margin": params.passage_margin},
     }
     for rule, g in goal_reaching.items():
         log.info("bayes_arena: %s: %d/%d goals reached, median %s s, %.2f switches a minute",
@@ -217,7 +221,8 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
         world = KoalaWorld(load_koala_scenario(params.arena), rng)
         world.pose = random_start(world, rng, max_clearance=0.6)
         chooser = BehaviourChooser(transitions, goal, int(rng.integers(0, 2)), rule,
-                                   params.hysteresis, params.confirm, params.decide_on)
+                                   params.hysteresis, params.confirm, params.decide_on,
+                                   params.passage_margin)
 
         def reached_goal(d: list, goal=goal) -> bool:
             return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])

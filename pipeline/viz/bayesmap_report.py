@@ -469,6 +469,13 @@ def _switch_rules_html(arena: dict) -> str:
             " counted as a switch). P(Beh | Env_t, goal) is a function of Env_t: while the"
             " type is unchanged the question has the same answer, and a new answer is the"
             " recogniser's noise — the published system, asking every 900 ms, dithered."
+            " Asked only when a new type has been recognised for the goal's confirmation count,"
+            " the one-step question still turns the robot back and forth: the switches follow"
+            " real (confirmed) type changes, not the recogniser's flicker, but when the goal is"
+            " two types or more away P(goal | Env_t Beh) is at the pseudo-count level for both"
+            " behaviours and its answer is arbitrary, and it changes at each type on the way."
+            " The first-passage question (which behaviour, held, reaches the goal type sooner"
+            " by the learned transitions) keeps the way round once chosen."
             + note + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
                       "switches a minute"), rows))

@@ -150,16 +150,20 @@ def test_first_passage_rule_keeps_the_way_round_the_one_step_question_flips():
     one_step = BehaviourChooser(t, 0, current=1, rule="type_change", hysteresis=0.0)
     # Type 5 confirmed at its third decision (confirm = 3): asked again there.
     assert [one_step(p) for p in path] == [1, 1, 1, 1, 1, 0] and one_step.switches == 1
-    passage = BehaviourChooser(t, 0, current=1, rule="first_passage", hysteresis=0.2)
+    passage = BehaviourChooser(t, 0, current=1, rule="first_passage", passage_margin=0.2)
     assert [passage(p) for p in path] == [0] * 6 and passage.switches == 0
     assert passage.questions == 2                  # asked at type 4 and again at type 5
     m = first_passage_decisions(t, 0)
     assert m[4, 0] < m[4, 1] and m[5, 0] < m[5, 1]
-    # Hysteresis as a fraction of the time: the current behaviour kept unless the other one
-    # is faster by more than it.
-    slow = BehaviourChooser(t, 0, current=1, rule="first_passage",
-                            hysteresis=1.0 - m[4, 0] / m[4, 1] + 0.01)
-    assert slow(path[0]) == 1
+    # The margin is a fraction of the time: the current behaviour is kept unless the other
+    # one is faster by more than it.
+    margin = 1.0 - m[4, 0] / m[4, 1]
+    assert BehaviourChooser(t, 0, current=1, rule="first_passage",
+                            passage_margin=margin + 0.01)(path[0]) == 1
+    assert BehaviourChooser(t, 0, current=1, rule="first_passage",
+                            passage_margin=margin - 0.01)(path[0]) == 0
+    with pytest.raises(ValueError, match="passage_margin"):
+        BehaviourChooser(t, 0, current=1, rule="first_passage", passage_margin=1.0)
 
 
 def test_dwell_rule_holds_a_started_behaviour_its_residence_time():

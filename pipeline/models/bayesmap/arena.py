@@ -126,7 +126,8 @@ class BehaviourChooser:
       held, reaches the goal type sooner — the expected first-passage time
       Σ_Env_t P(Env_t | Lum) m_b(Env_t) (:func:`first_passage_decisions`) — and the other
       behaviour is taken only when its time is shorter than the current one's by more than
-      the fraction ``hysteresis``. Under the one-step question a goal two types away gets
+      the fraction ``passage_margin`` (turning round costs time, and the learned times are
+      estimates). Under the one-step question a goal two types away gets
       an arbitrary answer at each type on the way, and the robot turns back and forth.
 
     ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
@@ -139,12 +140,15 @@ class BehaviourChooser:
     hysteresis: float = 0.2
     confirm: int = 3
     decide_on: str = "posterior"
+    passage_margin: float = 0.35
 
     def __post_init__(self) -> None:
         if self.rule not in SWITCH_RULES:
             raise ValueError(f"rule must be one of {SWITCH_RULES}, got {self.rule!r}")
         if self.confirm < 1:
             raise ValueError(f"confirm must be >= 1, got {self.confirm}")
+        if not 0.0 <= self.passage_margin < 1.0:
+            raise ValueError(f"passage_margin must be in [0, 1), got {self.passage_margin}")
         self.switches = 0
         self.questions = 0
         self._calls = 0
@@ -163,7 +167,8 @@ class BehaviourChooser:
             else:
                 m = self._passage[int(np.argmax(p_env))]
             other = 1 - self.current
-            return other if m[other] < (1.0 - self.hysteresis) * m[self.current] else self.current
+            faster = m[other] < (1.0 - self.passage_margin) * m[self.current]
+            return other if faster else self.current
         if self.decide_on == "posterior":
             p = behaviour_distribution(self.transitions, p_env, self.goal)
         else:
