@@ -118,8 +118,68 @@ def test_the_light_sensors_see_the_three_i_surfaces_differently():
     i0, i1, i2 = (light_sources(e, 5) for e in ("I0", "I1", "I2"))
     assert i0["mirror"] > i1["mirror"] > i2["mirror"] == 0.0
     assert i0["mirror_wins"] > i2["mirror_wins"] == 0.0
-    assert i2["direct"] > 0.8 and i2["diffuse"] > i0["diffuse"]
+    # Carpet: one source, the lamp, and more diffuse light than the glossy surfaces (the
+    # carpet, on the beam, now sends 30 % of the brightest sensor's light: a diffuse glow,
+    # no second source).
+    assert i2["direct"] > 0.6 and i2["diffuse"] > max(i0["diffuse"], i1["diffuse"])
     assert light_sources("F", 3)["dark_fraction"] == 1.0
+
+
+def _cue_along_the_board(env: str) -> tuple[np.ndarray, float]:
+    """Noise-free, along the stretch a full-size run follows (x 3.5..6.1 at 0.35 m from the
+    board, headings −8°, 0, +8°): how often each Lum is the brightest direction, and the
+    fraction of poses where the mirror image is the brightest sensor's main source."""
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_light import diffuse_light, direct_light, mirror_light, wall_patches
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    sc = load_koala_scenario(f"env_{env}")
+    world, patches = KoalaWorld(sc, np.random.default_rng(0)), wall_patches(sc)
+    sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
+    lum, mirror, n = np.zeros(8), 0, 0
+    for x in np.linspace(3.5, 6.1, 14):
+        for th in np.radians([-8.0, 0.0, 8.0]):
+            pos, ang = world.sensor_frames(np.array([x, 2.15, th]))
+            dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            e = np.stack([direct_light(pos, dirs, sc), mirror_light(pos, dirs, sc),
+                          diffuse_light(pos, dirs, sc, patches)])
+            best = int(np.argmax(e.sum(axis=0)))
+            lum[sectors[best]] += 1
+            mirror += int(np.argmax(e[:, best]) == 1)
+            n += 1
+    return lum / n, mirror / n
+
+
+def test_the_i_scenarios_give_the_published_cue_along_the_stretch_followed():
+    """The issue's text for the I types, the robot between the lamp and the board: I0 (white),
+    its reflection perceived as the strongest source, so Lum points at the board (5..7, the
+    left); I1 (blue boxes), a second light: both sides; I2 (carpet), diffuse: the lamp only."""
+    wall_side, lamp_side = slice(5, 8), slice(1, 4)
+    i0, m0 = _cue_along_the_board("I0")
+    i1, m1 = _cue_along_the_board("I1")
+    i2, m2 = _cue_along_the_board("I2")
+    assert m0 >= 0.9 and i0[wall_side].sum() >= 0.5 and i0[lamp_side].sum() == 0.0
+    assert i1[wall_side].sum() >= 0.1 and i1[lamp_side].sum() >= 0.1     # two sources
+    assert m2 == 0.0 and i2[wall_side].sum() == 0.0 and i2[lamp_side].sum() >= 0.3
+    assert m0 > m1 > m2
+
+
+def test_an_isotropic_lamp_outshines_its_mirror_image():
+    """Why the I types need a spot lamp: the mirror image of an isotropic lamp is farther than
+    the lamp and dimmed by the surface, so no sensor sees it brighter than the lamp."""
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_light import direct_light, mirror_light
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    sc = load_koala_scenario("env_I0")
+    iso = type(sc)(**{**sc.__dict__, "light_beam": np.zeros_like(sc.light_beam)})
+    world = KoalaWorld(iso, np.random.default_rng(0))
+    for x in np.linspace(3.0, 6.5, 8):
+        pos, ang = world.sensor_frames(np.array([x, 2.15, 0.0]))
+        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        assert mirror_light(pos, dirs, iso).max() < direct_light(pos, dirs, iso).max()
+        # The spot lamp of the scenario, aimed at the board: the image wins.
+        assert mirror_light(pos, dirs, sc).max() > 0.0
 
 
 def test_following_on_the_right_heads_the_other_way_along_the_board():
