@@ -437,7 +437,7 @@ SWITCH_RULE_NAMES = {
     "first_passage": "committed until the recognised type changes (held for the goal's"
                      " confirmation count), then asked which behaviour, held, reaches the goal"
                      " type sooner (expected first-passage time from the learned transitions),"
-                     " the other one only when faster by the hysteresis fraction",
+                     " the other one only when faster by the margin (passage_margin)",
 }
 
 
@@ -470,7 +470,10 @@ def _switch_rules_html(arena: dict) -> str:
             " two types or more away P(goal | Env_t Beh) is at the pseudo-count level for both"
             " behaviours and its answer is arbitrary, and it changes at each type on the way."
             " The first-passage question (which behaviour, held, reaches the goal type sooner"
-            " by the learned transitions) keeps the way round once chosen."
+            " by the learned transitions) keeps the way round once chosen; the goals it misses"
+            " are E1, a type passed in a decision or two, which the one-step rule reaches by"
+            " turning back and forth over it (the chain over types alone cannot tell the E2"
+            " just after E1 from the other E2 of the loop, so it does not say turn back)."
             + note + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
                       "switches a minute"), rows))
