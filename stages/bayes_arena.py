@@ -16,7 +16,8 @@
    behaviour until the recognised type changes (held ``confirm`` decisions), then asked again
    which behaviour, held, reaches the goal sooner (the expected first-passage time from the
    learned transitions, ``first_passage``; ``type_change``: the one-step question), the other
-   one taken only when it beats the current one by the hysteresis margin; ``compare_rules`` run
+   one taken only when it beats the current one by a margin (``passage_margin``, a fraction of
+   the time; ``hysteresis`` for the one-step question); ``compare_rules`` run
    on the same starts (one generator per run). Success when the goal type is recognised for
    ``confirm`` decisions in a row (the run stops there). Success rate, median time, behaviour
    switches a minute driven (the first answer, at t = 0, is not a switch).
