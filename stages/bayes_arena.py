@@ -237,6 +237,8 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
         runs.append({"goal": TYPES[goal], "reached": reached is not None,
                      "time_s": None if reached is None else reached * params.dt,
                      "switches": chooser.switches, "questions": chooser.questions,
+                     "switches_goal_next": chooser.goal_next,
+                     "switches_after_goal": chooser.after_goal,
                      "decisions": len(d)})
     times = [x["time_s"] for x in runs if x["reached"]]
     return {"rule": rule, "n_runs": len(runs), "successes": len(times),
@@ -245,6 +247,11 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
             # Over the time driven: a run stops when its goal is reached.
             "switches_per_minute": float(sum(x["switches"] for x in runs) / (
                 sum(x["decisions"] for x in runs) * every * drive.dt / 60.0)),
+            # Why: the goal a next type by the learned transitions (the one-step question has
+            # an answer); the goal recognised earlier in the run (passed, not confirmed).
+            "switches": sum(x["switches"] for x in runs),
+            "switches_goal_next": sum(x["switches_goal_next"] for x in runs),
+            "switches_after_goal": sum(x["switches_after_goal"] for x in runs),
             "runs": runs}
 
 

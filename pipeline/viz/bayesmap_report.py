@@ -449,7 +449,9 @@ def _switch_rules_html(arena: dict) -> str:
                      SWITCH_RULE_NAMES.get(rule, ""),
                      f"{g['successes']}/{g['n_runs']}",
                      _fmt(g["median_time_s"]) if g["median_time_s"] is not None else "–",
-                     f"{g['switches_per_minute']:.2f}"))
+                     f"{g['switches_per_minute']:.2f}",
+                     (f"{g['switches_goal_next']} / {g['switches_after_goal']} of"
+                      f" {g['switches']}" if "switches_goal_next" in g else "–")))
     res = arena.get("residence_s")
     note = ""
     if res is not None:
@@ -464,19 +466,21 @@ def _switch_rules_html(arena: dict) -> str:
             " counted as a switch). P(Beh | Env_t, goal) is a function of Env_t: while the"
             " type is unchanged the question has the same answer, and a new answer is the"
             " recogniser's noise — the published system, asking every 900 ms, dithered."
-            " Asked only when a new type has been recognised for the goal's confirmation count,"
-            " the one-step question still turns the robot back and forth: the switches follow"
-            " real (confirmed) type changes, not the recogniser's flicker, but when the goal is"
-            " two types or more away P(goal | Env_t Beh) is at the pseudo-count level for both"
-            " behaviours and its answer is arbitrary, and it changes at each type on the way."
-            " The first-passage question (which behaviour, held, reaches the goal type sooner"
-            " by the learned transitions) keeps the way round once chosen; the goals it misses"
-            " are E1, a type passed in a decision or two, which the one-step rule reaches by"
-            " turning back and forth over it (the chain over types alone cannot tell the E2"
-            " just after E1 from the other E2 of the loop, so it does not say turn back)."
+            " Asked only when a new type has been recognised for the goal's confirmation count"
+            " (type_change), the one-step question still switches about three times a minute,"
+            " and not on the recogniser's flicker, which the confirmation filters: nearly all"
+            " of its switches are answers with the goal a next type under the other behaviour"
+            " (last column), most of them after the robot had passed the goal without"
+            " confirming it (E1 lasts about a second, the confirmation three decisions) — the"
+            " robot turns back and forth over the goal — the others at a type that recurs"
+            " elsewhere on the loop (the chain over types alone cannot tell the two places"
+            " apart). The first-passage question (which behaviour, held, reaches the goal type"
+            " sooner by the learned transitions) keeps the way round once chosen; the goals it"
+            " misses are the E1 goals it passes."
             + note + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
-                      "switches a minute"), rows))
+                      "switches a minute",
+                      "switches: the goal a next type / after the goal was passed"), rows))
 
 
 def _arena_types_note(arena: dict) -> str:

@@ -150,6 +150,14 @@ def test_first_passage_rule_keeps_the_way_round_the_one_step_question_flips():
     one_step = BehaviourChooser(t, 0, current=1, rule="type_change", hysteresis=0.0)
     # Type 5 confirmed at its third decision (confirm = 3): asked again there.
     assert [one_step(p) for p in path] == [1, 1, 1, 1, 1, 0] and one_step.switches == 1
+    # Why: at type 5 the goal is FWLeft's next type (the one-step question has an answer);
+    # the goal had not been recognised before.
+    assert one_step.goal_next == 1 and one_step.after_goal == 0
+    # The goal recognised once (not confirmed), then type 1: FWRight goes back 1 -> 0, a
+    # switch after the goal was passed.
+    for p in [np.eye(6)[0]] + [np.eye(6)[1]] * 3:
+        one_step(p)
+    assert one_step.current == 1 and one_step.switches == 2 and one_step.after_goal == 1
     passage = BehaviourChooser(t, 0, current=1, rule="first_passage", passage_margin=0.2)
     assert [passage(p) for p in path] == [0] * 6 and passage.switches == 0
     assert passage.questions == 2                  # asked at type 4 and again at type 5

@@ -107,6 +107,9 @@ def first_passage_decisions(transitions: np.ndarray, goal: int) -> np.ndarray:
 
 
 SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage")
+#: P(goal | Env_t Beh) from which the goal counts as a next type (the pseudo-count level of
+#: the learned tables is about 0.01).
+NEXT_TYPE = 0.1
 
 
 @dataclass
@@ -131,7 +134,12 @@ class BehaviourChooser:
       an arbitrary answer at each type on the way, and the robot turns back and forth.
 
     ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
-    policy row of the most probable type."""
+    policy row of the most probable type.
+
+    Why each switch happened (``goal_next``, ``after_goal``): whether the goal was a next type
+    by the learned transitions (Σ P(Env_t | Lum) P(goal | Env_t Beh) ≥ ``NEXT_TYPE`` for a
+    behaviour: the one-step question has an answer) and whether the goal type had already been
+    recognised in the run (passed without being confirmed)."""
 
     transitions: np.ndarray
     goal: int
@@ -156,6 +164,9 @@ class BehaviourChooser:
         self._seen, self._run = -1, 0       # the recognised type and for how many decisions
         self._hold = 0
         self._passage: np.ndarray | None = None
+        self.goal_next = 0                  # switches with the goal a next type
+        self.after_goal = 0                 # switches after the goal had been recognised
+        self._goal_seen = False
 
     def _ask(self, p_env: np.ndarray) -> int:
         self.questions += 1
@@ -194,7 +205,12 @@ class BehaviourChooser:
                 self._hold = max(0, round(residence_decisions(self.transitions, env, new)) - 1)
         # The first answer is given at t = 0, before the robot has moved: it picks the
         # behaviour to start with and is not a switch.
-        self.switches += int(new != self.current and self._calls > 0)
+        if new != self.current and self._calls > 0:
+            self.switches += 1
+            w = np.asarray(p_env) @ np.asarray(self.transitions)[:, :, self.goal]
+            self.goal_next += int(w.max() >= NEXT_TYPE)
+            self.after_goal += int(self._goal_seen)
+        self._goal_seen = self._goal_seen or env == self.goal
         self._calls += 1
         self.current = new
         return new
