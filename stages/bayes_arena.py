@@ -14,10 +14,13 @@
    (``decide_on = "posterior"``; "argmax": the table row of the most probable Env_t) under a
    switching rule (``switch_rule``, arena.BehaviourChooser): by default committed to a
    behaviour until the recognised type changes (held ``confirm`` decisions), then asked again
-   with the hysteresis margin; ``compare_rules`` run on the same starts (one generator per
-   run). Success when the goal type is recognised for ``confirm`` decisions in a row (the run
-   stops there). Success rate, median time, behaviour switches a minute driven (the first
-   answer, at t = 0, is not a switch).
+   which behaviour, held, reaches the goal sooner (the expected first-passage time from the
+   learned transitions, ``first_passage``; ``type_change``: the one-step question), the other
+   one taken only when it beats the current one by a margin (``passage_margin``, a fraction of
+   the time; ``hysteresis`` for the one-step question); ``compare_rules`` run
+   on the same starts (one generator per run). Success when the goal type is recognised for
+   ``confirm`` decisions in a row (the run stops there). Success rate, median time, behaviour
+   switches a minute driven (the first answer, at t = 0, is not a switch).
 """
 
 from __future__ import annotations
@@ -55,9 +58,10 @@ class Params:
     goal_runs: int = 12
     goal_steps: int = 600
     confirm: int = 3
+    passage_margin: float = 0.35
     per_behaviour: bool = True
     decide_on: Literal["posterior", "argmax"] = "posterior"
-    switch_rule: Literal["hysteresis", "type_change", "dwell"] = "type_change"
+    switch_rule: Literal["hysteresis", "type_change", "dwell", "first_passage"] = "first_passage"
     compare_rules: tuple[str, ...] = ()
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -71,6 +75,8 @@ class Params:
         for rule in (self.switch_rule, *self.compare_rules):
             if rule not in SWITCH_RULES:
                 raise ValueError(f"switch rules are {SWITCH_RULES}, got {rule!r}")
+        if not 0.0 <= self.passage_margin < 1.0:
+            raise ValueError(f"passage_margin must be in [0, 1), got {self.passage_margin}")
         if not 0.0 <= self.decay < 1.0:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
         load_koala_scenario(self.arena)
@@ -188,7 +194,8 @@ def run(inputs: dict, params: Params) -> dict:
         "params": {"dt": params.dt, "hysteresis": params.hysteresis, "goal_runs": params.goal_runs,
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
                    "confirm": params.confirm, "per_behaviour": params.per_behaviour,
-                   "decide_on": params.decide_on, "switch_rule": params.switch_rule},
+                   "decide_on": params.decide_on, "switch_rule": params.switch_rule,
+                   "passage_margin": params.passage_margin},
     }
     for rule, g in goal_reaching.items():
         log.info("bayes_arena: %s: %d/%d goals reached, median %s s, %.2f switches a minute",
@@ -215,7 +222,8 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
         world = KoalaWorld(load_koala_scenario(params.arena), rng)
         world.pose = random_start(world, rng, max_clearance=0.6)
         chooser = BehaviourChooser(transitions, goal, int(rng.integers(0, 2)), rule,
-                                   params.hysteresis, params.confirm, params.decide_on)
+                                   params.hysteresis, params.confirm, params.decide_on,
+                                   params.passage_margin)
 
         def reached_goal(d: list, goal=goal) -> bool:
             return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])
@@ -229,6 +237,8 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
         runs.append({"goal": TYPES[goal], "reached": reached is not None,
                      "time_s": None if reached is None else reached * params.dt,
                      "switches": chooser.switches, "questions": chooser.questions,
+                     "switches_goal_next": chooser.goal_next,
+                     "switches_after_goal": chooser.after_goal,
                      "decisions": len(d)})
     times = [x["time_s"] for x in runs if x["reached"]]
     return {"rule": rule, "n_runs": len(runs), "successes": len(times),
@@ -237,6 +247,11 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
             # Over the time driven: a run stops when its goal is reached.
             "switches_per_minute": float(sum(x["switches"] for x in runs) / (
                 sum(x["decisions"] for x in runs) * every * drive.dt / 60.0)),
+            # Why: the goal a next type by the learned transitions (the one-step question has
+            # an answer); the goal recognised earlier in the run (passed, not confirmed).
+            "switches": sum(x["switches"] for x in runs),
+            "switches_goal_next": sum(x["switches_goal_next"] for x in runs),
+            "switches_after_goal": sum(x["switches_after_goal"] for x in runs),
             "runs": runs}
 
 

@@ -194,32 +194,27 @@ EXPLAIN = {
          " with the dark value H1 is always dark and H0 never, and both are recognised"
          " (nearly) always; whole runs separate them either way, and so does the evidence"
          " accumulated over the run.",
-    "I": "A spot lamp ahead-right aimed at the board. The reflections are what the paper"
-         " describes: a mirror image of the lamp for the white board (specular 0.9), a weaker"
-         " one for the blue boxes (0.6), a Lambertian glow for carpet (its diffuse term counts"
-         " a patch's area, length × board height; it used the length alone, which made a lit"
-         " matte wall brighter at a sensor than its own exitance). What the sensors see differs"
-         " by surface (table below), yet Lum separates the surfaces less, for a reason of"
-         " geometry: the lamp sees the reflection point at the same angle from the board's"
-         " line as the robot sees the image, so a beam can favour the image over the lamp by"
-         " no more than the angle between the two at the robot. Near the lamp's foot they are"
-         " far apart in Lum (lamp 2–3, image 5–6) but the beam hardly favours the image and"
-         " the nearer lamp wins; far from it the beam makes the image win, but lamp and image"
-         " are both ahead, and the ±10° sensors see both (Lum 4). Here the white board's image"
-         " wins until the robot enters the beam (Lum 4–5), the lamp after it (Lum 3, as for"
-         " carpet); a run that enters the beam looks like I1 or I2. Other placements do not"
-         " escape it: with the lamp 4 m ahead and aimed at the board's far end, the white"
-         " board's image wins at every pose along the stretch, and Lum is 4 at nearly all of"
-         " them for all three surfaces; over 360 placements behind-right (position, aim, beam"
-         " width), at best 75 % of the white board's poses have the image side brightest while"
-         " carpet keeps the lamp side at 56 %. Hence: I1, between the two, is confused with"
-         " both (published: never recognised), and with the Gaussian term is seldom or never"
-         " the argmax per observation, depending on the placements; I0 and I2 stay below the"
-         " paper's 90 % and 100 %, per observation and accumulated over the run, and move by"
-         " tens of points between placement seeds."
-         " The paper's I0 and I2 need the white board's image to be the brightest source in a"
-         " direction of its own throughout; a point lamp beside a board followed at 35 cm"
-         " cannot give both in our 2-D hall (no floor, ceiling or height-dependent beam).",
+    "I": "The robot between a spot lamp and the board: the lamp stands across the hall,"
+         " ahead-right, aimed at the board's far end, so the board is on the beam's axis and"
+         " the robot, along the whole stretch followed, off it. The reflections are what the"
+         " paper describes: a mirror image of the lamp for the white board (specular 0.9), a"
+         " weaker one for the blue boxes (0.6), a Lambertian glow for carpet. An isotropic lamp"
+         " is always brighter than its image (farther, and dimmed by the surface): the paper's"
+         " white board perceived as the strongest source needs a beam that favours the board."
+         " The earlier placement (the lamp 1.2 m from the path, aimed back at the board's"
+         " middle) put the robot into the beam halfway along: the image was the brightest"
+         " sensor's main source at 27 of 81 poses of a full-size run's stretch (noise-free),"
+         " the lamp at the others, and a run looked like I1 or I2. Now the white board's image"
+         " is the main source at every pose, blue's at most of them beside a lamp that still"
+         " counts (a second light), carpet's never (the lamp alone, with a glow). The lamp is"
+         " three times the E lamps' intensity so that the light reaching the robot 3–4 m away"
+         " stays above the sensors' noise. The placement was chosen by those descriptions"
+         " (which source is strongest, from the light model), not by recognition rates. What"
+         " remains is geometry: the image and the lamp are both ahead of the robot for most of"
+         " the stretch, one ahead-left and one ahead-right, and the ±10° sensors see both,"
+         " so Lum is 4–5 for the white board and 3–4 for carpet: single observations overlap"
+         " (I1 between the two most of all), while whole runs and the evidence accumulated"
+         " over a run separate I0 and I2.",
 }
 
 
@@ -323,10 +318,10 @@ def _light_sources_html(sources: dict) -> str:
             for e, v in sources.items()]
     return ("<p>What the light sensors see (noise-free, 11 poses along the board from the"
             " start): the brightest sensor's light split by source, and how often the mirror"
-            " image outshines the lamp on it. The surfaces differ as intended — white mostly"
-            " the mirror image, blue about half the time, carpet never — but which source wins"
-            " changes along the path and both fall in Lum 3–5, so Lum separates the surfaces"
-            " less than the sources do.</p>"
+            " image outshines the lamp on it. The surfaces differ as the issue describes them"
+            " — white the mirror image, blue a weaker image beside the lamp, carpet the lamp"
+            " alone — but the image and the lamp are both ahead of the robot here, so Lum"
+            " separates the surfaces less than the sources do.</p>"
             + _table(("type", "lamp directly", "mirror image", "diffuse walls",
                       "poses where the image outshines the lamp", "Lum 0..7 (poses)"), rows))
 
@@ -439,6 +434,10 @@ SWITCH_RULE_NAMES = {
                    " goal's confirmation count), then asked again with the hysteresis margin",
     "dwell": "a started behaviour held for the expected residence time in its type (from the"
              " learned transitions), then asked every decision with the hysteresis margin",
+    "first_passage": "committed until the recognised type changes (held for the goal's"
+                     " confirmation count), then asked which behaviour, held, reaches the goal"
+                     " type sooner (expected first-passage time from the learned transitions),"
+                     " the other one only when faster by the margin (passage_margin)",
 }
 
 
@@ -450,7 +449,9 @@ def _switch_rules_html(arena: dict) -> str:
                      SWITCH_RULE_NAMES.get(rule, ""),
                      f"{g['successes']}/{g['n_runs']}",
                      _fmt(g["median_time_s"]) if g["median_time_s"] is not None else "–",
-                     f"{g['switches_per_minute']:.2f}"))
+                     f"{g['switches_per_minute']:.2f}",
+                     (f"{g['switches_goal_next']} / {g['switches_after_goal']} of"
+                      f" {g['switches']}" if "switches_goal_next" in g else "–")))
     res = arena.get("residence_s")
     note = ""
     if res is not None:
@@ -465,9 +466,21 @@ def _switch_rules_html(arena: dict) -> str:
             " counted as a switch). P(Beh | Env_t, goal) is a function of Env_t: while the"
             " type is unchanged the question has the same answer, and a new answer is the"
             " recogniser's noise — the published system, asking every 900 ms, dithered."
+            " Asked only when a new type has been recognised for the goal's confirmation count"
+            " (type_change), the one-step question still switches about three times a minute,"
+            " and not on the recogniser's flicker, which the confirmation filters: nearly all"
+            " of its switches are answers with the goal a next type under the other behaviour"
+            " (last column), most of them after the robot had passed the goal without"
+            " confirming it (E1 lasts about a second, the confirmation three decisions) — the"
+            " robot turns back and forth over the goal — the others at a type that recurs"
+            " elsewhere on the loop (the chain over types alone cannot tell the two places"
+            " apart). The first-passage question (which behaviour, held, reaches the goal type"
+            " sooner by the learned transitions) keeps the way round once chosen; the goals it"
+            " misses are the E1 goals it passes."
             + note + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
-                      "switches a minute"), rows))
+                      "switches a minute",
+                      "switches: the goal a next type / after the goal was passed"), rows))
 
 
 def _arena_types_note(arena: dict) -> str:

@@ -88,7 +88,28 @@ def residence_decisions(transitions: np.ndarray, env: int, behaviour: int) -> fl
     return 1.0 / max(1.0 - stay, 1e-9)
 
 
-SWITCH_RULES = ("hysteresis", "type_change", "dwell")
+def first_passage_decisions(transitions: np.ndarray, goal: int) -> np.ndarray:
+    """(n_env, 2) expected number of decisions until the recognised type is ``goal`` (at a
+    later decision), the behaviour held, from the learned P(Env_t+dt | Env_t Beh): the mean
+    first-passage time m_b(e) = 1 + Σ_{e' ≠ goal} P(e' | e, b) m_b(e') (for e = goal: the
+    mean return time). The one-step question P(goal | Env_t Beh) has no answer when the goal
+    is two types or more away (both behaviours at the pseudo-count level); this one does."""
+    t = np.asarray(transitions, dtype=np.float64)
+    n = t.shape[0]
+    rest = np.array([e for e in range(n) if e != goal], dtype=np.int64)
+    out = np.empty((n, t.shape[1]))
+    for b in range(t.shape[1]):
+        p = t[:, b, :]
+        m = np.linalg.solve(np.eye(len(rest)) - p[np.ix_(rest, rest)], np.ones(len(rest)))
+        out[rest, b] = m
+        out[goal, b] = 1.0 + p[goal, rest] @ m
+    return out
+
+
+SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage")
+#: P(goal | Env_t Beh) from which the goal counts as a next type (the pseudo-count level of
+#: the learned tables is about 0.01).
+NEXT_TYPE = 0.1
 
 
 @dataclass
@@ -103,10 +124,22 @@ class BehaviourChooser:
       new answer is only the recogniser's noise;
     * ``dwell``: a behaviour once started (the first answer or a switch) is held for the
       expected residence time in the current type under it (:func:`residence_decisions`,
-      from the learned transitions), then asked as under ``hysteresis``.
+      from the learned transitions), then asked as under ``hysteresis``;
+    * ``first_passage``: asked when ``type_change`` asks, but the question is which behaviour,
+      held, reaches the goal type sooner — the expected first-passage time
+      Σ_Env_t P(Env_t | Lum) m_b(Env_t) (:func:`first_passage_decisions`) — and the other
+      behaviour is taken only when its time is shorter than the current one's by more than
+      the fraction ``passage_margin`` (turning round costs time, and the learned times are
+      estimates). Under the one-step question a goal two types away gets
+      an arbitrary answer at each type on the way, and the robot turns back and forth.
 
     ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
-    policy row of the most probable type."""
+    policy row of the most probable type.
+
+    Why each switch happened (``goal_next``, ``after_goal``): whether the goal was a next type
+    by the learned transitions (Σ P(Env_t | Lum) P(goal | Env_t Beh) ≥ ``NEXT_TYPE`` for a
+    behaviour: the one-step question has an answer) and whether the goal type had already been
+    recognised in the run (passed without being confirmed)."""
 
     transitions: np.ndarray
     goal: int
@@ -115,21 +148,38 @@ class BehaviourChooser:
     hysteresis: float = 0.2
     confirm: int = 3
     decide_on: str = "posterior"
+    passage_margin: float = 0.35
 
     def __post_init__(self) -> None:
         if self.rule not in SWITCH_RULES:
             raise ValueError(f"rule must be one of {SWITCH_RULES}, got {self.rule!r}")
         if self.confirm < 1:
             raise ValueError(f"confirm must be >= 1, got {self.confirm}")
+        if not 0.0 <= self.passage_margin < 1.0:
+            raise ValueError(f"passage_margin must be in [0, 1), got {self.passage_margin}")
         self.switches = 0
         self.questions = 0
         self._calls = 0
         self._anchor: int | None = None     # the type the last answer was given at
         self._seen, self._run = -1, 0       # the recognised type and for how many decisions
         self._hold = 0
+        self._passage: np.ndarray | None = None
+        self.goal_next = 0                  # switches with the goal a next type
+        self.after_goal = 0                 # switches after the goal had been recognised
+        self._goal_seen = False
 
     def _ask(self, p_env: np.ndarray) -> int:
         self.questions += 1
+        if self.rule == "first_passage":
+            if self._passage is None:
+                self._passage = first_passage_decisions(self.transitions, self.goal)
+            if self.decide_on == "posterior":
+                m = np.asarray(p_env) @ self._passage
+            else:
+                m = self._passage[int(np.argmax(p_env))]
+            other = 1 - self.current
+            faster = m[other] < (1.0 - self.passage_margin) * m[self.current]
+            return other if faster else self.current
         if self.decide_on == "posterior":
             p = behaviour_distribution(self.transitions, p_env, self.goal)
         else:
@@ -143,7 +193,7 @@ class BehaviourChooser:
         new = self.current
         if self.rule == "hysteresis":
             new = self._ask(p_env)
-        elif self.rule == "type_change":
+        elif self.rule in ("type_change", "first_passage"):
             if self._anchor is None or (env != self._anchor and self._run >= self.confirm):
                 new, self._anchor = self._ask(p_env), env
         elif self._hold > 0:
@@ -155,7 +205,12 @@ class BehaviourChooser:
                 self._hold = max(0, round(residence_decisions(self.transitions, env, new)) - 1)
         # The first answer is given at t = 0, before the robot has moved: it picks the
         # behaviour to start with and is not a switch.
-        self.switches += int(new != self.current and self._calls > 0)
+        if new != self.current and self._calls > 0:
+            self.switches += 1
+            w = np.asarray(p_env) @ np.asarray(self.transitions)[:, :, self.goal]
+            self.goal_next += int(w.max() >= NEXT_TYPE)
+            self.after_goal += int(self._goal_seen)
+        self._goal_seen = self._goal_seen or env == self.goal
         self._calls += 1
         self.current = new
         return new
