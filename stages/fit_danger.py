@@ -18,10 +18,12 @@ balancing where they support it. Variants:
   precision on "dangerous" for recall;
 - ``early_warning_ordinal``: per warning level, P(state ahead >= level) by gradient-boosted
   trees (:class:`~pipeline.models.danger_warning.OrdinalWarning`) on the trend features, the
-  robust range rates and the ego-motion forecast (``ego_*`` columns of label_danger: the
-  current scan moved by the robot's own v, omega), and a decision rule whose thresholds are
+  robust range rates, the ego-motion forecast (``ego_*`` columns of label_danger: the
+  current scan moved by the robot's own v, omega) and the levels' boundary distances
+  (``bnd*``, :mod:`pipeline.features.danger_trend`), and a decision rule whose thresholds are
   chosen on inner folds of each training set (:mod:`pipeline.evaluation.early_warning`):
-  precision traded for recall, explicitly;
+  precision traded for recall, explicitly. Each result also holds ``rule_bound``, the rule
+  chosen in hindsight on the test rows (an upper bound, not a forecast);
 - ``early_warning_ordinal_worst``: the same, for the horizon-aware label ``target_worst`` (the
   worst state of the scans up to the horizon), with ``persistence_worst`` as its reference;
 - ``early_warning_ordinal_floor``, ``early_warning_ordinal_worst_floor``: the same fits as
@@ -51,11 +53,11 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from pipeline.evaluation.early_warning import WarningParams, ordinal_forecast
+from pipeline.evaluation.early_warning import WarningParams, ordinal_forecast, rule_bound
 from pipeline.evaluation.forecast_folds import blocked_kfold_time_gap
 from pipeline.evaluation.metrics import classification_metrics
 from pipeline.evaluation.splits import blocked_kfold_per_log
-from pipeline.features.danger import DANGEROUS, STATE_NAMES, TERMINAL
+from pipeline.features.danger import DANGEROUS, PARTS, STATE_NAMES, TERMINAL
 from pipeline.features.danger_trend import MAX_STEP_S, forecast_table
 from pipeline.models.danger_fusion import SideFusionClassifier, label_states, state_labels
 from pipeline.models.zoo import build_model, validate_spec
@@ -169,16 +171,33 @@ def _scores(y_true: np.ndarray, predicted: np.ndarray, n_features: int,
     return result
 
 
-def warning_columns(columns: list[str], history_s: tuple[float, ...]) -> list[str]:
+def warning_columns(columns: list[str], history_s: tuple[float, ...],
+                    horizon_s: float) -> list[str]:
     """The ordinal warning's features: the current part distances and states, the commands,
-    the robust rates, the rate and time to contact over the longest lag, the extrapolated and
-    kinematic forecasts over every lag and the ego-motion forecast. Left out (measured: within
-    0.005 of recall at every state, at half the fitting time): lagged copies and changes of the
-    part features, their 10th percentiles and close-beam counts, the shorter lags' rates."""
+    the robust rates, the time to contact over the longest lag, the kinematic forecasts, the
+    ego-motion forecast (its states at every horizon, its part distances at ``horizon_s``)
+    and the boundary distances (``bnd*``: every column). Left out (measured: within 0.005 of
+    recall at every state, at half the fitting time): lagged copies and changes of the part
+    features, their 10th percentiles and close-beam counts, the shorter lags' rates; (issue
+    11a, with the boundary distances in: the worst margin of the targets no lower, the
+    fitting no slower) the parts' rates and extrapolated distances at every lag and the
+    ego-motion part distances at the other horizons."""
     short = [f"{x}{lag:g}" for lag in history_s if lag != max(history_s)
              for x in ("_rate", "_ttc")]
-    return [c for c in columns if not any(k in c for k in ("_lag", "_delta", "_p10", "_n_close"))
-            and not any(c.endswith(k) for k in short)]
+    other_ego = [f"ego_{part}_d" for part in PARTS]
+
+    def kept(c: str) -> bool:
+        if c.startswith("bnd"):
+            return True
+        if c.startswith(tuple(other_ego)):
+            return c.rsplit("_d", 1)[1] == f"{horizon_s:g}"
+        if any(k in c for k in ("_lag", "_delta", "_p10", "_n_close", "_ahead")):
+            return False
+        if any(c.endswith(k) for k in short):
+            return False
+        return not any(c == f"{part}_rate{lag:g}" for part in PARTS for lag in history_s)
+
+    return [c for c in columns if kept(c)]
 
 
 def _forecast(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
@@ -194,27 +213,32 @@ def _forecast(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
     # forecast instead (it moves every reading, the sectors' included).
     frame, columns = forecast_table(
         data, parts if ordinal else [*parts, *sector_columns(data)], params.horizon_s,
-        params.history_s, robust_k=params.robust_k, passthrough=passthrough)
+        params.history_s, robust_k=params.robust_k, passthrough=passthrough, boundary=ordinal)
     y_true = frame["target_worst" if variant in WORST else "target"].to_numpy()
     now = frame["state_now"].to_numpy()
     logs = frame["log"].to_numpy()
     if variant in ("persistence", "persistence_worst"):
         return [(variant, model_name, _scores(y_true, now, 1, logs))]
     if ordinal:
-        columns = warning_columns(columns, params.history_s)
+        columns = warning_columns(columns, params.history_s, params.horizon_s)
         goals = {list(NAMES).index(state): g
                  for state, g in params.warning.goals.items()}
         floors = [f for f, parent in FLOOR.items() if parent == variant
                   and f in params.variants]
         objectives = ("margin", "floor") if floors else ("margin",)
+        probabilities = np.zeros((len(frame), len(params.warning.levels)))
         forecasts = ordinal_forecast(frame, columns, y_true, params.n_folds,
                                      params.forecast_gap_s, params.warning, goals,
-                                     params.seed, objectives)
+                                     params.seed, objectives, probabilities)
+        bounds = rule_bound(probabilities, y_true, now, params.warning, goals, objectives)
         out = []
         for name, objective in [(variant, "margin"), *((f, "floor") for f in floors)]:
             predicted, folds = forecasts[objective]
             result = _scores(y_true, predicted, len(columns), logs)
             result["folds"] = folds
+            bound = bounds[objective]
+            bound["recall"] = {str(NAMES[k]): v for k, v in bound["recall"].items()}
+            result["rule_bound"] = bound  # NOT a forecast: chosen on the test rows' labels
             out.append((name, model_name, result))
         return out
     columns = [c for c in columns if not c.endswith("_rrate")]  # as before the ordinal

@@ -8,6 +8,11 @@ then refitted on the whole outer training set and the chosen rule applied to the
 fold. The test fold is never seen while fitting or choosing. Several objectives
 (:data:`~pipeline.models.danger_warning.OBJECTIVES`) are chosen from the same fits, so a
 second rule costs no model fitting.
+
+:func:`rule_bound` (issue 11a) is NOT a forecast: the rule of the same grid chosen on the
+out-of-fold probabilities of the test rows themselves, with their labels. No honest choice of
+thresholds can beat it, so where it misses a target, that target is out of reach of this rule
+family with these probabilities, whatever the inner folds choose.
 """
 
 from __future__ import annotations
@@ -63,10 +68,13 @@ class WarningParams:
 
 def ordinal_forecast(frame: pd.DataFrame, columns: list[str], y: np.ndarray, n_folds: int,
                      gap_s: float, params: WarningParams, goals: Mapping[int, float],
-                     seed: int, objectives: Sequence[str] = ("margin",)
+                     seed: int, objectives: Sequence[str] = ("margin",),
+                     probabilities_out: np.ndarray | None = None
                      ) -> dict[str, tuple[np.ndarray, list[dict]]]:
     """Per objective: the out-of-fold predicted states of every row of ``frame`` and, per
-    outer fold, the chosen thresholds and what they reached on the inner folds."""
+    outer fold, the chosen thresholds and what they reached on the inner folds. A
+    ``probabilities_out`` array (n rows, n levels) is filled with the out-of-fold level
+    probabilities."""
     logs, t = frame["log"].to_numpy(), frame["t"].to_numpy()
     now = frame["state_now"].to_numpy()
     X = frame[columns]
@@ -84,6 +92,8 @@ def ordinal_forecast(frame: pd.DataFrame, columns: list[str], y: np.ndarray, n_f
                              objectives, params.two_way)
         model = params.model(seed).fit(X.iloc[train], y[train])
         outer = model.level_probabilities(X.iloc[test])
+        if probabilities_out is not None:
+            probabilities_out[test] = outer
         for objective, rule in rules.items():
             predicted[objective][test] = decide(outer, now[test], params.levels,
                                                 rule.thresholds, params.hold_from, rule.stay)
@@ -91,3 +101,15 @@ def ordinal_forecast(frame: pd.DataFrame, columns: list[str], y: np.ndarray, n_f
                                       "stay": [float(v) for v in rule.stay],
                                       "inner": rule.info})
     return {o: (predicted[o], chosen[o]) for o in objectives}
+
+
+def rule_bound(probabilities: np.ndarray, y: np.ndarray, now: np.ndarray,
+               params: WarningParams, goals: Mapping[int, float],
+               objectives: Sequence[str] = ("margin",)) -> dict[str, dict]:
+    """Per objective, the best rule of ``params.threshold_grid`` on these rows and labels (an
+    upper bound on any honestly chosen rule of the family, not a forecast: see the module doc):
+    its thresholds and what it reaches (per-state recall, the worst margins)."""
+    rules = choose_rules(probabilities, y, now, params.levels, params.hold_from,
+                         params.threshold_grid, goals, objectives, params.two_way)
+    return {o: {"thresholds": [float(v) for v in r.thresholds],
+                "stay": [float(v) for v in r.stay], **r.info} for o, r in rules.items()}

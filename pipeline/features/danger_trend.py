@@ -17,7 +17,16 @@ how fast each part's nearest reading is closing. Per log, in time order, every r
   :mod:`pipeline.features.danger_ego`, already a forecast: no lags);
 * ``kinematic_state<lag>``: the labeller's own thresholds applied to each part's nearest
   reading extrapolated to the horizon at the rate over that lag (closing only), worst part:
-  a model-free forecast, "where will things be if they keep coming".
+  a model-free forecast, "where will things be if they keep coming";
+* with ``boundary=True`` (issue 11), per level k of :data:`BOUNDARY_LEVELS` (avoidance needed,
+  dangerous): ``bnd<k>``, the scan's log distance to that level's boundary,
+  log(min over the parts of d / the part's threshold for k), <= 0 exactly where the state is
+  k or worse (:func:`boundary_distance`). The labeller's state is the worst of four parts with
+  two kinds of thresholds; trees see one boundary in one number instead of four distances on
+  two scales. Per lag in ``history_s``: its value then (``bnd<k>_lag<lag>``) and its slope
+  (``bnd<k>_slope<lag>``, 1/s); over the longest lag its minimum (``bnd<k>_wmin<lag>``); and
+  per ego-motion horizon among the ``passthrough`` columns (``ego_<part>_d<h>``) the same
+  distance of the moved scan (``bnd<k>_ego<h>``).
 
 :func:`forecast_table` also gives the target, the state at the first scan at or after
 t + horizon (rows without one, or across a gap in the log, are dropped), and the
@@ -33,9 +42,17 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline.features.danger import PARTS, DangerParams, classify_nearest
+from pipeline.features.danger import (
+    AVOIDANCE_NEEDED,
+    DANGEROUS,
+    PARTS,
+    DangerParams,
+    classify_nearest,
+)
 
 TTC_CAP = 30.0
+#: The levels that get a boundary distance (``boundary=True``): avoidance needed, dangerous.
+BOUNDARY_LEVELS = (AVOIDANCE_NEEDED, DANGEROUS)
 #: Part nearest distances beyond this are capped (an unseen part reads +inf).
 DISTANCE_CAP = 10.0
 MAX_STEP_S = 0.5  # a longer jump to the horizon's scan is a gap in the log, not a forecast
@@ -61,9 +78,59 @@ def robust_rate(t: np.ndarray, d: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def boundary_distance(distances: dict[str, np.ndarray], level: int,
+                      params: DangerParams | None = None) -> np.ndarray:
+    """log(min over the parts of d / the part's threshold for ``level``) of the nearest
+    distances per part (+inf, nothing seen, reads as :data:`DISTANCE_CAP`): <= 0 exactly where
+    :func:`~pipeline.features.danger.classify_nearest` gives ``level`` or worse."""
+    params = DangerParams() if params is None else params
+    if level not in BOUNDARY_LEVELS:
+        raise ValueError(f"level must be one of {BOUNDARY_LEVELS}, got {level}")
+    index = 2 - (level - AVOIDANCE_NEEDED)  # thresholds(): (terminal, dangerous, avoid, view)
+    ratios = [_finite(np.asarray(distances[part], dtype=np.float64))
+              / params.thresholds(part.split("_")[1])[index] for part in PARTS]
+    return np.log(np.maximum(np.min(ratios, axis=0), 1e-3))
+
+
+def window_min(t: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarray:
+    """Per row, the minimum of ``x`` over the rows at most ``window_s`` earlier (and itself)."""
+    start = np.searchsorted(t, t - window_s - 1e-9, side="left")
+    rows = np.arange(len(t))
+    out = np.asarray(x, dtype=np.float64).copy()
+    for j in range(1, int((rows - start).max(initial=0)) + 1):
+        inside = rows - j >= start
+        out[inside] = np.minimum(out[inside], x[rows[inside] - j])
+    return out
+
+
+def _boundary_columns(one: pd.DataFrame, t: np.ndarray, history_s: list[float],
+                      passthrough: tuple[str, ...], params: DangerParams
+                      ) -> dict[str, np.ndarray]:
+    cols: dict[str, np.ndarray] = {}
+    now = {part: one[f"{part}_d"].to_numpy(dtype=np.float64) for part in PARTS}
+    horizons = sorted({c.rsplit("_d", 1)[1] for c in passthrough
+                       if c.startswith("ego_") and c.rsplit("_d", 1)[0][4:] in PARTS},
+                      key=float)
+    for level in BOUNDARY_LEVELS:
+        b = boundary_distance(now, level, params)
+        cols[f"bnd{level}"] = b
+        for lag in history_s:
+            back = np.clip(np.searchsorted(t, t - lag, side="right") - 1, 0, None)
+            elapsed = t - t[back]
+            cols[f"bnd{level}_lag{lag:g}"] = b[back]
+            cols[f"bnd{level}_slope{lag:g}"] = np.where(
+                elapsed > 1e-6, (b - b[back]) / np.maximum(elapsed, 1e-6), 0.0)
+        cols[f"bnd{level}_wmin{max(history_s):g}"] = window_min(t, b, max(history_s))
+        for h in horizons:
+            moved = {part: one[f"ego_{part}_d{h}"].to_numpy(dtype=np.float64) for part in PARTS}
+            cols[f"bnd{level}_ego{h}"] = boundary_distance(moved, level, params)
+    return cols
+
+
 def trend_features(one: pd.DataFrame, features: list[str], horizon_s: float,
                    history_s: list[float], params: DangerParams | None = None,
-                   robust_k: int = 5, passthrough: tuple[str, ...] = ()) -> pd.DataFrame:
+                   robust_k: int = 5, passthrough: tuple[str, ...] = (),
+                   boundary: bool = False) -> pd.DataFrame:
     """The forecasting features of one log's rows (sorted by ``t``); see the module doc."""
     params = DangerParams() if params is None else params
     t = one["t"].to_numpy(dtype=np.float64)
@@ -97,6 +164,8 @@ def trend_features(one: pd.DataFrame, features: list[str], horizon_s: float,
             states.append(classify_nearest(np.where(np.isfinite(raw), ahead, raw),
                                            part.split("_")[1], params))
         cols[f"kinematic_state{lag:g}"] = np.max(states, axis=0)
+    if boundary:
+        cols.update(_boundary_columns(one, t, history_s, passthrough, params))
     return pd.DataFrame(cols)
 
 
@@ -115,8 +184,8 @@ def worst_ahead(states: np.ndarray, ahead: np.ndarray) -> np.ndarray:
 
 def forecast_table(table: pd.DataFrame, features: list[str], horizon_s: float,
                    history_s: list[float], params: DangerParams | None = None,
-                   robust_k: int = 5, passthrough: tuple[str, ...] = ()
-                   ) -> tuple[pd.DataFrame, list[str]]:
+                   robust_k: int = 5, passthrough: tuple[str, ...] = (),
+                   boundary: bool = False) -> tuple[pd.DataFrame, list[str]]:
     """Per log: :func:`trend_features`, the ``target`` state ``horizon_s`` ahead and the
     horizon-aware ``target_worst``; the feature column names."""
     parts = []
@@ -126,7 +195,8 @@ def forecast_table(table: pd.DataFrame, features: list[str], horizon_s: float,
         ahead = np.searchsorted(t, t + horizon_s, side="left")
         valid = ahead < len(t)
         valid[valid] &= (t[ahead[valid]] - t[valid]) <= horizon_s + MAX_STEP_S
-        out = trend_features(one, features, horizon_s, history_s, params, robust_k, passthrough)
+        out = trend_features(one, features, horizon_s, history_s, params, robust_k, passthrough,
+                             boundary)
         states, last = one["state"].to_numpy(), np.minimum(ahead, len(t) - 1)
         out = out.assign(target=np.where(valid, states[last], -1),
                          target_worst=np.where(valid, worst_ahead(states, last), -1))

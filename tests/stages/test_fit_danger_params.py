@@ -35,8 +35,13 @@ def test_ordinal_variants_name_their_one_model():
 def test_warning_columns_keep_the_forecasts_and_drop_the_copies():
     columns = ["state_now", "left_inner_nearest", "left_inner_nearest_lag0.5",
                "left_inner_nearest_delta0.5", "left_inner_p10_delta0.5", "left_inner_p10",
-               "left_inner_rate0.2", "left_inner_rate0.5", "left_inner_rrate",
-               "ego_left_inner_d0.5", "kinematic_state0.2"]
-    assert warning_columns(columns, (0.2, 0.5)) == [
-        "state_now", "left_inner_nearest", "left_inner_rate0.5", "left_inner_rrate",
-        "ego_left_inner_d0.5", "kinematic_state0.2"]
+               "left_inner_rate0.2", "left_inner_rate0.5", "left_inner_ttc0.2",
+               "left_inner_ttc0.5", "left_inner_ahead0.5", "left_inner_rrate",
+               "ego_left_inner_d0.25", "ego_left_inner_d0.5", "ego_state0.25",
+               "kinematic_state0.2", "bnd2", "bnd2_lag0.5", "bnd3_slope0.2", "bnd3_ego1"]
+    # issue 11a: the boundary distances (bnd*, their lags included) are kept; the parts'
+    # rates and extrapolations, and the ego part distances off the horizon, are left out
+    assert warning_columns(columns, (0.2, 0.5), 0.5) == [
+        "state_now", "left_inner_nearest", "left_inner_ttc0.5", "left_inner_rrate",
+        "ego_left_inner_d0.5", "ego_state0.25", "kinematic_state0.2", "bnd2", "bnd2_lag0.5",
+        "bnd3_slope0.2", "bnd3_ego1"]

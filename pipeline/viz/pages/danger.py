@@ -92,6 +92,31 @@ def _rule_table(validation: Mapping[str, Any]) -> str:
                   "worst recall − persistence's on its inner folds"], rows, left=1)
 
 
+def _bound_table(validation: Mapping[str, Any], names: list[str]) -> str:
+    """Per ordinal forecast, the rule of the same grid chosen on its test rows' own labels: an
+    upper bound on any honest choice of thresholds (not a forecast)."""
+    rows = []
+    for variant in FORECASTS:
+        for r in validation["variants"].get(variant, {}).values():
+            bound = r.get("rule_bound")
+            if bound is None:
+                continue
+            rows.append([variant, ", ".join(f"{t:g}" for t in bound["thresholds"]),
+                         ", ".join(f"{t:g}" for t in bound["stay"]),
+                         *[pct(bound["recall"].get(n)) for n in names],
+                         f"{bound['floor_margin']:+.3f}", f"{bound['goal_margin']:+.3f}"])
+    if not rows:
+        return ""
+    return (note("Not forecasts: per ordinal forecast, the rule of the same threshold grid "
+                 "chosen on the out-of-fold probabilities of the test rows with their own "
+                 "labels (same objective). No rule chosen honestly on inner folds can do "
+                 "better, so a target this misses is out of reach of the rule family with "
+                 "these probabilities (issue 11a).")
+            + table(["forecast", "thresholds", "stay thresholds",
+                     *[f"recall {n.replace('_', ' ')}" for n in names],
+                     "worst recall − persistence's", "worst recall − goal"], rows, left=1))
+
+
 def _terminal_note(validation: Mapping[str, Any], horizon: float) -> str:
     info = validation.get("terminal_ahead")
     if not info:
@@ -155,8 +180,11 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
                "precision is under the details.")
         + note("early_warning_ordinal (issue 11): per level, P(state ahead ≥ avoidance "
                "needed / dangerous) by gradient-boosted trees on the trend, robust range "
-               "rates and the ego-motion forecast (the current scan moved by the robot's own "
-               "speed and turn rate); it warns at the highest level whose probability reaches "
+               "rates, the ego-motion forecast (the current scan moved by the robot's own "
+               "speed and turn rate) and each level's boundary distance (the log of the "
+               "smallest part distance over that part's threshold, ≤ 0 exactly at the level: "
+               "now, 0.2 and 0.5 s back, its slopes, its recent minimum, and of the moved "
+               "scan); it warns at the highest level whose probability reaches "
                "its threshold, and a state dangerous or worse now persists. The thresholds "
                "are chosen per fold on inner blocked folds of the training set only (the "
                "worst margin over: recall minus persistence's per state, recall minus the "
@@ -184,6 +212,8 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
                  "Early warning per log (each real log on its own)":
                  _per_log_table(validation, names),
                  "Early warning: the decision rule chosen per fold": _rule_table(validation),
+                 "Early warning: the best rule in hindsight (an upper bound, not a forecast)":
+                 _bound_table(validation, names),
                  "Label frequencies (scans per state and log)":
                  table(["log", "scans", *names], freq_rows),
                  "Confusion matrices": "".join(confusion)},
