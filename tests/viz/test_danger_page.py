@@ -58,3 +58,28 @@ def test_the_floor_rule_stands_beside_persistence_with_its_stay_thresholds():
     assert page.metrics["early_warning_ordinal_floor/ordinal/recall/in_view_safe"] == 0.96
     details = "".join(page.details.values())
     assert "0.15, 0.25" in details and "+0.004" in details and "-0.030" in details
+
+
+def test_the_rule_in_hindsight_is_shown_as_a_bound_and_never_as_a_metric():
+    inputs = danger_inputs()
+    validation = inputs["danger_validation"]
+    ordinal = _entry({"in_view_safe": 0.94, "avoidance_needed": 0.89, "dangerous": 0.82}, 0.68)
+    ordinal["rule_bound"] = {"thresholds": [0.35, 0.3], "stay": [0.4, 0.3],
+                             "recall": {"in_view_safe": 0.95, "avoidance_needed": 0.898,
+                                        "dangerous": 0.798},
+                             "floor_margin": -0.0025, "goal_margin": -0.002,
+                             "worst_margin": -0.0025}
+    validation["variants"] = {
+        "early_warning_ordinal": {"ordinal": ordinal},
+        "persistence": {"persistence": _entry(
+            {"in_view_safe": 0.95, "avoidance_needed": 0.86, "dangerous": 0.75}, 0.75)}}
+    validation["labels"].update(ordinal="ordinal warning", persistence="persistence")
+    page = danger.build(inputs)
+    shown = next(html for title, html in page.details.items() if "hindsight" in title)
+    assert "Not forecasts" in shown and "89.8 %" in shown and "0.4, 0.3" in shown
+    assert "-0.002" in shown and "-0.003" in shown  # goal margin, floor margin (rounded)
+    assert "89.8 %" not in page.headline
+    assert not any("bound" in key for key in page.metrics)
+    del ordinal["rule_bound"]  # results without it (older runs): no table
+    page = danger.build(inputs)
+    assert not next(html for title, html in page.details.items() if "hindsight" in title)
