@@ -112,6 +112,14 @@ class SafetyPolicy:
     # yield_s (a person pressed against a standing robot flickers dangerous / avoidance needed,
     # and without this the robot never turns away: it stands still for the rest of the run)
     yield_hold_s: float = 0.0
+    # > 0: while yielding to a mover ahead, drive straight on at this speed (m/s) instead of
+    # standing still ("creep": the swerve suppressed, the heading kept), never at a dangerous
+    # state (the danger rule stops it) and only while nothing that moves is within
+    # creep_person_m (from the laser) ahead or beside (the front sector and MOTION_PAD: the
+    # outer parts are dangerous only at 0.1 m, and a robot creeping past a person beside it
+    # ran into them)
+    yield_speed: float = 0.0
+    creep_person_m: float = 0.0
     danger: DangerParams = field(default_factory=DangerParams)
 
     def __post_init__(self) -> None:
@@ -122,13 +130,15 @@ class SafetyPolicy:
                 and 0.0 < self.yield_half_angle_deg <= 180.0 and self.moving_m > 0.0
                 and self.motion_lag_s > 0.0 and self.min_moving_beams >= 1
                 and self.yield_memory_s >= 0.0 and self.max_wait_s >= 0.0
-                and self.yield_turn >= 0.0 and self.yield_hold_s >= 0.0):
+                and self.yield_turn >= 0.0 and self.yield_hold_s >= 0.0
+                and self.yield_speed >= 0.0 and self.creep_person_m >= 0.0):
             raise ValueError(f"SafetyPolicy needs 0 <= slow_factor <= 1, turn_rate, "
                              f"reverse_speed, yield_s, hold_s, forecast_s >= 0 and "
                              f"forecast_lag_s, max_closing > 0, yield_range >= 0, "
                              f"0 < yield_half_angle_deg <= 180, moving_m, motion_lag_s > 0, "
                              f"min_moving_beams >= 1 and yield_memory_s, max_wait_s, "
-                             f"yield_turn, yield_hold_s >= 0, got {self}")
+                             f"yield_turn, yield_hold_s, yield_speed, creep_person_m >= 0, "
+                             f"got {self}")
 
 
 class ScanDanger:
@@ -270,6 +280,8 @@ class SafetyLayer:
         self._motion_history: list[tuple[np.ndarray, np.ndarray]] = []  # (scan, laser pose)
         self._seen_moving = np.full(n, np.iinfo(np.int64).max // 2)  # steps since
         self._waited = np.zeros(n, np.int64)  # steps of the current wait
+        self._recent = np.zeros(n, dtype=bool)  # motion seen ahead within yield_memory_s
+        self._moved_near = np.full(n, np.inf)  # nearest moved hit (creep_person_m)
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
         """Commands (N, 2) for readings (N, n_inner + laser beams)."""
@@ -293,22 +305,26 @@ class SafetyLayer:
             self._danger_run = np.where(danger_now, self._danger_run + 1, 0)
         out = safety_override(base, left, right, near_left, near_right, self.policy,
                               yielding=self._danger_run <= self.yield_steps)
+        # the mover wait is decided on this step's scan (before the turn a danger holds)
+        wait = (self._yield(scan, base) if self.policy.yield_range > 0
+                else np.zeros(len(out), dtype=bool))
         self._since = np.where(danger_now, 0, self._since + 1)
         self._turn = np.where(danger_now, out[:, 1], self._turn)
         holding = ~danger_now & (self._since <= self.hold_steps)
         out[holding] = np.column_stack([np.zeros(holding.sum()), self._turn[holding]])
         if self.policy.yield_range > 0:
-            wait = self._yield(scan, base)
-            # stand still, unless terminal now (backing off stays the danger rule's)
-            # and not once the danger rule's own yield_s ran out (it turns away on the spot)
+            # stand still (or go straight on at yield_speed where it is not dangerous), unless
+            # terminal now (backing off stays the danger rule's) and not once the danger
+            # rule's own yield_s ran out (it turns away on the spot)
             still = wait & (np.maximum(left, right) < TERMINAL) & ~(
                 danger_now & (self._danger_run > self.yield_steps))
             out[still] = 0.0
+            creep = still & ~danger_now & (self._moved_near > self.policy.creep_person_m)
+            out[creep, 0] = self.policy.yield_speed
+            self._waited = np.where(self._recent, self._waited + (wait & (out[:, 0] <= 0)), 0)
             self.waiting += wait
             self.yields += wait & (self._waited == 1)
             self._odometry(out)
-        else:
-            wait = np.zeros(len(out), dtype=bool)
         engaged = danger_now | holding | wait
         self.steps += 1
         self.slowed += ~engaged & (np.maximum(left, right) == AVOIDANCE_NEEDED)
@@ -328,14 +344,19 @@ class SafetyLayer:
         from pipeline.features.scan_motion import residuals
 
         scan, scan_then = scan[:, self._cols], scan_then[:, self._cols]
-        zone = self._ahead[None, :] & np.isfinite(scan) & (scan > 0) & (
-            scan <= self.policy.yield_range)
-        # only the zone's beams are compared (the kernel skips a beam without a hit)
-        res = residuals(np.where(zone, scan, np.nan), scan_then, pose_now, pose_then,
+        near = np.isfinite(scan) & (scan > 0) & (scan <= self.policy.yield_range)
+        zone = self._ahead[None, :] & near
+        # with yield_speed, the pad beams are compared too (a person beside the robot)
+        compared = near if self.policy.yield_speed > 0 else zone
+        # only these beams are compared (the kernel skips a beam without a hit)
+        res = residuals(np.where(compared, scan, np.nan), scan_then, pose_now, pose_then,
                         self._angles)
         # NaN: no earlier surface near the beam at all (nothing to compare): not "moved"
-        moved = zone & (np.nan_to_num(res, nan=0.0) > self.policy.moving_m)
+        moved_any = compared & (np.nan_to_num(res, nan=0.0) > self.policy.moving_m)
+        moved = zone & moved_any
         self._last_moving_beams = moved.sum(axis=1)
+        # the nearest hit that moved, ahead or beside (front sector + MOTION_PAD)
+        self._last_moved_near = np.where(moved_any, scan, np.inf).min(axis=1)
         return self._last_moving_beams >= self.policy.min_moving_beams
 
     def _laser_pose(self) -> np.ndarray:
@@ -363,16 +384,19 @@ class SafetyLayer:
             ask &= np.abs(base[:, 1]) >= self.policy.yield_turn
         moving = np.zeros(len(scan), dtype=bool)
         self.moving_beams = np.zeros(len(scan), dtype=np.int64)
+        self._moved_near = np.full(len(scan), np.inf)
         if ask.any():
             moving[ask] = self.moving_ahead(scan[ask], scan_then[ask], pose[ask], pose_then[ask])
             self.moving_beams[ask] = self._last_moving_beams
+            self._moved_near[ask] = self._last_moved_near
         self._seen_moving = np.where(moving, 0, self._seen_moving + 1)
         recent = self._seen_moving <= self.memory_steps
         wait = recent & (self._waited < self.wait_steps)
         if self.policy.yield_turn > 0:
             wait &= np.abs(base[:, 1]) >= self.policy.yield_turn
-        # a wait that ran out stays over while motion keeps being seen ahead
-        self._waited = np.where(recent, self._waited + wait, 0)
+        # a wait that ran out stays over while motion keeps being seen ahead; the steps are
+        # counted by __call__ (only those the robot stood still: driving on is no wait)
+        self._recent = recent
         return wait
 
     def _odometry(self, commands: np.ndarray) -> None:
