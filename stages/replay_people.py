@@ -70,12 +70,15 @@ class Params:
     actions: dict[str, list[float]] = field(
         default_factory=lambda: {a: list(c) for a, c in ACTION_COMMANDS.items()})
     policy: dict[str, float] = field(default_factory=dict)  # SafetyPolicy fields
+    # scenario -> SafetyPolicy fields that override ``policy`` there
+    scenario_policy: dict[str, dict[str, float]] = field(default_factory=dict)
     wall_band: list[float] = field(default_factory=lambda: [0.4, 1.0])
     n_workers: int = 2
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
-        check_full_sizes(self, "replay_people", fixed=("controllers", "actions", "policy"))
+        check_full_sizes(self, "replay_people",
+                         fixed=("controllers", "actions", "policy", "scenario_policy"))
         for scenario in self.scenarios:
             if load_scenario(scenario).route is None:
                 raise ParamsError(f"replay_people.scenarios.{scenario}: the scenario has no "
@@ -92,16 +95,23 @@ class Params:
                 if not set(spec.get(key, [])) <= set(getattr(self, key)):
                     raise ParamsError(f"replay_people.controllers.{name}.{key}: "
                                       f"{spec[key]} not all in replay_people.{key}")
-        try:
-            SafetyPolicy(**self.policy_for("forecast"))
-        except (TypeError, ValueError) as err:
-            raise ParamsError(f"replay_people.policy: {err}") from err
+        unknown = [s for s in self.scenario_policy if s not in self.scenarios]
+        if unknown:
+            raise ParamsError(f"replay_people.scenario_policy: {unknown} not in "
+                              f"replay_people.scenarios")
+        for scenario in [None, *self.scenario_policy]:
+            try:
+                SafetyPolicy(**self.policy_for("forecast", scenario))
+            except (TypeError, ValueError) as err:
+                where = "policy" if scenario is None else f"scenario_policy.{scenario}"
+                raise ParamsError(f"replay_people.{where}: {err}") from err
 
-    def policy_for(self, safety: str) -> dict[str, float] | None:
-        """The SafetyPolicy fields of a safety variant (None: no layer)."""
+    def policy_for(self, safety: str, scenario: str | None = None) -> dict[str, float] | None:
+        """The SafetyPolicy fields of a safety variant in ``scenario`` (None: no layer)."""
         if safety == "none":
             return None
-        return {**self.policy, "forecast_s": self.forecast_s if safety == "forecast" else 0.0}
+        return {**self.policy, **self.scenario_policy.get(scenario, {}),
+                "forecast_s": self.forecast_s if safety == "forecast" else 0.0}
 
 
 def variant_name(controller: str, people: str, safety: str) -> str:
@@ -119,7 +129,8 @@ def make_jobs(inputs: dict, params: Params) -> list[ReplayJob]:
                   mapping={a: tuple(c) for a, c in params.actions.items()},
                   build=controller_options(spec, inputs), band=tuple(params.wall_band),
                   min_laps=0, goal="route", people=people,
-                  safety=params.policy_for(safe), record_runs=0, keep_paths=params.n_runs)
+                  safety=params.policy_for(safe, scenario), record_runs=0,
+                  keep_paths=params.n_runs)
         for k, (scenario, n_steps) in enumerate(params.scenarios.items())
         for name, spec in params.controllers.items() if _allowed(spec, "scenarios", scenario)
         for people in params.people if _allowed(spec, "people", people)
@@ -209,6 +220,7 @@ def run(inputs: dict, params: Params) -> dict:
         "people": list(params.people), "safety": list(params.safety),
         "forecast_s": params.forecast_s,
         "policy": dataclasses.asdict(SafetyPolicy(**params.policy_for("forecast"))),
+        "scenario_policy": {s: dict(p) for s, p in params.scenario_policy.items()},
     }, "people_runs": run_paths}
 
 

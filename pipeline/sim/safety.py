@@ -60,6 +60,16 @@ less than this does not restart ``yield_s`` (a person pressed against a standing
 flickers between "dangerous" and "avoidance needed", and the robot then stood still for the
 rest of the run).
 
+**Creeping past people** (``yield_speed`` > 0; off by default). In a corridor the stream of
+people never clears: a robot that stands while it yields waits out its time limit (issue 11,
+``corridor_people``: the rule + layer stood ~80 s of its 133 s with a person within 1.5 m, and
+reached the end in 0 of 20 runs). With ``yield_speed`` the yielding robot drives straight on
+at that speed instead (the swerve stays suppressed: the heading is kept, people who react walk
+round), except at a dangerous state (the danger rule stops it) and while something that moved
+is within ``creep_person_m`` of the laser ahead or beside (the front sector and
+``MOTION_PAD``; the outer parts are dangerous only at 0.1 m, and a robot creeping past a person
+beside it ran into them). ``max_wait_s`` then counts only the steps the robot stood still.
+
 Control is handed back once the state has been below dangerous for ``hold_s`` (the layer
 keeps turning a little longer, so it does not flicker between the two controllers).
 :class:`SafetyLayer` wraps any controller ``readings -> commands`` whose readings are followed
