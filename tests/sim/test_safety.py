@@ -283,3 +283,48 @@ def test_a_flickering_danger_keeps_the_yield_timer_with_yield_hold():
 
     assert not turned(SafetyPolicy(yield_s=2.0, hold_s=0.0))
     assert turned(SafetyPolicy(yield_s=2.0, hold_s=0.0, yield_hold_s=0.5))
+
+
+CREEP = dict(YIELD, yield_speed=0.2, creep_person_m=0.6)
+
+
+def _patch_run(policy: SafetyPolicy, distances) -> np.ndarray:
+    """Commands (T, 2) of a layer over a controller that always swerves (sharp right), the
+    scans showing one patch ahead at ``distances`` in turn (something walking at the robot)."""
+    from pipeline.evaluation.replay import safety_laser
+
+    laser = safety_laser()
+    layer = SafetyLayer(lambda r: np.tile([0.1, -1.0], (len(r), 1)), laser, 0, 0.1, policy)
+    return np.array([layer(_ahead_scan(laser, d))[0] for d in distances])
+
+
+def test_yielding_with_yield_speed_creeps_straight_on_until_the_mover_is_near():
+    # A person walks at the robot (0.05 m per step) from 1.5 m to 0.55 m ahead: the controller
+    # would swerve all along. Standing, the yield gives v = 0; creeping, v = yield_speed with
+    # the swerve still suppressed, until the mover is within creep_person_m: then it stands.
+    distances = np.linspace(1.5, 0.55, 20)
+    standing = _patch_run(SafetyPolicy(**YIELD), distances)
+    creeping = _patch_run(SafetyPolicy(**CREEP), distances)
+    waiting = np.flatnonzero(np.all(standing == 0.0, axis=1))
+    assert len(waiting) >= 10  # the yield engaged (motion needs motion_lag_s of history)
+    far = waiting[distances[waiting] > 0.65]
+    near = waiting[distances[waiting] <= 0.6]
+    assert len(far) >= 5 and len(near) >= 1
+    np.testing.assert_allclose(creeping[far], np.tile([0.2, 0.0], (len(far), 1)))
+    np.testing.assert_allclose(creeping[near], 0.0)
+    # Before any motion was seen, both hand the controller's swerve through unchanged.
+    np.testing.assert_allclose(creeping[0], [0.1, -1.0])
+
+
+def test_creeping_keeps_the_lane_and_gets_on_while_a_person_crosses():
+    # The crossing of the yield test: creeping, the robot keeps its lane as well as standing
+    # does, and it is farther along the lane once the person has passed.
+    standing, stood_log = _drive_across(SafetyPolicy(**YIELD))
+    creeping, crept_log = _drive_across(SafetyPolicy(**CREEP))
+    y = crept_log.poses[:, 0, 1]
+    assert creeping.waiting[0] >= 5
+    assert np.abs(y - 2.0).max() < 0.02
+    assert crept_log.poses[-1, 0, 0] > stood_log.poses[-1, 0, 0] + 0.1
+    # alone, creeping or not, it never yields (walls do not move)
+    alone, _ = _drive_across(SafetyPolicy(**CREEP), person=False)
+    assert alone.waiting.sum() == 0

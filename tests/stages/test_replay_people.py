@@ -67,3 +67,21 @@ def test_a_run_that_goes_back_along_the_route_turned_round():
     there_and_back = np.column_stack([np.r_[np.linspace(0, 9.5, 40), np.linspace(9.5, 5, 15)],
                                       np.ones(55)])
     assert not replay_people.turned_round(there_and_back, route)  # after the end: not counted
+
+
+def test_a_scenario_policy_overrides_the_layer_in_that_scenario_only(repo_graph):
+    base = repo_graph.params["replay_people"]
+    params = dataclasses.replace(
+        base, scenarios={"second_room": 100, "corridor_people": 100},
+        scenario_policy={"corridor_people": {"yield_speed": 0.2, "hold_s": 0.0}},
+        controllers={"scripted_rule": {"kind": "scripted", "people": ["reactive"],
+                                       "safety": ["layer"]}})
+    jobs = {j.scenario: j for j in replay_people.make_jobs({}, params)}
+    assert jobs["corridor_people"].safety["yield_speed"] == 0.2
+    assert jobs["corridor_people"].safety["hold_s"] == 0.0
+    assert jobs["second_room"].safety.get("yield_speed", 0.0) == 0.0
+    assert jobs["second_room"].safety["hold_s"] == base.policy["hold_s"]
+    with pytest.raises(ParamsError, match="scenario_policy"):
+        replay_people.Params(scenario_policy={"uci_room": {"yield_speed": 0.2}})
+    with pytest.raises(ParamsError, match="scenario_policy.second_room"):
+        replay_people.Params(scenario_policy={"second_room": {"yield_speed": -1.0}})

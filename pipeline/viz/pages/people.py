@@ -83,6 +83,20 @@ def _people_or_room(people: Mapping[str, Any]) -> str:
         "The people or the room? " + "; ".join(lines) + "." + (CORRIDOR if corridor else ""))
 
 
+def _scenario_policy(people: Mapping[str, Any]) -> str:
+    """The layer's settings that differ per scenario ([replay_people.scenario_policy])."""
+    parts = []
+    for scenario, fields in (people.get("scenario_policy") or {}).items():
+        creep = fields.get("yield_speed", 0.0)
+        text = ", ".join(f"{k} = {v}" for k, v in fields.items())
+        if creep:
+            text += (f" (while it yields to a mover the robot drives straight on at {creep} m/s "
+                     "instead of standing, unless dangerous or a moving hit is within "
+                     f"{fields.get('creep_person_m', 0.0)} m)")
+        parts.append(f"{scenario}: {text}")
+    return (" In " + "; in ".join(parts) + ".") if parts else ""
+
+
 def build(inputs: Mapping[str, Any]) -> FamilyPage:
     people = inputs["people_closed_loop"]
     policy = people["policy"]
@@ -103,7 +117,8 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
         "slowing it cost the rule 2 of 20 runs), at 'dangerous' stop, yield "
         f"{policy['yield_s']} s, then turn away at {policy['turn_rate']} rad/s, at 'terminal' "
         f"also back off at {policy['reverse_speed']} m/s, held {policy['hold_s']} s after the "
-        f"danger clears. '+forecast': the layer also acts on the state {forecast} s ahead — "
+        "danger clears." + _scenario_policy(people)
+        + f" '+forecast': the layer also acts on the state {forecast} s ahead — "
         "each part's nearest reading extrapolated at the speed what it sees closes in (range "
         "rate, the earlier scan turned by the robot's own rotation, less the robot's own "
         "speed), i.e. where things will be if the robot stands still; 'time overridden by the "
