@@ -77,6 +77,13 @@ class Params:
     # Robots running a hand-written reactive avoider on the goal setting's coupling and
     # fresh tests (pipeline/evaluation/boolnet_ceiling.py): a yardstick; 0 = not run.
     ceiling_robots: int = 0
+    # The search over lookup tables (pipeline/evaluation/boolnet_table_search.py) on the goal
+    # setting's arena and fitness, seen through ``table_block``-sensor blocks (4: 6 bits, 64
+    # patterns): generations of ``table_robots`` robots (4 lines: 2 from random tables, one
+    # from the reactive avoider, one with one bit of memory); 0 = not run (make all).
+    table_generations: int = 0
+    table_block: int = 4
+    table_robots: int = 256
     n_chunks: int = 1  # jobs per re-evaluation setting
     scheduler: str = ""
     n_workers: int = 2
@@ -117,6 +124,10 @@ class Params:
         if self.ceiling_robots > 0 and self.block != 1:
             raise ParamsError("ceiling_robots: the reactive avoider reads every sensor "
                               "(block = 1)")
+        if self.table_generations < 0 or self.table_block not in (3, 4, 6, 8, 12, 24) \
+                or self.table_robots < 4 * 17:
+            raise ParamsError("table search: generations ≥ 0, table_block ≥ 3 dividing 24 "
+                              "(at most 256 patterns), table_robots ≥ 68 (4 lines of 17)")
         if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks,
                self.remeasure_tests) < 1:
             raise ParamsError("n_runs, n_tests, test_steps, n_chunks and remeasure_tests must "
@@ -243,6 +254,8 @@ def run(inputs: dict, params: Params) -> dict:
         log.info("boolnet_reeval: a reactive avoider (span %d) re-measures %.3f (best test "
                  "%.3f)", summary["ceiling"]["best_span"], summary["ceiling"]["median_mean"],
                  summary["ceiling"]["best_test"])
+    if params.table_generations > 0:
+        summary["table_ceiling"] = table_ceiling(params, named)
     return {"boolnet_reeval": {"preset": params.preset, **params.sizes(),
                                "n_nodes": params.n_nodes, "test_steps": params.test_steps,
                                "remeasure_tests": params.remeasure_tests,
@@ -258,6 +271,27 @@ def run(inputs: dict, params: Params) -> dict:
                                "goal_setting": params.goal_setting,
                                "biases": list(params.biases), "summary": summary,
                                "robots": [_compact(r) for r in robots]}}
+
+
+def goal_job(params: Params, named: list | None = None) -> Any:
+    """The BoolnetJob of the goal setting (its coupling, arena and re-measurement)."""
+    named = setting_jobs(params) if named is None else named
+    return ([job for name, job in named if name == params.goal_setting] or [named[0][1]])[0]
+
+
+def table_ceiling(params: Params, named: list | None = None) -> dict:
+    """The best lookup-table controllers on the goal setting, re-measured like the
+    champions (``remeasure_tests`` fresh tests)."""
+    from pipeline.evaluation.boolnet_table_search import search
+
+    job = dataclasses.replace(goal_job(params, named), block=params.table_block)
+    out = search(job, robots_per_line=params.table_robots // 4,
+                 generations=params.table_generations, n_tests=params.remeasure_tests,
+                 seed=params.seed)
+    log.info("boolnet_reeval: best lookup table (%s, %d robot-tests) re-measures %.3f "
+             "(best test %.3f)", out["best_line"], out["robot_tests"], out["median_mean"],
+             out["best_test"])
+    return out
 
 
 STAGE = Stage(

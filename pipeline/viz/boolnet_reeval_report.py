@@ -38,7 +38,30 @@ def reeval_metrics(reeval: dict) -> dict[str, float]:
     if chosen is not None:
         out["remeasured/median_best"] = chosen["remeasured"]["median"]
         out["remeasured/share_above_0_7"] = chosen["remeasured"]["frac_ge_0_7"]
+    tables = summary.get("table_ceiling")
+    if tables is not None:  # full size only: the best lookup table, re-measured
+        out["table_ceiling/remeasured_median"] = tables["median_mean"]
+        out["table_ceiling/remeasured_frac_ge_0_7"] = tables["frac_ge_0_7"]
     return out
+
+
+def table_fragment(tables: dict) -> str:
+    """The lookup-table search: per line its search score and its re-measurement."""
+    labels = {1: "memoryless", 2: "one bit of memory"}
+    rows = [[name.replace("_", " "), labels[line["memory_states"]], line["search_score"],
+             line["median_mean"], line["mean"], line["frac_ge_0_7"], line["best_test"]]
+            for name, line in tables["lines"].items()]
+    return (f"<p class=\"note\">Ceiling of the coupling: a batched (1+λ) search with "
+            f"re-evaluation over lookup tables from the {tables['n_inputs']} input bits "
+            f"(blocks of {tables['block']} sensors) to the two wheels ("
+            f"4^{2 ** tables['n_inputs']} memoryless tables), {tables['generations']} "
+            f"generations of {tables['robots']} robots ({tables['robot_tests']:,} tests of "
+            f"{tables['test_steps']} steps), noise on; each line's final table re-measured "
+            f"on {tables['remeasure_robots']} robots of an unseen seed × {tables['n_tests']} "
+            f"fresh tests: best ({tables['best_line'].replace('_', ' ')}) median "
+            f"{tables['median_mean']:.3f}, best single test {tables['best_test']:.3f}.</p>"
+            + table(["search line", "controller", "search score", "re-measured median",
+                     "re-measured mean", "robots ≥ 0.7", "best test"], rows))
 
 
 def _coupling(reeval: dict) -> str:
@@ -107,6 +130,9 @@ def fragment(reeval: dict) -> str:
                  f"fires), {top['n_robots']} robots measured like the champions on "
                  f"{top['n_tests']} fresh test(s): median {top['median_mean']:.3f}, best "
                  f"single test {top['best_test']:.3f}.</p>")
+    tables = reeval["summary"].get("table_ceiling")
+    if tables:  # beside the yardstick: the best controller a table search finds
+        html += table_fragment(tables)
     spread = {k: v for k, v in reeval["summary"].get("remeasured_spread_median", {}).items()
               if v is not None}
     if spread:  # a small spread: a champion's score is steady, its record was a lucky spell

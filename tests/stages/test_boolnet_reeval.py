@@ -173,3 +173,25 @@ def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
             _params(variants=bad)
     with pytest.raises(ParamsError, match="goal_setting"):
         _params(goal_setting="nothing")
+
+
+def test_table_search_runs_on_the_goal_setting_and_fills_its_row_and_page():
+    from pipeline.viz.boolnet_reeval_report import fragment, reeval_metrics
+    from stages.boolnet_reeval import goal_job, run
+
+    variants = {"slide": {"reevaluate": 0.2, "collision": "slide"}}
+    p = _params(reevaluate=[0.0], variants=variants, goal_setting="slide",
+                table_generations=2, table_robots=4 * 17, test_steps=60)
+    assert goal_job(p).collision == "slide"
+    out = run({}, p)["boolnet_reeval"]
+    tables = out["summary"]["table_ceiling"]
+    assert tables["block"] == 4 and tables["n_inputs"] == 6 and tables["test_steps"] == 60
+    assert set(tables["lines"]) == {"random_a", "random_b", "reactive", "memory"}
+    assert tables["robot_tests"] == 2 * 68
+    m = reeval_metrics(out)
+    assert m["table_ceiling/remeasured_median"] == tables["median_mean"]
+    assert "Ceiling of the coupling" in fragment(out)
+    assert "table_ceiling/remeasured_median" not in reeval_metrics(
+        run({}, _params(reevaluate=[0.0]))["boolnet_reeval"])  # make all: not run
+    with pytest.raises(ParamsError, match="table search"):
+        _params(table_generations=1, table_block=2)
