@@ -79,11 +79,11 @@ class Params:
     ceiling_robots: int = 0
     # The search over lookup tables (pipeline/evaluation/boolnet_table_search.py) on the goal
     # setting's arena and fitness, seen through ``table_block``-sensor blocks (4: 6 bits, 64
-    # patterns): generations of ``table_robots`` robots (4 lines: 2 from random tables, one
-    # from the reactive avoider, one with one bit of memory); 0 = not run (make all).
+    # patterns): generations of ``table_robots`` robots (5 lines: 2 from random tables, one
+    # from the reactive avoider, two with one bit of memory); 0 = not run (make all).
     table_generations: int = 0
     table_block: int = 4
-    table_robots: int = 256
+    table_robots: int = 320
     n_chunks: int = 1  # jobs per re-evaluation setting
     scheduler: str = ""
     n_workers: int = 2
@@ -125,9 +125,9 @@ class Params:
             raise ParamsError("ceiling_robots: the reactive avoider reads every sensor "
                               "(block = 1)")
         if self.table_generations < 0 or self.table_block not in (3, 4, 6, 8, 12, 24) \
-                or self.table_robots < 4 * 17:
+                or self.table_robots < 5 * 17:
             raise ParamsError("table search: generations ≥ 0, table_block ≥ 3 dividing 24 "
-                              "(at most 256 patterns), table_robots ≥ 68 (4 lines of 17)")
+                              "(at most 256 patterns), table_robots ≥ 85 (5 lines of 17)")
         if min(self.n_runs, self.n_tests, self.test_steps, self.n_chunks,
                self.remeasure_tests) < 1:
             raise ParamsError("n_runs, n_tests, test_steps, n_chunks and remeasure_tests must "
@@ -282,10 +282,10 @@ def goal_job(params: Params, named: list | None = None) -> Any:
 def table_ceiling(params: Params, named: list | None = None) -> dict:
     """The best lookup-table controllers on the goal setting, re-measured like the
     champions (``remeasure_tests`` fresh tests)."""
-    from pipeline.evaluation.boolnet_table_search import search
+    from pipeline.evaluation.boolnet_table_search import LINES, search
 
     job = dataclasses.replace(goal_job(params, named), block=params.table_block)
-    out = search(job, robots_per_line=params.table_robots // 4,
+    out = search(job, robots_per_line=params.table_robots // len(LINES),
                  generations=params.table_generations, n_tests=params.remeasure_tests,
                  seed=params.seed)
     log.info("boolnet_reeval: best lookup table (%s, %d robot-tests) re-measures %.3f "

@@ -111,13 +111,14 @@ class _Line:
     history: list = dataclasses.field(default_factory=list)  # parent mean per generation
 
 
-def search(job, lines: tuple[tuple[str, int, str], ...] = (("random_a", 1, "random"),
-                                                           ("random_b", 1, "random"),
-                                                           ("reactive", 1, "reactive"),
-                                                           ("memory", 2, "reactive")),
-           robots_per_line: int = 64, parent_copies: int = 8, generations: int = 60,
-           max_flips: int = 3, remeasure_robots: int = 32, n_tests: int = 3,
-           seed: int = 0) -> dict:
+#: The search lines: (name, memory states, start).
+LINES = (("random_a", 1, "random"), ("random_b", 1, "random"), ("reactive", 1, "reactive"),
+         ("memory_reactive", 2, "reactive"), ("memory_random", 2, "random"))
+
+
+def search(job, lines: tuple[tuple[str, int, str], ...] = LINES, robots_per_line: int = 64,
+           parent_copies: int = 8, generations: int = 60, max_flips: int = 3,
+           remeasure_robots: int = 32, n_tests: int = 3, seed: int = 0) -> dict:
     """Run the batched search on ``job``'s coupling (a BoolnetJob: arena, noise, speed,
     block, saturate, collision, test length, the re-measurement's unscored steps).
     ``lines``: (name, memory states 1 or 2, start "random" or "reactive"). Returns per line

@@ -181,13 +181,14 @@ def test_table_search_runs_on_the_goal_setting_and_fills_its_row_and_page():
 
     variants = {"slide": {"reevaluate": 0.2, "collision": "slide"}}
     p = _params(reevaluate=[0.0], variants=variants, goal_setting="slide",
-                table_generations=2, table_robots=4 * 17, test_steps=60)
+                table_generations=2, table_robots=5 * 17, test_steps=60)
     assert goal_job(p).collision == "slide"
     out = run({}, p)["boolnet_reeval"]
     tables = out["summary"]["table_ceiling"]
     assert tables["block"] == 4 and tables["n_inputs"] == 6 and tables["test_steps"] == 60
-    assert set(tables["lines"]) == {"random_a", "random_b", "reactive", "memory"}
-    assert tables["robot_tests"] == 2 * 68
+    assert set(tables["lines"]) == {"random_a", "random_b", "reactive", "memory_reactive",
+                                    "memory_random"}
+    assert tables["robot_tests"] == 2 * 85
     m = reeval_metrics(out)
     assert m["table_ceiling/remeasured_median"] == tables["median_mean"]
     assert "Ceiling of the coupling" in fragment(out)
