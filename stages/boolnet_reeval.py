@@ -15,6 +15,12 @@ p_max saturated above 0.9, every step scored, 1..6 sensors re-mapped to any node
 attempt (``input_remap``), and a new champion run once more before it is edited
 (``rerun_winner``). The thesis' coupling stays one parameter change away (block = 4, speed
 0.15, noise 0.03, arena_thesis, input_rewiring, saturate 1.0, unscored 1, rerun false).
+
+At full size two yardsticks run on the goal setting: a hand-written reactive avoider
+(``ceiling_robots``) and a batched search over lookup tables from 6 block bits to the wheels
+(``table_generations``, pipeline/evaluation/boolnet_table_search.py): how high any
+memoryless (or one-bit-memory) controller on that coupling re-measures. Alone:
+``python -m pipeline.evaluation.boolnet_table_search`` -> build/full/boolnet/table_ceiling.json.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ does not make a champion, the same cure as the protocol's champion re-evaluation
 Every test starts fresh from the scenario's start, noise on, every step scored with the
 protocol's fitness. At the end each line's parent is re-measured like the reactive yardstick
 (:mod:`pipeline.evaluation.boolnet_ceiling`): ``n_tests`` consecutive fresh tests on
-``remeasure_robots`` robots of a seed the search never used.
+``remeasure_robots`` robots of a seed the search never used, and again in the job's
+generalisation arena (a table tuned to one arena may not avoid anything else).
 """
 
 from __future__ import annotations
@@ -190,8 +191,12 @@ def search(job, lines: tuple[tuple[str, int, str], ...] = LINES, robots_per_line
                                 biases=(0.0,) * len(final), seed=seed + 7919)
     re, _ = run_tables(check.environment(job.arena, 5), final, n_tests, job.test_steps,
                        unscored)
+    # Try to break it: the same tables in the generalisation arena (small obstacles).
+    gen, _ = run_tables(check.environment(job.generalisation_arena, 6), final, n_tests,
+                        job.test_steps, unscored)
     for i, line in enumerate(state):
         s = re[:, i * remeasure_robots:(i + 1) * remeasure_robots]
+        g = gen[:, i * remeasure_robots:(i + 1) * remeasure_robots].mean(axis=0)
         per_robot = s.mean(axis=0)
         out[line.name] = {
             "memory_states": int(line.parent.shape[0]),
@@ -200,10 +205,12 @@ def search(job, lines: tuple[tuple[str, int, str], ...] = LINES, robots_per_line
             "median_mean": float(np.median(per_robot)), "mean": float(per_robot.mean()),
             "frac_ge_0_7": float(np.mean(per_robot >= 0.7)),
             "best_test": float(s.max()), "worst_robot": float(per_robot.min()),
+            "generalisation_median": float(np.median(g)),
             "table": line.parent.reshape(-1).tolist()}
     best = max(out, key=lambda k: out[k]["median_mean"])
     return {"lines": out, "best_line": best, **{k: out[best][k] for k in
-            ("median_mean", "mean", "frac_ge_0_7", "best_test")},
+            ("median_mean", "mean", "frac_ge_0_7", "best_test", "generalisation_median")},
+            "generalisation_arena": job.generalisation_arena,
             "generations": generations, "robots": n_robots,
             "robot_tests": generations * n_robots, "test_steps": job.test_steps,
             "block": job.block, "n_inputs": n_bits, "remeasure_robots": remeasure_robots,

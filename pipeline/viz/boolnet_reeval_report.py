@@ -49,7 +49,8 @@ def table_fragment(tables: dict) -> str:
     """The lookup-table search: per line its search score and its re-measurement."""
     labels = {1: "memoryless", 2: "one bit of memory"}
     rows = [[name.replace("_", " "), labels[line["memory_states"]], line["search_score"],
-             line["median_mean"], line["mean"], line["frac_ge_0_7"], line["best_test"]]
+             line["median_mean"], line["mean"], line["frac_ge_0_7"], line["best_test"],
+             line.get("generalisation_median")]
             for name, line in tables["lines"].items()]
     return (f"<p class=\"note\">Ceiling of the coupling: a batched (1+λ) search with "
             f"re-evaluation over lookup tables from the {tables['n_inputs']} input bits "
@@ -61,7 +62,8 @@ def table_fragment(tables: dict) -> str:
             f"fresh tests: best ({tables['best_line'].replace('_', ' ')}) median "
             f"{tables['median_mean']:.3f}, best single test {tables['best_test']:.3f}.</p>"
             + table(["search line", "controller", "search score", "re-measured median",
-                     "re-measured mean", "robots ≥ 0.7", "best test"], rows))
+                     "re-measured mean", "robots ≥ 0.7", "best test",
+                     f"{tables.get('generalisation_arena', 'generalisation')} median"], rows))
 
 
 def _coupling(reeval: dict) -> str:

@@ -58,6 +58,7 @@ def test_search_improves_a_random_table_and_remeasures_on_fresh_tests():
     assert out["robot_tests"] == 6 * 40
     for v in out["lines"].values():
         assert 0 <= v["median_mean"] <= v["best_test"] <= 1
+        assert 0 <= v["generalisation_median"] <= 1
     # from a random table to a driver (a random table rarely drives straight most of a test)
     start = np.random.default_rng([3, 10]).integers(0, 4, size=(1, 64))
     job = _job(processes=("x",) * 3, biases=(0.0,) * 3, seed=99)
