@@ -218,7 +218,8 @@ def search(job, lines: tuple[tuple[str, int, str], ...] = LINES, robots_per_line
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pipeline.evaluation.boolnet_table_search [--generations G] [-o OUT]``:
+    """``python -m pipeline.evaluation.boolnet_table_search [--generations G] [--block B]
+    [-o OUT]``:
     the search alone at the ``[boolnet_reeval.full]`` setting (its goal setting's arena,
     fitness and re-measurement; the table's block and sizes from the same table), written
     to ``build/full/boolnet/table_ceiling.json``."""
@@ -232,12 +233,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipeline.evaluation.boolnet_table_search")
     parser.add_argument("--params", default="params.toml")
     parser.add_argument("--generations", type=int, default=None)
+    parser.add_argument("--block", type=int, default=None, help="sensors per input bit")
     parser.add_argument("-o", "--output", default="build/full/boolnet/table_ceiling.json")
     args = parser.parse_args(argv)
     params = Graph(args.params).params["boolnet_reeval"]
     full = dataclasses.replace(params, **params.full)
     if args.generations is not None:
         full = dataclasses.replace(full, table_generations=args.generations)
+    if args.block is not None:
+        full = dataclasses.replace(full, table_block=args.block)
     out = table_ceiling(full)
     artifacts.write_json(args.output, out)
     print(json.dumps({k: v for k, v in out.items() if k != "lines"}, indent=1))
