@@ -20,7 +20,7 @@ At full size two yardsticks run on the goal setting: a hand-written reactive avo
 (``ceiling_robots``) and a batched search over lookup tables from 6 block bits to the wheels
 (``table_generations``, pipeline/evaluation/boolnet_table_search.py): how high any
 memoryless (or one-bit-memory) controller on that coupling re-measures. Alone:
-``python -m pipeline.evaluation.boolnet_table_search`` -> build/full/boolnet/table_ceiling.json.
+``python -m pipeline.boolnet_ceiling_cli`` -> build/full/boolnet/table_ceiling.json.
 """
 
 from __future__ import annotations
