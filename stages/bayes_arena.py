@@ -59,9 +59,11 @@ class Params:
     goal_steps: int = 600
     confirm: int = 3
     passage_margin: float = 0.35
+    prev_prior: float = 2.0
     per_behaviour: bool = True
     decide_on: Literal["posterior", "argmax"] = "posterior"
-    switch_rule: Literal["hysteresis", "type_change", "dwell", "first_passage"] = "first_passage"
+    switch_rule: Literal["hysteresis", "type_change", "dwell", "first_passage",
+                         "previous_type"] = "first_passage"
     compare_rules: tuple[str, ...] = ()
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -77,6 +79,8 @@ class Params:
                 raise ValueError(f"switch rules are {SWITCH_RULES}, got {rule!r}")
         if not 0.0 <= self.passage_margin < 1.0:
             raise ValueError(f"passage_margin must be in [0, 1), got {self.passage_margin}")
+        if self.prev_prior <= 0:
+            raise ValueError(f"prev_prior must be > 0, got {self.prev_prior}")
         if not 0.0 <= self.decay < 1.0:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
         load_koala_scenario(self.arena)
@@ -138,6 +142,8 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.models.bayesmap.arena import (
         ForgettingPosterior,
         policy_table,
+        previous_type_counts,
+        previous_type_table,
         residence_decisions,
         transition_table,
     )
@@ -176,16 +182,22 @@ def run(inputs: dict, params: Params) -> dict:
             counts[e0, b0, e1] += 1
     transitions = transition_table(counts)
     policy = policy_table(transitions)
+    # The location (Env_t, Env_prev) from the same log: P(Env_t+dt | Env_t Env_prev Beh).
+    counts_prev = previous_type_counts(np.array([x[0] for x in decisions]),
+                                       np.array([x[1] for x in decisions]), len(TYPES))
+    transitions_prev = previous_type_table(counts_prev, transitions, params.prev_prior)
 
     rules = (params.switch_rule, *(r for r in params.compare_rules if r != params.switch_rule))
     run_seeds = seeds[2].spawn(params.goal_runs)  # one per run, the same under every rule
     goal_reaching = {rule: _goal_runs(bm, params, table, transitions, rule, drive, hold, every,
-                                      sectors, run_seeds) for rule in rules}
+                                      sectors, run_seeds, transitions_prev) for rule in rules}
     out = {
         "types": list(TYPES), "behaviours": ["FWLeft", "FWRight"],
         "recogniser_table": table.tolist(),
         "transition_counts": counts.tolist(), "transitions": transitions.tolist(),
         "policy": policy.tolist(),
+        "transition_counts_prev": counts_prev.tolist(),
+        "transitions_prev": transitions_prev.tolist(),
         "goal_reaching": goal_reaching[params.switch_rule],
         # The same starts and goals (the same generator seed) under each switching rule.
         "switch_rules": goal_reaching,
@@ -195,7 +207,7 @@ def run(inputs: dict, params: Params) -> dict:
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
                    "confirm": params.confirm, "per_behaviour": params.per_behaviour,
                    "decide_on": params.decide_on, "switch_rule": params.switch_rule,
-                   "passage_margin": params.passage_margin},
+                   "passage_margin": params.passage_margin, "prev_prior": params.prev_prior},
     }
     for rule, g in goal_reaching.items():
         log.info("bayes_arena: %s: %d/%d goals reached, median %s s, %.2f switches a minute",
@@ -205,7 +217,8 @@ def run(inputs: dict, params: Params) -> dict:
 
 def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, rule: str,
                drive: Drive, hold: int, every: int, sectors,
-               run_seeds: list[np.random.SeedSequence]) -> dict:
+               run_seeds: list[np.random.SeedSequence],
+               transitions_prev: np.ndarray | None = None) -> dict:
     """Goal reaching from ``goal_runs`` random starts (goal types in turn) with the switching
     rule ``rule``: success rate, median time, behaviour switches a minute driven. Run ``r``
     draws from its own generator (``run_seeds[r]``), so every rule starts from the same
@@ -223,7 +236,7 @@ def _goal_runs(bm, params: Params, table: np.ndarray, transitions: np.ndarray, r
         world.pose = random_start(world, rng, max_clearance=0.6)
         chooser = BehaviourChooser(transitions, goal, int(rng.integers(0, 2)), rule,
                                    params.hysteresis, params.confirm, params.decide_on,
-                                   params.passage_margin)
+                                   params.passage_margin, transitions_prev)
 
         def reached_goal(d: list, goal=goal) -> bool:
             return len(d) >= params.confirm and all(x[0] == goal for x in d[-params.confirm:])

@@ -422,9 +422,29 @@ def _arena_html(arena: dict) -> tuple[str, dict]:
               f" {g['switches_per_minute']:.2f} behaviour switches a minute, the behaviour"
               f" {html.escape(SWITCH_RULE_NAMES.get(g.get('rule', 'hysteresis'), ''))}. "
               + _arena_types_note(arena) + "</p>"]
+    if "transition_counts_prev" in arena:
+        parts.append(_previous_type_html(arena))
     if len(arena.get("switch_rules", {})) > 1:
         parts.append(_switch_rules_html(arena))
     return "\n".join(parts), metrics
+
+
+def _previous_type_html(arena: dict) -> str:
+    """The learned P(Env_t+dt | Env_t Env_prev Beh) as counts, the rows met in the log."""
+    types, behs = arena["types"], arena["behaviours"]
+    c = arena["transition_counts_prev"]
+    rows = []
+    for e, t in enumerate(types):
+        for p, tp in enumerate(types):
+            cells = [c[e][p][b] for b in range(len(behs))]
+            if any(sum(x) for x in cells):
+                rows.append((t, tp, *[" ".join(str(v) for v in x) for x in cells]))
+    return ("<p>The location (Env_t, Env_prev), Env_prev the last recognised type before the"
+            " current one (unconfirmed): counts of Env_t+dt (in the order"
+            f" {', '.join(types)}) from the same random-behaviour log, the pairs met; a pair"
+            " rarely met falls back on the first-order row (Dirichlet prior of"
+            f" {arena['params'].get('prev_prior', 2.0):g} pseudo-counts).</p>"
+            + _table(("Env_t", "Env_prev", *[f"{b}: Env_t+dt counts" for b in behs]), rows))
 
 
 SWITCH_RULE_NAMES = {
@@ -438,6 +458,10 @@ SWITCH_RULE_NAMES = {
                      " confirmation count), then asked which behaviour, held, reaches the goal"
                      " type sooner (expected first-passage time from the learned transitions),"
                      " the other one only when faster by the margin (passage_margin)",
+    "previous_type": "the first-passage question on the location (Env_t, Env_prev), the"
+                     " previous recognised type part of the place (P(Env_t+dt | Env_t Env_prev"
+                     " Beh) from the same log), asked when first_passage asks and at once when"
+                     " the goal is left unconfirmed (the goal passed)",
 }
 
 

@@ -18,6 +18,10 @@ from pipeline.models.bayesmap.arena import (
     mirror_lum,
     mirrored_tables,
     policy_table,
+    previous_type_counts,
+    previous_type_passage,
+    previous_type_table,
+    previous_types,
     residence_decisions,
     transition_table,
 )
@@ -174,6 +178,76 @@ def test_first_passage_rule_keeps_the_way_round_the_one_step_question_flips():
         BehaviourChooser(t, 0, current=1, rule="first_passage", passage_margin=1.0)
 
 
+def _aliased_log(dwell: int = 4, laps: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """A loop of five places whose types are 0, 1, 2, 3, 2 (type 2 at two places): FWLeft
+    meets them in that order, FWRight in the reverse (0, 2, 3, 2, 1); each place held
+    ``dwell`` decisions; ``laps`` laps under FWLeft, then as many under FWRight."""
+    places = [0, 1, 2, 3, 2]
+    envs, behs = [], []
+    for b, order in ((0, places), (1, [places[0], *places[:0:-1]])):
+        for _ in range(laps):
+            for e in order:
+                envs += [e] * dwell
+                behs += [b] * dwell
+    return np.array(envs), np.array(behs)
+
+
+def test_previous_type_is_the_last_type_before_the_current_one():
+    assert previous_types(np.array([2, 2, 1, 1, 3, 1])).tolist() == [2, 2, 2, 2, 1, 3]
+
+
+def test_previous_type_location_tells_apart_the_places_sharing_a_type():
+    """Type 2 after the goal 1 (FWLeft) is the place just past the goal: held, FWLeft meets the
+    goal again only after three more places; the first-order chain mixes both type-2 places.
+    The learned P(Env_t+dt | Env_t Env_prev Beh) knows where each type-2 place leads."""
+    envs, behs = _aliased_log()
+    counts = previous_type_counts(envs, behs, 4)
+    first = np.zeros((4, 2, 4))
+    same = behs[:-1] == behs[1:]
+    np.add.at(first, (envs[:-1][same], behs[:-1][same], envs[1:][same]), 1)
+    assert counts.sum() == first.sum() and (counts.sum(axis=1) == first).all()
+    # FWLeft: the type-2 place after 1 goes on to 3, the one after 3 to 0.
+    assert counts[2, 1, 0, 3] > 0 and counts[2, 1, 0, 0] == 0
+    assert counts[2, 3, 0, 0] > 0 and counts[2, 3, 0, 3] == 0
+    t1 = transition_table(first)
+    t2 = previous_type_table(counts, t1, prior_strength=2.0)
+    np.testing.assert_allclose(t2.sum(axis=3), 1.0)
+    # Never met (type 2 after 1 under FWRight): the first-order row.
+    np.testing.assert_allclose(t2[2, 1, 1], t1[2, 1])
+    m = previous_type_passage(t2, goal=1)
+    m1 = first_passage_decisions(t1, 1)
+    # Held FWLeft, four places to the goal from the one after it, two from the other one
+    # (4 decisions a place, a little more with the prior's pseudo-counts); the first-order
+    # chain has one number for both.
+    assert m[2, 1, 0] == pytest.approx(16.0, rel=0.2)
+    assert m[2, 3, 0] == pytest.approx(8.0, rel=0.2)
+    assert m[2, 3, 0] < m1[2, 0] < m[2, 1, 0]
+    with pytest.raises(ValueError, match="prior_strength"):
+        previous_type_table(counts, t1, prior_strength=0.0)
+
+
+def test_previous_type_rule_turns_back_once_the_goal_is_passed_unconfirmed():
+    """The goal 1 recognised for one decision (not confirmed), then type 2: the location is
+    (2, prev 1), FWLeft's way to the goal is round the loop, and the rule turns back at once;
+    the first-order first-passage rule, asked only when type 2 is confirmed, keeps going."""
+    envs, behs = _aliased_log()
+    first = np.zeros((4, 2, 4))
+    same = behs[:-1] == behs[1:]
+    np.add.at(first, (envs[:-1][same], behs[:-1][same], envs[1:][same]), 1)
+    t1 = transition_table(first)
+    t2 = previous_type_table(previous_type_counts(envs, behs, 4), t1)
+    path = [np.eye(4)[e] for e in (0, 0, 0, 0, 1, 2, 2, 2)]
+    rule = BehaviourChooser(t1, 1, current=0, rule="previous_type", passage_margin=0.35,
+                            transitions_prev=t2)
+    chosen = [rule(p) for p in path]
+    assert chosen[:5] == [0] * 5 and chosen[5] == 1     # turned back on leaving the goal
+    assert rule.switches == 1 and rule.questions == 2
+    plain = BehaviourChooser(t1, 1, current=0, rule="first_passage", passage_margin=0.35)
+    assert [plain(p) for p in path] == [0] * 8
+    with pytest.raises(ValueError, match="transitions_prev"):
+        BehaviourChooser(t1, 1, current=0, rule="previous_type")
+
+
 def test_dwell_rule_holds_a_started_behaviour_its_residence_time():
     t = _loop_transitions()
     at_3 = np.eye(4)[3]                          # from 3 the goal 0 is FWLeft's next type
@@ -192,7 +266,8 @@ def test_arena_stage_tiny():
     params = build(bayes_arena.Params, {"recogniser_runs": 1, "recogniser_steps": 10,
                                         "learn_minutes": 0.2, "goal_runs": 2,
                                         "goal_steps": 30,
-                                        "compare_rules": ["hysteresis", "type_change"]}, "t")
+                                        "compare_rules": ["hysteresis", "type_change",
+                                                          "previous_type"]}, "t")
     assert params.switch_rule == "first_passage"
     out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
     arena = json.loads(to_json(out["bayes_arena"]))
@@ -201,7 +276,10 @@ def test_arena_stage_tiny():
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
     rules = arena["switch_rules"]
-    assert set(rules) == {"first_passage", "hysteresis", "type_change"}
+    assert set(rules) == {"first_passage", "hysteresis", "type_change", "previous_type"}
+    assert np.asarray(arena["transitions_prev"]).shape == (4, 4, 2, 4)
+    assert (np.asarray(arena["transition_counts_prev"]).sum(axis=1)
+            == np.asarray(arena["transition_counts"])).all()
     assert arena["goal_reaching"] == rules["first_passage"]
     # Every rule starts its runs from the same poses with the same goals.
     assert [r["goal"] for r in rules["hysteresis"]["runs"]] == ["E0", "E1"]

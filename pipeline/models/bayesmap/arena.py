@@ -106,7 +106,72 @@ def first_passage_decisions(transitions: np.ndarray, goal: int) -> np.ndarray:
     return out
 
 
-SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage")
+def previous_types(envs: np.ndarray) -> np.ndarray:
+    """Env_prev at each decision: the last recognised type (argmax) different from the current
+    one, not confirmed (a type passed in one decision counts); the current type until the first
+    change."""
+    envs = np.asarray(envs, dtype=np.int64)
+    out = np.empty_like(envs)
+    prev = last = int(envs[0]) if len(envs) else 0
+    for i, e in enumerate(envs):
+        if e != last:
+            prev = last
+        last = int(e)
+        out[i] = prev
+    return out
+
+
+def previous_type_counts(envs: np.ndarray, behaviours: np.ndarray, n_env: int) -> np.ndarray:
+    """(n_env Env_t, n_env Env_prev, 2 Beh, n_env Env_t+dt) counts from a log of decisions
+    (recognised type, behaviour), consecutive decisions under the same behaviour only (as the
+    first-order counts)."""
+    envs = np.asarray(envs, dtype=np.int64)
+    behs = np.asarray(behaviours, dtype=np.int64)
+    prev = previous_types(envs)
+    counts = np.zeros((n_env, n_env, 2, n_env), dtype=np.int64)
+    same = behs[:-1] == behs[1:]
+    np.add.at(counts, (envs[:-1][same], prev[:-1][same], behs[:-1][same], envs[1:][same]), 1)
+    return counts
+
+
+def previous_type_table(counts: np.ndarray, transitions: np.ndarray,
+                        prior_strength: float = 2.0) -> np.ndarray:
+    """P(Env_t+dt | Env_t Env_prev Beh) (n, n, 2, n): the counts with a Dirichlet prior of
+    ``prior_strength`` pseudo-counts spread as the first-order P(Env_t+dt | Env_t Beh), so a
+    (type, previous type) pair rarely met in the log falls back on the first-order map."""
+    if prior_strength <= 0:
+        raise ValueError(f"prior_strength must be > 0, got {prior_strength}")
+    c = np.asarray(counts, dtype=np.float64) + prior_strength * np.asarray(transitions)[:, None]
+    return c / c.sum(axis=3, keepdims=True)
+
+
+def previous_type_passage(transitions_prev: np.ndarray, goal: int) -> np.ndarray:
+    """(n Env_t, n Env_prev, 2) expected decisions until the recognised type is ``goal``, the
+    behaviour held, on the location L = (Env_t, Env_prev): a type change e -> e' moves
+    (e, p) to (e', e), staying keeps (e, p). With Env_prev = the goal (the goal just passed)
+    the held behaviour's time is the way round the loop, which the first-order chain cannot
+    tell from the time before reaching it."""
+    t = np.asarray(transitions_prev, dtype=np.float64)
+    n = t.shape[0]
+    states = [(e, p) for e in range(n) for p in range(n) if e != goal]
+    index = {s: i for i, s in enumerate(states)}
+    out = np.empty((n, n, t.shape[2]))
+    for b in range(t.shape[2]):
+        a = np.eye(len(states))
+        for (e, p), i in index.items():
+            for e1 in range(n):
+                if e1 != goal:
+                    a[i, index[(e, p) if e1 == e else (e1, e)]] -= t[e, p, b, e1]
+        m = np.linalg.solve(a, np.ones(len(states)))
+        for (e, p), i in index.items():
+            out[e, p, b] = m[i]
+        for p in range(n):   # from the goal: the mean return time
+            out[goal, p, b] = 1.0 + sum(t[goal, p, b, e1] * m[index[(e1, goal)]]
+                                        for e1 in range(n) if e1 != goal)
+    return out
+
+
+SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage", "previous_type")
 #: P(goal | Env_t Beh) from which the goal counts as a next type (the pseudo-count level of
 #: the learned tables is about 0.01).
 NEXT_TYPE = 0.1
@@ -131,7 +196,12 @@ class BehaviourChooser:
       behaviour is taken only when its time is shorter than the current one's by more than
       the fraction ``passage_margin`` (turning round costs time, and the learned times are
       estimates). Under the one-step question a goal two types away gets
-      an arbitrary answer at each type on the way, and the robot turns back and forth.
+      an arbitrary answer at each type on the way, and the robot turns back and forth;
+    * ``previous_type``: the first-passage question on the location (Env_t, Env_prev)
+      (``transitions_prev``, :func:`previous_type_passage`; Env_prev the last recognised type
+      before the current one, unconfirmed), asked when ``first_passage`` asks and also at once
+      when the recognised type leaves the goal before the goal was confirmed (the goal
+      passed: E1 lasts about a second, its confirmation three decisions).
 
     ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
     policy row of the most probable type.
@@ -149,6 +219,7 @@ class BehaviourChooser:
     confirm: int = 3
     decide_on: str = "posterior"
     passage_margin: float = 0.35
+    transitions_prev: np.ndarray | None = None   # (n, n, 2, n) for ``previous_type``
 
     def __post_init__(self) -> None:
         if self.rule not in SWITCH_RULES:
@@ -157,6 +228,8 @@ class BehaviourChooser:
             raise ValueError(f"confirm must be >= 1, got {self.confirm}")
         if not 0.0 <= self.passage_margin < 1.0:
             raise ValueError(f"passage_margin must be in [0, 1), got {self.passage_margin}")
+        if self.rule == "previous_type" and self.transitions_prev is None:
+            raise ValueError("rule 'previous_type' needs transitions_prev")
         self.switches = 0
         self.questions = 0
         self._calls = 0
@@ -167,9 +240,21 @@ class BehaviourChooser:
         self.goal_next = 0                  # switches with the goal a next type
         self.after_goal = 0                 # switches after the goal had been recognised
         self._goal_seen = False
+        self._last: int | None = None       # the recognised type at the last decision
+        self._prev: int | None = None       # the last recognised type before the current one
 
     def _ask(self, p_env: np.ndarray) -> int:
         self.questions += 1
+        if self.rule == "previous_type":
+            if self._passage is None:
+                self._passage = previous_type_passage(self.transitions_prev, self.goal)
+            env = int(np.argmax(p_env))
+            prev = env if self._prev is None else self._prev
+            table = self._passage[:, prev, :]
+            m = (np.asarray(p_env) @ table if self.decide_on == "posterior" else table[env])
+            other = 1 - self.current
+            faster = m[other] < (1.0 - self.passage_margin) * m[self.current]
+            return other if faster else self.current
         if self.rule == "first_passage":
             if self._passage is None:
                 self._passage = first_passage_decisions(self.transitions, self.goal)
@@ -188,13 +273,19 @@ class BehaviourChooser:
 
     def __call__(self, p_env: np.ndarray) -> int:
         env = int(np.argmax(p_env))
+        left_goal = (self._last == self.goal and env != self.goal
+                     and self._calls >= self.confirm)   # not a start placed on the goal
+        if self._last is not None and env != self._last:
+            self._prev = self._last
+        self._last = env
         self._run = self._run + 1 if env == self._seen else 1
         self._seen = env
         new = self.current
         if self.rule == "hysteresis":
             new = self._ask(p_env)
-        elif self.rule in ("type_change", "first_passage"):
-            if self._anchor is None or (env != self._anchor and self._run >= self.confirm):
+        elif self.rule in ("type_change", "first_passage", "previous_type"):
+            if self._anchor is None or (env != self._anchor and self._run >= self.confirm) or (
+                    self.rule == "previous_type" and left_goal):
                 new, self._anchor = self._ask(p_env), env
         elif self._hold > 0:
             self._hold -= 1
