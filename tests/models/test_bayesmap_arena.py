@@ -275,6 +275,7 @@ def test_arena_stage_tiny():
     assert np.asarray(arena["recogniser_table"]).shape == (2, 4, 8)
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])), arena=arena)
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
+    assert "(Env_t, Env_prev)" in html and "previous_type" in html
     rules = arena["switch_rules"]
     assert set(rules) == {"first_passage", "hysteresis", "type_change", "previous_type"}
     assert np.asarray(arena["transitions_prev"]).shape == (4, 4, 2, 4)
