@@ -213,3 +213,37 @@ def test_jumps_of_the_nearest_obstacle_stay_out_of_the_gaussian():
     assert row[loc(-2, 1)] > 0.6 > plain.table_[loc(-3, 1), 2, loc(-2, 1)]
     assert abs(row[loc(1, 1)] - jump.mean()) < 0.05
     np.testing.assert_allclose(split.table_.sum(axis=2), 1.0, atol=1e-12)
+
+
+def test_ball_pushing_turns_towards_a_ball_abeam_the_published_goal_alone_may_not():
+    """From the ball abeam (Dir 3 at Prox 2) one dt of turning cannot reach Dir 0: with the
+    published goal L_t+dt = (0, 2) alone the answer comes from whichever action has a tail on
+    (0, 2) — here driving straight on, by a stray 1e-3 — and the robot drives past the ball.
+    The ball-pushing goal over (L_t, L_t+dt) also counts "nearer to ahead, still near": the
+    turn towards the ball (Rot −1, clockwise: Dir 3 → 2) wins; and at Dir 0 it keeps Prox 2."""
+    from pipeline.models.bayesmap.inversion import pair_goal_table
+    from pipeline.models.bayesmap.prox_map import ball_pushing_goal
+
+    table = np.zeros((36, 3, 36))
+    for d in range(-5, 7):
+        for p in range(3):
+            for act in range(3):  # Rot −1 lowers Dir by one, Rot +1 raises it, Rot 0 keeps it
+                end = (d + (act - 1) + 5) % 12 - 5
+                table[loc(d, p), act, loc(end, p)] = 1.0
+    table[loc(3, 2), 1] = 0.0
+    table[loc(3, 2), 1, loc(3, 2)], table[loc(3, 2), 1, loc(0, 2)] = 1.0 - 1e-3, 1e-3
+    abeam = np.eye(36)[loc(3, 2)]
+    published = action_distribution(abeam, goal_table(table, np.eye(36)[loc(0, 2)]))
+    assert np.argmax(published) == 1  # the stray tail decides: straight on past the ball
+    goal = ball_pushing_goal()
+    q = pair_goal_table(table, goal)
+    p = action_distribution(abeam, q)
+    assert np.argmax(p) == 0 and p[0] > 0.99
+    # Mirror image: the ball abeam on the left (Dir −3) turns anticlockwise (Rot +1).
+    assert np.argmax(action_distribution(np.eye(36)[loc(-3, 2)], q)) == 2
+    # Ahead and close: only (0, 2) counts, so driving on (which keeps it) wins.
+    assert np.argmax(action_distribution(np.eye(36)[loc(0, 2)], q)) == 1
+    # Losing the ball (Prox 0 next) is never progress; from Prox 0 only (0, 2) is the goal.
+    assert goal[loc(3, 2), loc(2, 0)] == 0.0 and goal[loc(3, 2), loc(2, 1)] == 1.0
+    assert goal[loc(3, 0)].sum() == 1.0 and goal[loc(3, 0), loc(0, 2)] == 1.0
+    np.testing.assert_array_equal(behaviour_goals("ball_pushing")[2], goal)

@@ -2,7 +2,14 @@
 values, index (Dir + 5) · 3 + Prox), action Rot ∈ {−1, 0, +1} (index Rot + 1), perception the 16
 proximity readings. Its behaviours are goals over L_t+dt:
 
-* ``ball_pushing``: Dir 0, Prox 2 (the ball close ahead);
+* ``ball_pushing``: Dir 0, Prox 2 (the ball close ahead) — asked as a goal over
+  (L_t, L_t+dt), ``ball_pushing_goal``: from an obstacle at Dir ≠ 0 (Prox ≥ 1), the goal is also
+  "it comes nearer to ahead and stays near" (|Dir_t+dt| < |Dir_t|, Prox_t+dt ≥ 1). The published
+  goal alone is out of one dt's reach from the ball abeam (Dir ±3 at Prox 2 needs ~90° of
+  turning, dt 0.7 s gives ~30°): the answer came from the learned Gaussians' far tails, decided
+  by their variances rather than their means, and under the seed-0 map said "drive straight"
+  (1.00) with the ball abeam: at 60 s the robot drove past a ball that had rolled off its
+  centre line and lost it (full size 19/20, map seed 2 17/20);
 * ``wall_left``: Dir −2 / −3 / −4 at Prox 1 when the current Prox is 0 / 1 / 2 (steer towards a
   far wall, keep a wall at the right distance abeam, steer away from a near one);
   ``wall_right``: the mirror image, Dir +2 / +3 / +4;
@@ -53,8 +60,21 @@ def loc(direction: int, prox: int) -> int:
     return (direction + 5) * N_PROX + prox
 
 
+def ball_pushing_goal() -> np.ndarray:
+    """(L, L) goal over (L_t, L_t+dt) of ball pushing: L_t+dt = (Dir 0, Prox 2) from anywhere;
+    from an obstacle seen off the axis (Dir_t ≠ 0, Prox_t ≥ 1) also any L_t+dt nearer to ahead
+    and still near (|Dir_t+dt| < |Dir_t|, Prox_t+dt ≥ 1): progress within one dt."""
+    d, p = np.arange(N_LOCATIONS) // N_PROX - 5, np.arange(N_LOCATIONS) % N_PROX
+    nearer = ((d[:, None] != 0) & (p[:, None] >= 1) & (p[None, :] >= 1)
+              & (np.abs(d[None, :]) < np.abs(d[:, None])))
+    goal = nearer.astype(np.float64)
+    goal[:, loc(0, 2)] = 1.0
+    return goal
+
+
 def behaviour_goals(name: str) -> list[np.ndarray]:
-    """Goal vectors over L_t+dt, one per current Prox (0, 1, 2) — equal unless the rule uses it."""
+    """Goals, one per current Prox (0, 1, 2) — equal unless the rule uses it: a vector over
+    L_t+dt, or an (L, L) matrix over (L_t, L_t+dt) (ball pushing)."""
     def one(*cells: tuple[int, int]) -> np.ndarray:
         g = np.zeros(N_LOCATIONS)
         for d, p in cells:
@@ -62,7 +82,7 @@ def behaviour_goals(name: str) -> list[np.ndarray]:
         return g
 
     if name == "ball_pushing":
-        return [one((0, 2))] * 3
+        return [ball_pushing_goal()] * 3
     if name == "wall_left":
         return [one((-2, 1)), one((-3, 1)), one((-4, 1))]
     if name == "wall_right":
@@ -96,8 +116,11 @@ class BMProx:
     dt: float
 
     def __post_init__(self) -> None:
-        self.tables = {b: np.stack([goal_table(self.prediction.table_, g)
-                                    for g in behaviour_goals(b)]) for b in BEHAVIOURS}
+        def q(goal: np.ndarray) -> np.ndarray:
+            table = self.prediction.table_
+            return goal_table(table, goal) if goal.ndim == 1 else pair_goal_table(table, goal)
+
+        self.tables = {b: np.stack([q(g) for g in behaviour_goals(b)]) for b in BEHAVIOURS}
         self.seek_table = pair_goal_table(self.prediction.table_, SEEK_GOAL)
 
     def posterior(self, readings: np.ndarray) -> np.ndarray:
