@@ -77,6 +77,9 @@ class Params:
     behaviour_steps: int = 200
     wall_steps: int = 300
     pgmpy_checks: int = 25
+    tie_out_of_range: bool = True      # one sensor Gaussian for every Dir at Prox 0
+    filter_location: bool = True       # P(L_t | p_1..t): a Bayes filter with the prediction term
+    filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -87,6 +90,11 @@ class Params:
                      "max_lag"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.filter_location and not self.hold_for_dt:
+            raise ValueError("filter_location needs hold_for_dt (the prediction term is for "
+                             "the action held for dt)")
+        if not 0.0 < self.filter_mix <= 1.0:
+            raise ValueError(f"filter_mix must lie in (0, 1], got {self.filter_mix}")
         if self.placements_per_location < 2:
             raise ValueError("placements_per_location must be >= 2 (a Gaussian needs a spread)")
         load_koala_scenario(self.room)
@@ -95,12 +103,13 @@ class Params:
 
 def _sensor_model(params: Params, rngs: list) -> tuple:
     from pipeline.models.bayesmap.terms import GaussianSensorModel
-    from pipeline.sim.koala import N_LOCATIONS
+    from pipeline.sim.koala import N_LOCATIONS, N_PROX
     from pipeline.sim.koala_runs import record_placements
 
     X, y = record_placements(params.placements_per_location, rngs[0])
     Xt, yt = record_placements(params.test_placements_per_location, rngs[1])
-    model = GaussianSensorModel(N_LOCATIONS, params.min_std).fit(X, y)
+    tied = tuple(range(0, N_LOCATIONS, N_PROX)) if params.tie_out_of_range else ()
+    model = GaussianSensorModel(N_LOCATIONS, params.min_std, tied).fit(X, y)
     pred = model.predict(Xt)
     near = yt % 3 > 0
     return model, {
@@ -173,7 +182,7 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
     from pipeline.sim.koala import N_LOCATIONS
 
     rows = rng.choice(len(readings), size=min(n, len(readings)), replace=False)
-    worst, worst_known, t_pgmpy, t_table, n_q = 0.0, 0.0, 0.0, 0.0, 0
+    worst, worst_known, t_pgmpy, t_table, n_q, n_more = 0.0, 0.0, 0.0, 0.0, 0, 0
     for b in BEHAVIOURS:
         goals = behaviour_goals(b)
         for r in rows:
@@ -188,6 +197,14 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
             t2 = time.perf_counter()
             t_pgmpy, t_table, n_q = t_pgmpy + t1 - t0, t_table + t2 - t1, n_q + 1
             worst = max(worst, float(np.abs(ref - ours).max()))
+            # The filtered posterior: a prior from the map's own prediction (P(Lt) in pgmpy).
+            prior = bm.predict_location(post, int(r) % 3, 0.02)
+            fpost = bm.posterior(readings[r], prior)
+            model = map_network(bm.prediction.table_, np.exp(ll - ll.max()),
+                                goals[bm.current_prox(fpost)], location_prior=prior)
+            worst = max(worst, float(np.abs(pgmpy_action_distribution(model)
+                                            - bm.action_distribution(b, fpost)).max()))
+            n_more += 1
             if b == "wall_left":  # the seeking question: its goal is over (L_t, L_t+dt)
                 seek = map_network(bm.prediction.table_, np.exp(ll - ll.max()), SEEK_GOAL)
                 mine = action_distribution(post, bm.seek_table)
@@ -197,7 +214,7 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
         for loc in range(N_LOCATIONS):
             worst_known = max(worst_known, float(np.abs(
                 pgmpy_action_distribution(model, loc) - table[loc]).max()))
-    return {"n_queries": n_q + len(BEHAVIOURS) * N_LOCATIONS,
+    return {"n_queries": n_q + n_more + len(BEHAVIOURS) * N_LOCATIONS,
             "max_abs_diff_perception": worst, "max_abs_diff_known_location": worst_known,
             "pgmpy_query_ms": 1e3 * t_pgmpy / n_q, "table_answer_us": 1e6 * t_table / n_q}
 
@@ -251,17 +268,20 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
             if ball is not None:
                 world.ball = ball.copy()
 
-            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek}
+            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek,
+                     "prior": None}
 
             def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
                 if state["k"] % hold == 0:
-                    post = bm.posterior(readings)
+                    post = bm.posterior(readings, state["prior"])
                     # The seeking phase ends for good once a wall is perceived: a wall lost at
                     # a corner is turned round by the follower's own goal, not driven away from.
                     state["found"] = state["found"] or bm.current_prox(post) > 0
                     p = bm.action_distribution(b, post, seek=not state["found"])
                     state["a"] = int(rng.choice(3, p=p))
                     state["p"] = float(p[state["a"]])
+                    if params.filter_location:
+                        state["prior"] = bm.predict_location(post, state["a"], params.filter_mix)
                 state["k"] += 1
                 return state["a"], state["p"]
 

@@ -247,3 +247,49 @@ def test_ball_pushing_turns_towards_a_ball_abeam_the_published_goal_alone_may_no
     assert goal[loc(3, 2), loc(2, 0)] == 0.0 and goal[loc(3, 2), loc(2, 1)] == 1.0
     assert goal[loc(3, 0)].sum() == 1.0 and goal[loc(3, 0), loc(0, 2)] == 1.0
     np.testing.assert_array_equal(behaviour_goals("ball_pushing")[2], goal)
+
+
+def test_tied_locations_share_one_gaussian_and_read_alike(placements):
+    """Prox 0 is beyond the sensors' range: tied, its 12 Dir get one pooled Gaussian per sensor
+    (so an out-of-range reading says nothing about Dir); untied, noise makes them differ."""
+    X, y = placements
+    far = tuple(range(0, 36, 3))
+    apart = GaussianSensorModel().fit(X, y)
+    tied = GaussianSensorModel(tied=far).fit(X, y)
+    assert np.ptp(apart.means_[list(far)], axis=0).max() > 0.0
+    np.testing.assert_array_equal(tied.means_[list(far)], np.repeat(tied.means_[:1], 12, 0))
+    np.testing.assert_allclose(tied.means_[0], X[np.isin(y, far)].mean(axis=0))
+    reading = X[y == loc(3, 0)][0]
+    ll = tied.log_likelihood(reading[None])[0]
+    np.testing.assert_allclose(ll[list(far)], ll[0])
+    # The near locations are untouched, and still told apart.
+    np.testing.assert_array_equal(tied.means_[loc(-3, 1)], apart.means_[loc(-3, 1)])
+    assert tied.predict(X[y == loc(-3, 1)][:1])[0] == loc(-3, 1)
+
+
+def test_filtered_posterior_keeps_where_a_lost_wall_went(placements, transitions):
+    """Out of range every Dir reads alike: the reading's own posterior is flat over Dir at
+    Prox 0, the filtered one (prior = the last posterior through the prediction term) keeps
+    the wall on the left where it was last seen; and pgmpy with that prior as P(Lt) answers
+    the behaviour question exactly as the table does."""
+    X, y = placements
+    lt, a, lt1 = transitions
+    bm = BMProx(GaussianSensorModel(tied=tuple(range(0, 36, 3))).fit(X, y),
+                GaussianTransition().fit(np.c_[lt, a], lt1), dt=0.7)
+    seen = bm.posterior(X[y == loc(-3, 1)][0])
+    assert np.argmax(seen) == loc(-3, 1)
+    prior = bm.predict_location(seen, 1, 0.02)
+    np.testing.assert_allclose(prior.sum(), 1.0)
+    assert prior.min() >= 0.02 / 36 - 1e-15
+    far = X[y == loc(3, 0)][0]  # nothing in range
+    alone = bm.posterior(far).reshape(12, 3)[:, 0]
+    filtered = bm.posterior(far, prior).reshape(12, 3)
+    assert np.ptp(alone / alone.sum()) < 1e-9
+    left = filtered[[0, 1, 2, 3, 4], :].sum()  # Dir -5..-1
+    assert left > 0.8
+    ll = bm.sensor.log_likelihood(far[None])[0]
+    post = bm.posterior(far, prior)
+    model = map_network(bm.prediction.table_, np.exp(ll - ll.max()),
+                        behaviour_goals("wall_left")[bm.current_prox(post)], location_prior=prior)
+    np.testing.assert_allclose(bm.action_distribution("wall_left", post),
+                               pgmpy_action_distribution(model), atol=1e-12, rtol=0)

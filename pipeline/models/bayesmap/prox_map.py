@@ -22,6 +22,9 @@ proximity readings. Its behaviours are goals over L_t+dt:
   contact in 5 of 20 runs; turned at Prox 2 it is too late: the turning radius v/ω = 10 cm.)
 
 The current Prox of the wall-following rule is the most probable one under P(L_t | p).
+P(L_t | p) is the reading's alone, or (``posterior(readings, prior)``) filtered: the prior
+``predict_location`` carries the last posterior through the prediction term and the action
+held for dt.
 
 Wall seeking (``seek=True`` for the wall followers, until a wall is first perceived): out of
 sensor range (Prox 0) every Dir reads alike, so the wall-following goal Dir −2 at Prox 1 is
@@ -123,9 +126,23 @@ class BMProx:
         self.tables = {b: np.stack([q(g) for g in behaviour_goals(b)]) for b in BEHAVIOURS}
         self.seek_table = pair_goal_table(self.prediction.table_, SEEK_GOAL)
 
-    def posterior(self, readings: np.ndarray) -> np.ndarray:
-        """(L,) P(L_t | p) for one reading vector."""
-        return self.sensor.predict_proba(readings[None])[0]
+    def posterior(self, readings: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+        """(L,) P(L_t | p) for one reading vector; with ``prior`` (L,) P(L_t) — e.g. from
+        ``predict_location`` — P(L_t | p) ∝ P(p | L_t) P(L_t) (a Bayes filter's update)."""
+        if prior is None:
+            return self.sensor.predict_proba(readings[None])[0]
+        ll = self.sensor.log_likelihood(readings[None])[0]
+        w = np.exp(ll - ll.max()) * prior
+        return w / w.sum()
+
+    def predict_location(self, posterior: np.ndarray, action: int, mix: float) -> np.ndarray:
+        """(L,) P(L_t+dt) = Σ_l P(l) P(L_t+dt | l, A = action), mixed with ``mix`` of a
+        uniform (the map's own prediction term as a Bayes filter's motion step, valid for the
+        action held for dt). Out of sensor range (Prox 0) every Dir reads alike: only this
+        prior keeps where the wall went, so a follower that loses a wall turns back towards it
+        rather than answering from noise."""
+        pred = np.asarray(posterior) @ self.prediction.table_[:, action, :]
+        return (1.0 - mix) * pred + mix / pred.shape[0]
 
     def current_prox(self, posterior: np.ndarray) -> int:
         return int(np.argmax(posterior.reshape(N_DIR, N_PROX).sum(axis=0)))

@@ -30,11 +30,19 @@ def _int_labels(y, n: int, name: str) -> np.ndarray:
 
 class GaussianSensorModel(ClassifierMixin, BaseEstimator):
     """One Gaussian per sensor per location; ``min_std`` keeps a sensor that never varied at a
-    placement (e.g. reading 0 with the wall out of range) from becoming a Dirac."""
+    placement (e.g. reading 0 with the wall out of range) from becoming a Dirac.
 
-    def __init__(self, n_locations: int = 36, min_std: float = 5.0):
+    ``tied``: locations that read alike by construction (BM_prox's Prox 0: the wall 44 cm from
+    the centre is beyond every sensor's 25 cm range, so its 12 Dir are pure sensor noise) share
+    one Gaussian per sensor, the pooled moments of their recordings. Fitted apart, the noise of
+    50 recordings made P(p | Dir, Prox 0) differ by Dir, and a reading out of range "located"
+    the wall at a Dir (posterior 0.2–0.6) that overrode what the map knew of where it went."""
+
+    def __init__(self, n_locations: int = 36, min_std: float = 5.0,
+                 tied: tuple[int, ...] = ()):
         self.n_locations = n_locations
         self.min_std = min_std
+        self.tied = tied
 
     def fit(self, X, y) -> Self:
         X = np.asarray(X, dtype=np.float64)
@@ -47,8 +55,13 @@ class GaussianSensorModel(ClassifierMixin, BaseEstimator):
             raise ValueError(f"locations {missing.tolist()} have fewer than 2 recordings")
         self.classes_ = np.arange(self.n_locations)
         self.means_ = np.stack([X[y == k].mean(axis=0) for k in self.classes_])
-        self.stds_ = np.maximum(np.stack([X[y == k].std(axis=0) for k in self.classes_]),
-                                self.min_std)
+        stds = np.stack([X[y == k].std(axis=0) for k in self.classes_])
+        if len(self.tied):
+            tied = _int_labels(np.asarray(self.tied, dtype=np.int64), self.n_locations, "tied")
+            pooled = np.isin(y, tied)
+            self.means_[tied] = X[pooled].mean(axis=0)
+            stds[tied] = X[pooled].std(axis=0)
+        self.stds_ = np.maximum(stds, self.min_std)
         self.n_features_in_ = X.shape[1]
         return self
 
