@@ -79,6 +79,7 @@ class Params:
     pgmpy_checks: int = 25
     tie_out_of_range: bool = True      # one sensor Gaussian for every Dir at Prox 0
     filter_location: bool = True       # P(L_t | p_1..t): a Bayes filter with the prediction term
+    filter_behaviours: tuple[str, ...] = BEHAVIOURS  # the behaviours whose location is filtered
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
@@ -93,6 +94,10 @@ class Params:
         if self.filter_location and not self.hold_for_dt:
             raise ValueError("filter_location needs hold_for_dt (the prediction term is for "
                              "the action held for dt)")
+        unknown = set(self.filter_behaviours) - set(BEHAVIOURS)
+        if unknown:
+            raise ValueError(f"filter_behaviours: unknown {sorted(unknown)}; known: "
+                             f"{', '.join(BEHAVIOURS)}")
         if not 0.0 < self.filter_mix <= 1.0:
             raise ValueError(f"filter_mix must lie in (0, 1], got {self.filter_mix}")
         if self.placements_per_location < 2:
@@ -280,7 +285,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
                     p = bm.action_distribution(b, post, seek=not state["found"])
                     state["a"] = int(rng.choice(3, p=p))
                     state["p"] = float(p[state["a"]])
-                    if params.filter_location:
+                    if params.filter_location and b in params.filter_behaviours:
                         state["prior"] = bm.predict_location(post, state["a"], params.filter_mix)
                 state["k"] += 1
                 return state["a"], state["p"]
@@ -347,7 +352,11 @@ def run(inputs: dict, params: Params) -> dict:
                     "behaviours": behaviours,
                     "map_seeds": _map_seed_runs(params, seeds[8:]),
                     "wall_following": {"seek": params.wall_seek, "steps": params.wall_steps,
-                                       "start_max_m": params.wall_start_max_m}},
+                                       "start_max_m": params.wall_start_max_m},
+                    "location": {"tie_out_of_range": params.tie_out_of_range,
+                                 "filter": params.filter_location,
+                                 "filter_behaviours": list(params.filter_behaviours),
+                                 "filter_mix": params.filter_mix}},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,
                    "behaviour_steps": params.behaviour_steps, "wall_steps": params.wall_steps,
                    "wall_seek": params.wall_seek,

@@ -123,6 +123,16 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         "<p>Behaviours by inversion, the action drawn from P(Rot | p, goal) and held for dt,"
         " measured on the true poses. The paper reports these behaviours qualitatively (no rates"
         " to compare).</p>",
+        _location_note(bm.get("location")),
+        "<p><b>Ball pushing</b> asks for Dir 0 at Prox 2 as published, and from a ball seen"
+        " off the axis also for progress within one dt: nearer to ahead and still near"
+        " (|Dir_t+dt| &lt; |Dir_t|, Prox_t+dt ≥ 1), a goal over (L_t, L_t+dt). The published"
+        " goal alone is out of one dt's reach from a ball abeam, and the answer came from the"
+        " Gaussians' far tails: one learned map said \"drive straight\" (1.00) with the ball"
+        " abeam and drove past it. What still fails at 60 s: the ball pushed into the room's"
+        " wall rolls along it to beside the robot (≈ 50°), the robot meets the wall and, the"
+        " wall now the nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot"
+        " tell a ball from a wall.</p>",
         _wall_following_note(bm.get("wall_following")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
@@ -153,6 +163,24 @@ def _map_seeds_html(seeds: dict, behaviours: dict) -> str:
             " prediction term) learned again under other seeds, every behaviour run again from"
             " the same starts:</p>"
             + _table(("map", *names), rows))
+
+
+def _location_note(loc: dict | None) -> str:
+    if not loc or not (loc["tie_out_of_range"] or loc["filter"]):
+        return ""
+    parts = []
+    if loc["tie_out_of_range"]:
+        parts.append("Prox 0 (44 cm) is beyond every sensor's range, so its 12 Dir share one"
+                     " sensor Gaussian.")
+    if loc["filter"]:
+        which = ", ".join(loc.get("filter_behaviours", ())) or "no behaviour"
+        parts.append(f"For {html.escape(which)}, P(L_t | p_1..t) is filtered: the last"
+                     " posterior carried through the"
+                     " prediction term and the action held for dt is the next prior (a uniform"
+                     f" {_pct(loc['filter_mix'])} mixed in), checked on pgmpy with it as P(L_t)."
+                     " A wall follower that loses its wall keeps where it went and turns back,"
+                     " where a reading out of range had \"located\" it from noise.")
+    return "<p><b>Location.</b> " + " ".join(parts) + "</p>"
 
 
 def _wall_following_note(wf: dict | None) -> str:

@@ -67,3 +67,14 @@ def test_map_seeds_rerun_every_behaviour_with_another_learned_map(tiny_result):
     assert set(row) == {"dt_s", *bayes_maps.BEHAVIOURS}
     assert all(0 <= row[b]["successes"] <= row[b]["n_runs"] == 1 for b in bayes_maps.BEHAVIOURS)
     assert tiny_result[1]["bayes_maps"]["bm_prox"]["map_seeds"] == {}
+
+
+def test_the_location_filter_needs_the_action_held_for_dt():
+    """The filter's motion step is the prediction term, P(L_t+dt | L_t, A held for dt): with
+    the action redrawn every control step it would predict the wrong interval."""
+    with pytest.raises(ParamsError, match="filter_location needs hold_for_dt"):
+        build(bayes_maps.Params, {**TINY, "hold_for_dt": False}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="filter_mix"):
+        build(bayes_maps.Params, {**TINY, "filter_mix": 0.0}, "test [bayes_maps]")
+    build(bayes_maps.Params, {**TINY, "hold_for_dt": False, "filter_location": False},
+          "test [bayes_maps]")
