@@ -74,10 +74,7 @@ class MemoisedSensorModel:
         values = np.asarray(values, dtype=np.float64)
         if not np.isfinite(values).all():
             raise ValueError("readings must be finite (the controller maps no echo to a range)")
-        cuts = self.model.discretiser_.cut_points_
-        codes = np.column_stack([np.searchsorted(cuts[j], values[:, j], side="right")
-                                 for j in self._keep])
-        return self._memo(codes)
+        return self._memo(_codes(values, self.model.discretiser_.cut_points_, self._keep))
 
     def predict(self, X: pd.DataFrame) -> np.ndarray:
         return self.model.predict(X)
@@ -92,6 +89,14 @@ def memoised(model: Any) -> Any:
     if getattr(model, "discretiser_", None) is None or not hasattr(model, "estimator_"):
         return model
     return MemoisedSensorModel(model)
+
+
+def _codes(values: np.ndarray, cut_points, columns=None) -> np.ndarray:
+    """Raw readings to state codes as ``Discretiser.transform`` computes them (without its
+    per-call validation); ``columns``: the columns kept, in order (default: all)."""
+    keep = range(len(cut_points)) if columns is None else columns
+    return np.column_stack([np.searchsorted(cut_points[j], values[:, j], side="right")
+                            for j in keep])
 
 
 def _check_columns(columns, expected) -> None:
@@ -112,10 +117,7 @@ class StoredBayesNet:
     def predict_array(self, values: np.ndarray, columns) -> np.ndarray:
         """Fast path for controllers: raw readings (n, p) in ``columns`` order."""
         _check_columns(columns, self.feature_names)
-        cuts = self.discretiser.cut_points_
-        codes = np.column_stack([np.searchsorted(c, values[:, j], side="right")
-                                 for j, c in enumerate(cuts)])
-        return self._memo(codes)
+        return self._memo(_codes(values, self.discretiser.cut_points_))
 
     def predict_proba(self, X: pd.DataFrame) -> np.ndarray:
         codes = self.discretiser.transform(X[self.feature_names])
@@ -151,9 +153,7 @@ class StoredKnn:
             values = (values - self.mean) / self.scale
         if self.discretiser is None:
             return self.knn.predict(pd.DataFrame(values, columns=self.model_features))
-        codes = np.column_stack([np.searchsorted(c, values[:, j], side="right")
-                                 for j, c in enumerate(self.discretiser.cut_points_)])
-        return self._memo(codes)
+        return self._memo(_codes(values, self.discretiser.cut_points_))
 
     def _inputs(self, X: pd.DataFrame) -> pd.DataFrame:
         values = X[self.features_in].to_numpy(dtype=np.float64)

@@ -118,10 +118,9 @@ def test_the_light_sensors_see_the_three_i_surfaces_differently():
     i0, i1, i2 = (light_sources(e, 5) for e in ("I0", "I1", "I2"))
     assert i0["mirror"] > i1["mirror"] > i2["mirror"] == 0.0
     assert i0["mirror_wins"] > i2["mirror_wins"] == 0.0
-    # Carpet: one source, the lamp, and more diffuse light than the glossy surfaces (the
-    # carpet, on the beam, now sends 30 % of the brightest sensor's light: a diffuse glow,
-    # no second source).
-    assert i2["direct"] > 0.6 and i2["diffuse"] > max(i0["diffuse"], i1["diffuse"])
+    # Carpet: one source, the lamp, and more diffuse light than the glossy surfaces (a
+    # diffuse glow, no second source).
+    assert i2["direct"] > 0.8 and i2["diffuse"] > max(i0["diffuse"], i1["diffuse"])
     assert light_sources("F", 3)["dark_fraction"] == 1.0
 
 

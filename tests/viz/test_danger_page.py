@@ -17,17 +17,23 @@ def _entry(recall: dict, precision: float = 0.8) -> dict:
                                   "per_class_precision": dict.fromkeys(full, precision)}}}
 
 
-def test_forecasts_stand_beside_persistence():
+def _inputs_with(variant: str, ordinal: dict) -> dict:
+    """The page's inputs with one ordinal-warning variant beside the persistence forecast."""
     inputs = danger_inputs()
     validation = inputs["danger_validation"]
-    ordinal = _entry({"in_view_safe": 0.94, "avoidance_needed": 0.89, "dangerous": 0.82}, 0.68)
-    ordinal["folds"] = [{"thresholds": [0.35, 0.2], "inner": {"worst_margin": -0.012}}]
     validation["variants"] = {
-        "early_warning_ordinal": {"ordinal": ordinal},
+        variant: {"ordinal": ordinal},
         "persistence": {"persistence": _entry(
             {"in_view_safe": 0.95, "avoidance_needed": 0.86, "dangerous": 0.75}, 0.75)}}
     validation["labels"].update(ordinal="ordinal warning", persistence="persistence")
-    validation["terminal_ahead"] = {"n_targets": 0, "n_targets_worst": 0, "logs": {
+    return inputs
+
+
+def test_forecasts_stand_beside_persistence():
+    ordinal = _entry({"in_view_safe": 0.94, "avoidance_needed": 0.89, "dangerous": 0.82}, 0.68)
+    ordinal["folds"] = [{"thresholds": [0.35, 0.2], "inner": {"worst_margin": -0.012}}]
+    inputs = _inputs_with("early_warning_ordinal", ordinal)
+    inputs["danger_validation"]["terminal_ahead"] = {"n_targets": 0, "n_targets_worst": 0, "logs": {
         "leg_tracker_positive": {"n_terminal_scans": 38, "duration_s": 0.48,
                                  "n_forecast_rows": 0}}}
     page = danger.build(inputs)
@@ -43,16 +49,10 @@ def test_forecasts_stand_beside_persistence():
 
 
 def test_the_floor_rule_stands_beside_persistence_with_its_stay_thresholds():
-    inputs = danger_inputs()
-    validation = inputs["danger_validation"]
     floor = _entry({"in_view_safe": 0.96, "avoidance_needed": 0.87, "dangerous": 0.77}, 0.7)
     floor["folds"] = [{"thresholds": [0.5, 0.25], "stay": [0.15, 0.25],
                        "inner": {"worst_margin": -0.03, "floor_margin": 0.004}}]
-    validation["variants"] = {
-        "early_warning_ordinal_floor": {"ordinal": floor},
-        "persistence": {"persistence": _entry(
-            {"in_view_safe": 0.95, "avoidance_needed": 0.86, "dangerous": 0.75}, 0.75)}}
-    validation["labels"].update(ordinal="ordinal warning", persistence="persistence")
+    inputs = _inputs_with("early_warning_ordinal_floor", floor)
     page = danger.build(inputs)
     assert 'class="good">96.0 %' in page.headline  # safe: above persistence's 95 %
     assert page.metrics["early_warning_ordinal_floor/ordinal/recall/in_view_safe"] == 0.96
@@ -61,19 +61,13 @@ def test_the_floor_rule_stands_beside_persistence_with_its_stay_thresholds():
 
 
 def test_the_rule_in_hindsight_is_shown_as_a_bound_and_never_as_a_metric():
-    inputs = danger_inputs()
-    validation = inputs["danger_validation"]
     ordinal = _entry({"in_view_safe": 0.94, "avoidance_needed": 0.89, "dangerous": 0.82}, 0.68)
     ordinal["rule_bound"] = {"thresholds": [0.35, 0.3], "stay": [0.4, 0.3],
                              "recall": {"in_view_safe": 0.95, "avoidance_needed": 0.898,
                                         "dangerous": 0.798},
                              "floor_margin": -0.0025, "goal_margin": -0.002,
                              "worst_margin": -0.0025}
-    validation["variants"] = {
-        "early_warning_ordinal": {"ordinal": ordinal},
-        "persistence": {"persistence": _entry(
-            {"in_view_safe": 0.95, "avoidance_needed": 0.86, "dangerous": 0.75}, 0.75)}}
-    validation["labels"].update(ordinal="ordinal warning", persistence="persistence")
+    inputs = _inputs_with("early_warning_ordinal", ordinal)
     page = danger.build(inputs)
     shown = next(html for title, html in page.details.items() if "hindsight" in title)
     assert "Not forecasts" in shown and "89.8 %" in shown and "0.4, 0.3" in shown
