@@ -271,8 +271,10 @@ def _evaluate(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
         model = build_model(spec, 0, {}, params.seed)
         if variant in ("fused", "stacked"):
             fusion = "max" if variant == "fused" else "stacked"
+            # inner folds blocked per log, like these: see pipeline.models.danger_fusion
             model = SideFusionClassifier(model, side_features("left"), side_features("right"),
-                                         fusion=fusion, random_state=params.seed)
+                                         fusion=fusion, random_state=params.seed,
+                                         inner_groups="log", inner_gap=params.gap_scans)
             Y = data[["left_state", "right_state", "state"]].to_numpy()
             model.fit(frame.iloc[train], Y[train])
             if variant == "fused":  # "max" fusion: predict() is the worse side of these

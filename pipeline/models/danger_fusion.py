@@ -7,6 +7,14 @@ prediction ("max"), or by a meta-classifier on the side models' class probabilit
 ("stacked"), trained on out-of-fold predictions so it never sees a side model's answers on its
 own training data.
 
+The out-of-fold predictions come from inner folds. Contiguous blocks of the whole table
+(``inner_groups=None``) put a state that occurs in one stretch of one log (all 38 terminal scans
+of the real logs lie in 0.48 s of one log) into a single inner block: the inner side models never
+see it, so the meta-classifier learns that state from features that say "safe", and class
+balancing then labels thousands of safe scans with it. ``inner_groups`` names a column of X (the
+log): the inner folds are then blocked per log, as the outer folds are, so every inner training
+set holds part of every log.
+
 States are ordered integers (0 not in view ... 4 terminal); ``fit`` takes ``Y`` with three
 columns: left state, right state, scan state.
 """
@@ -21,6 +29,8 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import KFold
 from sklearn.utils.validation import check_is_fitted
+
+from pipeline.evaluation.splits import blocked_kfold_per_log
 
 N_STATES = 5
 
@@ -46,13 +56,28 @@ def _proba_over_states(model, X: pd.DataFrame) -> np.ndarray:
 class SideFusionClassifier(ClassifierMixin, BaseEstimator):
     def __init__(self, side_model: BaseEstimator, left_features: Sequence[str],
                  right_features: Sequence[str], fusion: str = "max", inner_folds: int = 3,
-                 random_state: int = 0):
+                 random_state: int = 0, inner_groups: str | None = None,
+                 inner_time: str = "t", inner_gap: int = 0):
         self.side_model = side_model
         self.left_features = left_features
         self.right_features = right_features
         self.fusion = fusion
         self.inner_folds = inner_folds
         self.random_state = random_state
+        self.inner_groups = inner_groups
+        self.inner_time = inner_time
+        self.inner_gap = inner_gap
+
+    def _inner_splits(self, X: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
+        if self.inner_groups is None:
+            return list(KFold(self.inner_folds).split(X))  # contiguous blocks of the table
+        for column in (self.inner_groups, self.inner_time):
+            if column not in X.columns:
+                raise ValueError(f"inner folds per {self.inner_groups!r}: X has no column "
+                                 f"{column!r}")
+        return blocked_kfold_per_log(X[self.inner_groups].to_numpy(),
+                                     X[self.inner_time].to_numpy(), self.inner_folds,
+                                     self.inner_gap)
 
     def _side_inputs(self, X: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         # Same column names for both sides, so one side model reads either side.
@@ -74,7 +99,7 @@ class SideFusionClassifier(ClassifierMixin, BaseEstimator):
         self.right_model_ = clone(self.side_model).fit(right, state_labels(Y[:, 1]))
         if self.fusion == "stacked":
             meta_X = np.zeros((len(X), 2 * N_STATES))
-            for train, test in KFold(self.inner_folds).split(left):  # contiguous blocks
+            for train, test in self._inner_splits(X):
                 for j, (side, y) in enumerate(((left, Y[:, 0]), (right, Y[:, 1]))):
                     model = clone(self.side_model).fit(side.iloc[train], state_labels(y[train]))
                     meta_X[test, j * N_STATES:(j + 1) * N_STATES] = \

@@ -169,6 +169,15 @@ def build(inputs: Mapping[str, Any]) -> FamilyPage:
              f" folds, {validation['gap_scans']} scans left out of training either side of a "
              "test block). Green: ≥ 95 %.")
         + _recall_table(validation, names, "recall")
+        + note("stacked: a class-balanced logistic regression on the side models' "
+               "probabilities, trained on their out-of-fold answers from inner folds blocked "
+               "per log like the outer ones. (Contiguous blocks of the whole table held the "
+               "one short log with every terminal scan out at once: the inner side models "
+               "never saw terminal, its rows looked safe to the meta-model, and balancing "
+               "then called ~4,900 safe scans terminal, with terminal recall 0 on the "
+               "Bayesian networks.) Its cost: a linear meta-model with balanced classes "
+               "turns some 'both sides avoidance needed' scans into 'dangerous' in one fold "
+               "(stacked decision trees; the precision table shows it).")
         + note(f"early_warning predicts the state {validation['horizon_s']} s ahead from the "
                "current and recent scans and their trend (range rate, time to contact and "
                "the extrapolated distance per part, the current state, the commands); its "
