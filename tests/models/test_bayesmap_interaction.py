@@ -124,10 +124,12 @@ def test_the_light_sensors_see_the_three_i_surfaces_differently():
     assert light_sources("F", 3)["dark_fraction"] == 1.0
 
 
-def _cue_along_the_board(env: str) -> tuple[np.ndarray, float]:
-    """Noise-free, along the stretch a full-size run follows (x 3.5..6.1 at 0.35 m from the
-    board, headings −8°, 0, +8°): how often each Lum is the brightest direction, and the
-    fraction of poses where the mirror image is the brightest sensor's main source."""
+def _cue_along_the_board(env: str, x_from: float = 3.0, x_to: float = 4.6,
+                         n: int = 9) -> tuple[np.ndarray, float]:
+    """Noise-free, along a stretch followed (default: a make-all run's, the start x 3.5 ± 0.5
+    plus 8 s at 0.08 m/s; x 3.0..4.6 at 0.35 m from the board, headings −8°, 0, +8°): how often
+    each Lum is the brightest direction, and the fraction of poses where the mirror image is the
+    brightest sensor's main source."""
     from pipeline.sim.koala import KoalaWorld
     from pipeline.sim.koala_light import diffuse_light, direct_light, mirror_light, wall_patches
     from pipeline.sim.koala_scenario import load_koala_scenario
@@ -135,8 +137,8 @@ def _cue_along_the_board(env: str) -> tuple[np.ndarray, float]:
     sc = load_koala_scenario(f"env_{env}")
     world, patches = KoalaWorld(sc, np.random.default_rng(0)), wall_patches(sc)
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
-    lum, mirror, n = np.zeros(8), 0, 0
-    for x in np.linspace(3.5, 6.1, 14):
+    lum, mirror, count = np.zeros(8), 0, 0
+    for x in np.linspace(x_from, x_to, n):
         for th in np.radians([-8.0, 0.0, 8.0]):
             pos, ang = world.sensor_frames(np.array([x, 2.15, th]))
             dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
@@ -145,8 +147,8 @@ def _cue_along_the_board(env: str) -> tuple[np.ndarray, float]:
             best = int(np.argmax(e.sum(axis=0)))
             lum[sectors[best]] += 1
             mirror += int(np.argmax(e[:, best]) == 1)
-            n += 1
-    return lum / n, mirror / n
+            count += 1
+    return lum / count, mirror / count
 
 
 def test_the_i_scenarios_give_the_published_cue_along_the_stretch_followed():
@@ -161,6 +163,11 @@ def test_the_i_scenarios_give_the_published_cue_along_the_stretch_followed():
     assert i1[wall_side].sum() >= 0.1 and i1[lamp_side].sum() >= 0.1     # two sources
     assert m2 == 0.0 and i2[wall_side].sum() == 0.0 and i2[lamp_side].sum() >= 0.3
     assert m0 > m1 > m2
+    # The last 0.5 m of a full-size run (x 5.2..5.6, nearly abeam of the lamp at x 6.5): the
+    # robot enters the beam and the lamp outshines even the white board's image (the full-size
+    # rates are lower for this).
+    far0, far_m0 = _cue_along_the_board("I0", 5.2, 5.6, 3)
+    assert far_m0 < 0.5 and far0[lamp_side].sum() > 0.5
 
 
 def test_an_isotropic_lamp_outshines_its_mirror_image():
