@@ -63,7 +63,8 @@ class Params:
     per_behaviour: bool = True
     decide_on: Literal["posterior", "argmax"] = "posterior"
     switch_rule: Literal["hysteresis", "type_change", "dwell", "first_passage",
-                         "previous_type"] = "first_passage"
+                         "previous_type", "turn_back", "held_left",
+                         "held_right"] = "first_passage"
     compare_rules: tuple[str, ...] = ()
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -191,6 +192,14 @@ def run(inputs: dict, params: Params) -> dict:
     run_seeds = seeds[2].spawn(params.goal_runs)  # one per run, the same under every rule
     goal_reaching = {rule: _goal_runs(bm, params, table, transitions, rule, drive, hold, every,
                                       sectors, run_seeds, transitions_prev) for rule in rules}
+    if {"held_left", "held_right"} <= set(goal_reaching):
+        # The runs reached by FWLeft held or by FWRight held from the start: what a rule that
+        # chose once, at t = 0, and knew the answer would reach.
+        either = [a["reached"] or b["reached"] for a, b in zip(
+            goal_reaching["held_left"]["runs"], goal_reaching["held_right"]["runs"],
+            strict=True)]
+        goal_reaching["held_left"]["either_held"] = sum(either)
+        goal_reaching["held_right"]["either_held"] = sum(either)
     out = {
         "types": list(TYPES), "behaviours": ["FWLeft", "FWRight"],
         "recogniser_table": table.tolist(),

@@ -490,6 +490,10 @@ SWITCH_RULE_NAMES = {
                      " previous recognised type part of the place (P(Env_t+dt | Env_t Env_prev"
                      " Beh) from the same log), asked when first_passage asks and at once when"
                      " the goal is left unconfirmed (the goal passed)",
+    "turn_back": "first_passage, and when the goal is left unconfirmed (the goal passed) the"
+                 " other behaviour at once, held to the end of the run (turning back once)",
+    "held_left": "FWLeft from the start, never asked (no map)",
+    "held_right": "FWRight from the start, never asked (no map)",
 }
 
 
@@ -529,10 +533,19 @@ def _switch_rules_html(arena: dict) -> str:
             " apart). The first-passage question (which behaviour, held, reaches the goal type"
             " sooner by the learned transitions) keeps the way round once chosen; the goals it"
             " misses are the E1 goals it passes."
-            + note + "</p>"
+            + note + _held_note(arena) + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
                       "switches a minute",
                       "switches: the goal a next type / after the goal was passed"), rows))
+
+
+def _held_note(arena: dict) -> str:
+    g = arena["switch_rules"].get("held_left", {})
+    if "either_held" not in g:
+        return ""
+    return (f" FWLeft or FWRight held from the start (no map) reaches the goal in"
+            f" {g['either_held']} of the {g['n_runs']} runs: a rule that chose once, at t = 0,"
+            " and always chose right could reach no more; more needs turning back.")
 
 
 def _arena_types_note(arena: dict) -> str:

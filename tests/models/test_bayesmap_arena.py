@@ -248,6 +248,35 @@ def test_previous_type_rule_turns_back_once_the_goal_is_passed_unconfirmed():
         BehaviourChooser(t1, 1, current=0, rule="previous_type")
 
 
+def test_turn_back_rule_turns_once_when_the_goal_is_passed_and_then_holds():
+    """On the loop, goal 1: FWLeft from 0 meets 1 for one decision (not confirmed) then 2.
+    first_passage turns only once 2 is confirmed (three decisions later, by then farther from
+    the goal); turn_back takes FWRight at once on leaving 1 and holds it whatever is seen
+    after, where first_passage asks again at each confirmed type."""
+    t = _loop_transitions()
+    path = [np.eye(4)[e] for e in (0, 0, 0, 0, 1, 2, 2, 2, 3, 3, 3, 0, 0, 0)]
+    rule = BehaviourChooser(t, 1, current=0, rule="turn_back", passage_margin=0.35)
+    chosen = [rule(p) for p in path]
+    assert chosen[:5] == [0] * 5 and chosen[5:] == [1] * 9   # turned back on leaving 1, held
+    assert rule.switches == 1 and rule.after_goal == 1
+    plain = BehaviourChooser(t, 1, current=0, rule="first_passage", passage_margin=0.35)
+    assert [plain(p) for p in path][:8] == [0] * 7 + [1]     # at 2 confirmed
+    # A start placed on the goal is not the goal passed: the first-passage answers, no turn.
+    on_goal = [np.eye(4)[e] for e in (1, 2, 2, 2, 3, 3, 3)]
+    start = BehaviourChooser(t, 1, current=0, rule="turn_back", passage_margin=0.35)
+    plain = BehaviourChooser(t, 1, current=0, rule="first_passage", passage_margin=0.35)
+    assert [start(p) for p in on_goal] == [plain(p) for p in on_goal]
+    assert not start._turned
+
+
+def test_held_rules_never_ask():
+    t = _loop_transitions()
+    for rule, beh in (("held_left", 0), ("held_right", 1)):
+        c = BehaviourChooser(t, 1, current=1 - beh, rule=rule)
+        assert [c(np.eye(4)[e]) for e in (0, 3, 2, 1, 0)] == [beh] * 5
+        assert c.switches == 0 and c.questions == 0
+
+
 def test_dwell_rule_holds_a_started_behaviour_its_residence_time():
     t = _loop_transitions()
     at_3 = np.eye(4)[3]                          # from 3 the goal 0 is FWLeft's next type
@@ -267,7 +296,8 @@ def test_arena_stage_tiny():
                                         "learn_minutes": 0.2, "goal_runs": 2,
                                         "goal_steps": 30,
                                         "compare_rules": ["hysteresis", "type_change",
-                                                          "previous_type"]}, "t")
+                                                          "previous_type", "turn_back",
+                                                          "held_left", "held_right"]}, "t")
     assert params.switch_rule == "first_passage"
     out = bayes_arena.run({"bayesmap_prox_model": prox["bayesmap_prox_model"]}, params)
     arena = json.loads(to_json(out["bayes_arena"]))
@@ -277,7 +307,12 @@ def test_arena_stage_tiny():
     assert "BM_arena" in html and "149" in html and "bm_arena.goal_success_rate" in metrics
     assert "(Env_t, Env_prev)" in html and "previous_type" in html
     rules = arena["switch_rules"]
-    assert set(rules) == {"first_passage", "hysteresis", "type_change", "previous_type"}
+    assert set(rules) == {"first_passage", "hysteresis", "type_change", "previous_type",
+                          "turn_back", "held_left", "held_right"}
+    either = [a["reached"] or b["reached"] for a, b in zip(rules["held_left"]["runs"],
+                                                           rules["held_right"]["runs"])]
+    assert rules["held_left"]["either_held"] == sum(either)
+    assert rules["held_left"]["switches"] == rules["held_right"]["switches"] == 0
     assert np.asarray(arena["transitions_prev"]).shape == (4, 4, 2, 4)
     assert (np.asarray(arena["transition_counts_prev"]).sum(axis=1)
             == np.asarray(arena["transition_counts"])).all()

@@ -171,7 +171,8 @@ def previous_type_passage(transitions_prev: np.ndarray, goal: int) -> np.ndarray
     return out
 
 
-SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage", "previous_type")
+SWITCH_RULES = ("hysteresis", "type_change", "dwell", "first_passage", "previous_type",
+                "turn_back", "held_left", "held_right")
 #: P(goal | Env_t Beh) from which the goal counts as a next type (the pseudo-count level of
 #: the learned tables is about 0.01).
 NEXT_TYPE = 0.1
@@ -201,7 +202,13 @@ class BehaviourChooser:
       (``transitions_prev``, :func:`previous_type_passage`; Env_prev the last recognised type
       before the current one, unconfirmed), asked when ``first_passage`` asks and also at once
       when the recognised type leaves the goal before the goal was confirmed (the goal
-      passed: E1 lasts about a second, its confirmation three decisions).
+      passed: E1 lasts about a second, its confirmation three decisions);
+    * ``turn_back``: ``first_passage``, and when the recognised type leaves the goal before the
+      goal was confirmed (the goal passed, not a start placed on it), the other behaviour at
+      once — the robot turns back once towards the place just passed — held to the end of the
+      run (no more questions: the place behind is the best guess the map has);
+    * ``held_left`` / ``held_right``: FWLeft (FWRight) from the start, never asked — no map;
+      the runs reached by either bound what choosing once at the start can do.
 
     ``decide_on``: "posterior" asks Σ_Env_t P(Env_t | Lum) P(goal | Env_t Beh); "argmax" the
     policy row of the most probable type.
@@ -242,6 +249,7 @@ class BehaviourChooser:
         self._goal_seen = False
         self._last: int | None = None       # the recognised type at the last decision
         self._prev: int | None = None       # the last recognised type before the current one
+        self._turned = False                # turn_back: the goal passed, the robot turned back
 
     def _ask(self, p_env: np.ndarray) -> int:
         self.questions += 1
@@ -255,7 +263,7 @@ class BehaviourChooser:
             other = 1 - self.current
             faster = m[other] < (1.0 - self.passage_margin) * m[self.current]
             return other if faster else self.current
-        if self.rule == "first_passage":
+        if self.rule in ("first_passage", "turn_back"):
             if self._passage is None:
                 self._passage = first_passage_decisions(self.transitions, self.goal)
             if self.decide_on == "posterior":
@@ -281,9 +289,15 @@ class BehaviourChooser:
         self._run = self._run + 1 if env == self._seen else 1
         self._seen = env
         new = self.current
-        if self.rule == "hysteresis":
+        if self.rule in ("held_left", "held_right"):
+            new = 0 if self.rule == "held_left" else 1
+        elif self.rule == "turn_back" and self._turned:
+            pass                          # turned back once: held to the end of the run
+        elif self.rule == "turn_back" and left_goal:
+            new, self._turned = 1 - self.current, True
+        elif self.rule == "hysteresis":
             new = self._ask(p_env)
-        elif self.rule in ("type_change", "first_passage", "previous_type"):
+        elif self.rule in ("type_change", "first_passage", "previous_type", "turn_back"):
             if self._anchor is None or (env != self._anchor and self._run >= self.confirm) or (
                     self.rule == "previous_type" and left_goal):
                 new, self._anchor = self._ask(p_env), env
