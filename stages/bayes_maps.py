@@ -81,6 +81,7 @@ class Params:
     filter_location: bool = True       # P(L_t | p_1..t): a Bayes filter with the prediction term
     filter_behaviours: tuple[str, ...] = BEHAVIOURS  # the behaviours whose location is filtered
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
+    ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -124,6 +125,39 @@ def _sensor_model(params: Params, rngs: list) -> tuple:
         # At Prox 0 (44 cm) nothing is within the sensors' range: Dir cannot be told there.
         "dir_accuracy_prox_1_2": float(np.mean((pred // 3 == yt // 3)[near])),
     }
+
+
+def _ball_sensor_model(params: Params, rngs: list, sensor, report: dict):
+    """P(Px | Dir Prox, O = ball) from placements around the scenario's ball (stream 5; the
+    check on stream 6: nothing else draws from them), checked on fresh ones; adds to
+    ``report["ball"]`` how well P(O | p) (both models, uniform prior) tells the ball from a
+    wall at the same (Dir, Prox) within the sensors' range (Prox 1, 2)."""
+    from pipeline.models.bayesmap.terms import GaussianSensorModel
+    from pipeline.sim.koala import N_LOCATIONS, N_PROX, record_ball_placements
+    from pipeline.sim.koala_runs import record_placements
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    radius = float(load_koala_scenario(params.ball_scenario).ball[2])
+    tied = tuple(range(0, N_LOCATIONS, N_PROX)) if params.tie_out_of_range else ()
+    X, y = record_ball_placements(params.placements_per_location, rngs[5], radius)
+    model = GaussianSensorModel(N_LOCATIONS, params.min_std, tied).fit(X, y)
+    Xt, yt = record_ball_placements(params.test_placements_per_location, rngs[6], radius)
+    Xw, yw = record_placements(params.test_placements_per_location, rngs[6])
+
+    def p_ball(x: np.ndarray) -> np.ndarray:
+        ll = np.concatenate([sensor.log_likelihood(x), model.log_likelihood(x)], axis=1)
+        w = np.exp(ll - ll.max(axis=1, keepdims=True))
+        return w[:, N_LOCATIONS:].sum(axis=1) / w.sum(axis=1)
+
+    near_b, near_w = yt % N_PROX > 0, yw % N_PROX > 0
+    pred = model.predict(Xt)
+    report["ball"] = {"n_train": len(y), "n_test": len(yt),
+                      "accuracy": float(np.mean(pred == yt)),
+                      "dir_accuracy_prox_1_2": float(np.mean(
+                          (pred // N_PROX == yt // N_PROX)[near_b])),
+                      "object_accuracy_ball_prox_1_2": float(np.mean(p_ball(Xt[near_b]) > 0.5)),
+                      "object_accuracy_wall_prox_1_2": float(np.mean(p_ball(Xw[near_w]) < 0.5))}
+    return model
 
 
 def _choose_dt(params: Params, log_run) -> tuple[int, dict]:
@@ -278,7 +312,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
 
             def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
                 if state["k"] % hold == 0:
-                    post = bm.posterior(readings, state["prior"])
+                    post = bm.location_posterior(b, readings, state["prior"])
                     # The seeking phase ends for good once a wall is perceived: a wall lost at
                     # a corner is turned round by the follower's own goal, not driven away from.
                     state["found"] = state["found"] or bm.current_prox(post) > 0
@@ -312,12 +346,14 @@ def _learn(params: Params, seed: int) -> tuple:
     rngs = [np.random.default_rng(s) for s in seeds[:8]]
     drive = Drive(params.v, params.omega, params.control_dt)
     sensor, sensor_report = _sensor_model(params, rngs)
+    ball_sensor = (_ball_sensor_model(params, rngs, sensor, sensor_report)
+                   if params.ball_object else None)
     world = KoalaWorld(load_koala_scenario(params.room), rngs[2])
     random_log = random_behaviour(world, 60.0 * params.random_minutes, params.random_hold_s,
                                   drive, rngs[3])
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
-    bm = BMProx(sensor, prediction, dt=lag * params.control_dt)
+    bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor)
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from pipeline.sim.geometry import Scene, cast_rays_numpy, point_clearance_numpy
 from pipeline.sim.koala_light import diffuse_light, direct_light, mirror_light, wall_patches
-from pipeline.sim.koala_scenario import KoalaScenario
+from pipeline.sim.koala_scenario import KoalaScenario, parse_koala_scenario
 
 HALF_SIZE = 0.15
 RADIUS = 0.16
@@ -207,3 +207,34 @@ class KoalaWorld:
                 else:
                     self.ball = push
         self.pose = np.array([new[0], new[1], math.atan2(math.sin(th_new), math.cos(th_new))])
+
+
+def ball_placement_scenario(radius: float = 0.06) -> KoalaScenario:
+    """A ball at the origin of a 10 m x 10 m room (every wall beyond the sensors' range of
+    any placement): the robot is placed around the ball."""
+    return parse_koala_scenario({"wall": [{"points": [[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0],
+                                                      [-5.0, 5.0]], "closed": True,
+                                           "surface": "wood", "height": 0.4}],
+                                 "ball": {"position": [0.0, 0.0], "radius": radius}},
+                                "ball_placements")
+
+
+def record_ball_placements(n_per_location: int, rng: np.random.Generator,
+                           radius: float = 0.06, jitter_m: float = 0.01,
+                           jitter_deg: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """Readings (36 · n, 16) with the ball at each known (Dir, Prox) — its surface at the
+    Prox distance from the robot's centre, at the bearing of Dir (as ``record_placements``
+    places the wall), the robot's heading random — and the location index of each."""
+    world = KoalaWorld(ball_placement_scenario(radius), rng)
+    readings, labels = [], []
+    for d in DIRS:
+        for p in range(N_PROX):
+            for _ in range(n_per_location):
+                dist = PROX_DISTANCES[p] + rng.normal(0.0, jitter_m) + radius
+                bearing = -math.radians(30.0 * d + rng.normal(0.0, jitter_deg))
+                th = rng.uniform(-math.pi, math.pi)
+                pose = np.array([-dist * math.cos(th + bearing), -dist * math.sin(th + bearing),
+                                 th])
+                readings.append(world.proximity(pose))
+                labels.append(int(location_index(d, p)))
+    return np.asarray(readings), np.asarray(labels, dtype=np.int64)

@@ -310,7 +310,8 @@ def test_arena_stage_tiny():
     assert set(rules) == {"first_passage", "hysteresis", "type_change", "previous_type",
                           "turn_back", "held_left", "held_right"}
     either = [a["reached"] or b["reached"] for a, b in zip(rules["held_left"]["runs"],
-                                                           rules["held_right"]["runs"])]
+                                                           rules["held_right"]["runs"],
+                                                           strict=True)]
     assert rules["held_left"]["either_held"] == sum(either)
     assert rules["held_left"]["switches"] == rules["held_right"]["switches"] == 0
     assert np.asarray(arena["transitions_prev"]).shape == (4, 4, 2, 4)

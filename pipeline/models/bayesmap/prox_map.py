@@ -21,6 +21,16 @@ proximity readings. Its behaviours are goals over L_t+dt:
   so), every action looked alike (0.36 / 0.29 / 0.36) and at 60 s the robot drove on into
   contact in 5 of 20 runs; turned at Prox 2 it is too late: the turning radius v/ω = 10 cm.)
 
+The object (issue 9): with a ball sensor model (``ball_sensor``, P(Px_i | Dir Prox, O = ball),
+learned from placements in front of the ball as the wall's is from placements in front of a
+wall) the location is (Dir, Prox, O), O ∈ {wall, ball}: a ball lights fewer sensors than a wall
+(at Prox 2 ahead: 2 sensors above 100 against 6). Ball pushing's goal is about the ball, so its
+question is asked with O = ball, P(Rot | p, O = ball, goal), from P(L_t | p, O = ball)
+(``location_posterior``): the published map locates "the nearest obstacle", and a ball that
+rolled along a wall to beside the robot left the wall dead ahead at Prox 2 — the goal
+satisfied, the robot pushing the wall. The other behaviours are about any obstacle and keep
+P(L_t | p, O = wall) (the wall's model, as published). ``object_posterior``: P(O = ball | p).
+
 The current Prox of the wall-following rule is the most probable one under P(L_t | p).
 P(L_t | p) is the reading's alone, or (``posterior(readings, prior)``) filtered: the prior
 ``predict_location`` carries the last posterior through the prediction term and the action
@@ -117,6 +127,7 @@ class BMProx:
     sensor: GaussianSensorModel
     prediction: TransitionCPT | GaussianTransition
     dt: float
+    ball_sensor: GaussianSensorModel | None = None   # P(Px | Dir Prox, O = ball)
 
     def __post_init__(self) -> None:
         def q(goal: np.ndarray) -> np.ndarray:
@@ -134,6 +145,26 @@ class BMProx:
         ll = self.sensor.log_likelihood(readings[None])[0]
         w = np.exp(ll - ll.max()) * prior
         return w / w.sum()
+
+    def location_posterior(self, behaviour: str, readings: np.ndarray,
+                           prior: np.ndarray | None = None) -> np.ndarray:
+        """(L,) the location a behaviour's question is asked on: for ball pushing with a ball
+        sensor model, P(L_t | p, O = ball) (the ball's Dir and Prox); otherwise
+        :meth:`posterior` (the wall's)."""
+        if behaviour != "ball_pushing" or self.ball_sensor is None:
+            return self.posterior(readings, prior)
+        ll = self.ball_sensor.log_likelihood(readings[None])[0]
+        w = np.exp(ll - ll.max()) * (1.0 if prior is None else np.asarray(prior))
+        return w / w.sum()
+
+    def object_posterior(self, readings: np.ndarray) -> float:
+        """P(O = ball | p) over (Dir, Prox, O) with a uniform prior (needs ``ball_sensor``)."""
+        if self.ball_sensor is None:
+            raise ValueError("object_posterior needs a ball sensor model")
+        ll = np.concatenate([self.sensor.log_likelihood(readings[None])[0],
+                             self.ball_sensor.log_likelihood(readings[None])[0]])
+        w = np.exp(ll - ll.max())
+        return float(w[N_LOCATIONS:].sum() / w.sum())
 
     def predict_location(self, posterior: np.ndarray, action: int, mix: float) -> np.ndarray:
         """(L,) P(L_t+dt) = Σ_l P(l) P(L_t+dt | l, A = action), mixed with ``mix`` of a
@@ -165,22 +196,19 @@ class BMProx:
         else:
             term = {"kind": "cpt", "alpha": pred.alpha}
         term |= {"counts": pred.counts_.tolist(), "table": pred.table_.tolist()}
-        return json.dumps({
-            "format": _FORMAT, "dt": self.dt,
-            "sensor": {"min_std": self.sensor.min_std, "means": self.sensor.means_.tolist(),
-                       "stds": self.sensor.stds_.tolist()},
-            "prediction": term})
+        out = {"format": _FORMAT, "dt": self.dt, "sensor": _sensor_json(self.sensor),
+               "prediction": term}
+        if self.ball_sensor is not None:
+            out["ball_sensor"] = _sensor_json(self.ball_sensor)
+        return json.dumps(out)
 
     @classmethod
     def from_json(cls, text: str) -> Self:
         d: dict[str, Any] = json.loads(text)
         if d.get("format") != _FORMAT:
             raise ValueError(f"not a {_FORMAT} model: format {d.get('format')!r}")
-        sensor = GaussianSensorModel(N_LOCATIONS, d["sensor"]["min_std"])
-        sensor.means_ = np.asarray(d["sensor"]["means"])
-        sensor.stds_ = np.asarray(d["sensor"]["stds"])
-        sensor.classes_ = np.arange(N_LOCATIONS)
-        sensor.n_features_in_ = sensor.means_.shape[1]
+        sensor = _sensor_from_json(d["sensor"])
+        ball = _sensor_from_json(d["ball_sensor"]) if "ball_sensor" in d else None
         t = d["prediction"]
         pred: TransitionCPT | GaussianTransition
         if t["kind"] == "gaussian":
@@ -192,4 +220,18 @@ class BMProx:
         else:
             raise ValueError(f"unknown prediction term kind {t['kind']!r} (gaussian or cpt)")
         pred.counts_, pred.table_ = np.asarray(t["counts"]), np.asarray(t["table"])
-        return cls(sensor, pred, float(d["dt"]))
+        return cls(sensor, pred, float(d["dt"]), ball)
+
+
+def _sensor_json(sensor: GaussianSensorModel) -> dict:
+    return {"min_std": sensor.min_std, "means": sensor.means_.tolist(),
+            "stds": sensor.stds_.tolist()}
+
+
+def _sensor_from_json(d: dict) -> GaussianSensorModel:
+    sensor = GaussianSensorModel(N_LOCATIONS, d["min_std"])
+    sensor.means_ = np.asarray(d["means"])
+    sensor.stds_ = np.asarray(d["stds"])
+    sensor.classes_ = np.arange(N_LOCATIONS)
+    sensor.n_features_in_ = sensor.means_.shape[1]
+    return sensor
