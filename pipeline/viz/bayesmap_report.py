@@ -129,16 +129,34 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         " (|Dir_t+dt| &lt; |Dir_t|, Prox_t+dt ≥ 1), a goal over (L_t, L_t+dt). The published"
         " goal alone is out of one dt's reach from a ball abeam, and the answer came from the"
         " Gaussians' far tails: one learned map said \"drive straight\" (1.00) with the ball"
-        " abeam and drove past it. What still fails at 60 s: the ball pushed into the room's"
-        " wall rolls along it to beside the robot (≈ 50°), the robot meets the wall and, the"
-        " wall now the nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot"
-        " tell a ball from a wall.</p>",
+        " abeam and drove past it. " + _ball_object_note(sm.get("ball")) + "</p>",
         _wall_following_note(bm.get("wall_following")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
         _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
     ]
     return "\n".join(parts), metrics
+
+
+def _ball_object_note(ball: dict | None) -> str:
+    if not ball:
+        return ("What still fails at 60 s: the ball pushed into the room's wall rolls along it"
+                " to beside the robot (≈ 50°), the robot meets the wall and, the wall now the"
+                " nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot tell a"
+                " ball from a wall.")
+    return ("The location holds the object, (Dir, Prox, O) with O ∈ {wall, ball}: a second"
+            f" sensor model P(Px | Dir Prox, O = ball) from {ball['n_train']} readings at"
+            " placements around the ball (a ball lights fewer sensors than a wall: at Prox 2"
+            " ahead 2 above 100 against 6); on fresh placements within range (Prox 1–2)"
+            f" P(O | p) takes the ball for the ball {_pct(ball['object_accuracy_ball_prox_1_2'])}"
+            f" and a wall for a wall {_pct(ball['object_accuracy_wall_prox_1_2'])} of the time,"
+            f" and the ball's Dir is right {_pct(ball['dir_accuracy_prox_1_2'])}. Ball pushing"
+            " asks its question about the ball, P(Rot | p, O = ball, goal). Without the object,"
+            " a ball pushed into the room's wall rolled along it to beside the robot (≈ 50°) and"
+            " the wall, the nearest obstacle dead ahead at Prox 2, held the goal: the robot"
+            " pushed the wall (60 s, maps of seeds 0–4: 20, 19, 17, 16, 20 of 20). What still"
+            " fails: the robot pinned at the wall with the ball beside it, closer than any"
+            " placement, where neither sensor model fits and the robot turns left and right.")
 
 
 def _jump_note(pred: dict) -> str:

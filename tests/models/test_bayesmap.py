@@ -293,3 +293,64 @@ def test_filtered_posterior_keeps_where_a_lost_wall_went(placements, transitions
                         behaviour_goals("wall_left")[bm.current_prox(post)], location_prior=prior)
     np.testing.assert_allclose(bm.action_distribution("wall_left", post),
                                pgmpy_action_distribution(model), atol=1e-12, rtol=0)
+
+
+def _rotation_table() -> np.ndarray:
+    """Rot −1 lowers Dir by one, Rot +1 raises it, Rot 0 keeps it (Prox kept)."""
+    table = np.zeros((36, 3, 36))
+    for d in range(-5, 7):
+        for p in range(3):
+            for act in range(3):
+                table[loc(d, p), act, loc((d + (act - 1) + 5) % 12 - 5, p)] = 1.0
+    return table
+
+
+def _world_with(ball_xy: tuple[float, float], wall_x: float):
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_scenario import parse_koala_scenario
+
+    scenario = parse_koala_scenario({"wall": [{"points": [[wall_x, -5.0], [wall_x, 5.0]],
+                                               "surface": "wood", "height": 0.4}],
+                                     "ball": {"position": list(ball_xy), "radius": 0.06}}, "t")
+    return KoalaWorld(scenario, np.random.default_rng(1))
+
+
+def test_the_object_in_the_location_tells_the_ball_beside_from_the_wall_ahead(placements):
+    """The failure of the published map: the ball rolled along the wall to ≈ 50° on the
+    robot's left, the wall 24 cm dead ahead. The wall's model locates the nearest obstacle at
+    (Dir 0, Prox 2) — ball pushing's goal met, the robot drives on into the wall. With the ball
+    sensor model the ball-pushing question is asked about the ball: it is on the left (Dir < 0)
+    and the answer turns towards it (Rot +1); a ball alone ahead is the ball, a wall a wall."""
+    from pipeline.models.bayesmap.inversion import pair_goal_table
+    from pipeline.models.bayesmap.prox_map import ball_pushing_goal
+    from pipeline.sim.koala import record_ball_placements
+
+    X, y = placements
+    Xb, yb = record_ball_placements(12, np.random.default_rng(3))
+    table = _rotation_table()
+    pred = TransitionCPT(alpha=1e-9).fit(np.c_[np.arange(36).repeat(3), np.tile(np.arange(3), 36)],
+                                         np.argmax(table.reshape(108, 36), axis=1))
+    bm = BMProx(GaussianSensorModel().fit(X, y), pred, dt=0.7, ball_sensor=GaussianSensorModel(
+        ).fit(Xb, yb))
+    pose = np.array([3.76, 2.0, 0.0])
+    beside = _world_with((3.94, 2.0 + 0.18 * np.tan(np.radians(50.0))), 4.0).proximity(pose)
+    wall_post = bm.posterior(beside)
+    assert np.argmax(wall_post) == loc(0, 2)          # the published map: the goal, met
+    q = pair_goal_table(pred.table_, ball_pushing_goal())
+    assert np.argmax(action_distribution(wall_post, q)) == 1          # drive on into the wall
+    ball_post = bm.location_posterior("ball_pushing", beside)
+    assert np.argmax(ball_post) // 3 - 5 < 0                           # the ball on the left
+    assert np.argmax(bm.action_distribution("ball_pushing", ball_post)) == 2   # turn left
+    # The other behaviours keep the wall's location.
+    np.testing.assert_array_equal(bm.location_posterior("wall_left", beside), wall_post)
+    ahead = _world_with((2.0 + 0.24 + 0.06, 2.0), 9.0).proximity(np.array([2.0, 2.0, 0.0]))
+    wall = _world_with((0.0, -4.0), 2.24).proximity(np.array([2.0, 2.0, 0.0]))
+    assert bm.object_posterior(ahead) > 0.99 and bm.object_posterior(wall) < 0.01
+    assert np.argmax(bm.location_posterior("ball_pushing", ahead)) == loc(0, 2)
+    # A ball lights fewer sensors than a wall at the same place.
+    assert (ahead > 100).sum() < (wall > 100).sum()
+    back = BMProx.from_json(bm.to_json())
+    np.testing.assert_array_equal(back.location_posterior("ball_pushing", beside), ball_post)
+    assert BMProx.from_json(BMProx(bm.sensor, pred, 0.7).to_json()).ball_sensor is None
+    with pytest.raises(ValueError, match="ball sensor"):
+        BMProx(bm.sensor, pred, 0.7).object_posterior(beside)

@@ -33,6 +33,11 @@ def test_stage_outputs_and_checks(tiny_result):
     assert bm["pgmpy_check"]["max_abs_diff_known_location"] <= 1e-12
     assert bm["prediction"]["cpt_max_abs_diff_vs_pgmpy_learner"] <= 1e-12
     assert out["bayesmap_prox_model"]["format"] == "BMProx/1"
+    # The object in ball pushing's location: a ball sensor model, checked on fresh placements.
+    ball = bm["sensor_model"]["ball"]
+    assert "ball_sensor" in out["bayesmap_prox_model"] and ball["n_test"] == 36 * 2
+    assert ball["object_accuracy_ball_prox_1_2"] > 0.8
+    assert ball["object_accuracy_wall_prox_1_2"] > 0.8
 
 
 def test_stage_is_deterministic_under_its_seed(tiny_result):

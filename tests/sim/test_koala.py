@@ -125,3 +125,29 @@ def test_a_ball_pushed_obliquely_into_a_wall_rolls_along_it_head_on_it_stops_the
         assert not w.contact
     assert w.ball[1] > 0.05 and abs(w.ball[0] - 0.94) < 1e-9
     assert np.hypot(*(w.pose[:2] - start[:2])) > 0.04
+
+
+def test_ball_placements_put_the_ball_at_the_labelled_location():
+    """Around the ball (walls beyond range): the world's own nearest obstacle is the ball at
+    the placement's (Dir, Prox), whatever the robot's heading."""
+    from pipeline.sim.koala import (
+        DIRS,
+        N_PROX,
+        PROX_DISTANCES,
+        ball_placement_scenario,
+        location_of,
+        record_ball_placements,
+    )
+
+    X, y = record_ball_placements(3, np.random.default_rng(4), jitter_m=0.0, jitter_deg=0.0)
+    assert X.shape == (36 * 3, 16) and np.bincount(y).tolist() == [3] * 36
+    world = KoalaWorld(ball_placement_scenario(), np.random.default_rng(0))
+    rng = np.random.default_rng(4)   # the same draws again: the poses
+    for d in DIRS:
+        for p in range(N_PROX):
+            for _ in range(3):
+                dist = PROX_DISTANCES[p] + rng.normal(0.0, 0.0) + 0.06
+                bearing = -np.radians(30.0 * d + rng.normal(0.0, 0.0))
+                th = rng.uniform(-np.pi, np.pi)
+                pose = np.array([-dist * np.cos(th + bearing), -dist * np.sin(th + bearing), th])
+                assert location_of(*world.nearest_obstacle(pose)) == (d + 5) * 3 + p
