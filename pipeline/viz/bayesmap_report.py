@@ -508,8 +508,10 @@ SWITCH_RULE_NAMES = {
                      " previous recognised type part of the place (P(Env_t+dt | Env_t Env_prev"
                      " Beh) from the same log), asked when first_passage asks and at once when"
                      " the goal is left unconfirmed (the goal passed)",
-    "turn_back": "first_passage, and when the goal is left unconfirmed (the goal passed) the"
-                 " other behaviour at once, held to the end of the run (turning back once)",
+    "turn_back": "first_passage, and when the goal is left unconfirmed and the goal type lasts"
+                 " less than the confirmation under the current behaviour by the learned"
+                 " transitions (passed, not a flicker), the other behaviour at once, held to"
+                 " the end of the run (turning back once)",
     "held_left": "FWLeft from the start, never asked (no map)",
     "held_right": "FWRight from the start, never asked (no map)",
 }

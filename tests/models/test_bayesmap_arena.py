@@ -248,12 +248,25 @@ def test_previous_type_rule_turns_back_once_the_goal_is_passed_unconfirmed():
         BehaviourChooser(t1, 1, current=0, rule="previous_type")
 
 
-def test_turn_back_rule_turns_once_when_the_goal_is_passed_and_then_holds():
-    """On the loop, goal 1: FWLeft from 0 meets 1 for one decision (not confirmed) then 2.
-    first_passage turns only once 2 is confirmed (three decisions later, by then farther from
-    the goal); turn_back takes FWRight at once on leaving 1 and holds it whatever is seen
-    after, where first_passage asks again at each confirmed type."""
-    t = _loop_transitions()
+def _brief_goal_transitions() -> np.ndarray:
+    """The loop of ``_loop_transitions`` with type 1 brief: kept 1 decision in 3 (residence
+    1.5 decisions, shorter than a confirmation of 3)."""
+    counts = np.zeros((4, 2, 4))
+    for e in range(4):
+        counts[e, :, e] = 10 if e == 1 else 30
+        counts[e, 0, (e + 1) % 4] = 10 if e != 1 else 20
+        counts[e, 1, (e - 1) % 4] = 10 if e != 1 else 20
+    return transition_table(counts, alpha=0.0)
+
+
+def test_turn_back_rule_turns_once_when_a_brief_goal_is_passed_and_then_holds():
+    """Goal 1, brief by the map: FWLeft from 0 meets 1 for one decision (not confirmed) then
+    2. first_passage turns only once 2 is confirmed (three decisions later, farther from the
+    goal); turn_back takes FWRight at once on leaving 1 and holds it whatever is seen after.
+    A goal that lasts (type 1 kept 3 decisions in 4) seen for one decision is the
+    recogniser's flicker: no turn back, the first-passage answers."""
+    t = _brief_goal_transitions()
+    assert residence_decisions(t, 1, 0) == pytest.approx(1.5)
     path = [np.eye(4)[e] for e in (0, 0, 0, 0, 1, 2, 2, 2, 3, 3, 3, 0, 0, 0)]
     rule = BehaviourChooser(t, 1, current=0, rule="turn_back", passage_margin=0.35)
     chosen = [rule(p) for p in path]
@@ -261,6 +274,11 @@ def test_turn_back_rule_turns_once_when_the_goal_is_passed_and_then_holds():
     assert rule.switches == 1 and rule.after_goal == 1
     plain = BehaviourChooser(t, 1, current=0, rule="first_passage", passage_margin=0.35)
     assert [plain(p) for p in path][:8] == [0] * 7 + [1]     # at 2 confirmed
+    lasting = _loop_transitions()
+    assert residence_decisions(lasting, 1, 0) == pytest.approx(4.0)
+    flicker = BehaviourChooser(lasting, 1, current=0, rule="turn_back", passage_margin=0.35)
+    plain = BehaviourChooser(lasting, 1, current=0, rule="first_passage", passage_margin=0.35)
+    assert [flicker(p) for p in path] == [plain(p) for p in path]
     # A start placed on the goal is not the goal passed: the first-passage answers, no turn.
     on_goal = [np.eye(4)[e] for e in (1, 2, 2, 2, 3, 3, 3)]
     start = BehaviourChooser(t, 1, current=0, rule="turn_back", passage_margin=0.35)

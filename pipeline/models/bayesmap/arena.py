@@ -204,9 +204,11 @@ class BehaviourChooser:
       when the recognised type leaves the goal before the goal was confirmed (the goal
       passed: E1 lasts about a second, its confirmation three decisions);
     * ``turn_back``: ``first_passage``, and when the recognised type leaves the goal before the
-      goal was confirmed (the goal passed, not a start placed on it), the other behaviour at
-      once — the robot turns back once towards the place just passed — held to the end of the
-      run (no more questions: the place behind is the best guess the map has);
+      goal was confirmed (not a start placed on it) and the goal type, by the learned
+      transitions, lasts less than ``confirm`` decisions under the current behaviour
+      (:func:`residence_decisions`: passed, not the recogniser's flicker of a type that
+      lasts), the other behaviour at once — the robot turns back once towards the place just
+      passed — held to the end of the run (no more questions);
     * ``held_left`` / ``held_right``: FWLeft (FWRight) from the start, never asked — no map;
       the runs reached by either bound what choosing once at the start can do.
 
@@ -293,7 +295,11 @@ class BehaviourChooser:
             new = 0 if self.rule == "held_left" else 1
         elif self.rule == "turn_back" and self._turned:
             pass                          # turned back once: held to the end of the run
-        elif self.rule == "turn_back" and left_goal:
+        elif self.rule == "turn_back" and left_goal and (
+                residence_decisions(self.transitions, self.goal, self.current) < self.confirm):
+            # The goal left before it was confirmed, and by the map the goal type lasts less
+            # than the confirmation under this behaviour: passed, not a flicker of the
+            # recogniser (a type that lasts, seen for a decision, is the recogniser's noise).
             new, self._turned = 1 - self.current, True
         elif self.rule == "hysteresis":
             new = self._ask(p_env)
