@@ -154,7 +154,8 @@ def _ball_object_note(ball: dict | None) -> str:
             " asks its question about the ball, P(Rot | p, O = ball, goal). Without the object,"
             " a ball pushed into the room's wall rolled along it to beside the robot (≈ 50°) and"
             " the wall, the nearest obstacle dead ahead at Prox 2, held the goal: the robot"
-            " pushed the wall (60 s, maps of seeds 0–4: 20, 19, 17, 16, 20 of 20). What still"
+            " pushed the wall (at 60 s with the maps of seeds 0–4, 20, 19, 17, 16 and 20 of 20,"
+            " measured before the object was added: params.toml). What still"
             " fails: the robot pinned at the wall with the ball beside it, closer than any"
             " placement, where neither sensor model fits and the robot turns left and right.")
 
