@@ -129,16 +129,35 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         " (|Dir_t+dt| &lt; |Dir_t|, Prox_t+dt ≥ 1), a goal over (L_t, L_t+dt). The published"
         " goal alone is out of one dt's reach from a ball abeam, and the answer came from the"
         " Gaussians' far tails: one learned map said \"drive straight\" (1.00) with the ball"
-        " abeam and drove past it. What still fails at 60 s: the ball pushed into the room's"
-        " wall rolls along it to beside the robot (≈ 50°), the robot meets the wall and, the"
-        " wall now the nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot"
-        " tell a ball from a wall.</p>",
+        " abeam and drove past it. " + _ball_object_note(sm.get("ball")) + "</p>",
         _wall_following_note(bm.get("wall_following")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
         _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
     ]
     return "\n".join(parts), metrics
+
+
+def _ball_object_note(ball: dict | None) -> str:
+    if not ball:
+        return ("What still fails at 60 s: the ball pushed into the room's wall rolls along it"
+                " to beside the robot (≈ 50°), the robot meets the wall and, the wall now the"
+                " nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot tell a"
+                " ball from a wall.")
+    return ("The location holds the object, (Dir, Prox, O) with O ∈ {wall, ball}: a second"
+            f" sensor model P(Px | Dir Prox, O = ball) from {ball['n_train']} readings at"
+            " placements around the ball (a ball lights fewer sensors than a wall: at Prox 2"
+            " ahead 2 above 100 against 6); on fresh placements within range (Prox 1–2)"
+            f" P(O | p) takes the ball for the ball {_pct(ball['object_accuracy_ball_prox_1_2'])}"
+            f" and a wall for a wall {_pct(ball['object_accuracy_wall_prox_1_2'])} of the time,"
+            f" and the ball's Dir is right {_pct(ball['dir_accuracy_prox_1_2'])}. Ball pushing"
+            " asks its question about the ball, P(Rot | p, O = ball, goal). Without the object,"
+            " a ball pushed into the room's wall rolled along it to beside the robot (≈ 50°) and"
+            " the wall, the nearest obstacle dead ahead at Prox 2, held the goal: the robot"
+            " pushed the wall (at 60 s with the maps of seeds 0–4, 20, 19, 17, 16 and 20 of 20,"
+            " measured before the object was added: params.toml). What still"
+            " fails: the robot pinned at the wall with the ball beside it, closer than any"
+            " placement, where neither sensor model fits and the robot turns left and right.")
 
 
 def _jump_note(pred: dict) -> str:
@@ -495,6 +514,12 @@ SWITCH_RULE_NAMES = {
                      " previous recognised type part of the place (P(Env_t+dt | Env_t Env_prev"
                      " Beh) from the same log), asked when first_passage asks and at once when"
                      " the goal is left unconfirmed (the goal passed)",
+    "turn_back": "first_passage, and when the goal is left unconfirmed and the goal type lasts"
+                 " less than the confirmation under the current behaviour by the learned"
+                 " transitions (passed, not a flicker), the other behaviour at once, held to"
+                 " the end of the run (turning back once)",
+    "held_left": "FWLeft from the start, never asked (no map)",
+    "held_right": "FWRight from the start, never asked (no map)",
 }
 
 
@@ -534,10 +559,19 @@ def _switch_rules_html(arena: dict) -> str:
             " apart). The first-passage question (which behaviour, held, reaches the goal type"
             " sooner by the learned transitions) keeps the way round once chosen; the goals it"
             " misses are the E1 goals it passes."
-            + note + "</p>"
+            + note + _held_note(arena) + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
                       "switches a minute",
                       "switches: the goal a next type / after the goal was passed"), rows))
+
+
+def _held_note(arena: dict) -> str:
+    g = arena["switch_rules"].get("held_left", {})
+    if "either_held" not in g:
+        return ""
+    return (f" FWLeft or FWRight held from the start (no map) reaches the goal in"
+            f" {g['either_held']} of the {g['n_runs']} runs: a rule that chose once, at t = 0,"
+            " and always chose right could reach no more; more needs turning back.")
 
 
 def _arena_types_note(arena: dict) -> str:
