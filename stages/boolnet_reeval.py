@@ -41,7 +41,7 @@ log = logging.getLogger("pipeline")
 FULL = {"n_runs": 100, "n_tests": 1200}
 #: What a ``[boolnet_reeval.variants.NAME]`` table may change (``reevaluate`` is required).
 VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combine",
-                "fitness_lag", "zero_state")
+                "fitness_lag", "zero_state", "confirm", "restart_after")
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,12 @@ class Params:
     combine: str = "replace"
     fitness_lag: bool = False  # their code: a step's readings scored with the last wheels
     zero_state: bool = False  # their code: every node starts at 0 (ours: random)
+    # A challenger that beats the record runs again and is kept only if the mean of its two
+    # tests beats it (resampling before selection; pipeline/models/boolnet/adaptation.py).
+    confirm: bool = False
+    # (1+1)-online's restart with the champion kept: after this many tests without a winning
+    # challenger, the next challenger is a whole new random network (0 = never).
+    restart_after: int = 0
     # Protocol variants run beside the ``reevaluate`` settings (same sizes and coupling), each
     # a table of VARIANT_KEYS overrides; their numbers go under summary["variants"][NAME].
     variants: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -110,6 +116,8 @@ class Params:
             raise ParamsError(f"friction must be ≥ 0, got {self.friction}")
         if self.combine not in ("replace", "mean"):
             raise ParamsError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
+        if self.restart_after < 0:
+            raise ParamsError(f"restart_after must be ≥ 0, got {self.restart_after}")
         if not (self.speed > 0.0 and 0.0 < self.saturate <= 1.0
                 and 0 <= self.unscored_steps + self.recovery_steps < self.test_steps
                 and min(self.unscored_steps, self.recovery_steps) >= 0):
@@ -191,6 +199,7 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
                     collision=sp.collision, friction=sp.friction,
                     combine=sp.combine,
                     fitness_lag=sp.fitness_lag, zero_state=sp.zero_state,
+                    confirm=sp.confirm, restart_after=sp.restart_after,
                     # the recovery period is adaptation's; the re-measurement is the same
                     # for every variant
                     remeasure_unscored=sp.unscored_steps)))

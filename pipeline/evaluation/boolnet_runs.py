@@ -48,6 +48,8 @@ class BoolnetJob:
     combine: str = "replace"  # re-evaluation: replace the champion's record or average it
     fitness_lag: bool = False  # Braccini et al.'s code: readings scored with the last wheels
     zero_state: bool = False  # Braccini et al.'s code: every node starts at 0
+    confirm: bool = False  # a winning challenger must win again on its two-test mean
+    restart_after: int = 0  # a random challenger after this many tests without a win
     # Unscored steps of the re-measuring tests (None: ``unscored_steps``); a recovery period
     # belongs to adaptation, not to the measurement.
     remeasure_unscored: int | None = None
@@ -128,7 +130,8 @@ def run_job(job: BoolnetJob) -> dict:
                               reevaluate=job.reevaluate, n_edits=job.n_edits,
                               n_nodes=job.n_nodes, unscored_steps=job.unscored_steps,
                               rerun_winner=job.rerun_winner, combine=job.combine,
-                              fitness_lag=job.fitness_lag)
+                              fitness_lag=job.fitness_lag, confirm=job.confirm,
+                              restart_after=job.restart_after)
     res = adapt(env, net, codes, bias, config, edit_rng)
     results = []
     remeasured, spread = _remeasure(job, res.champion, job.arena, 2)

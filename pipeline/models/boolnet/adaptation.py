@@ -24,6 +24,19 @@ With ``fitness_lag`` (Braccini et al.'s code), a step's fitness pairs its readin
 wheels of the *previous* step (the ones that moved the robot there: the output nodes' states
 before the update), not the wheels the network now chooses.
 
+With ``confirm`` (resampling before selection, as noisy (1+1) strategies do), a challenger
+that beats the record is not kept at once: the next test runs it again, unedited, and it
+becomes champion only if the *mean* of its two tests beats the record; otherwise the champion
+(clone, stale state) comes back and is edited anew. The confirming test is the new winner's
+re-run, so ``rerun_winner`` adds nothing more; the record starts as that two-test mean (two
+evaluations under ``combine = "mean"``). A lucky test no longer evicts a champion.
+
+With ``restart_after`` R > 0 (the restart of (1+1)-online, with the champion kept: a random
+immigrant), a champion that no challenger has beaten for R tests faces a whole new random
+network (the ``random`` process' edit: wiring, functions, state and coupling) as the next
+challenger, then R more tests of ordinary edits: a run stuck in a poor basin (outputs that no
+sensor re-mapping reaches) gets a way out, and a good champion loses nothing but a test.
+
 The network is never reset, nor is the robot moved between tests. The loop talks to the world
 only through an :class:`Environment`, so the model never imports the simulator.
 
@@ -40,7 +53,7 @@ from typing import Protocol
 
 import numpy as np
 
-from pipeline.models.boolnet.edits import apply_edits
+from pipeline.models.boolnet.edits import PROCESSES, apply_edits
 from pipeline.models.boolnet.network import Networks, step
 
 
@@ -69,10 +82,14 @@ class AdaptationConfig:
     rerun_winner: bool = False  # Braccini et al.: a new champion runs once more, unedited
     combine: str = "replace"  # re-evaluation: "replace" the record or take the "mean"
     fitness_lag: bool = False  # score readings with the previous step's wheels (their code)
+    confirm: bool = False  # a winning challenger must win again on the mean of two tests
+    restart_after: int = 0  # a new random challenger after R tests without a win (0: never)
 
     def __post_init__(self) -> None:
         if self.combine not in ("replace", "mean"):
             raise ValueError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
+        if self.restart_after < 0:
+            raise ValueError(f"restart_after must be ≥ 0, got {self.restart_after}")
 
 
 @dataclass
@@ -133,33 +150,57 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
     rerun = np.zeros(r, bool)  # rerun_winner: the network under test is the new champion
     mean = config.combine == "mean"
     n_evals = np.zeros(r, np.int64)  # combine = "mean": the champion's evaluations so far
+    pending = np.zeros(r, bool)  # confirm: the network under test won once, runs again
+    first = np.zeros(r)  # confirm: the pending challenger's first score
+    since = np.zeros(r, np.int64)  # restart_after: tests since a challenger last won
     for t in range(t_max):
         again = np.zeros(r, bool)
         if t > 0:
             if config.reevaluate > 0.0:
                 again = rng.random(r) < config.reevaluate
+            again &= ~pending  # a challenger being confirmed runs, not the champion
+            cancel = pending & (switch == t)  # a new fitness scale: no confirmation across
+            if cancel.any():
+                net.assign(np.flatnonzero(cancel), champion)
+                pending &= ~cancel
             again |= switch == t  # the fitness changes: the champion is scored anew
             if mean:  # the new winner's re-run is one more evaluation of the champion
                 again |= rerun
-            apply_edits(net, np.flatnonzero(~again & ~rerun), process, rng, bias,
-                        config.n_nodes, config.n_edits)
+            edited = ~again & ~rerun & ~pending
+            codes = process
+            if config.restart_after > 0:  # a random immigrant for a stale champion
+                immigrant = edited & (since >= config.restart_after)
+                codes = np.where(immigrant, PROCESSES.index("random"), process)
+                since[immigrant] = 0
+            apply_edits(net, np.flatnonzero(edited), codes, rng, bias, config.n_nodes,
+                        config.n_edits)
         weight = np.where(t < switch, 0.0,
                           config.follow_weight if follow_weight is None else follow_weight)
         f = run_test(env, net, config.test_steps, config.unscored_steps, weight,
                      config.fitness_lag)
-        better = ~again & (f > champ_fit)
+        if config.confirm:  # a first win only earns a second test; the two-test mean decides
+            score = np.where(pending, (first + f) / 2.0, f)
+            better = pending & (score > champ_fit)
+            trial = ~again & ~pending & (f > champ_fit)
+            first = np.where(trial, f, first)
+        else:
+            score, better, trial = f, ~again & (f > champ_fit), np.zeros(r, bool)
         if mean:
             fresh = again & (switch == t)  # a new fitness scale: the mean starts again
-            n_evals = np.where(better | fresh, 1, np.where(again, n_evals + 1, n_evals))
+            start = np.where(pending, 2, 1)  # a confirmed winner: its two tests
+            n_evals = np.where(better | fresh, np.where(better, start, 1),
+                               np.where(again, n_evals + 1, n_evals))
             old = np.where(np.isfinite(champ_fit), champ_fit, f)
             combined = old + (f - old) / np.maximum(n_evals, 1)
-            champ_fit = np.where(better | fresh, f, np.where(again, combined, champ_fit))
+            champ_fit = np.where(better | fresh, score, np.where(again, combined, champ_fit))
         else:
-            champ_fit = np.where(better | again, f, champ_fit)
+            champ_fit = np.where(better | again, score, champ_fit)
         champion.assign(np.flatnonzero(better | again), net)
-        net.assign(np.flatnonzero(~(better | again)), champion)
+        net.assign(np.flatnonzero(~(better | again | trial)), champion)
+        pending = trial
+        since = np.where(better, 0, since + 1)
         fitness[:, t], champ_hist[:, t] = f, champ_fit
         reevaluated[:, t], accepted[:, t], sizes[:, t] = again, better & ~rerun, champion.n_nodes
-        if config.rerun_winner:  # every win (a re-run's too) is run again before any edit
-            rerun = better
+        if config.rerun_winner and not config.confirm:  # every win (a re-run's too) is run
+            rerun = better  # again before any edit (confirm: the confirming test was it)
     return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion)

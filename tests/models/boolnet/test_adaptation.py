@@ -179,3 +179,47 @@ def test_fitness_lag_scores_the_readings_with_the_previous_wheels():
     np.testing.assert_allclose(lagged, expect_lag / n_steps, rtol=1e-12)
     np.testing.assert_allclose(plain, expect_now / n_steps, rtol=1e-12)
     assert not np.allclose(lagged, plain)
+
+
+def _replay_confirm(res, combine: str) -> tuple[int, int]:
+    """Replay the confirm rule from the test scores and re-evaluation flags; the record and
+    the accepted flags must match. Returns (confirmed wins, first wins that lost the mean)."""
+    confirmed = lost = 0
+    for i in range(res.fitness.shape[0]):
+        record, pending, first, evals = -np.inf, False, 0.0, []
+        for t, f in enumerate(res.fitness[i]):
+            accepted = False
+            if res.reevaluated[i, t]:
+                assert not pending  # a challenger being confirmed is never swapped out
+                evals.append(f)
+                record = float(np.mean(evals)) if combine == "mean" else f
+            elif pending:
+                pending = False
+                if (first + f) / 2 > record:
+                    record, evals, accepted = (first + f) / 2, [first, f], True
+                    confirmed += 1
+                else:
+                    lost += 1
+            elif f > record:  # a first win only earns a second test
+                pending, first = True, f
+            assert res.accepted[i, t] == accepted, (i, t)
+            np.testing.assert_allclose(res.champion_fitness[i, t], record, rtol=1e-12)
+    return confirmed, lost
+
+
+def test_confirm_keeps_a_challenger_only_when_its_two_test_mean_beats_the_record():
+    r = 60
+    for combine, seed in (("replace", 11), ("mean", 12)):
+        rng = np.random.default_rng(seed)
+        process = np.full(r, PROCESSES.index("input_rewiring"))
+        bias = np.full(r, 0.79)
+        net = random_networks(rng, r, 12, bias)
+        config = AdaptationConfig(n_tests=30, test_steps=40, n_nodes=12, reevaluate=0.2,
+                                  rerun_winner=True, combine=combine, unscored_steps=0,
+                                  confirm=True)
+        res = adapt(NoisyWorld(r, seed), net, process, bias, config, rng)
+        confirmed, lost = _replay_confirm(res, combine)
+        assert confirmed > r and lost > r  # both outcomes happen, often
+        # no network holds the title on one test: not even the first one
+        assert not res.accepted[:, 0].any()
+
