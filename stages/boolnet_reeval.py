@@ -75,9 +75,9 @@ class Params:
     combine: str = "replace"
     fitness_lag: bool = False  # their code: a step's readings scored with the last wheels
     zero_state: bool = False  # their code: every node starts at 0 (ours: random)
-    # A challenger that beats the record runs again and is kept only if the mean of its two
-    # tests beats it (resampling before selection; pipeline/models/boolnet/adaptation.py).
-    confirm: bool = False
+    # A challenger that beats the record runs again while its mean stays above it, and is kept
+    # once that has held over ``confirm`` tests (racing; pipeline/models/boolnet/adaptation.py).
+    confirm: int = 1
     # (1+1)-online's restart with the champion kept: after this many tests without a winning
     # challenger, the next challenger is a whole new random network (0 = never).
     restart_after: int = 0
@@ -116,8 +116,9 @@ class Params:
             raise ParamsError(f"friction must be ≥ 0, got {self.friction}")
         if self.combine not in ("replace", "mean"):
             raise ParamsError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
-        if self.restart_after < 0:
-            raise ParamsError(f"restart_after must be ≥ 0, got {self.restart_after}")
+        if self.restart_after < 0 or self.confirm < 1:
+            raise ParamsError(f"need restart_after ≥ 0 and confirm ≥ 1, got "
+                              f"{self.restart_after}, {self.confirm}")
         if not (self.speed > 0.0 and 0.0 < self.saturate <= 1.0
                 and 0 <= self.unscored_steps + self.recovery_steps < self.test_steps
                 and min(self.unscored_steps, self.recovery_steps) >= 0):

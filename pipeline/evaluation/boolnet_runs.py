@@ -48,7 +48,7 @@ class BoolnetJob:
     combine: str = "replace"  # re-evaluation: replace the champion's record or average it
     fitness_lag: bool = False  # Braccini et al.'s code: readings scored with the last wheels
     zero_state: bool = False  # Braccini et al.'s code: every node starts at 0
-    confirm: bool = False  # a winning challenger must win again on its two-test mean
+    confirm: int = 1  # tests over which a challenger's mean must beat the record
     restart_after: int = 0  # a random challenger after this many tests without a win
     # Unscored steps of the re-measuring tests (None: ``unscored_steps``); a recovery period
     # belongs to adaptation, not to the measurement.

@@ -97,11 +97,12 @@ def test_variants_reach_the_jobs_and_the_remeasurement_is_the_same_for_all():
 
     plain = make_jobs(_params(recovery_steps=5))[1]
     variant = make_jobs(_params(recovery_steps=5, collision="slide", friction=0.07,
-                                combine="mean", fitness_lag=True, zero_state=True))[1]
-    assert (plain.combine, plain.fitness_lag, plain.zero_state, plain.friction) == (
-        "replace", False, False, 0.0)
-    assert (variant.combine, variant.fitness_lag, variant.zero_state, variant.friction) == (
-        "mean", True, True, 0.07)
+                                combine="mean", fitness_lag=True, zero_state=True,
+                                confirm=3, restart_after=40))[1]
+    assert (plain.combine, plain.fitness_lag, plain.zero_state, plain.friction,
+            plain.confirm, plain.restart_after) == ("replace", False, False, 0.0, 1, 0)
+    assert (variant.combine, variant.fitness_lag, variant.zero_state, variant.friction,
+            variant.confirm, variant.restart_after) == ("mean", True, True, 0.07, 3, 40)
     # recovery steps go unscored in adaptation only; the fresh tests score every step
     assert variant.unscored_steps == 5 and variant.remeasure_unscored == 0
     assert variant.environment(variant.arena, 1).sim.friction == 0.07
@@ -110,7 +111,8 @@ def test_variants_reach_the_jobs_and_the_remeasurement_is_the_same_for_all():
     b = initial_networks(variant, codes, np.random.default_rng(1))
     assert a.state.any() and not b.state.any()
     np.testing.assert_array_equal(a.tables, b.tables)
-    for bad in (dict(combine="median"), dict(friction=-1.0)):
+    for bad in (dict(combine="median"), dict(friction=-1.0), dict(restart_after=-1),
+                dict(confirm=0)):
         with pytest.raises(ParamsError, match=next(iter(bad))):
             _params(**bad)
 

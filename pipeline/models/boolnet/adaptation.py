@@ -24,12 +24,13 @@ With ``fitness_lag`` (Braccini et al.'s code), a step's fitness pairs its readin
 wheels of the *previous* step (the ones that moved the robot there: the output nodes' states
 before the update), not the wheels the network now chooses.
 
-With ``confirm`` (resampling before selection, as noisy (1+1) strategies do), a challenger
-that beats the record is not kept at once: the next test runs it again, unedited, and it
-becomes champion only if the *mean* of its two tests beats the record; otherwise the champion
-(clone, stale state) comes back and is edited anew. The confirming test is the new winner's
-re-run, so ``rerun_winner`` adds nothing more; the record starts as that two-test mean (two
-evaluations under ``combine = "mean"``). A lucky test no longer evicts a champion.
+With ``confirm`` = n > 1 (resampling before selection, racing as noisy (1+1) strategies do),
+a challenger that beats the record is not kept at once: it runs again, unedited, while the mean
+of its tests stays above the record, and becomes champion once that mean has held over n tests;
+as soon as the mean falls to the record or below, the champion (clone, stale state) comes back
+and is edited anew. The confirming tests are the new winner's re-run, so ``rerun_winner`` adds
+nothing more; the record starts as the n-test mean (n evaluations under ``combine = "mean"``).
+A lucky test no longer evicts a champion.
 
 With ``restart_after`` R > 0 (the restart of (1+1)-online, with the champion kept: a random
 immigrant), a champion that no challenger has beaten for R tests faces a whole new random
@@ -82,14 +83,15 @@ class AdaptationConfig:
     rerun_winner: bool = False  # Braccini et al.: a new champion runs once more, unedited
     combine: str = "replace"  # re-evaluation: "replace" the record or take the "mean"
     fitness_lag: bool = False  # score readings with the previous step's wheels (their code)
-    confirm: bool = False  # a winning challenger must win again on the mean of two tests
+    confirm: int = 1  # tests over which a challenger's mean must beat the record (1: one)
     restart_after: int = 0  # a new random challenger after R tests without a win (0: never)
 
     def __post_init__(self) -> None:
         if self.combine not in ("replace", "mean"):
             raise ValueError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
-        if self.restart_after < 0:
-            raise ValueError(f"restart_after must be ≥ 0, got {self.restart_after}")
+        if self.restart_after < 0 or self.confirm < 1:
+            raise ValueError(f"need restart_after ≥ 0 and confirm ≥ 1, got "
+                             f"{self.restart_after}, {self.confirm}")
 
 
 @dataclass
@@ -150,11 +152,12 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
     rerun = np.zeros(r, bool)  # rerun_winner: the network under test is the new champion
     mean = config.combine == "mean"
     n_evals = np.zeros(r, np.int64)  # combine = "mean": the champion's evaluations so far
-    pending = np.zeros(r, bool)  # confirm: the network under test won once, runs again
-    first = np.zeros(r)  # confirm: the pending challenger's first score
+    tried = np.zeros(r, np.int64)  # confirm: tests the challenger under test has run (ahead)
+    total = np.zeros(r)  # confirm: the sum of its scores
     since = np.zeros(r, np.int64)  # restart_after: tests since a challenger last won
     for t in range(t_max):
         again = np.zeros(r, bool)
+        pending = tried > 0  # a challenger ahead of the record, not yet confirmed
         if t > 0:
             if config.reevaluate > 0.0:
                 again = rng.random(r) < config.reevaluate
@@ -163,6 +166,7 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
             if cancel.any():
                 net.assign(np.flatnonzero(cancel), champion)
                 pending &= ~cancel
+                tried[cancel] = 0
             again |= switch == t  # the fitness changes: the champion is scored anew
             if mean:  # the new winner's re-run is one more evaluation of the champion
                 again |= rerun
@@ -178,16 +182,20 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
                           config.follow_weight if follow_weight is None else follow_weight)
         f = run_test(env, net, config.test_steps, config.unscored_steps, weight,
                      config.fitness_lag)
-        if config.confirm:  # a first win only earns a second test; the two-test mean decides
-            score = np.where(pending, (first + f) / 2.0, f)
-            better = pending & (score > champ_fit)
-            trial = ~again & ~pending & (f > champ_fit)
-            first = np.where(trial, f, first)
+        if config.confirm > 1:  # a win earns more tests; the mean over ``confirm`` decides
+            n_now = np.where(pending, tried + 1, 1)
+            total = np.where(pending, total + f, f)
+            score = total / n_now
+            ahead = ~again & (score > champ_fit)
+            better = ahead & (n_now >= config.confirm)
+            trial = ahead & ~better
+            tried = np.where(trial, n_now, 0)
         else:
+            n_now = np.ones(r, np.int64)
             score, better, trial = f, ~again & (f > champ_fit), np.zeros(r, bool)
         if mean:
             fresh = again & (switch == t)  # a new fitness scale: the mean starts again
-            start = np.where(pending, 2, 1)  # a confirmed winner: its two tests
+            start = n_now  # a confirmed winner: its tests
             n_evals = np.where(better | fresh, np.where(better, start, 1),
                                np.where(again, n_evals + 1, n_evals))
             old = np.where(np.isfinite(champ_fit), champ_fit, f)
@@ -197,10 +205,9 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
             champ_fit = np.where(better | again, score, champ_fit)
         champion.assign(np.flatnonzero(better | again), net)
         net.assign(np.flatnonzero(~(better | again | trial)), champion)
-        pending = trial
         since = np.where(better, 0, since + 1)
         fitness[:, t], champ_hist[:, t] = f, champ_fit
         reevaluated[:, t], accepted[:, t], sizes[:, t] = again, better & ~rerun, champion.n_nodes
-        if config.rerun_winner and not config.confirm:  # every win (a re-run's too) is run
+        if config.rerun_winner and config.confirm == 1:  # every win (a re-run's too) is run
             rerun = better  # again before any edit (confirm: the confirming test was it)
     return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion)

@@ -181,45 +181,86 @@ def test_fitness_lag_scores_the_readings_with_the_previous_wheels():
     assert not np.allclose(lagged, plain)
 
 
-def _replay_confirm(res, combine: str) -> tuple[int, int]:
-    """Replay the confirm rule from the test scores and re-evaluation flags; the record and
-    the accepted flags must match. Returns (confirmed wins, first wins that lost the mean)."""
+def _replay_confirm(res, combine: str, n: int) -> tuple[int, int]:
+    """Replay the confirm rule (n tests) from the test scores and re-evaluation flags; the
+    record and the accepted flags must match. Returns (confirmed wins, challengers that won a
+    first test and then lost the mean)."""
     confirmed = lost = 0
     for i in range(res.fitness.shape[0]):
-        record, pending, first, evals = -np.inf, False, 0.0, []
+        record, scores, evals = -np.inf, [], []
         for t, f in enumerate(res.fitness[i]):
             accepted = False
             if res.reevaluated[i, t]:
-                assert not pending  # a challenger being confirmed is never swapped out
+                assert not scores  # a challenger being confirmed is never swapped out
                 evals.append(f)
                 record = float(np.mean(evals)) if combine == "mean" else f
-            elif pending:
-                pending = False
-                if (first + f) / 2 > record:
-                    record, evals, accepted = (first + f) / 2, [first, f], True
+            elif np.mean(scores + [f]) > record:  # ahead: confirmed after n tests
+                scores.append(f)
+                if len(scores) == n:
+                    record, evals, scores, accepted = float(np.mean(scores)), scores, [], True
                     confirmed += 1
-                else:
-                    lost += 1
-            elif f > record:  # a first win only earns a second test
-                pending, first = True, f
+            else:
+                lost += len(scores) > 0
+                scores = []
             assert res.accepted[i, t] == accepted, (i, t)
             np.testing.assert_allclose(res.champion_fitness[i, t], record, rtol=1e-12)
     return confirmed, lost
 
 
-def test_confirm_keeps_a_challenger_only_when_its_two_test_mean_beats_the_record():
+def test_confirm_keeps_a_challenger_only_when_its_mean_stays_ahead_over_n_tests():
     r = 60
-    for combine, seed in (("replace", 11), ("mean", 12)):
+    for combine, seed, n in (("replace", 11, 2), ("mean", 12, 2), ("mean", 13, 3)):
         rng = np.random.default_rng(seed)
         process = np.full(r, PROCESSES.index("input_rewiring"))
         bias = np.full(r, 0.79)
         net = random_networks(rng, r, 12, bias)
         config = AdaptationConfig(n_tests=30, test_steps=40, n_nodes=12, reevaluate=0.2,
                                   rerun_winner=True, combine=combine, unscored_steps=0,
-                                  confirm=True)
+                                  confirm=n)
         res = adapt(NoisyWorld(r, seed), net, process, bias, config, rng)
-        confirmed, lost = _replay_confirm(res, combine)
-        assert confirmed > r and lost > r  # both outcomes happen, often
-        # no network holds the title on one test: not even the first one
-        assert not res.accepted[:, 0].any()
+        confirmed, lost = _replay_confirm(res, combine, n)
+        assert confirmed > r and lost > r // 2  # both outcomes happen, often
+        # no network holds the title on fewer than n tests: not even the first one
+        assert not res.accepted[:, :n - 1].any() and res.accepted[:, n - 1].all()
 
+
+class BlindingWorld:
+    """Every sensor saturated: every step scores 0, so no challenger ever beats the first
+    record. It watches the network under test (``net``, changed in place by adapt) and keeps,
+    per test, whether its truth tables differ from the first network's."""
+
+    def __init__(self, net, n_steps: int) -> None:
+        self.net, self.n_steps, self.k = net, n_steps, 0
+        self.first = net.tables.copy()
+        self.changed: list[np.ndarray] = []
+
+    def sense(self):
+        if self.k % self.n_steps == 0:
+            self.changed.append((self.net.tables != self.first).any(axis=(1, 2)))
+        self.k += 1
+        r = self.net.n_robots
+        return np.ones((r, 6), np.uint8), np.ones(r)
+
+    def act(self, wheels):
+        pass
+
+
+def test_restart_after_sends_a_random_challenger_every_r_tests_without_a_win():
+    r, n_tests, steps = 8, 14, 3
+    for restart_after in (0, 4):
+        rng = np.random.default_rng(5)
+        process = np.full(r, PROCESSES.index("input_rewiring"))  # never touches the tables
+        bias = np.full(r, 0.5)
+        net = random_networks(rng, r, 12, bias)
+        world = BlindingWorld(net, steps)
+        config = AdaptationConfig(n_tests=n_tests, test_steps=steps, n_nodes=12,
+                                  unscored_steps=0, restart_after=restart_after)
+        res = adapt(world, net, process, bias, config, rng)
+        assert res.accepted[:, 0].all() and not res.accepted[:, 1:].any()
+        changed = np.array(world.changed).T  # (R, n_tests): a new random network ran
+        expected = np.zeros(n_tests, bool)
+        if restart_after:  # the record was set at test 0: tests 5, 9, 13 are immigrants
+            expected[restart_after + 1::restart_after] = True
+        assert (changed == expected).all()
+        # a rejected immigrant leaves the champion untouched
+        np.testing.assert_array_equal(res.champion.tables, world.first)
