@@ -85,7 +85,11 @@ def variant_changes(settings: dict) -> str:
              "collision": lambda v: f"{v} on contact",
              "friction": lambda v: f"friction {v:g}",
              "fitness_lag": lambda v: "readings scored with the last wheels" if v else "",
-             "zero_state": lambda v: "nodes start at 0" if v else ""}
+             "zero_state": lambda v: "nodes start at 0" if v else "",
+             "confirm": lambda v: (f"a challenger kept once its mean beats the record over "
+                                   f"{v} tests") if v > 1 else "",
+             "restart_after": lambda v: (f"a random challenger after {v} tests without a "
+                                         f"win") if v else ""}
     return ", ".join(w for k, v in settings.items() if (w := words[k](v)))
 
 
