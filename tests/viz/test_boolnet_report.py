@@ -79,3 +79,12 @@ def test_reeval_protocol_fills_the_remeasured_rows_and_shows_the_record_growth()
                                 "arena": "arena_braccini", "rerun_winner": True})
     assert "every sensor an input, wheels 5 cm/s, noise 0.01, arena_braccini" in braccini
     assert "a new champion re-run once" in braccini
+
+
+def test_variant_changes_name_the_racing_and_the_restart():
+    from pipeline.viz.boolnet_reeval_report import variant_changes
+
+    words = variant_changes({"reevaluate": 0.2, "confirm": 4, "restart_after": 50})
+    assert "over 4 tests" in words and "after 50 tests" in words
+    assert variant_changes({"reevaluate": 0.2, "confirm": 1, "restart_after": 0}) == (
+        "re-evaluation 0.2")
