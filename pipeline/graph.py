@@ -52,7 +52,11 @@ CODE_ROOT = ROOT
 STATE_DIR = "build/.state"
 LOCK_FILE = "build/.lock"
 #: Top-level tables of params.toml that are not a stage's.
-OTHER_TABLES = ("artifacts", "gate")
+OTHER_TABLES = ("artifacts", "gate", "scheduler")
+#: The expected run time of a stage neither ``[scheduler.seconds]`` nor an earlier run knows.
+DEFAULT_SECONDS = 1.0
+#: The last run time of every stage that ran here (``Graph.record_seconds``).
+SECONDS_FILE = "seconds.json"
 
 
 def _without_full(params: Any) -> Any:
@@ -149,6 +153,7 @@ class Graph:
                 self.params[stage.name]
         self.producer = self._check_wiring()
         self.order = self._topological_order()
+        self.expected = self._check_expected_seconds()
         self.files.save()
 
     # --- declarations ------------------------------------------------------------------------
@@ -255,6 +260,46 @@ class Graph:
                 )
             seen[key] = name
         return producer
+
+    def _check_expected_seconds(self) -> dict[str, float]:
+        """``[scheduler.seconds]``: each listed stage's usual run time (``make all``, 2 jobs)."""
+        table = self.raw.get("scheduler", {})
+        where = f"{self.params_path} [scheduler]"
+        if not isinstance(table, dict):
+            raise ParamsError(f"{where}: expected a table, got {table!r}")
+        reject_unknown(table, ["seconds"], where)
+        seconds = table.get("seconds", {})
+        if not isinstance(seconds, dict):
+            raise ParamsError(f"{where}.seconds: expected a table, got {seconds!r}")
+        reject_unknown(seconds, self.by_name, f"{where}.seconds")
+        for name, value in seconds.items():
+            if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
+                raise ParamsError(f"{where}.seconds.{name}: expected seconds >= 0, got {value!r}")
+        return {name: float(value) for name, value in seconds.items()}
+
+    def _last_seconds(self) -> dict[str, Any]:
+        try:
+            last = artifacts.read_json(self.root / STATE_DIR / SECONDS_FILE)
+        except (OSError, ValueError):
+            return {}
+        return last if isinstance(last, dict) else {}
+
+    def expected_seconds(self, name: str) -> float:
+        """How long the stage is expected to run: its last run here, else
+        ``[scheduler.seconds]``, else ``DEFAULT_SECONDS``. Only orders the work of a parallel
+        run (``pipeline/scheduler.py``); it never decides whether a stage runs."""
+        last = self._last_seconds().get(name)
+        if isinstance(last, int | float) and not isinstance(last, bool) and last >= 0:
+            return float(last)
+        return self.expected.get(name, DEFAULT_SECONDS)
+
+    def record_seconds(self, seconds: Mapping[str, float]) -> None:
+        """Remember how long stages took (a cache beside the state: never compared, and
+        written by the one process that runs or hands out the stages)."""
+        if seconds:
+            last = self._last_seconds()
+            last.update({name: round(value, 1) for name, value in seconds.items()})
+            artifacts.write_json(self.root / STATE_DIR / SECONDS_FILE, last)
 
     def _topological_order(self) -> list[str]:
         order: list[str] = []
@@ -441,7 +486,9 @@ class Graph:
                         log.info("%s: up to date, skipped", name)
                         continue
                     log.info("%s: running (%s)", name, reason)
+                    started = time.perf_counter()
                     self.run_stage(name)
+                    self.record_seconds({name: time.perf_counter() - started})
                     ran += 1
         if ran == 0:
             log.info("nothing to do: every stage is up to date")

@@ -6,6 +6,12 @@ decides, in dependency order, which stages are out of date once everything upstr
 has finished, and hands each to a worker process that runs it exactly as ``run_stage`` does
 in-process (load inputs, run, write outputs atomically, record state). The first failure stops
 new work; stages already running finish; the failure is raised as the stage raised it.
+
+Which ready stage goes first matters on few workers: a long chain started late ends the run
+alone on one core. A worker that frees up takes the ready stage with the longest *remaining
+path* (its expected time plus the longest chain of expected times downstream of it: the
+critical-path rule), from each stage's last run time or ``[scheduler.seconds]`` in params.toml
+(``Graph.expected_seconds``). Only the order changes: every stage runs exactly as before.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import logging
 import multiprocessing
 import pickle
 import sys
+import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -63,13 +70,34 @@ def _stop_joblib_workers() -> None:
         executor.shutdown(wait=True, kill_workers=True)
 
 
+def remaining_paths(upstream: dict[str, set[str]], names: list[str],
+                    seconds: dict[str, float]) -> dict[str, float]:
+    """Each stage's expected time plus the longest chain of expected times that depends on it
+    (``names`` in run order; ``upstream``: each stage's producers among them)."""
+    downstream: dict[str, list[str]] = {name: [] for name in names}
+    for name in names:
+        for producer in upstream[name]:
+            downstream[producer].append(name)
+    remaining: dict[str, float] = {}
+    for name in reversed(names):
+        remaining[name] = seconds[name] + max((remaining[d] for d in downstream[name]),
+                                              default=0.0)
+    return remaining
+
+
 def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
-    """Run the out-of-date stages among ``names`` (in run order) on ``jobs`` workers."""
+    """Run the out-of-date stages among ``names`` (in run order) on ``jobs`` workers, the
+    ready stage with the longest remaining path first."""
     needed = set(names)
     upstream = {name: {graph.producer[a] for a in graph.by_name[name].inputs
                        if graph.producer.get(a) in needed} for name in names}
+    remaining = remaining_paths(upstream, names, {n: graph.expected_seconds(n) for n in names})
+    rank = {name: i for i, name in enumerate(names)}
     pending, finished = list(names), set()
+    ready: list[tuple[str, str]] = []  # (stage, why it runs): upstream done
     running: dict[Future, str] = {}
+    started: dict[str, float] = {}
+    took: dict[str, float] = {}
     failure: BaseException | None = None
     ran = 0
     pool: ProcessPoolExecutor | None = None  # started only when a stage has to run
@@ -84,7 +112,7 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
         return pool.submit(_run_in_worker, str(graph.params_path), str(Path(graph.root)), name)
 
     with contextlib.ExitStack() as stack:
-        while pending or running:
+        while pending or ready or running:
             progress = failure is None
             while progress:
                 progress = False
@@ -96,8 +124,14 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
                         finished.add(name)
                         progress = True
                         continue
-                    log.info("%s: running (%s)", name, reason)
-                    running[submit(name)] = name
+                    ready.append((name, reason))
+            # No more than `jobs` at a time: a stage queued in the pool could not be overtaken.
+            ready.sort(key=lambda item: (-remaining[item[0]], rank[item[0]]))
+            while failure is None and ready and len(running) < jobs:
+                name, reason = ready.pop(0)
+                log.info("%s: running (%s)", name, reason)
+                started[name] = time.perf_counter()
+                running[submit(name)] = name
             if not running:
                 break
             done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -105,11 +139,13 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
                 name = running.pop(future)
                 error = future.result()
                 if error is None:
+                    took[name] = time.perf_counter() - started[name]
                     finished.add(name)
                     ran += 1
                 elif failure is None:
                     failure = error
                     log.error("%s failed; waiting for the stages still running", name)
+    graph.record_seconds(took)
     if failure is not None:
         raise failure
     return ran

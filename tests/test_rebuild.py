@@ -22,6 +22,7 @@ from pipeline.build_lock import BuildLockedError, build_lock
 from pipeline.code_deps import CodeIndex
 from pipeline.file_cache import FileCache
 from pipeline.graph import LOCK_FILE, STATE_DIR, Graph
+from pipeline.params import ParamsError
 from tests.test_graph import CHEAP, PARAMS, Project, run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -272,6 +273,52 @@ def test_parallel_run_gives_the_sequential_outputs(tmp_path, caplog):
         else:
             assert a.read_bytes() == b.read_bytes(), artifact
     assert parallel.graph().run(["discretise", "fit_knn"], jobs=2) == 0
+
+
+def test_remaining_path_is_the_longest_chain_of_work_behind_a_stage():
+    from pipeline.scheduler import remaining_paths
+
+    # a -> b -> d, a -> c -> d, e alone
+    upstream = {"a": set(), "b": {"a"}, "c": {"a"}, "d": {"b", "c"}, "e": set()}
+    seconds = {"a": 1.0, "b": 10.0, "c": 2.0, "d": 3.0, "e": 12.0}
+    assert remaining_paths(upstream, list(upstream), seconds) == {
+        "a": 14.0, "b": 13.0, "c": 5.0, "d": 3.0, "e": 12.0}
+
+
+def started_order(caplog: pytest.LogCaptureFixture) -> list[str]:
+    return [r.args[0] for r in caplog.records if r.msg == "%s: running (%s)"]
+
+
+def test_parallel_run_starts_the_longest_remaining_path_first(project, caplog):
+    """After coarse_code, discretise (first in run order) and fit_knn are both ready: a worker
+    takes the one with more work behind it, then the last run times take over."""
+    targets = ["discretise", "fit_knn"]
+    with caplog.at_level(logging.INFO, logger="pipeline"):
+        project.graph().run(targets, jobs=2)
+    assert started_order(caplog) == ["ingest_uci", "coarse_code", "discretise", "fit_knn"]
+    project.edit("seconds = { ", "seconds = { fit_knn = 50, ")
+    graph = project.graph()
+    recorded = json.loads((project.root / STATE_DIR / "seconds.json").read_text())
+    assert set(recorded) == {"ingest_uci", "coarse_code", "discretise", "fit_knn"}
+    assert graph.expected_seconds("fit_knn") == recorded["fit_knn"]  # the last run counts
+    (project.root / STATE_DIR / "seconds.json").unlink()
+    assert graph.expected_seconds("fit_knn") == 50.0
+    assert graph.expected_seconds("discretise") == 1.0  # not listed
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="pipeline"):
+        assert graph.run(targets, force=True, jobs=1) == 4
+    assert started_order(caplog) == ["ingest_uci", "coarse_code", "discretise", "fit_knn"]
+    (project.root / STATE_DIR / "seconds.json").unlink()
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="pipeline"):
+        assert project.graph().run(targets, force=True, jobs=2) == 4
+    assert started_order(caplog) == ["ingest_uci", "coarse_code", "fit_knn", "discretise"]
+
+
+def test_scheduler_seconds_must_name_stages(project):
+    project.edit("seconds = { ", "seconds = { fit_kn = 50, ")
+    with pytest.raises(ParamsError, match=r"\[scheduler\]\.seconds: unknown key 'fit_kn'.*fit_knn"):
+        project.graph()
 
 
 def test_parallel_run_raises_the_stage_error_and_writes_nothing(project):
