@@ -28,10 +28,10 @@ from pgmpy.causal_discovery import HillClimbSearch
 from pgmpy.factors.discrete import TabularCPD
 from pgmpy.models import DiscreteBayesianNetwork
 from pgmpy.parameter_estimator import DiscreteBayesianEstimator, DiscreteMLE
-from pgmpy.structure_score import BIC, BDeu
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
+from pipeline.models.bn_scores import FastBDeu, FastBIC
 from pipeline.models.tan_structure import tan_feature_edges
 
 with warnings.catch_warnings():
@@ -237,15 +237,17 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         # pgmpy's hill climbing iterates over a *set* of node pairs and keeps the first best
         # move, so with str names ties depend on PYTHONHASHSEED (the 24-sensor graph differed
         # between seeds 0 and 1). Positional int names hash deterministically. Score objects
-        # rather than the "bic-d"/"bdeu" strings, to pass the declared states and the ESS.
+        # rather than the "bic-d"/"bdeu" strings, to pass the declared states and the ESS;
+        # pgmpy's scores, counting states from the codes (pipeline/models/bn_scores.py: the
+        # same local scores, without a pandas groupby per score).
         columns = list(data.columns)
         positional = data.set_axis(range(len(columns)), axis=1)
         pos_states = {i: states[c] for i, c in enumerate(columns)}
         if self.score == "bic":
-            score = BIC(positional, state_names=pos_states)
+            score = FastBIC(positional, state_names=pos_states)
         else:
             ess = self.equivalent_sample_size
-            score = BDeu(positional, equivalent_sample_size=ess, state_names=pos_states)
+            score = FastBDeu(positional, equivalent_sample_size=ess, state_names=pos_states)
         search = HillClimbSearch(
             scoring_method=score, max_indegree=self.max_indegree, return_type="dag",
             show_progress=False,
