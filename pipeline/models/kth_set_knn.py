@@ -289,7 +289,18 @@ def _json_scalar(value: Any) -> Any:
 
 
 def _squared_distances(queries: np.ndarray, train_cols: np.ndarray) -> np.ndarray:
-    """Exact squared Euclidean distances, accumulated one feature at a time (see module doc)."""
+    """Exact squared Euclidean distances, accumulated one feature at a time (see module doc),
+    by the compiled twin of :func:`_squared_distances_numpy` (the same bits)."""
+    from pipeline.models.knn_kernel import squared_distances_kernel
+
+    queries = np.ascontiguousarray(queries, dtype=np.float64)
+    train_cols = np.ascontiguousarray(train_cols, dtype=np.float64)
+    out = np.empty((queries.shape[0], train_cols.shape[1]))
+    return squared_distances_kernel(queries, train_cols, out)
+
+
+def _squared_distances_numpy(queries: np.ndarray, train_cols: np.ndarray) -> np.ndarray:
+    """The reference: one vectorised pass per feature."""
     d2 = np.zeros((queries.shape[0], train_cols.shape[1]))
     diff = np.empty_like(d2)
     for f in range(train_cols.shape[0]):

@@ -316,3 +316,21 @@ def test_clear_errors_for_bad_inputs_and_parameters(uci4) -> None:
 @parametrize_with_checks([KthSetKNN(), KthSetKNN(n_sets=2, balance=True)])
 def test_sklearn_estimator_checks(estimator, check) -> None:
     check(estimator)
+
+
+@pytest.mark.parametrize("n_features", [2, 4, 24])
+def test_compiled_distances_are_numpys_bit_for_bit(n_features) -> None:
+    """The compiled kernel does numpy's float64 operations in numpy's order: equal bits on
+    millimetre readings (where sets are decided) and on arbitrary floats (where a fused
+    multiply-add or a reordered sum would show in the last bit)."""
+    from pipeline.models.kth_set_knn import _squared_distances, _squared_distances_numpy
+
+    rng = np.random.default_rng(n_features)
+    for queries, train in (
+        (np.round(rng.uniform(0.3, 5.0, (40, n_features)), 3),
+         np.round(rng.uniform(0.3, 5.0, (n_features, 3000)), 3)),
+        (rng.normal(size=(40, n_features)), rng.normal(size=(n_features, 3000)) * 1e3),
+    ):
+        fast, reference = _squared_distances(queries, train), _squared_distances_numpy(queries,
+                                                                                     train)
+        assert fast.dtype == reference.dtype and np.array_equal(fast, reference)
