@@ -78,6 +78,8 @@ ORDINAL = ("early_warning_ordinal", "early_warning_ordinal_worst", "early_warnin
 #: share (they are no job of their own).
 FLOOR = {"early_warning_ordinal_floor": "early_warning_ordinal",
          "early_warning_ordinal_worst_floor": "early_warning_ordinal_worst"}
+#: The variants that fuse per-side models (SideFusionClassifier).
+FUSIONS = ("fused", "stacked")
 #: The horizon-aware label's variants (the others forecast the state at the horizon).
 WORST = ("early_warning_ordinal_worst", "early_warning_ordinal_worst_floor", "persistence_worst")
 PART_FEATURES = ("nearest", "p10", "n_close")
@@ -256,62 +258,88 @@ def _forecast(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
              _scores(y_true, escalated, len(columns), logs))]
 
 
-def _evaluate(variant: str, model_name: str, spec: dict, data: pd.DataFrame,
+def _evaluate(variant: str | tuple[str, ...], model_name: str, spec: dict, data: pd.DataFrame,
               params: Params) -> list[tuple[str, str, dict]]:
-    if variant in FORECASTS:
-        return _forecast(variant, model_name, spec, data, params)
+    """One variant's results, or those of several fusions of one model (a tuple of
+    ``FUSIONS``) from one set of fits: the stacked fusion's side models are the max fusion's
+    (the same model fitted on the same rows), so "fused" reads their sides."""
+    variants = (variant,) if isinstance(variant, str) else tuple(variant)
+    if variants[0] in FORECASTS:
+        return _forecast(variants[0], model_name, spec, data, params)
     frame = data
     columns = [*side_features("left"), *side_features("right"), *sector_columns(data)]
     y_true = data["state"].to_numpy()
     splits = blocked_kfold_per_log(frame["log"].to_numpy(), frame["t"].to_numpy(),
                                    params.n_folds, params.gap_scans)
-    predicted = np.empty(len(frame), dtype=int)
+    predicted = {v: np.empty(len(frame), dtype=int) for v in variants}
     sides = np.empty((len(frame), 2), dtype=np.int8)  # fused: out-of-fold side states (record)
+    fusions = [v for v in variants if v in FUSIONS]
+    if fusions and len(fusions) != len(variants):
+        raise ValueError(f"one job fits fusions or one other variant, not {variants}")
     for train, test in splits:
         model = build_model(spec, 0, {}, params.seed)
-        if variant in ("fused", "stacked"):
-            fusion = "max" if variant == "fused" else "stacked"
+        if fusions:
+            fusion = "stacked" if "stacked" in fusions else "max"
             model = SideFusionClassifier(model, side_features("left"), side_features("right"),
                                          fusion=fusion, random_state=params.seed)
             Y = data[["left_state", "right_state", "state"]].to_numpy()
             model.fit(frame.iloc[train], Y[train])
-            if variant == "fused":  # "max" fusion: predict() is the worse side of these
+            if "fused" in fusions:  # "max" fusion: its predict() is the worse side of these
                 sides[test] = model.predict_sides(frame.iloc[test])
-                predicted[test] = sides[test].max(axis=1)
-            else:
-                predicted[test] = model.predict(frame.iloc[test])
+                predicted["fused"][test] = sides[test].max(axis=1)
+            if "stacked" in fusions:
+                predicted["stacked"][test] = model.predict(frame.iloc[test])
         else:
             model.fit(frame[columns].iloc[train], state_labels(y_true[train]))
-            predicted[test] = label_states(model.predict(frame[columns].iloc[test]))
-    n_features = len(columns) if variant not in ("fused", "stacked") else \
-        len(side_features("left"))
-    result = _scores(y_true, predicted, n_features)
-    if variant == "fused":
-        result["out_of_fold_sides"] = sides  # popped in run(): the danger_predictions table
-    return [(variant, model_name, result)]
+            predicted[variants[0]][test] = label_states(
+                model.predict(frame[columns].iloc[test]))
+    n_features = len(side_features("left")) if fusions else len(columns)
+    out = []
+    for name in variants:
+        result = _scores(y_true, predicted[name], n_features)
+        if name == "fused":
+            result["out_of_fold_sides"] = sides  # popped in run(): the danger_predictions table
+        out.append((name, model_name, result))
+    return out
 
 
 def run(inputs: dict, params: Params) -> dict:
     folder = Path(inputs["danger_tables"])
     data = pd.concat([pd.read_parquet(p) for p in sorted(folder.glob("*.parquet"))],
                      ignore_index=True)
-    # early_warning_escalated comes out of the early_warning fits: not a job of its own.
-    jobs = [(variant, name, params.models.get(name, {}), data, params)
-            for variant, names in params.variants.items() for name in names
-            if variant != "early_warning_escalated" and variant not in FLOOR]
+    # early_warning_escalated comes out of the early_warning fits, the floor variants out of
+    # their parents' and a model's max fusion out of its stacked fusion's: no jobs of their own.
+    fused_in_stacked = set(params.variants.get("fused", [])) & \
+        set(params.variants.get("stacked", []))
+    jobs = []
+    for variant, names in params.variants.items():
+        if variant == "early_warning_escalated" or variant in FLOOR:
+            continue
+        for name in names:
+            if variant == "fused" and name in fused_in_stacked:
+                continue
+            job = ("fused", "stacked") if variant == "stacked" and name in fused_in_stacked \
+                else variant
+            jobs.append((job, name, params.models.get(name, {}), data, params))
+    # The longest first (measured: a stacked fusion fits its side models four times, an
+    # ordinal warning 30 boosted models), so no worker is left alone with one at the end.
+    jobs.sort(key=lambda job: (job[0] != ("fused", "stacked"), job[0] not in ORDINAL))
     parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
     results: dict = {}
     predictions = data[["log"]].assign(scan=data.groupby("log").cumcount())
+    out_of_fold: dict[str, np.ndarray] = {}
     for outcome in tqdm(parallel(joblib.delayed(_evaluate)(*job) for job in jobs),
                         total=len(jobs), desc="fit_danger", disable=None):
         for variant, name, result in outcome:
             sides = result.pop("out_of_fold_sides", None)
             if sides is not None:
-                predictions[[f"{name}_left", f"{name}_right"]] = sides
-                predictions[f"{name}_fused"] = sides.max(axis=1)
+                out_of_fold[name] = sides
             results.setdefault(variant, {})[name] = result
             log.info("fit_danger: %s / %s: min recall over present states %.3f, accuracy %.4f",
                      variant, name, result["min_recall_present"], result["accuracy"])
+    for name in sorted(out_of_fold):  # columns in one order, whichever job finished first
+        predictions[[f"{name}_left", f"{name}_right"]] = out_of_fold[name]
+        predictions[f"{name}_fused"] = out_of_fold[name].max(axis=1)
     ordered = {v: {n: results[v][n] for n in names if n in results.get(v, {})}
                for v, names in params.variants.items()}
     counts = data["state"].value_counts()

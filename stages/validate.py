@@ -45,40 +45,60 @@ class Params:
             self.models[name] = validate_spec(name, spec, "models")
 
 
-def _job(config: str, model: str, protocol: str, table, spec: dict, arcs: dict,
-         params: Params) -> tuple[str, str, str, dict]:
+def _job(config: str, models: list[tuple[str, dict]], protocol: str, table, arcs: dict,
+         params: Params) -> list[tuple[str, str, str, dict]]:
+    """One protocol on one configuration, for models that share their fits (see
+    :func:`_fit_group`): run in one process, the later ones reuse the Bayesian network the first
+    learned on each fold (``pipeline/models/bayesnet.py``)."""
     X, y = sensor_matrix(table)
     splits = make_splits(protocol, y, params.seed, params.blocked_gap)
-    result = cross_validate(
-        lambda: build_model(spec, X.shape[1], arcs, params.seed),
-        X, y, splits, ACTIONS,
-        keep_samples=protocol in SAMPLE_TABLE_PROTOCOLS,
-        sample_ids=table["sample"].to_numpy(),
-        keep_predictions=protocol == OOF_PROTOCOL,
-    )
-    return config, model, protocol, result
+    out = []
+    for model, spec in models:
+        result = cross_validate(
+            lambda spec=spec: build_model(spec, X.shape[1], arcs, params.seed),
+            X, y, splits, ACTIONS,
+            keep_samples=protocol in SAMPLE_TABLE_PROTOCOLS,
+            sample_ids=table["sample"].to_numpy(),
+            keep_predictions=protocol == OOF_PROTOCOL,
+        )
+        out.append((config, model, protocol, result))
+    return out
+
+
+def _fit_group(name: str, spec: dict) -> str:
+    """Bayesian networks that differ only in the evidence they answer from (and their label)
+    learn the same network on each fold: one group, one job. Any other model is its own."""
+    if spec["kind"] != "bayesnet":
+        return name
+    return repr(sorted((k, v) for k, v in spec.items()
+                       if k not in ("label", "ignore_features", "configs")))
 
 
 def run(inputs: dict, params: Params) -> dict:
     arcs = inputs["uci_coarse_check"]["arcs"]
-    jobs = [
-        (config, name, protocol, inputs[f"uci_readings_{config}"], spec, arcs, params)
-        for config in CONFIGS
-        for name, spec in params.models.items()
-        if config in spec["configs"]
-        for protocol in params.protocols
-    ]
+    jobs = []
+    for config in CONFIGS:
+        groups: dict[str, list[tuple[str, dict]]] = {}
+        for name, spec in params.models.items():
+            if config in spec["configs"]:
+                groups.setdefault(_fit_group(name, spec), []).append((name, spec))
+        for models in groups.values():
+            for protocol in params.protocols:
+                jobs.append((config, models, protocol, inputs[f"uci_readings_{config}"], arcs,
+                             params))
     # Slow jobs first so the last worker is not left alone with the longest one.
-    jobs.sort(key=lambda job: (job[4]["kind"] != "bayesnet", job[2] == "static"))
+    jobs.sort(key=lambda job: (job[1][0][1]["kind"] != "bayesnet", -len(job[1]),
+                               job[2] == "static"))
     parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
     results: dict = {}
     oof: dict = {}
     progress = tqdm(parallel(joblib.delayed(_job)(*job) for job in jobs), total=len(jobs),
                     desc="validate", unit="job", disable=None)
-    for config, model, protocol, result in progress:
-        if "oof_predictions" in result:  # kept apart: metrics documents copy the "uci" tree
-            oof.setdefault(config, {})[model] = result.pop("oof_predictions")
-        results.setdefault(config, {}).setdefault(model, {})[protocol] = result
+    for outcome in progress:
+        for config, model, protocol, result in outcome:
+            if "oof_predictions" in result:  # kept apart: metrics documents copy "uci"
+                oof.setdefault(config, {})[model] = result.pop("oof_predictions")
+            results.setdefault(config, {}).setdefault(model, {})[protocol] = result
     ordered = {
         c: {m: {p: results[c][m][p] for p in params.protocols} for m in params.models
             if m in results[c]}

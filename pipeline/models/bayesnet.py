@@ -15,10 +15,13 @@ sensors in the class's Markov blanket (the true rule), and the table is then 6 x
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
+import json
 import logging
 import math
 import warnings
+from collections import OrderedDict
 from collections.abc import Iterator
 from typing import Any
 
@@ -45,6 +48,12 @@ _CHOICES = {
     "cpt_estimator": ("mle", "bdeu"),
 }
 _FORMAT = "BayesNetClassifier/1"
+#: Networks fitted in this process (their edges and CPDs), by ``BayesNetClassifier._fit_key``:
+#: models that differ only in their evidence (validate's "without the back sensor") learn the
+#: same network on the same folds, and a hit rebuilds it as a fit builds it (the same nodes,
+#: edges and CPDs in the same order). Copies in, copies out; the last few only.
+_FITTED: OrderedDict[str, tuple[list[tuple[str, str]], list[TabularCPD]]] = OrderedDict()
+_FITTED_SIZE = 16
 
 
 @contextlib.contextmanager
@@ -197,19 +206,30 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         )
         data[self.target_name] = pd.Categorical.from_codes(y_codes, states[self.target_name])
 
+        key = self._fit_key(codes, y_codes, states)
         model = DiscreteBayesianNetwork()
         model.add_nodes_from([self.target_name, *names])
-        model.add_edges_from(self._structure_edges(data, codes, y_codes, states))
-        ess = self.equivalent_sample_size
-        estimator = (
-            DiscreteMLE(state_names=states)
-            if self.cpt_estimator == "mle"
-            else DiscreteBayesianEstimator(
-                state_names=states, prior_type="BDeu", equivalent_sample_size=ess
+        if key in _FITTED:  # the same network on the same rows (another evidence set)
+            _FITTED.move_to_end(key)
+            edges, cpds = _FITTED[key]
+            model.add_edges_from(edges)
+            model.add_cpds(*[cpd.copy() for cpd in cpds])
+        else:
+            edges = self._structure_edges(data, codes, y_codes, states)
+            model.add_edges_from(edges)
+            ess = self.equivalent_sample_size
+            estimator = (
+                DiscreteMLE(state_names=states)
+                if self.cpt_estimator == "mle"
+                else DiscreteBayesianEstimator(
+                    state_names=states, prior_type="BDeu", equivalent_sample_size=ess
+                )
             )
-        )
-        with _quiet_pgmpy():
-            model.fit(data, estimator=estimator)
+            with _quiet_pgmpy():
+                model.fit(data, estimator=estimator)
+            _FITTED[key] = (list(edges), [cpd.copy() for cpd in model.get_cpds()])
+            while len(_FITTED) > _FITTED_SIZE:
+                _FITTED.popitem(last=False)
         self.model_ = model
         self.edges_ = sorted((str(u), str(v)) for u, v in model.edges())
         self.cpds_ = {
@@ -223,6 +243,21 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
         self.relevant_evidence_ = relevant_evidence(model, self.target_name, evidence)
         self._compile(states)
         return self
+
+    def _fit_key(self, codes: np.ndarray, y_codes: np.ndarray, states: dict) -> str:
+        """What the network (structure and CPTs) depends on: the rows, their states and the
+        learning parameters; not ``evidence``, which only decides the compiled table."""
+        digest = hashlib.sha256()
+        for array in (codes, y_codes):
+            array = np.ascontiguousarray(array, dtype=np.int64)
+            digest.update(repr(array.shape).encode())
+            digest.update(array.tobytes())
+        digest.update(json.dumps({
+            "states": states, "target": self.target_name, "structure": self.structure,
+            "score": self.score, "cpt": self.cpt_estimator,
+            "ess": float(self.equivalent_sample_size), "max_indegree": self.max_indegree,
+        }, sort_keys=True).encode())
+        return digest.hexdigest()
 
     def _structure_edges(
         self, data: pd.DataFrame, codes: np.ndarray, y_codes: np.ndarray, states: dict
