@@ -280,8 +280,10 @@ def _evaluate(variant: str | tuple[str, ...], model_name: str, spec: dict, data:
         model = build_model(spec, 0, {}, params.seed)
         if fusions:
             fusion = "stacked" if "stacked" in fusions else "max"
+            # inner folds blocked per log, like these: see pipeline.models.danger_fusion
             model = SideFusionClassifier(model, side_features("left"), side_features("right"),
-                                         fusion=fusion, random_state=params.seed)
+                                         fusion=fusion, random_state=params.seed,
+                                         inner_groups="log", inner_gap=params.gap_scans)
             Y = data[["left_state", "right_state", "state"]].to_numpy()
             model.fit(frame.iloc[train], Y[train])
             if "fused" in fusions:  # "max" fusion: its predict() is the worse side of these
