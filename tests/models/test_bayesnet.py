@@ -341,3 +341,29 @@ def test_hill_climb_structure_is_independent_of_hash_seed():
         )
         results.append(json.loads(out.stdout.strip().splitlines()[-1]))
     assert results[0] == results[1]
+
+
+def test_a_network_learned_on_the_same_rows_is_reused_exactly(sensors4):
+    """Models that differ only in their evidence share the network learned on the same rows
+    (validate's "without the back sensor"): the same table as a fit from scratch."""
+    from pipeline.models import bayesnet
+
+    X, y = sensors4
+    train = X.iloc[:3000]
+    bayesnet._FITTED.clear()
+    full = BayesNetClassifier(n_states=N_STATES).fit(train, y[:3000])
+    assert len(bayesnet._FITTED) == 1
+    no_back = dict(n_states=N_STATES, evidence=["SD_front", "SD_left", "SD_right"])
+    reused = BayesNetClassifier(**no_back).fit(train, y[:3000])
+    assert len(bayesnet._FITTED) == 1  # a hit: nothing new learned
+    bayesnet._FITTED.clear()
+    fresh = BayesNetClassifier(**no_back).fit(train, y[:3000])
+    assert reused.edges_ == fresh.edges_ == full.edges_
+    assert reused.cpds_ == fresh.cpds_
+    assert reused.relevant_evidence_ == fresh.relevant_evidence_
+    np.testing.assert_array_equal(reused.posterior_table_, fresh.posterior_table_)
+    np.testing.assert_array_equal(reused.predict_proba(X), fresh.predict_proba(X))
+    # other rows, or another score: learned anew
+    BayesNetClassifier(n_states=N_STATES).fit(X.iloc[:2999], y[:2999])
+    BayesNetClassifier(n_states=N_STATES, score="bdeu").fit(train, y[:3000])
+    assert len(bayesnet._FITTED) == 3

@@ -48,3 +48,31 @@ def test_out_of_fold_side_states_are_kept_per_scan(tmp_path):
     assert "out_of_fold_sides" not in scored  # the arrays stay out of the JSON
     np.testing.assert_allclose(np.mean(predictions["tree_fused"].to_numpy() == truth),
                                scored["accuracy"])
+
+
+def test_max_fusion_from_the_stacked_fits_equals_its_own(tmp_path):
+    """A model in both fused and stacked runs once (its stacked fusion's side models are the
+    max fusion's): the same results and side states as each variant fitted on its own."""
+    folder = tmp_path / "danger"
+    folder.mkdir()
+    for name, seed, n in (("a", 0, 150), ("b", 1, 120)):
+        _table(name, seed, n).to_parquet(folder / f"{name}.parquet")
+    models = {"tree": {"kind": "decision_tree", "max_depth": 3},
+              "forest": {"kind": "random_forest", "n_estimators": 5, "max_depth": 3}}
+
+    def run(variants: dict) -> dict:
+        params = build(fit_danger.Params, {"n_jobs": 1, "n_folds": 3, "gap_scans": 2,
+                                           "models": models, "variants": variants},
+                       "fit_danger")
+        return fit_danger.run({"danger_tables": folder}, params)
+
+    both = run({"fused": ["tree", "forest"], "stacked": ["tree"]})
+    alone = {v: run({v: names}) for v, names in (("fused", ["tree", "forest"]),
+                                                 ("stacked", ["tree"]))}
+    for variant in ("fused", "stacked"):
+        assert both["danger_validation"]["variants"][variant] == \
+            alone[variant]["danger_validation"]["variants"][variant]
+    pd.testing.assert_frame_equal(both["danger_predictions"],
+                                  alone["fused"]["danger_predictions"])
+    assert list(both["danger_predictions"].columns[2:5]) == [
+        "forest_left", "forest_right", "forest_fused"]  # by name, whichever job ends first
