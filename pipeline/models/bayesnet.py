@@ -30,11 +30,11 @@ import pandas as pd
 from pgmpy.causal_discovery import HillClimbSearch
 from pgmpy.factors.discrete import TabularCPD
 from pgmpy.models import DiscreteBayesianNetwork
-from pgmpy.parameter_estimator import DiscreteBayesianEstimator, DiscreteMLE
+from pgmpy.parameter_estimator import DiscreteMLE
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
-from pipeline.models.bn_scores import FastBDeu, FastBIC
+from pipeline.models.bn_scores import FastBayesianEstimator, FastBDeu, FastBIC
 from pipeline.models.tan_structure import tan_feature_edges
 
 with warnings.catch_warnings():
@@ -221,7 +221,7 @@ class BayesNetClassifier(ClassifierMixin, BaseEstimator):
             estimator = (
                 DiscreteMLE(state_names=states)
                 if self.cpt_estimator == "mle"
-                else DiscreteBayesianEstimator(
+                else FastBayesianEstimator(  # pgmpy's, counting from the codes (bn_scores)
                     state_names=states, prior_type="BDeu", equivalent_sample_size=ess
                 )
             )

@@ -1,4 +1,5 @@
-"""pgmpy's BIC and BDeu structure scores with the state counts taken from integer codes.
+"""pgmpy's BIC and BDeu structure scores, and its Bayesian CPD estimator, with the state
+counts taken from integer codes.
 
 Hill climbing asks its score for thousands of local scores, each of which pgmpy computes from
 ``get_state_counts``: a pandas ``groupby(...).size().unstack(...)`` that costs milliseconds per
@@ -6,7 +7,8 @@ call and was most of the time of fitting a Bayesian network. :func:`state_counts
 same array (the same observed rows and columns in the same order, the same values, C order)
 with ``np.bincount`` on the columns' category codes, and the two classes below are pgmpy's own
 formulas on it, so every local score, and with them the structure found, is bit for bit pgmpy's
-(``tests/models/test_bn_scores.py`` compares them on random and real data).
+(``tests/models/test_bn_scores.py`` compares them on random and real data). The CPDs likewise
+(:class:`FastBayesianEstimator`: the same count grid, pgmpy's pseudo counts and normalisation).
 
 Only categorical data whose categories are the declared states qualifies (what
 :class:`~pipeline.models.bayesnet.BayesNetClassifier` passes); anything else is scored by pgmpy
@@ -16,10 +18,13 @@ as before.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import chain
 from math import lgamma
 
 import numpy as np
 import pandas as pd
+from pgmpy.factors.discrete import TabularCPD
+from pgmpy.parameter_estimator import DiscreteBayesianEstimator
 from pgmpy.structure_score import BIC, BDeu
 from scipy.special import gammaln
 
@@ -128,3 +133,46 @@ class FastBDeu(_Codes, BDeu):
                 - (np.sum(log_gamma_conds) + gamma_conds_adj)
                 + num_parents_states * lgamma(alpha)
                 - counts_size * lgamma(beta))
+
+
+class FastBayesianEstimator(DiscreteBayesianEstimator):
+    """``pgmpy.parameter_estimator.DiscreteBayesianEstimator``, counting with numpy: pgmpy's
+    own pseudo counts and CPD construction on the full (state x parent states) count grid that
+    its ``get_state_counts`` reindexes to, which ``np.bincount`` gives directly. Unweighted,
+    categorical data over the declared states only; anything else goes to pgmpy."""
+
+    def fit(self, model, data, sample_weight=None):
+        self._initialize_fit(model, data, sample_weight=sample_weight)
+        data = self._data
+        columns = list(data.columns)
+        if (self._sample_weight is not None
+                or not all(isinstance(data[c].dtype, pd.CategoricalDtype) for c in columns)
+                or any([str(s) for s in data[c].cat.categories]
+                       != [str(s) for s in self.state_names_[c]] for c in columns)):
+            return super().fit(model, data, sample_weight=sample_weight)
+        codes = {c: data[c].cat.codes.to_numpy(np.int64) for c in columns}
+        if any((v < 0).any() for v in codes.values()):
+            return super().fit(model, data, sample_weight=sample_weight)
+        self.parameters_ = self._sort_parameters([self._cpd(node, codes)
+                                                  for node in self._model.nodes()])
+        return self
+
+    def _cpd(self, node, codes: dict) -> TabularCPD:
+        # pgmpy 1.1's DiscreteBayesianEstimator._estimate_cpd, the counts from np.bincount
+        pseudo, parents, parents_cardinalities, node_cardinality = self._resolve_pseudo_counts(
+            model=self._model, state_names=self.state_names_, node=node,
+            prior_type=self.prior_type, equivalent_sample_size=self.equivalent_sample_size,
+            pseudo_counts=self.pseudo_counts)
+        key = np.zeros(len(codes[node]), dtype=np.int64)
+        for parent, card in zip(parents, parents_cardinalities, strict=True):
+            key = key * card + codes[parent]  # columns: product of the parents' states
+        n_columns = int(np.prod(parents_cardinalities, dtype=int))
+        counts = np.bincount(codes[node] * n_columns + key,
+                             minlength=node_cardinality * n_columns)
+        cpd = TabularCPD(node, node_cardinality,
+                         np.array(counts.reshape(node_cardinality, n_columns) + pseudo),
+                         evidence=parents, evidence_card=parents_cardinalities,
+                         state_names={var: self.state_names_[var]
+                                      for var in chain([node], parents)})
+        cpd.normalize()
+        return cpd

@@ -84,3 +84,28 @@ def test_other_data_is_scored_by_pgmpy():
     missing = pd.DataFrame({"a": pd.Categorical(["x", None, "x", "y"]),
                             "b": pd.Categorical(["u", "u", "v", "v"])})
     assert FastBIC(missing)._codes is None
+
+
+def test_bayesian_cpds_are_pgmpys_bit_for_bit(uci4):
+    """Every CPD (variables, states, values) of a network with one- to three-parent nodes and a
+    parentless one, on all rows and on a fold where some parent states never occur."""
+    from pgmpy.models import DiscreteBayesianNetwork
+    from pgmpy.parameter_estimator import DiscreteBayesianEstimator
+
+    from pipeline.models.bn_scores import FastBayesianEstimator
+
+    data, states = uci4
+    edges = [(4, 0), (4, 1), (0, 1), (4, 2), (0, 2), (1, 2), (2, 3)]
+    for rows in (data, data.iloc[:700].reset_index(drop=True)):
+        cpds = []
+        for kind in (DiscreteBayesianEstimator, FastBayesianEstimator):
+            model = DiscreteBayesianNetwork()
+            model.add_nodes_from([4, 0, 1, 2, 3])
+            model.add_edges_from(edges)
+            model.fit(rows, estimator=kind(state_names=states, prior_type="BDeu",
+                                           equivalent_sample_size=10))
+            cpds.append(model.get_cpds())
+        assert [c.variables for c in cpds[0]] == [c.variables for c in cpds[1]]
+        for reference, fast in zip(*cpds, strict=True):
+            assert reference.state_names == fast.state_names
+            assert np.array_equal(reference.get_values(), fast.get_values())
