@@ -129,16 +129,35 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         " (|Dir_t+dt| &lt; |Dir_t|, Prox_t+dt ≥ 1), a goal over (L_t, L_t+dt). The published"
         " goal alone is out of one dt's reach from a ball abeam, and the answer came from the"
         " Gaussians' far tails: one learned map said \"drive straight\" (1.00) with the ball"
-        " abeam and drove past it. What still fails at 60 s: the ball pushed into the room's"
-        " wall rolls along it to beside the robot (≈ 50°), the robot meets the wall and, the"
-        " wall now the nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot"
-        " tell a ball from a wall.</p>",
+        " abeam and drove past it. " + _ball_object_note(sm.get("ball")) + "</p>",
         _wall_following_note(bm.get("wall_following")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
         _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
     ]
     return "\n".join(parts), metrics
+
+
+def _ball_object_note(ball: dict | None) -> str:
+    if not ball:
+        return ("What still fails at 60 s: the ball pushed into the room's wall rolls along it"
+                " to beside the robot (≈ 50°), the robot meets the wall and, the wall now the"
+                " nearest obstacle dead ahead at Prox 2, holds the goal — the map cannot tell a"
+                " ball from a wall.")
+    return ("The location holds the object, (Dir, Prox, O) with O ∈ {wall, ball}: a second"
+            f" sensor model P(Px | Dir Prox, O = ball) from {ball['n_train']} readings at"
+            " placements around the ball (a ball lights fewer sensors than a wall: at Prox 2"
+            " ahead 2 above 100 against 6); on fresh placements within range (Prox 1–2)"
+            f" P(O | p) takes the ball for the ball {_pct(ball['object_accuracy_ball_prox_1_2'])}"
+            f" and a wall for a wall {_pct(ball['object_accuracy_wall_prox_1_2'])} of the time,"
+            f" and the ball's Dir is right {_pct(ball['dir_accuracy_prox_1_2'])}. Ball pushing"
+            " asks its question about the ball, P(Rot | p, O = ball, goal). Without the object,"
+            " a ball pushed into the room's wall rolled along it to beside the robot (≈ 50°) and"
+            " the wall, the nearest obstacle dead ahead at Prox 2, held the goal: the robot"
+            " pushed the wall (at 60 s with the maps of seeds 0–4, 20, 19, 17, 16 and 20 of 20,"
+            " measured before the object was added: params.toml). What still"
+            " fails: the robot pinned at the wall with the ball beside it, closer than any"
+            " placement, where neither sensor model fits and the robot turns left and right.")
 
 
 def _jump_note(pred: dict) -> str:
@@ -222,27 +241,32 @@ EXPLAIN = {
          " with the dark value H1 is always dark and H0 never, and both are recognised"
          " (nearly) always; whole runs separate them either way, and so does the evidence"
          " accumulated over the run.",
-    "I": "The robot between a spot lamp and the board: the lamp stands across the hall,"
-         " ahead-right, aimed at the board's far end, so the board is on the beam's axis and"
-         " the robot, along the whole stretch followed, off it. The reflections are what the"
-         " paper describes: a mirror image of the lamp for the white board (specular 0.9), a"
-         " weaker one for the blue boxes (0.6), a Lambertian glow for carpet. An isotropic lamp"
-         " is always brighter than its image (farther, and dimmed by the surface): the paper's"
-         " white board perceived as the strongest source needs a beam that favours the board."
-         " The earlier placement (the lamp 1.2 m from the path, aimed back at the board's"
-         " middle) put the robot into the beam halfway along: the image was the brightest"
-         " sensor's main source at 27 of 81 poses of a full-size run's stretch (noise-free),"
-         " the lamp at the others, and a run looked like I1 or I2. Now the white board's image"
-         " is the main source at every pose, blue's at most of them beside a lamp that still"
-         " counts (a second light), carpet's never (the lamp alone, with a glow). The lamp is"
-         " three times the E lamps' intensity so that the light reaching the robot 3–4 m away"
-         " stays above the sensors' noise. The placement was chosen by those descriptions"
-         " (which source is strongest, from the light model), not by recognition rates. What"
-         " remains is geometry: the image and the lamp are both ahead of the robot for most of"
-         " the stretch, one ahead-left and one ahead-right, and the ±10° sensors see both,"
-         " so Lum is 4–5 for the white board and 3–4 for carpet: single observations overlap"
-         " (I1 between the two most of all), while whole runs and the evidence accumulated"
-         " over a run separate I0 and I2.",
+    "I": "The robot between a spot lamp and the board: the lamp stands across the hall against"
+         " its far wall, ahead-right of the stretch followed, aimed at the board ahead of the"
+         " robot, so the board's reflection points are nearer the beam's axis than the robot."
+         " The reflections are what the paper describes: a mirror image of the lamp for the"
+         " white board (specular 0.9), a weaker one for the blue boxes (0.6), a Lambertian glow"
+         " for carpet. An isotropic lamp is always brighter than its image (farther, and dimmed"
+         " by the surface): the paper's white board perceived as the strongest source needs a"
+         " beam that favours the board. The lamp has the E lamps' power concentrated in its"
+         " beam (on-axis 7.98, not a free brightness). The previous placement (the lamp 3.8 m"
+         " away, ahead, aimed at the board's far end, a third of that power) had two faults, found"
+         " from the Lum histograms: the light reaching the robot was at the sensors' noise"
+         " (brightest reading 4–58 against noise σ 6 where make-all runs drive; carpet's below"
+         " the dark level 99 % of the time), and the lamp (22° right) and its image (31° left)"
+         " were both in front, where the ±10° sensors see both and read Lum 4: white and blue"
+         " gave the same Lum (their image is in the same place, and it won at every pose for"
+         " both), carpet's noise made it recognisable by darkness. Now, along a make-all run's"
+         " stretch (x 3.0–4.6), the lamp is 29–46° to the right (Lum 3) and its image 37–54°"
+         " to the left (Lum 5), the brightest reading 30–450 against noise σ 6, and"
+         " (noise-free) the white board's image is the main source at every pose (Lum 5, or"
+         " 4), blue's at 81 % beside the lamp"
+         " (Lum 3, 4 and 5: a second light), carpet's never (Lum 3–4). I1 lies between I0 and"
+         " I2 by construction, as in the paper. Where full-size runs end (x 5.2–5.6, nearly"
+         " abeam of the lamp) the robot enters the beam and the lamp outshines even the white"
+         " image, so full-size rates are lower than the make-all stretch's cue suggests. The"
+         " placement was chosen by those descriptions (which source is strongest, from the"
+         " light model) and checked on tuning seeds, not on the test placements.",
 }
 
 
@@ -348,8 +372,8 @@ def _light_sources_html(sources: dict) -> str:
             " start): the brightest sensor's light split by source, and how often the mirror"
             " image outshines the lamp on it. The surfaces differ as the issue describes them"
             " — white the mirror image, blue a weaker image beside the lamp, carpet the lamp"
-            " alone — but the image and the lamp are both ahead of the robot here, so Lum"
-            " separates the surfaces less than the sources do.</p>"
+            " alone; the lamp is on the robot's right and its image on the left, so Lum shows"
+            " which source is the strongest.</p>"
             + _table(("type", "lamp directly", "mirror image", "diffuse walls",
                       "poses where the image outshines the lamp", "Lum 0..7 (poses)"), rows))
 
@@ -490,6 +514,12 @@ SWITCH_RULE_NAMES = {
                      " previous recognised type part of the place (P(Env_t+dt | Env_t Env_prev"
                      " Beh) from the same log), asked when first_passage asks and at once when"
                      " the goal is left unconfirmed (the goal passed)",
+    "turn_back": "first_passage, and when the goal is left unconfirmed and the goal type lasts"
+                 " less than the confirmation under the current behaviour by the learned"
+                 " transitions (passed, not a flicker), the other behaviour at once, held to"
+                 " the end of the run (turning back once)",
+    "held_left": "FWLeft from the start, never asked (no map)",
+    "held_right": "FWRight from the start, never asked (no map)",
 }
 
 
@@ -529,10 +559,19 @@ def _switch_rules_html(arena: dict) -> str:
             " apart). The first-passage question (which behaviour, held, reaches the goal type"
             " sooner by the learned transitions) keeps the way round once chosen; the goals it"
             " misses are the E1 goals it passes."
-            + note + "</p>"
+            + note + _held_note(arena) + "</p>"
             + _table(("rule", "what", "goal reached", "median time (s)",
                       "switches a minute",
                       "switches: the goal a next type / after the goal was passed"), rows))
+
+
+def _held_note(arena: dict) -> str:
+    g = arena["switch_rules"].get("held_left", {})
+    if "either_held" not in g:
+        return ""
+    return (f" FWLeft or FWRight held from the start (no map) reaches the goal in"
+            f" {g['either_held']} of the {g['n_runs']} runs: a rule that chose once, at t = 0,"
+            " and always chose right could reach no more; more needs turning back.")
 
 
 def _arena_types_note(arena: dict) -> str:
