@@ -127,8 +127,10 @@ def _trace(jobs: list, results: list[dict], robots: list[dict], params: Params) 
 
 def _analyse_best(results: list[dict], robots: list[dict], seed: int, n_best: int = 10) -> list:
     """Derrida value and the free-space attractor (all sensor bits 0) of the champions with
-    the highest re-measured fitness."""
+    the highest re-measured fitness; beside them boolforge's exact Derrida value and its census
+    of free-space attractors from 200 random states (a lower bound on their number)."""
     from pipeline.models.boolnet.analysis import attractor, derrida_value
+    from pipeline.models.boolnet.boolforge_adapter import clamped_attractors, exact_derrida
     from pipeline.models.boolnet.network import Networks
 
     where = [(j, i) for j, res in enumerate(results) for i in range(len(res["robots"]))]
@@ -141,11 +143,16 @@ def _analyse_best(results: list[dict], robots: list[dict], seed: int, n_best: in
         net = Networks(**arrays)
         rng = np.random.default_rng([seed, int(idx)])
         free = attractor(net, np.zeros((1, net.input_nodes.shape[1]), np.uint8))
+        census = clamped_attractors(net, 0, np.zeros(net.input_nodes.shape[1], np.uint8),
+                                    n_starts=200, seed=seed + int(idx))
         r = robots[idx]
         rows.append({"process": r["process"], "bias": r["bias"], "reevaluate": r["reevaluate"],
                      "remeasured": r["remeasured"], "recorded": r["champion_fitness"][-1],
                      "n_nodes": int(net.n_nodes[0]),
                      "derrida": float(derrida_value(net, rng)[0]),
+                     "derrida_exact": exact_derrida(net, 0),
+                     "free_attractors": census["n_found"],
+                     "free_attractor_lengths": census["cycle_lengths"],
                      "free_cycle": int(free["cycle"][0]),
                      "free_transient": int(free["transient"][0]),
                      "free_both_wheels_on": float(free["both_wheels_on"][0])})

@@ -41,13 +41,17 @@ def _best_table(best: list[dict]) -> str:
     if not best:
         return ""
     rows = [[b["process"].replace("_", " "), b["bias"], b["reevaluate"], b["recorded"],
-             b["remeasured"], b["n_nodes"], b["derrida"], b["free_cycle"],
-             b["free_both_wheels_on"]] for b in best]
+             b["remeasured"], b["n_nodes"], b["derrida"], b.get("derrida_exact", ""),
+             b["free_cycle"], b["free_both_wheels_on"], b.get("free_attractors", "")]
+            for b in best]
     return ("<p class=\"note\">Best champions (by re-measured fitness), analysed offline: "
-            "Derrida value (≈ 1 critical), and the attractor reached with every sensor bit 0 "
-            "(free space): cycle length and the share of its steps with both wheels on.</p>"
+            "Derrida value (≈ 1 critical; ours sampled from 200 state pairs, and boolforge's "
+            "exact value), and the attractor reached with every sensor bit 0 (free space): cycle "
+            "length and the share of its steps with both wheels on; last, the number of "
+            "free-space attractors boolforge finds from 200 random states (a lower bound).</p>"
             + table(["process", "bias", "re-eval p", "recorded", "re-measured", "nodes",
-                     "Derrida", "free-space cycle", "both wheels on"], rows))
+                     "Derrida", "Derrida exact (boolforge)", "free-space cycle",
+                     "both wheels on", "free-space attractors (boolforge)"], rows))
 
 
 def fragment(sweep: dict, figures_dir: str = "boolnet") -> tuple[str, dict]:

@@ -65,6 +65,10 @@ def test_stage_writes_summary_and_box_plots():
     assert "size_growth.png" in files and any(k.endswith(".npz") for k in files)
     best = summary["best_networks"]
     assert len(best) == 4 and all(b["free_cycle"] >= 1 and b["derrida"] >= 0 for b in best)
+    # boolforge's census finds at least one free-space attractor; its exact Derrida value lies
+    # within the sampled value's reach (200 pairs: SE < 0.1 for these networks).
+    assert all(b["free_attractors"] == len(b["free_attractor_lengths"]) >= 1 for b in best)
+    assert all(abs(b["derrida_exact"] - b["derrida"]) < 0.4 for b in best)
     scores = [b["remeasured"] for b in best]
     assert scores == sorted(scores, reverse=True)
 
