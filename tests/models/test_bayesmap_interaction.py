@@ -124,12 +124,17 @@ def test_the_light_sensors_see_the_three_i_surfaces_differently():
     assert light_sources("F", 3)["dark_fraction"] == 1.0
 
 
-def _cue_along_the_board(env: str, x_from: float = 3.0, x_to: float = 4.6,
-                         n: int = 9) -> tuple[np.ndarray, float]:
-    """Noise-free, along a stretch followed (default: a make-all run's, the start x 3.5 ± 0.5
-    plus 8 s at 0.08 m/s; x 3.0..4.6 at 0.35 m from the board, headings −8°, 0, +8°): how often
-    each Lum is the brightest direction, and the fraction of poses where the mirror image is the
-    brightest sensor's main source."""
+#: The stretch of the board followed (x, m): a make-all run's (the start x 3.5 ± 0.5 plus 8 s
+#: at 0.08 m/s) and a full-size run's (20 s).
+MAKE_STRETCH, FULL_STRETCH = (3.0, 4.6), (3.0, 5.6)
+
+
+def _cue_along_the_board(env: str, stretch: tuple[float, float] = MAKE_STRETCH, n: int = 9,
+                         offsets: tuple[float, ...] = (0.0,)) -> tuple[np.ndarray, float]:
+    """Noise-free, along a stretch followed (x from ``stretch``, at the start's distance from the
+    board plus ``offsets``, headings −8°, 0, +8°): how often each Lum is the brightest
+    direction, and the fraction of poses where the mirror image is the brightest sensor's main
+    source."""
     from pipeline.sim.koala import KoalaWorld
     from pipeline.sim.koala_light import diffuse_light, direct_light, mirror_light, wall_patches
     from pipeline.sim.koala_scenario import load_koala_scenario
@@ -138,36 +143,50 @@ def _cue_along_the_board(env: str, x_from: float = 3.0, x_to: float = 4.6,
     world, patches = KoalaWorld(sc, np.random.default_rng(0)), wall_patches(sc)
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
     lum, mirror, count = np.zeros(8), 0, 0
-    for x in np.linspace(x_from, x_to, n):
-        for th in np.radians([-8.0, 0.0, 8.0]):
-            pos, ang = world.sensor_frames(np.array([x, 2.15, th]))
-            dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-            e = np.stack([direct_light(pos, dirs, sc), mirror_light(pos, dirs, sc),
-                          diffuse_light(pos, dirs, sc, patches)])
-            best = int(np.argmax(e.sum(axis=0)))
-            lum[sectors[best]] += 1
-            mirror += int(np.argmax(e[:, best]) == 1)
-            count += 1
+    for x in np.linspace(*stretch, n):
+        for dy in offsets:
+            for th in np.radians([-8.0, 0.0, 8.0]):
+                pos, ang = world.sensor_frames(np.array([x, sc.start[1] + dy, th]))
+                dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+                e = np.stack([direct_light(pos, dirs, sc), mirror_light(pos, dirs, sc),
+                              diffuse_light(pos, dirs, sc, patches)])
+                best = int(np.argmax(e.sum(axis=0)))
+                lum[sectors[best]] += 1
+                mirror += int(np.argmax(e[:, best]) == 1)
+                count += 1
     return lum / count, mirror / count
 
 
-def test_the_i_scenarios_give_the_published_cue_along_the_stretch_followed():
+WALL_SIDE, LAMP_SIDE = slice(5, 8), slice(1, 4)
+
+
+@pytest.mark.parametrize("stretch", [MAKE_STRETCH, FULL_STRETCH], ids=["make_all", "full_size"])
+def test_the_i_scenarios_give_the_published_cue_along_the_stretch_followed(stretch):
     """The issue's text for the I types, the robot between the lamp and the board: I0 (white),
     its reflection perceived as the strongest source, so Lum points at the board (5..7, the
-    left); I1 (blue boxes), a second light: both sides; I2 (carpet), diffuse: the lamp only."""
-    wall_side, lamp_side = slice(5, 8), slice(1, 4)
-    i0, m0 = _cue_along_the_board("I0")
-    i1, m1 = _cue_along_the_board("I1")
-    i2, m2 = _cue_along_the_board("I2")
-    assert m0 >= 0.9 and i0[wall_side].sum() >= 0.5 and i0[lamp_side].sum() == 0.0
-    assert i1[wall_side].sum() >= 0.1 and i1[lamp_side].sum() >= 0.1     # two sources
-    assert m2 == 0.0 and i2[wall_side].sum() == 0.0 and i2[lamp_side].sum() >= 0.3
+    left) or ahead, never at the lamp; I1 (blue boxes), a second light: the image is the
+    strongest source on part of the stretch and the lamp on another; I2 (carpet), diffuse: the
+    lamp only."""
+    i0, m0 = _cue_along_the_board("I0", stretch)
+    i1, m1 = _cue_along_the_board("I1", stretch)
+    i2, m2 = _cue_along_the_board("I2", stretch)
+    assert m0 == 1.0 and i0[WALL_SIDE].sum() >= 0.5 and i0[LAMP_SIDE].sum() == 0.0
+    assert 0.2 <= m1 <= 0.8                                               # two sources
+    assert m2 == 0.0 and i2[WALL_SIDE].sum() == 0.0 and i2[LAMP_SIDE].sum() >= 0.75
     assert m0 > m1 > m2
-    # The last 0.5 m of a full-size run (x 5.2..5.6, nearly abeam of the lamp at x 6.5): the
-    # robot enters the beam and the lamp outshines even the white board's image (the full-size
-    # rates are lower for this).
-    far0, far_m0 = _cue_along_the_board("I0", 5.2, 5.6, 3)
-    assert far_m0 < 0.5 and far0[lamp_side].sum() > 0.5
+
+
+def test_the_white_boards_image_is_the_strongest_source_over_the_whole_full_size_stretch():
+    """Every pose a full-size run passes (x 3.0..5.6 every 0.1 m, 5 cm either side of the
+    start's distance from the board, headings −8°..+8°), including its last 0.5 m nearest the
+    lamp (the previous scenario's lamp outshone the image there): the white board's image is
+    the brightest sensor's main source; and the lamp is the carpet's brightest source
+    everywhere (no image, its diffuse light a glow)."""
+    _, m0 = _cue_along_the_board("I0", FULL_STRETCH, 27, (-0.05, 0.0, 0.05))
+    far0, far_m0 = _cue_along_the_board("I0", (5.2, 5.6), 5, (-0.05, 0.0, 0.05))
+    i2, m2 = _cue_along_the_board("I2", FULL_STRETCH, 27, (-0.05, 0.0, 0.05))
+    assert m0 == 1.0 and far_m0 == 1.0 and far0[LAMP_SIDE].sum() == 0.0
+    assert m2 == 0.0 and i2[WALL_SIDE].sum() == 0.0
 
 
 def test_an_isotropic_lamp_outshines_its_mirror_image():
@@ -181,11 +200,13 @@ def test_an_isotropic_lamp_outshines_its_mirror_image():
     iso = type(sc)(**{**sc.__dict__, "light_beam": np.zeros_like(sc.light_beam)})
     world = KoalaWorld(iso, np.random.default_rng(0))
     for x in np.linspace(3.0, 6.5, 8):
-        pos, ang = world.sensor_frames(np.array([x, 2.15, 0.0]))
+        pos, ang = world.sensor_frames(np.array([x, sc.start[1], 0.0]))
         dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         assert mirror_light(pos, dirs, iso).max() < direct_light(pos, dirs, iso).max()
-        # The spot lamp of the scenario, aimed at the board: the image wins.
-        assert mirror_light(pos, dirs, sc).max() > 0.0
+        # The spot lamp of the scenario, aimed at the board: the image wins along the stretch a
+        # full-size run follows (past it, nearly abeam of the lamp, the robot enters the beam).
+        spot_wins = mirror_light(pos, dirs, sc).max() > direct_light(pos, dirs, sc).max()
+        assert spot_wins == (x <= FULL_STRETCH[1])
 
 
 def test_following_on_the_right_heads_the_other_way_along_the_board():
