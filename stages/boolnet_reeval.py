@@ -41,7 +41,9 @@ log = logging.getLogger("pipeline")
 FULL = {"n_runs": 100, "n_tests": 1200}
 #: What a ``[boolnet_reeval.variants.NAME]`` table may change (``reevaluate`` is required).
 VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combine",
-                "fitness_lag", "zero_state", "confirm", "restart_after")
+                "fitness_lag", "zero_state", "confirm", "restart_after", "archive",
+                "archive_min_evals", "archive_every", "archive_tests", "fallback",
+                "remeasure_random")
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,19 @@ class Params:
     # (1+1)-online's restart with the champion kept: after this many tests without a winning
     # challenger, the next challenger is a whole new random network (0 = never).
     restart_after: int = 0
+    # The elitist archive (pipeline/models/boolnet/adaptation.py): the run reports the best
+    # champion it has seen, not the last. "mean": scored by the mean of its evaluations as
+    # champion, once they are ``archive_min_evals``; "remeasure": judged every
+    # ``archive_every`` tests on ``archive_tests`` fresh tests (extra robot-tests, counted);
+    # ``fallback`` = δ ≥ 0: a champion δ below the archive's score hands over to the archived
+    # network (a restart from the elite). "off" (the default): the last champion.
+    archive: str = "off"
+    archive_min_evals: int = 8
+    archive_every: int = 50
+    archive_tests: int = 2
+    fallback: float = -1.0
+    # Also re-measure the champions from random start poses (not the arena's fixed start).
+    remeasure_random: bool = False
     # Protocol variants run beside the ``reevaluate`` settings (same sizes and coupling), each
     # a table of VARIANT_KEYS overrides; their numbers go under summary["variants"][NAME].
     variants: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -116,6 +131,14 @@ class Params:
             raise ParamsError(f"friction must be ≥ 0, got {self.friction}")
         if self.combine not in ("replace", "mean"):
             raise ParamsError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
+        if self.archive not in ("off", "mean", "remeasure") or min(
+                self.archive_min_evals, self.archive_every, self.archive_tests) < 1 or (
+                self.fallback >= 0.0 and self.archive == "off"):
+            raise ParamsError(f"archive must be 'off', 'mean' or 'remeasure' with "
+                              f"archive_min_evals, archive_every, archive_tests ≥ 1 and a "
+                              f"fallback only with an archive, got {self.archive!r}, "
+                              f"{self.archive_min_evals}, {self.archive_every}, "
+                              f"{self.archive_tests}, {self.fallback}")
         if self.restart_after < 0 or self.confirm < 1:
             raise ParamsError(f"need restart_after ≥ 0 and confirm ≥ 1, got "
                               f"{self.restart_after}, {self.confirm}")
@@ -201,6 +224,9 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
                     combine=sp.combine,
                     fitness_lag=sp.fitness_lag, zero_state=sp.zero_state,
                     confirm=sp.confirm, restart_after=sp.restart_after,
+                    archive=sp.archive, archive_min_evals=sp.archive_min_evals,
+                    archive_every=sp.archive_every, archive_tests=sp.archive_tests,
+                    fallback=sp.fallback, remeasure_random=sp.remeasure_random,
                     # the recovery period is adaptation's; the re-measurement is the same
                     # for every variant
                     remeasure_unscored=sp.unscored_steps)))
@@ -210,15 +236,41 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
 def _compact(robot: dict) -> dict:
     """A run's record without its per-test lists (1,200 of them at full size)."""
     fit, champ = robot["fitness"], robot["champion_fitness"]
+    archive = {k: robot[k] for k in ARCHIVE_KEYS if k in robot}
     return {"process": robot["process"], "bias": robot["bias"],
             "reevaluate": robot["reevaluate"], "setting": robot.get("setting"),
-            "recorded": champ[-1], "best": max(fit),
+            "recorded": robot.get("recorded_reported", champ[-1]), **archive,
+            "best": max(fit),
             "final": fit[-1], "remeasured": robot["remeasured"],
             "remeasured_spread": robot.get("remeasured_spread"),
             "generalisation": robot["generalisation"], "n_accepted": robot["n_accepted"],
             "n_reevaluated": robot["n_reevaluated"],
             # The champion's record every tenth test, for the record-vs-time plot.
             "champion_every_10": champ[9::10], "behaviour": robot.get("behaviour")}
+
+
+#: A run's archive values (variants with an archive): the last champion re-measured on the
+#: same fresh tests, the reported champion's record, its archive score, the fall-backs made
+#: and the judge's extra robot-tests; and (``remeasure_random``) the reported champion
+#: re-measured from random start poses.
+ARCHIVE_KEYS = ("remeasured_last", "recorded_reported", "archive_score", "n_fallbacks",
+                "judged_tests", "remeasured_random")
+
+
+def _archive_summary(rows: list[dict]) -> dict:
+    """What an archive changed: the last champion's re-measured fitness beside the reported
+    one (the same runs and fresh tests), fall-backs and extra robot-tests per run."""
+    from pipeline.evaluation.boolnet_summary import _stats
+
+    out = {}
+    if rows and "remeasured_random" in rows[0]:  # from random start poses
+        out["remeasured_random"] = _stats([r["remeasured_random"] for r in rows])
+    if not rows or "remeasured_last" not in rows[0]:
+        return out
+    return {**out, "remeasured_last": _stats([r["remeasured_last"] for r in rows]),
+            "archive_score_median": _median([r.get("archive_score") for r in rows]),
+            "n_fallbacks_median": float(np.median([r["n_fallbacks"] for r in rows])),
+            "judged_tests_per_run": int(rows[0].get("judged_tests") or 0)}
 
 
 def _median(values: list) -> float | None:
@@ -253,7 +305,8 @@ def run(inputs: dict, params: Params) -> dict:
                "n_accepted_median": float(np.median([r["n_accepted"] for r in rows])),
                "remeasured_spread_median": _median([r.get("remeasured_spread")
                                                     for r in rows]),
-               "behaviour": kind_shares([r["behaviour"]["kind"] for r in rows])}
+               "behaviour": kind_shares([r["behaviour"]["kind"] for r in rows]),
+               **_archive_summary(rows)}
         for name, rows in by_variant.items()}
     for key, h in {**summary["headline"], **summary["variants"]}.items():
         log.info("boolnet_reeval: %s median recorded %.3f (≥ 0.7: %.0f %%), re-measured %.3f "

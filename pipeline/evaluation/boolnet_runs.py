@@ -53,34 +53,72 @@ class BoolnetJob:
     # Unscored steps of the re-measuring tests (None: ``unscored_steps``); a recovery period
     # belongs to adaptation, not to the measurement.
     remeasure_unscored: int | None = None
+    # The elitist archive (pipeline/models/boolnet/adaptation.py): "off", "mean" (by the mean
+    # of a champion's evaluations) or "remeasure" (judged every ``archive_every`` tests on
+    # ``archive_tests`` fresh tests, like the re-measurement but on their own streams), and
+    # the fall-back margin (< 0: never).
+    archive: str = "off"
+    # Also re-measure every champion from random start poses (``random_starts``), not only
+    # from the arena's own start (arena_braccini: one fixed pose): how much it is tuned to it.
+    remeasure_random: bool = False
+    archive_min_evals: int = 8
+    archive_every: int = 50
+    archive_tests: int = 2
+    fallback: float = -1.0
 
     @property
     def n_inputs(self) -> int:
         return 24 // self.block
 
-    def environment(self, scenario: str, stream: int) -> ProximityEnvironment:
-        """The job's robots in ``scenario``, seeded by (seed, stream), with its coupling."""
+    def environment(self, scenario: str, stream: int | list[int]) -> ProximityEnvironment:
+        """The job's robots in ``scenario``, seeded by (seed, *stream), with its coupling."""
+        streams = [stream] if isinstance(stream, int) else list(stream)
         return ProximityEnvironment(scenario, len(self.processes),
-                                    np.random.default_rng([self.seed, stream]),
+                                    np.random.default_rng([self.seed, *streams]),
                                     noise=self.noise, speed=self.speed, block=self.block,
                                     saturate=self.saturate, collision=self.collision,
                                     friction=self.friction)
 
 
-def _remeasure(job: BoolnetJob, champion, scenario: str,
-               stream: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean fitness of fresh tests of the champions (copies) from new random start poses,
-    and its spread from test to test (standard deviation; NaN under two tests): whether a
-    champion's score is noisy or stays in one regime."""
+def _remeasure(job: BoolnetJob, champion, scenario: str, stream: int | list[int],
+               n_tests: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mean fitness of fresh tests of the champions (copies) from new start poses (the
+    scenario's: arena_braccini has one fixed start), their state carried on, and its spread
+    from test to test (standard deviation; NaN under two tests): whether a champion's score
+    is noisy or stays in one regime. ``n_tests``: ``job.remeasure_tests`` unless given."""
+    n_tests = job.remeasure_tests if n_tests is None else n_tests
     nan = np.full(champion.n_robots, np.nan)
-    if job.remeasure_tests < 1:
+    if n_tests < 1:
         return nan, nan
     net = champion.copy()
     env = job.environment(scenario, stream)
     unscored = job.unscored_steps if job.remeasure_unscored is None else job.remeasure_unscored
     scores = np.array([run_test(env, net, job.test_steps, unscored, lag=job.fitness_lag)
-                       for _ in range(job.remeasure_tests)])
+                       for _ in range(n_tests)])
     return scores.mean(axis=0), (scores.std(axis=0) if len(scores) > 1 else nan)
+
+
+def random_starts(scenario: str, clearance: float = 0.05):
+    """``scenario`` with its start poses dropped: random collision-free poses anywhere inside
+    its outer wall (``clearance`` from everything), random headings."""
+    import dataclasses
+
+    from pipeline.sim.scenario import StartSpec, load_scenario
+
+    world = load_scenario(scenario)
+    return dataclasses.replace(world, start=StartSpec(np.array([world.scene.bounds]),
+                                                      clearance, "random"))
+
+
+def archive_judge(job: BoolnetJob):
+    """The archive's judge: ``archive_tests`` fresh tests of copies of the champions after
+    test t, measured as the re-measurement is (its arena, start and scoring) on streams of
+    their own ([5, t]: never the re-measurement's)."""
+
+    def judge(champion, t: int) -> np.ndarray:
+        return _remeasure(job, champion, job.arena, [5, t], job.archive_tests)[0]
+
+    return judge
 
 
 def _or_none(value: float) -> float | None:
@@ -126,15 +164,27 @@ def run_job(job: BoolnetJob) -> dict:
     edit_rng = np.random.default_rng([job.seed, 0])
     net = initial_networks(job, codes, edit_rng)
     env = job.environment(job.arena, 1)
-    config = AdaptationConfig(n_tests=job.n_tests, test_steps=job.test_steps,
+    config = AdaptationConfig(archive=job.archive, archive_min_evals=job.archive_min_evals,
+                              archive_every=job.archive_every,
+                              archive_tests=job.archive_tests, fallback=job.fallback,
+                              n_tests=job.n_tests, test_steps=job.test_steps,
                               reevaluate=job.reevaluate, n_edits=job.n_edits,
                               n_nodes=job.n_nodes, unscored_steps=job.unscored_steps,
                               rerun_winner=job.rerun_winner, combine=job.combine,
                               fitness_lag=job.fitness_lag, confirm=job.confirm,
                               restart_after=job.restart_after)
-    res = adapt(env, net, codes, bias, config, edit_rng)
+    res = adapt(env, net, codes, bias, config, edit_rng,
+                judge=archive_judge(job) if job.archive == "remeasure" else None)
     results = []
     remeasured, spread = _remeasure(job, res.champion, job.arena, 2)
+    archived = {}
+    if job.remeasure_random:
+        archived["remeasured_random"] = _remeasure(job, res.champion,
+                                                   random_starts(job.arena), 6)[0]
+    if res.last_champion is not None:  # the archive's: the last champion on the same tests
+        last, _ = _remeasure(job, res.last_champion, job.arena, 2)
+        archived = {"remeasured_last": last, "recorded_reported": res.reported_record,
+                    "archive_score": res.archive_score, "n_fallbacks": res.n_fallbacks}
     general, _ = _remeasure(job, res.champion, job.generalisation_arena, 3)
     traced = None
     if job.behaviour:
@@ -145,7 +195,10 @@ def run_job(job: BoolnetJob) -> dict:
     for i in range(r):
         results.append(robot_record(job, res, i, remeasured=float(remeasured[i]),
                                     generalisation=float(general[i]),
-                                    remeasured_spread=_or_none(spread[i])))
+                                    remeasured_spread=_or_none(spread[i]),
+                                    **{k: _or_none(float(v[i])) for k, v in archived.items()}))
+        if archived:
+            results[-1]["judged_tests"] = res.judged_tests // r
         if traced is not None:
             results[-1]["behaviour"] = {k: (str(v[i]) if k == "kind" else float(v[i]))
                                         for k, v in traced.items()}

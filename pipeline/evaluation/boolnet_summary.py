@@ -19,6 +19,13 @@ def _stats(values: list[float]) -> dict[str, float]:
             "frac_ge_0_7": float(np.mean(v >= 0.7))}
 
 
+def _recorded(robot: dict) -> float:
+    """The reported champion's recorded fitness: the archive's when the run kept one
+    (``recorded_reported``), else the last champion's record."""
+    value = robot.get("recorded_reported")
+    return robot["champion_fitness"][-1] if value is None else value
+
+
 def summarise(robots: list[dict], threshold: float = 0.9) -> dict:
     """``final`` = the last test's fitness, ``best`` = the best test seen, ``recorded`` = the
     champion's recorded fitness at the end, ``remeasured`` = the champion on fresh tests,
@@ -31,7 +38,7 @@ def summarise(robots: list[dict], threshold: float = 0.9) -> dict:
     for (reeval, process, bias), rows in sorted(groups.items()):
         values = {"final": [r["fitness"][-1] for r in rows],
                   "best": [max(r["fitness"]) for r in rows],
-                  "recorded": [r["champion_fitness"][-1] for r in rows],
+                  "recorded": [_recorded(r) for r in rows],
                   "remeasured": [r["remeasured"] for r in rows],
                   "n_nodes": [r["n_nodes"][-1] for r in rows]}
         row = {"reevaluate": reeval, "process": process, "bias": bias, "n_runs": len(rows)}
@@ -45,9 +52,9 @@ def summarise(robots: list[dict], threshold: float = 0.9) -> dict:
         by_reeval[r["reevaluate"]].append(r)
     headline = {}
     for reeval, rows in sorted(by_reeval.items()):
-        recorded = [r["champion_fitness"][-1] for r in rows]
+        recorded = [_recorded(r) for r in rows]
         remeasured = [r["remeasured"] for r in rows]
-        good = [r for r in rows if r["champion_fitness"][-1] >= threshold]
+        good = [r for r in rows if _recorded(r) >= threshold]
         headline[f"reeval_{reeval:g}"] = {
             "recorded": _stats(recorded), "remeasured": _stats(remeasured),
             "inflation_median": float(np.median(np.subtract(recorded, remeasured))),

@@ -38,6 +38,25 @@ network (the ``random`` process' edit: wiring, functions, state and coupling) as
 challenger, then R more tests of ordinary edits: a run stuck in a poor basin (outputs that no
 sensor re-mapping reaches) gets a way out, and a good champion loses nothing but a test.
 
+With ``archive`` (an elitist archive), the run keeps the best champion it has seen (its
+network and its state) apart from the search, and reports it instead of the last champion:
+
+* ``"mean"``: a champion's score is the mean of *all* its evaluations as champion (its
+  confirming tests, the re-run of a new winner, every re-evaluation), and it enters the
+  archive only once that mean rests on ``archive_min_evals`` evaluations and beats the
+  archive's (not one lucky test: the records the published rule reports are inflated by
+  exactly that); while the archived network is the champion, its score follows its mean,
+  down as well as up.
+* ``"remeasure"``: every ``archive_every`` tests (and after the last test) the champions are
+  measured by the ``judge`` callable (``archive_tests`` fresh tests of copies, run apart from
+  the robot: the run's own robot goes on where it is), a champion's score is the mean of its
+  judged tests, and the archive keeps the best score so judged; these extra robot-tests are
+  counted in ``AdaptationResult.judged_tests``.
+
+With ``fallback`` = δ ≥ 0 (a restart from the elite), a champion whose score has fallen
+below the archive's by more than δ is replaced by the archived network (its record and
+evaluations restored), and the search goes on from it; δ < 0 (the default) never falls back.
+
 The network is never reset, nor is the robot moved between tests. The loop talks to the world
 only through an :class:`Environment`, so the model never imports the simulator.
 
@@ -49,6 +68,7 @@ champion is re-run under the full fitness, so the record it defends is on the sa
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -85,10 +105,22 @@ class AdaptationConfig:
     fitness_lag: bool = False  # score readings with the previous step's wheels (their code)
     confirm: int = 1  # tests over which a challenger's mean must beat the record (1: one)
     restart_after: int = 0  # a new random challenger after R tests without a win (0: never)
+    archive: str = "off"  # the elitist archive: "off", "mean" or "remeasure" (see above)
+    archive_min_evals: int = 8  # "mean": evaluations before a champion may enter the archive
+    archive_every: int = 50  # "remeasure": tests between two judgements of the champions
+    archive_tests: int = 2  # "remeasure": fresh tests per champion and judgement
+    fallback: float = -1.0  # δ ≥ 0: back to the archived network when δ below it (< 0: never)
 
     def __post_init__(self) -> None:
         if self.combine not in ("replace", "mean"):
             raise ValueError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
+        if self.archive not in ("off", "mean", "remeasure"):
+            raise ValueError(f"archive must be 'off', 'mean' or 'remeasure', got "
+                             f"{self.archive!r}")
+        if min(self.archive_min_evals, self.archive_every, self.archive_tests) < 1:
+            raise ValueError("archive_min_evals, archive_every and archive_tests must be ≥ 1")
+        if self.fallback >= 0.0 and self.archive == "off":
+            raise ValueError("fallback needs an archive")
         if self.restart_after < 0 or self.confirm < 1:
             raise ValueError(f"need restart_after ≥ 0 and confirm ≥ 1, got "
                              f"{self.restart_after}, {self.confirm}")
@@ -101,7 +133,15 @@ class AdaptationResult:
     reevaluated: np.ndarray  # (R, n_tests) bool: the test re-ran the champion
     accepted: np.ndarray  # (R, n_tests) bool: the challenger became champion
     n_nodes: np.ndarray  # (R, n_tests) champion size after each test
-    champion: Networks
+    champion: Networks  # the reported champion: the archive's best when there is an archive
+    # With an archive: the last champion of the search, the reported champion's record (its
+    # recorded fitness when it was archived, or now), its archive score (NaN: never scored,
+    # the last champion is reported), the fallbacks made and the judge's robot-tests.
+    last_champion: Networks | None = None
+    reported_record: np.ndarray | None = None
+    archive_score: np.ndarray | None = None
+    n_fallbacks: np.ndarray | None = None
+    judged_tests: int = 0
 
 
 def step_fitness(pmax: np.ndarray, wheels: np.ndarray) -> np.ndarray:
@@ -135,11 +175,16 @@ def run_test(env: Environment, net: Networks, n_steps: int, unscored: int = 1,
 def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray,
           config: AdaptationConfig, rng: np.random.Generator,
           avoid_only: np.ndarray | None = None,
-          follow_weight: np.ndarray | None = None) -> AdaptationResult:
+          follow_weight: np.ndarray | None = None,
+          judge: Callable[[Networks, int], np.ndarray] | None = None) -> AdaptationResult:
     """Online adaptation of ``net`` (changed in place: it is the network under test) for
     ``config.n_tests`` tests; ``process`` (R,) codes into PROCESSES, ``bias`` (R,);
     ``avoid_only`` (R,) tests scored on avoidance alone before following counts (see above);
-    ``follow_weight`` (R,) replaces ``config.follow_weight`` robot by robot."""
+    ``follow_weight`` (R,) replaces ``config.follow_weight`` robot by robot; ``judge(nets, t)``
+    -> (R,) the mean fitness of ``config.archive_tests`` fresh tests of copies of ``nets``
+    after test t (``archive = "remeasure"`` only)."""
+    if config.archive == "remeasure" and judge is None:
+        raise ValueError("archive = 'remeasure' needs a judge")
     r, t_max = net.n_robots, config.n_tests
     switch = np.zeros(r, np.int64) if avoid_only is None else np.asarray(avoid_only, np.int64)
     fitness = np.zeros((r, t_max))
@@ -155,6 +200,7 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
     tried = np.zeros(r, np.int64)  # confirm: tests the challenger under test has run (ahead)
     total = np.zeros(r)  # confirm: the sum of its scores
     since = np.zeros(r, np.int64)  # restart_after: tests since a challenger last won
+    archive = _Archive(champion, config) if config.archive != "off" else None
     for t in range(t_max):
         again = np.zeros(r, bool)
         pending = tried > 0  # a challenger ahead of the record, not yet confirmed
@@ -210,4 +256,90 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
         reevaluated[:, t], accepted[:, t], sizes[:, t] = again, better & ~rerun, champion.n_nodes
         if config.rerun_winner and config.confirm == 1:  # every win (a re-run's too) is run
             rerun = better  # again before any edit (confirm: the confirming test was it)
-    return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion)
+        if archive is not None:
+            back = archive.update(t, champion, champ_fit, n_evals, f, better, again, n_now,
+                                  score, judge)
+            if back.any():  # the search goes on from the elite (a clone, its state); a
+                # challenger racing the fallen record is dropped
+                rows = np.flatnonzero(back)
+                champion.assign(rows, archive.elite)
+                net.assign(rows, champion)
+                champ_fit[back], n_evals[back] = archive.record[back], archive.n_evals[back]
+                rerun &= ~back
+                tried[back] = 0
+                since[back] = 0
+            champ_hist[:, t] = champ_fit
+    if archive is None:
+        return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion)
+    return archive.result(fitness, champ_hist, reevaluated, accepted, sizes, champion,
+                          champ_fit)
+
+
+class _Archive:
+    """The elitist archive of :func:`adapt` (one elite per robot, see the module doc)."""
+
+    def __init__(self, champion: Networks, config: AdaptationConfig) -> None:
+        r = champion.n_robots
+        self.config = config
+        self.elite = champion.copy()
+        self.score = np.full(r, -np.inf)  # the elite's score (-inf: none yet)
+        self.record = np.full(r, -np.inf)  # its recorded fitness (restored on a fallback)
+        self.n_evals = np.zeros(r, np.int64)  # its evaluations (restored too)
+        self.e_sum, self.e_cnt = np.zeros(r), np.zeros(r)  # its score's sum and count
+        self.is_champ = np.zeros(r, bool)  # the elite is the current champion
+        self.c_sum, self.c_cnt = np.zeros(r), np.zeros(r)  # the champion's score's terms
+        self.n_fallbacks = np.zeros(r, np.int64)
+        self.judged = 0
+
+    def update(self, t: int, champion: Networks, champ_fit: np.ndarray, n_evals: np.ndarray,
+               f: np.ndarray, better: np.ndarray, again: np.ndarray, n_now: np.ndarray,
+               score: np.ndarray,
+               judge: Callable[[Networks, int], np.ndarray] | None) -> np.ndarray:
+        """After test t: the champion's score, the archive, and the robots that fall back."""
+        cfg = self.config
+        self.is_champ &= ~better  # a new champion: the elite (if it was the old) stays apart
+        if cfg.archive == "mean":
+            self.c_sum = np.where(better, score * n_now, self.c_sum + np.where(again, f, 0.0))
+            self.c_cnt = np.where(better, n_now, self.c_cnt + again)
+            scored = self.c_cnt >= cfg.archive_min_evals
+        else:
+            self.c_sum = np.where(better, 0.0, self.c_sum)
+            self.c_cnt = np.where(better, 0.0, self.c_cnt)
+            if (t + 1) % cfg.archive_every and t + 1 < cfg.n_tests:
+                return np.zeros_like(better)
+            judged = np.asarray(judge(champion, t), np.float64)
+            self.judged += cfg.archive_tests * champion.n_robots
+            self.c_sum += cfg.archive_tests * judged
+            self.c_cnt += cfg.archive_tests
+            scored = self.c_cnt > 0
+        mean = np.where(scored, self.c_sum / np.maximum(self.c_cnt, 1), -np.inf)
+        enter = scored & ~self.is_champ & (mean > self.score)
+        self.is_champ |= enter
+        keep = self.is_champ  # the elite is the champion: its score and state follow it
+        rows = np.flatnonzero(keep)
+        self.elite.assign(rows, champion)
+        self.score[keep], self.record[keep] = mean[keep], champ_fit[keep]
+        self.n_evals[keep] = n_evals[keep]
+        self.e_sum[keep], self.e_cnt[keep] = self.c_sum[keep], self.c_cnt[keep]
+        if cfg.fallback < 0.0:
+            return np.zeros_like(better)
+        back = (~self.is_champ & np.isfinite(self.score) & scored
+                & (mean < self.score - cfg.fallback))
+        self.is_champ |= back
+        self.c_sum[back], self.c_cnt[back] = self.e_sum[back], self.e_cnt[back]
+        self.n_fallbacks += back
+        return back
+
+    def result(self, fitness: np.ndarray, champ_hist: np.ndarray, reevaluated: np.ndarray,
+               accepted: np.ndarray, sizes: np.ndarray, champion: Networks,
+               champ_fit: np.ndarray) -> AdaptationResult:
+        """The result with the elite reported (the last champion where none was scored)."""
+        none = ~np.isfinite(self.score)
+        reported = self.elite.copy()
+        reported.assign(np.flatnonzero(none), champion)
+        return AdaptationResult(
+            fitness, champ_hist, reevaluated, accepted, sizes, reported,
+            last_champion=champion.copy(),
+            reported_record=np.where(none | self.is_champ, champ_fit, self.record),
+            archive_score=np.where(none, np.nan, self.score),
+            n_fallbacks=self.n_fallbacks.copy(), judged_tests=self.judged)

@@ -264,3 +264,93 @@ def test_restart_after_sends_a_random_challenger_every_r_tests_without_a_win():
         assert (changed == expected).all()
         # a rejected immigrant leaves the champion untouched
         np.testing.assert_array_equal(res.champion.tables, world.first)
+
+
+def _archive_run(seed: int, **archive):
+    r = 40
+    rng = np.random.default_rng(seed)
+    process = np.full(r, PROCESSES.index("bit_flip"))
+    bias = np.full(r, 0.79)
+    net = random_networks(rng, r, 12, bias)
+    config = AdaptationConfig(n_tests=40, test_steps=30, n_nodes=12, reevaluate=0.2,
+                              combine="mean", unscored_steps=0, confirm=2, **archive)
+    calls = []
+
+    def judge(champion, t):  # a deterministic judge: how many truth-table bits are on
+        value = champion.tables.mean(axis=(1, 2))
+        calls.append((t, value.copy(), champion.copy()))
+        return value
+
+    res = adapt(NoisyWorld(r, seed), net, process, bias, config, rng, judge=judge)
+    return res, calls
+
+
+def _same_network(a, b) -> np.ndarray:
+    """(R,) rows where two batches hold the same network (wiring, functions, coupling)."""
+    names = ("inputs", "tables", "hidden", "input_nodes", "output_nodes")
+    return np.all([(getattr(a, n) == getattr(b, n)).reshape(a.n_robots, -1).all(axis=1)
+                   for n in names], axis=0)
+
+
+def test_an_archive_without_fallback_leaves_the_search_unchanged():
+    plain, _ = _archive_run(21)
+    for archive in (dict(archive="mean", archive_min_evals=3),
+                    dict(archive="remeasure", archive_every=7)):
+        res, _ = _archive_run(21, **archive)
+        for name in ("fitness", "champion_fitness", "accepted", "reevaluated"):
+            np.testing.assert_array_equal(getattr(res, name), getattr(plain, name))
+        assert _same_network(res.last_champion, plain.champion).all()
+        assert res.n_fallbacks.sum() == 0
+    assert plain.last_champion is None and plain.archive_score is None
+
+
+def test_mean_archive_keeps_the_champion_with_the_best_mean_over_enough_evaluations():
+    m = 4
+    res, _ = _archive_run(22, archive="mean", archive_min_evals=m)
+    moved = 0
+    for i in range(res.fitness.shape[0]):  # replay: a stint = one champion's evaluations
+        evals, best, best_stint, stint, elite_is_current = [], -np.inf, -1, -1, False
+        for t, f in enumerate(res.fitness[i]):
+            if res.reevaluated[i, t]:
+                evals.append(f)
+            elif res.accepted[i, t]:  # its two confirming tests (confirm = 2)
+                evals, stint, elite_is_current = list(res.fitness[i, t - 1:t + 1]), stint + 1, False
+            if res.accepted[i, t] or res.reevaluated[i, t]:
+                mean = float(np.mean(evals)) if evals else -np.inf
+                if elite_is_current:
+                    best = mean
+                elif len(evals) >= m and mean > best:
+                    best, best_stint, elite_is_current = mean, stint, True
+        np.testing.assert_allclose(res.archive_score[i], best if best_stint >= 0 else np.nan)
+        moved += best_stint >= 0 and not elite_is_current
+    assert moved > 3  # runs whose reported champion is not the last one
+    kept = ~np.isnan(res.archive_score)
+    # the reported record is the archived network's mean: an honest score, never one test
+    np.testing.assert_allclose(res.reported_record[kept], res.archive_score[kept])
+    assert (res.archive_score[kept] <= res.fitness[kept].max(axis=1)).all()
+    last = _same_network(res.champion, res.last_champion)
+    assert (~last).sum() == moved
+
+
+def test_remeasure_archive_reports_the_best_judged_champion_and_counts_its_tests():
+    res, calls = _archive_run(23, archive="remeasure", archive_every=6, archive_tests=2)
+    assert [t for t, _, _ in calls] == [5, 11, 17, 23, 29, 35, 39]  # and after the last test
+    assert res.judged_tests == 2 * 40 * len(calls)
+    values = np.array([v for _, v, _ in calls])  # (judgements, R): deterministic scores
+    # every judged champion is scored by its judgements; the archive holds the best of them
+    np.testing.assert_allclose(res.archive_score, values.max(axis=0))
+    np.testing.assert_allclose(res.champion.tables.mean(axis=(1, 2)), values.max(axis=0))
+    assert (values.max(axis=0) > values[-1]).sum() > 3  # often not the last champion
+
+
+def test_fallback_hands_the_run_back_to_the_archived_network():
+    res, calls = _archive_run(24, archive="remeasure", archive_every=4, archive_tests=1,
+                              fallback=0.0)
+    assert res.n_fallbacks.sum() > 5
+    values = np.array([v for _, v, _ in calls])
+    times = [t for t, _, _ in calls]
+    for k in range(1, len(calls)):  # no new champion since the last judgement: the champion
+        quiet = ~res.accepted[:, times[k - 1] + 1:times[k] + 1].any(axis=1)  # is the elite
+        np.testing.assert_allclose(values[k, quiet], values[:k, quiet].max(axis=0))
+    with_fallback = _same_network(res.champion, res.last_champion)
+    assert with_fallback.mean() > 0.5  # the search mostly ends on the elite it went back to
