@@ -183,8 +183,8 @@ def run_job(job: BoolnetJob) -> dict:
                                                    random_starts(job.arena), 6)[0]
     if res.last_champion is not None:  # the archive's: the last champion on the same tests
         last, _ = _remeasure(job, res.last_champion, job.arena, 2)
-        archived = {"remeasured_last": last, "recorded_reported": res.reported_record,
-                    "archive_score": res.archive_score, "n_fallbacks": res.n_fallbacks}
+        archived |= {"remeasured_last": last, "recorded_reported": res.reported_record,
+                     "archive_score": res.archive_score, "n_fallbacks": res.n_fallbacks}
     general, _ = _remeasure(job, res.champion, job.generalisation_arena, 3)
     traced = None
     if job.behaviour:

@@ -89,8 +89,29 @@ def variant_changes(settings: dict) -> str:
              "confirm": lambda v: (f"a challenger kept once its mean beats the record over "
                                    f"{v} tests") if v > 1 else "",
              "restart_after": lambda v: (f"a random challenger after {v} tests without a "
-                                         f"win") if v else ""}
-    return ", ".join(w for k, v in settings.items() if (w := words[k](v)))
+                                         f"win") if v else "",
+             "archive": lambda v: {"off": "", "mean": "an archive keeps the champion with "
+                                   "the best mean of its evaluations",
+                                   "remeasure": "an archive keeps the champion judged best "
+                                   "on fresh tests"}[v],
+             "archive_min_evals": lambda v: f"(once they are {v})",
+             "archive_every": lambda v: f"judged every {v} tests",
+             "archive_tests": lambda v: f"on {v} fresh test(s)",
+             "fallback": lambda v: (f"back to the archived network when {v:g} below it"
+                                    if v >= 0 else ""),
+             "remeasure_random": lambda v: ""}
+    archive = settings.get("archive", "off")
+    skip = {"mean": ("archive_every", "archive_tests"),
+            "remeasure": ("archive_min_evals",)}.get(archive, (
+        "archive_min_evals", "archive_every", "archive_tests"))
+    return ", ".join(w for k, v in settings.items() if k not in skip and (w := words[k](v)))
+
+
+def _share(stats: dict | None) -> str:
+    """"median (share ≥ 0.7)" of a stats block, – when absent."""
+    if not stats:
+        return "–"
+    return f"{stats['median']:.3f} ({100 * stats['frac_ge_0_7']:.0f} %)"
 
 
 def fragment(reeval: dict) -> str:
@@ -124,11 +145,21 @@ def fragment(reeval: dict) -> str:
                  f"coupling, the changes listed); the goal rows read "
                  f"{reeval.get('goal_setting', 'reeval_0.2').replace('_', ' ')}.</p>"
                  + table(["variant", "changes", "runs", "recorded median", "recorded ≥ 0.7",
-                          "re-measured median", "re-measured ≥ 0.7", "acceptances (median)"],
+                          "re-measured median", "re-measured ≥ 0.7", "acceptances (median)",
+                          "last champion re-measured (≥ 0.7)",
+                          "from random starts (≥ 0.7)", "judge's tests per run"],
                          [[name, variant_changes(v["settings"]), v["n_runs"],
                            v["recorded"]["median"], v["recorded"]["frac_ge_0_7"],
                            v["remeasured"]["median"], v["remeasured"]["frac_ge_0_7"],
-                           v["n_accepted_median"]] for name, v in variants.items()]))
+                           v["n_accepted_median"], _share(v.get("remeasured_last")),
+                           _share(v.get("remeasured_random")),
+                           v.get("judged_tests_per_run", 0)]
+                          for name, v in variants.items()])
+                 + "<p class=\"note\">With an archive, the run reports the best champion "
+                   "it has seen (recorded: its record); the last champion of the same runs, "
+                   "re-measured on the same fresh tests, beside it. A judged archive's fresh "
+                   "tests are extra robot-tests (counted), on streams the re-measurement "
+                   "never uses.</p>")
     top = reeval["summary"].get("ceiling")
     if top:  # the yardstick: a hand-written reactive avoider measured the same way
         html += (f"<p class=\"note\">Yardstick: a hand-written reactive avoider (turn away "

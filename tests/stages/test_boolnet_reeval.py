@@ -198,3 +198,37 @@ def test_table_search_runs_on_the_goal_setting_and_fills_its_row_and_page():
         run({}, _params(reevaluate=[0.0]))["boolnet_reeval"])  # make all: not run
     with pytest.raises(ParamsError, match="table search"):
         _params(table_generations=1, table_block=2)
+
+
+def test_archive_variants_report_the_archived_champion_beside_the_last_one():
+    from pipeline.viz.boolnet_reeval_report import fragment
+    from stages.boolnet_reeval import run, setting_jobs
+
+    racing = {"reevaluate": 0.2, "combine": "mean", "confirm": 2}
+    variants = {"racing": racing,
+                "judged": {**racing, "archive": "remeasure", "archive_every": 3,
+                           "archive_tests": 1, "remeasure_random": True},
+                "elite": {**racing, "archive": "mean", "archive_min_evals": 2,
+                          "fallback": 0.0}}
+    p = _params(n_tests=9, reevaluate=[], variants=variants, goal_setting="judged")
+    jobs = dict(setting_jobs(p))
+    assert jobs["racing"].archive == "off" and jobs["racing"].fallback < 0
+    assert (jobs["judged"].archive, jobs["judged"].archive_every,
+            jobs["judged"].remeasure_random) == ("remeasure", 3, True)
+    assert (jobs["elite"].archive_min_evals, jobs["elite"].fallback) == (2, 0.0)
+    out = run({}, p)["boolnet_reeval"]
+    v = out["summary"]["variants"]
+    assert "remeasured_last" not in v["racing"] and "remeasured_random" not in v["racing"]
+    assert v["judged"]["judged_tests_per_run"] == 3  # judged after tests 3, 6 and 9
+    for name in ("judged", "elite"):
+        rows = [r for r in out["robots"] if r["setting"] == name]
+        assert all(0 <= r["remeasured_last"] <= 1 for r in rows)
+        assert v[name]["recorded"]["median"] == np.median([r["recorded"] for r in rows])
+    assert 0 <= v["judged"]["remeasured_random"]["median"] <= 1
+    html = fragment(out)
+    assert "an archive keeps the champion judged best on fresh tests, judged every 3" in html
+    assert "back to the archived network when 0 below it" in html
+    for bad in (dict(archive="best"), dict(fallback=0.1), dict(archive="mean",
+                                                               archive_min_evals=0)):
+        with pytest.raises(ParamsError, match="archive"):
+            _params(**bad)
