@@ -33,6 +33,10 @@ def reeval_metrics(reeval: dict) -> dict[str, float]:
             out[f"protocol/{key}/{kind}_median"] = h[kind]["median"]
             out[f"protocol/{key}/{kind}_frac_ge_0_7"] = h[kind]["frac_ge_0_7"]
     summary = reeval["summary"]
+    for name, v in summary.get("variants", {}).items():  # full size: the variants' own rows
+        for kind in ("recorded", "remeasured"):
+            out[f"protocol/{name}/{kind}_median"] = v[kind]["median"]
+            out[f"protocol/{name}/{kind}_frac_ge_0_7"] = v[kind]["frac_ge_0_7"]
     goal = reeval.get("goal_setting", "reeval_0.2")  # older artifacts: the (1+1)-online rule
     chosen = summary["headline"].get(goal, summary.get("variants", {}).get(goal))
     if chosen is not None:

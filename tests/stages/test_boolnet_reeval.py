@@ -153,6 +153,8 @@ def test_variants_run_beside_the_settings_and_can_fill_the_goal_rows():
     assert v["mean_rec"]["remeasured"]["median"] == np.median([r["remeasured"] for r in rows])
     m = reeval_metrics(out)
     assert m["remeasured/median_best"] == v["mean_rec"]["remeasured"]["median"]
+    assert m["protocol/friction/remeasured_frac_ge_0_7"] == v["friction"]["remeasured"][
+        "frac_ge_0_7"]
     from pipeline.viz.boolnet_reeval_report import record_after
 
     base = [r for r in out["robots"] if r["setting"] == "reeval_0.2"]
