@@ -43,7 +43,7 @@ FULL = {"n_runs": 100, "n_tests": 1200}
 VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combine",
                 "fitness_lag", "zero_state", "confirm", "restart_after", "archive",
                 "archive_min_evals", "archive_every", "archive_tests", "fallback",
-                "remeasure_random")
+                "remeasure_random", "archive_min_judged")
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,7 @@ class Params:
     archive_min_evals: int = 8
     archive_every: int = 50
     archive_tests: int = 2
+    archive_min_judged: int = 1  # "remeasure": judgements before a champion may enter
     fallback: float = -1.0
     # Also re-measure the champions from random start poses (not the arena's fixed start).
     remeasure_random: bool = False
@@ -132,7 +133,8 @@ class Params:
         if self.combine not in ("replace", "mean"):
             raise ParamsError(f"combine must be 'replace' or 'mean', got {self.combine!r}")
         if self.archive not in ("off", "mean", "remeasure") or min(
-                self.archive_min_evals, self.archive_every, self.archive_tests) < 1 or (
+                self.archive_min_evals, self.archive_every, self.archive_tests,
+                self.archive_min_judged) < 1 or (
                 self.fallback >= 0.0 and self.archive == "off"):
             raise ParamsError(f"archive must be 'off', 'mean' or 'remeasure' with "
                               f"archive_min_evals, archive_every, archive_tests ≥ 1 and a "
@@ -227,6 +229,7 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
                     archive=sp.archive, archive_min_evals=sp.archive_min_evals,
                     archive_every=sp.archive_every, archive_tests=sp.archive_tests,
                     fallback=sp.fallback, remeasure_random=sp.remeasure_random,
+                    archive_min_judged=sp.archive_min_judged,
                     # the recovery period is adaptation's; the re-measurement is the same
                     # for every variant
                     remeasure_unscored=sp.unscored_steps)))

@@ -64,6 +64,7 @@ class BoolnetJob:
     archive_min_evals: int = 8
     archive_every: int = 50
     archive_tests: int = 2
+    archive_min_judged: int = 1
     fallback: float = -1.0
 
     @property
@@ -167,6 +168,7 @@ def run_job(job: BoolnetJob) -> dict:
     config = AdaptationConfig(archive=job.archive, archive_min_evals=job.archive_min_evals,
                               archive_every=job.archive_every,
                               archive_tests=job.archive_tests, fallback=job.fallback,
+                              archive_min_judged=job.archive_min_judged,
                               n_tests=job.n_tests, test_steps=job.test_steps,
                               reevaluate=job.reevaluate, n_edits=job.n_edits,
                               n_nodes=job.n_nodes, unscored_steps=job.unscored_steps,

@@ -101,13 +101,14 @@ def variant_changes(settings: dict) -> str:
              "archive_min_evals": lambda v: f"(once they are {v})",
              "archive_every": lambda v: f"judged every {v} tests",
              "archive_tests": lambda v: f"on {v} fresh test(s)",
+             "archive_min_judged": lambda v: f"(once judged {v} times)" if v > 1 else "",
              "fallback": lambda v: (f"back to the archived network when {v:g} below it"
                                     if v >= 0 else ""),
              "remeasure_random": lambda v: ""}
     archive = settings.get("archive", "off")
-    skip = {"mean": ("archive_every", "archive_tests"),
+    skip = {"mean": ("archive_every", "archive_tests", "archive_min_judged"),
             "remeasure": ("archive_min_evals",)}.get(archive, (
-        "archive_min_evals", "archive_every", "archive_tests"))
+        "archive_min_evals", "archive_every", "archive_tests", "archive_min_judged"))
     return ", ".join(w for k, v in settings.items() if k not in skip and (w := words[k](v)))
 
 

@@ -50,8 +50,9 @@ network and its state) apart from the search, and reports it instead of the last
 * ``"remeasure"``: every ``archive_every`` tests (and after the last test) the champions are
   measured by the ``judge`` callable (``archive_tests`` fresh tests of copies, run apart from
   the robot: the run's own robot goes on where it is), a champion's score is the mean of its
-  judged tests, and the archive keeps the best score so judged; these extra robot-tests are
-  counted in ``AdaptationResult.judged_tests``.
+  judged tests, and the archive keeps the best score so judged, from champions judged at
+  least ``archive_min_judged`` times; these extra robot-tests are counted in
+  ``AdaptationResult.judged_tests``.
 
 With ``fallback`` = δ ≥ 0 (a restart from the elite), a champion whose score has fallen
 below the archive's by more than δ is replaced by the archived network (its record and
@@ -109,6 +110,7 @@ class AdaptationConfig:
     archive_min_evals: int = 8  # "mean": evaluations before a champion may enter the archive
     archive_every: int = 50  # "remeasure": tests between two judgements of the champions
     archive_tests: int = 2  # "remeasure": fresh tests per champion and judgement
+    archive_min_judged: int = 1  # "remeasure": judgements before a champion may enter
     fallback: float = -1.0  # δ ≥ 0: back to the archived network when δ below it (< 0: never)
 
     def __post_init__(self) -> None:
@@ -117,8 +119,10 @@ class AdaptationConfig:
         if self.archive not in ("off", "mean", "remeasure"):
             raise ValueError(f"archive must be 'off', 'mean' or 'remeasure', got "
                              f"{self.archive!r}")
-        if min(self.archive_min_evals, self.archive_every, self.archive_tests) < 1:
-            raise ValueError("archive_min_evals, archive_every and archive_tests must be ≥ 1")
+        if min(self.archive_min_evals, self.archive_every, self.archive_tests,
+               self.archive_min_judged) < 1:
+            raise ValueError("archive_min_evals, archive_every, archive_tests and "
+                             "archive_min_judged must be ≥ 1")
         if self.fallback >= 0.0 and self.archive == "off":
             raise ValueError("fallback needs an archive")
         if self.restart_after < 0 or self.confirm < 1:
@@ -311,7 +315,7 @@ class _Archive:
             self.judged += cfg.archive_tests * champion.n_robots
             self.c_sum += cfg.archive_tests * judged
             self.c_cnt += cfg.archive_tests
-            scored = self.c_cnt > 0
+            scored = self.c_cnt >= cfg.archive_tests * cfg.archive_min_judged
         mean = np.where(scored, self.c_sum / np.maximum(self.c_cnt, 1), -np.inf)
         enter = scored & ~self.is_champ & (mean > self.score)
         self.is_champ |= enter

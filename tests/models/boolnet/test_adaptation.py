@@ -354,3 +354,21 @@ def test_fallback_hands_the_run_back_to_the_archived_network():
         np.testing.assert_allclose(values[k, quiet], values[:k, quiet].max(axis=0))
     with_fallback = _same_network(res.champion, res.last_champion)
     assert with_fallback.mean() > 0.5  # the search mostly ends on the elite it went back to
+
+
+def test_remeasure_archive_can_ask_for_several_judgements_first():
+    res, calls = _archive_run(25, archive="remeasure", archive_every=3, archive_tests=1,
+                              archive_min_judged=2)
+    times = [t for t, _, _ in calls]
+    values = np.array([v for _, v, _ in calls])
+    expected = np.full(values.shape[1], -np.inf)
+    run = np.zeros(values.shape[1], np.int64)  # judgements of the current champion so far
+    for k, t in enumerate(times):
+        new = res.accepted[:, (times[k - 1] + 1 if k else 0):t + 1].any(axis=1)
+        run = np.where(new, 1, run + 1)
+        expected = np.where(run >= 2, np.maximum(expected, values[k]), expected)
+    assert np.isnan(res.archive_score).sum() == np.isinf(expected).sum()
+    assert (values.max(axis=0) > expected).sum() > 3  # champions judged once are left out
+    kept = np.isfinite(expected)
+    np.testing.assert_allclose(res.archive_score[kept], expected[kept])
+    np.testing.assert_allclose(res.champion.tables.mean(axis=(1, 2))[kept], expected[kept])
