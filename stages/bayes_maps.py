@@ -82,6 +82,10 @@ class Params:
     filter_behaviours: tuple[str, ...] = BEHAVIOURS  # the behaviours whose location is filtered
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
+    avoidance_goal: Literal["cells", "progress"] = "cells"  # see prox_map
+    argmax_behaviours: tuple[str, ...] = ()   # these take the most probable action (else drawn)
+    argmax_tie: float = 0.0            # answers within this of the best tie: the held one kept
+    argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -95,10 +99,15 @@ class Params:
         if self.filter_location and not self.hold_for_dt:
             raise ValueError("filter_location needs hold_for_dt (the prediction term is for "
                              "the action held for dt)")
-        unknown = set(self.filter_behaviours) - set(BEHAVIOURS)
-        if unknown:
-            raise ValueError(f"filter_behaviours: unknown {sorted(unknown)}; known: "
-                             f"{', '.join(BEHAVIOURS)}")
+        for name in ("filter_behaviours", "argmax_behaviours"):
+            unknown = set(getattr(self, name)) - set(BEHAVIOURS)
+            if unknown:
+                raise ValueError(f"{name}: unknown {sorted(unknown)}; known: "
+                                 f"{', '.join(BEHAVIOURS)}")
+        if self.argmax_min_prox not in (0, 1, 2):
+            raise ValueError(f"argmax_min_prox must be 0, 1 or 2, got {self.argmax_min_prox}")
+        if not 0.0 <= self.argmax_tie < 1.0:
+            raise ValueError(f"argmax_tie must lie in [0, 1), got {self.argmax_tie}")
         if not 0.0 < self.filter_mix <= 1.0:
             raise ValueError(f"filter_mix must lie in (0, 1], got {self.filter_mix}")
         if self.placements_per_location < 2:
@@ -217,13 +226,13 @@ def _pgmpy_check(bm, readings: np.ndarray, rng: np.random.Generator, n: int) -> 
     known location; and the cost of each way of answering."""
     from pipeline.models.bayesmap.inversion import action_distribution, known_location_table
     from pipeline.models.bayesmap.network import map_network, pgmpy_action_distribution
-    from pipeline.models.bayesmap.prox_map import SEEK_GOAL, behaviour_goals
+    from pipeline.models.bayesmap.prox_map import SEEK_GOAL
     from pipeline.sim.koala import N_LOCATIONS
 
     rows = rng.choice(len(readings), size=min(n, len(readings)), replace=False)
     worst, worst_known, t_pgmpy, t_table, n_q, n_more = 0.0, 0.0, 0.0, 0.0, 0, 0
     for b in BEHAVIOURS:
-        goals = behaviour_goals(b)
+        goals = bm.goals(b)
         for r in rows:
             ll = bm.sensor.log_likelihood(readings[r][None])[0]
             post = bm.posterior(readings[r])
@@ -289,6 +298,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
     action draws from a generator of its own: maps learned under other seeds are judged on
     the same starts, and no map's draws move a later run's start."""
     from pipeline.evaluation.koala_behaviours import measure, summarise
+    from pipeline.models.bayesmap.inversion import decide
     from pipeline.sim.koala import KoalaWorld
     from pipeline.sim.koala_runs import child_seed, run_policy
     from pipeline.sim.koala_scenario import load_koala_scenario
@@ -317,7 +327,9 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
                     # a corner is turned round by the follower's own goal, not driven away from.
                     state["found"] = state["found"] or bm.current_prox(post) > 0
                     p = bm.action_distribution(b, post, seek=not state["found"])
-                    state["a"] = int(rng.choice(3, p=p))
+                    rule = ("argmax" if b in params.argmax_behaviours
+                            and bm.current_prox(post) >= params.argmax_min_prox else "draw")
+                    state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
                     state["p"] = float(p[state["a"]])
                     if params.filter_location and b in params.filter_behaviours:
                         state["prior"] = bm.predict_location(post, state["a"], params.filter_mix)
@@ -353,7 +365,8 @@ def _learn(params: Params, seed: int) -> tuple:
                                   drive, rngs[3])
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
-    bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor)
+    bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor,
+                avoidance_goal=params.avoidance_goal)
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 
@@ -392,7 +405,11 @@ def run(inputs: dict, params: Params) -> dict:
                     "location": {"tie_out_of_range": params.tie_out_of_range,
                                  "filter": params.filter_location,
                                  "filter_behaviours": list(params.filter_behaviours),
-                                 "filter_mix": params.filter_mix}},
+                                 "filter_mix": params.filter_mix},
+                    "decision": {"avoidance_goal": params.avoidance_goal,
+                                 "argmax_behaviours": list(params.argmax_behaviours),
+                                 "argmax_tie": params.argmax_tie,
+                                 "argmax_min_prox": params.argmax_min_prox}},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,
                    "behaviour_steps": params.behaviour_steps, "wall_steps": params.wall_steps,
                    "wall_seek": params.wall_seek,

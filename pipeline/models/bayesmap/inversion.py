@@ -45,3 +45,20 @@ def action_distribution(posterior: np.ndarray, q: np.ndarray,
 def known_location_table(q: np.ndarray, action_prior: np.ndarray | None = None) -> np.ndarray:
     """(L, A) P(A | L_t = l, goal) for every known location (the table to check on pgmpy)."""
     return action_distribution(np.eye(q.shape[0]), q, action_prior)
+
+
+def decide(p: np.ndarray, rng: np.random.Generator, rule: str = "draw", held: int | None = None,
+           tie: float = 0.0) -> int:
+    """The action taken on the answer ``p`` (A,): ``"draw"`` draws it from ``p`` (the
+    published rule); ``"argmax"`` takes the most probable one (the Bayesian decision under a
+    0-1 loss), answers within ``tie`` of the best counting as equally good: the ``held`` action
+    if it is one of them (no reason to change), otherwise one of them drawn at random."""
+    p = np.asarray(p, dtype=np.float64)
+    if rule == "draw":
+        return int(rng.choice(len(p), p=p))
+    if rule != "argmax":
+        raise ValueError(f"unknown decision rule {rule!r}; known: draw, argmax")
+    best = np.flatnonzero(p >= p.max() - tie)
+    if held is not None and held in best:
+        return int(held)
+    return int(best[0]) if len(best) == 1 else int(rng.choice(best))

@@ -20,6 +20,16 @@ proximity readings. Its behaviours are goals over L_t+dt:
   |Dir| ≥ 3, an obstacle dead ahead at Prox 1 cannot reach the goal in one dt of turning (30° or
   so), every action looked alike (0.36 / 0.29 / 0.36) and at 60 s the robot drove on into
   contact in 5 of 20 runs; turned at Prox 2 it is too late: the turning radius v/ω = 10 cm.)
+  That goal over L_t+dt alone (``avoidance_goal = "cells"``) still leaves two cases flat or
+  wrong (issue 9, traced at 60 s): the obstacle dead ahead at Prox 1 (|Dir| ≥ 2 is two bins
+  away, out of one dt's reach: 0.33 / 0.34 / 0.33, the robot drove on to Prox 2 where a
+  head-on wall is hit whatever it does — a 10 cm turning radius needs the centre ≥ 26 cm from
+  the wall), and a wall abeam at Prox 2 (counted safe, 0.49 / 0.49 / 0.02: driving on at 6° to
+  the wall closed the last centimetre). ``avoidance_progress_goal`` (``"progress"``), a goal
+  over (L_t, L_t+dt) as ball pushing's: safe cells (Prox 0; Prox 1 at |Dir| ≥ 2; Prox 2 only
+  behind, |Dir| ≥ 4, where driving on opens the distance) or progress within one dt — the
+  obstacle farther (Prox down, not nearer to ahead) or turned away from (same Prox, |Dir|
+  up).
 
 The object (issue 9): with a ball sensor model (``ball_sensor``, P(Px_i | Dir Prox, O = ball),
 learned from placements in front of the ball as the wall's is from placements in front of a
@@ -67,6 +77,9 @@ SEEK_GOAL = np.eye(N_LOCATIONS)
 _FORMAT = "BMProx/1"
 #: avoidance: the smallest |Dir| counted safe at Prox 1 and Prox 2 (Prox 0 is always safe).
 AVOID_MIN_DIR = {1: 2, 2: 3}
+#: avoidance with the progress goal: the smallest |Dir| safe to stay at (behind: ≥ 120°).
+AVOID_PROGRESS_MIN_DIR = {1: 2, 2: 4}
+AVOIDANCE_GOALS = ("cells", "progress")
 
 
 def loc(direction: int, prox: int) -> int:
@@ -85,9 +98,25 @@ def ball_pushing_goal() -> np.ndarray:
     return goal
 
 
-def behaviour_goals(name: str) -> list[np.ndarray]:
+def avoidance_progress_goal() -> np.ndarray:
+    """(L, L) goal over (L_t, L_t+dt) of avoidance (``avoidance_goal = "progress"``):
+    L_t+dt safe (Prox 0; Prox 1 at |Dir| ≥ 2; Prox 2 at |Dir| ≥ 4), or, from an obstacle
+    within range (Prox_t ≥ 1), progress away from it within one dt: Prox_t+dt < Prox_t with
+    |Dir_t+dt| ≥ |Dir_t|, or the same Prox with |Dir_t+dt| > |Dir_t| (turned away)."""
+    d, p = np.arange(N_LOCATIONS) // N_PROX - 5, np.arange(N_LOCATIONS) % N_PROX
+    ad = np.abs(d)
+    safe = ((p == 0) | ((p == 1) & (ad >= AVOID_PROGRESS_MIN_DIR[1]))
+            | ((p == 2) & (ad >= AVOID_PROGRESS_MIN_DIR[2])))
+    farther = (p[None, :] < p[:, None]) & (ad[None, :] >= ad[:, None])
+    turned = (p[None, :] == p[:, None]) & (ad[None, :] > ad[:, None])
+    progress = (p[:, None] >= 1) & (farther | turned)
+    return (safe[None, :] | progress).astype(np.float64)
+
+
+def behaviour_goals(name: str, avoidance_goal: str = "cells") -> list[np.ndarray]:
     """Goals, one per current Prox (0, 1, 2) — equal unless the rule uses it: a vector over
-    L_t+dt, or an (L, L) matrix over (L_t, L_t+dt) (ball pushing)."""
+    L_t+dt, or an (L, L) matrix over (L_t, L_t+dt) (ball pushing; avoidance with
+    ``avoidance_goal = "progress"``)."""
     def one(*cells: tuple[int, int]) -> np.ndarray:
         g = np.zeros(N_LOCATIONS)
         for d, p in cells:
@@ -101,6 +130,11 @@ def behaviour_goals(name: str) -> list[np.ndarray]:
     if name == "wall_right":
         return [one((2, 1)), one((3, 1)), one((4, 1))]
     if name == "avoidance":
+        if avoidance_goal not in AVOIDANCE_GOALS:
+            raise ValueError(f"unknown avoidance_goal {avoidance_goal!r}; known: "
+                             f"{', '.join(AVOIDANCE_GOALS)}")
+        if avoidance_goal == "progress":
+            return [avoidance_progress_goal()] * 3
         cells = [(d, 0) for d in range(-5, 7)]
         cells += [(d, 1) for d in range(-5, 7) if abs(d) >= AVOID_MIN_DIR[1]]
         cells += [(d, 2) for d in range(-5, 7) if abs(d) >= AVOID_MIN_DIR[2]]
@@ -128,14 +162,19 @@ class BMProx:
     prediction: TransitionCPT | GaussianTransition
     dt: float
     ball_sensor: GaussianSensorModel | None = None   # P(Px | Dir Prox, O = ball)
+    avoidance_goal: str = "cells"                     # or "progress" (see the module doc)
 
     def __post_init__(self) -> None:
         def q(goal: np.ndarray) -> np.ndarray:
             table = self.prediction.table_
             return goal_table(table, goal) if goal.ndim == 1 else pair_goal_table(table, goal)
 
-        self.tables = {b: np.stack([q(g) for g in behaviour_goals(b)]) for b in BEHAVIOURS}
+        self.tables = {b: np.stack([q(g) for g in self.goals(b)]) for b in BEHAVIOURS}
         self.seek_table = pair_goal_table(self.prediction.table_, SEEK_GOAL)
+
+    def goals(self, behaviour: str) -> list[np.ndarray]:
+        """The behaviour's goals under this map's choices (``behaviour_goals``)."""
+        return behaviour_goals(behaviour, self.avoidance_goal)
 
     def posterior(self, readings: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
         """(L,) P(L_t | p) for one reading vector; with ``prior`` (L,) P(L_t) — e.g. from
@@ -197,7 +236,7 @@ class BMProx:
             term = {"kind": "cpt", "alpha": pred.alpha}
         term |= {"counts": pred.counts_.tolist(), "table": pred.table_.tolist()}
         out = {"format": _FORMAT, "dt": self.dt, "sensor": _sensor_json(self.sensor),
-               "prediction": term}
+               "prediction": term, "avoidance_goal": self.avoidance_goal}
         if self.ball_sensor is not None:
             out["ball_sensor"] = _sensor_json(self.ball_sensor)
         return json.dumps(out)
@@ -220,7 +259,7 @@ class BMProx:
         else:
             raise ValueError(f"unknown prediction term kind {t['kind']!r} (gaussian or cpt)")
         pred.counts_, pred.table_ = np.asarray(t["counts"]), np.asarray(t["table"])
-        return cls(sensor, pred, float(d["dt"]), ball)
+        return cls(sensor, pred, float(d["dt"]), ball, d.get("avoidance_goal", "cells"))
 
 
 def _sensor_json(sensor: GaussianSensorModel) -> dict:
