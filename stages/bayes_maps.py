@@ -82,8 +82,8 @@ class Params:
     filter_behaviours: tuple[str, ...] = BEHAVIOURS  # the behaviours whose location is filtered
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
-    avoidance_goal: Literal["cells", "progress"] = "cells"  # see prox_map
-    argmax_behaviours: tuple[str, ...] = ()   # these take the most probable action (else drawn)
+    avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
+    argmax_behaviours: tuple[str, ...] = ("avoidance",)  # the most probable action (else drawn)
     argmax_tie: float = 0.0            # answers within this of the best tie: the held one kept
     argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these

@@ -12,7 +12,13 @@ from pipeline.models.bayesmap.information import (
     conditional_mutual_information,
     transition_counts,
 )
-from pipeline.models.bayesmap.inversion import action_distribution, goal_table, known_location_table
+from pipeline.models.bayesmap.inversion import (
+    action_distribution,
+    decide,
+    goal_table,
+    known_location_table,
+    pair_goal_table,
+)
 from pipeline.models.bayesmap.network import (
     learn_transition_with_pgmpy,
     map_network,
@@ -354,3 +360,62 @@ def test_the_object_in_the_location_tells_the_ball_beside_from_the_wall_ahead(pl
     assert BMProx.from_json(BMProx(bm.sensor, pred, 0.7).to_json()).ball_sensor is None
     with pytest.raises(ValueError, match="ball sensor"):
         BMProx(bm.sensor, pred, 0.7).object_posterior(beside)
+
+
+def test_avoidance_progress_goal_turns_away_where_the_cells_goal_is_flat(transitions):
+    """Issue 9: with the obstacle dead ahead at Prox 1 no action reaches |Dir| ≥ 2 in one dt,
+    and a wall abeam at Prox 2 counted safe let the robot drive on beside it; the progress goal
+    (safe, or farther / turned away within dt) makes both answers turn away."""
+    lt, a, lt1 = transitions
+    table = GaussianTransition().fit(np.c_[lt, a], lt1).table_
+    goal = behaviour_goals("avoidance", "progress")[1]
+    assert goal.shape == (36, 36)
+    assert goal[loc(0, 1), loc(1, 1)] == 1.0 and goal[loc(0, 1), loc(0, 1)] == 0.0
+    assert goal[loc(-3, 2), loc(-4, 2)] == 1.0 and goal[loc(-3, 2), loc(-3, 2)] == 0.0
+    assert goal[loc(6, 2), loc(6, 2)] == 1.0 and goal[:, loc(5, 0)].all()  # behind; far
+    pair = pair_goal_table(table, goal)
+    flat = goal_table(table, behaviour_goals("avoidance")[1])
+    ahead = action_distribution(np.eye(36)[loc(0, 1)], pair)
+    assert ahead[1] < 0.35 * min(ahead[0], ahead[2]) and abs(ahead[0] - ahead[2]) < 0.05
+    # A wall abeam on the left at Prox 2: Rot −1 (a right turn) puts it behind; the cells goal
+    # finds driving on as good as turning away.
+    abeam = action_distribution(np.eye(36)[loc(-3, 2)], pair)
+    old = action_distribution(np.eye(36)[loc(-3, 2)], flat)
+    assert abeam[0] > 0.7 and abeam[0] > 3 * abeam[1] and abs(old[0] - old[1]) < 0.1
+    with pytest.raises(ValueError, match="unknown avoidance_goal 'x'"):
+        behaviour_goals("avoidance", "x")
+
+
+def test_progress_goal_answers_equal_pgmpy_and_survive_json(placements, transitions):
+    X, y = placements
+    lt, a, lt1 = transitions
+    bm = BMProx(GaussianSensorModel().fit(X, y),
+                GaussianTransition().fit(np.c_[lt, a], lt1), dt=0.7, avoidance_goal="progress")
+    goal = bm.goals("avoidance")[1]
+    for r in (3, 200, 400):
+        ll = bm.sensor.log_likelihood(X[r][None])[0]
+        model = map_network(bm.prediction.table_, np.exp(ll - ll.max()), goal)
+        np.testing.assert_allclose(bm.action_distribution("avoidance", bm.posterior(X[r])),
+                                   pgmpy_action_distribution(model), atol=1e-12, rtol=0)
+    back = BMProx.from_json(bm.to_json())
+    assert back.avoidance_goal == "progress"
+    np.testing.assert_array_equal(back.tables["avoidance"], bm.tables["avoidance"])
+    old = json.loads(bm.to_json())
+    del old["avoidance_goal"]  # a model written before the choice existed: the cells goal
+    assert BMProx.from_json(json.dumps(old)).avoidance_goal == "cells"
+
+
+def test_decide_draws_as_published_or_takes_the_argmax_keeping_a_tied_held_action():
+    p = np.array([0.2, 0.3, 0.5])
+    draws = [decide(p, np.random.default_rng(4)) for _ in range(1)]
+    assert draws == [int(np.random.default_rng(4).choice(3, p=p))]  # the same stream as before
+    rng = np.random.default_rng(0)
+    assert {decide(p, rng, "argmax", held=0) for _ in range(20)} == {2}
+    tied = np.array([0.49, 0.02, 0.49])
+    assert {decide(tied, rng, "argmax", held=2) for _ in range(20)} == {2}
+    assert {decide(tied, rng, "argmax", held=1) for _ in range(50)} == {0, 2}
+    near = np.array([0.47, 0.06, 0.47 + 1e-3])
+    assert decide(near, rng, "argmax", held=0) == 2
+    assert decide(near, rng, "argmax", held=0, tie=0.01) == 0
+    with pytest.raises(ValueError, match="unknown decision rule 'best'"):
+        decide(p, rng, "best")

@@ -83,3 +83,12 @@ def test_the_location_filter_needs_the_action_held_for_dt():
         build(bayes_maps.Params, {**TINY, "filter_mix": 0.0}, "test [bayes_maps]")
     build(bayes_maps.Params, {**TINY, "hold_for_dt": False, "filter_location": False},
           "test [bayes_maps]")
+
+
+def test_the_decision_params_are_checked():
+    with pytest.raises(ParamsError, match="argmax_behaviours: unknown \\['avoid'\\]"):
+        build(bayes_maps.Params, {**TINY, "argmax_behaviours": ["avoid"]}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="argmax_min_prox"):
+        build(bayes_maps.Params, {**TINY, "argmax_min_prox": 3}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="avoidance_goal"):
+        build(bayes_maps.Params, {**TINY, "avoidance_goal": "nowhere"}, "test [bayes_maps]")
