@@ -131,6 +131,7 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         " Gaussians' far tails: one learned map said \"drive straight\" (1.00) with the ball"
         " abeam and drove past it. " + _ball_object_note(sm.get("ball")) + "</p>",
         _wall_following_note(bm.get("wall_following")),
+        _avoidance_note(bm.get("decision")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
         _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
@@ -200,6 +201,28 @@ def _location_note(loc: dict | None) -> str:
                      " A wall follower that loses its wall keeps where it went and turns back,"
                      " where a reading out of range had \"located\" it from noise.")
     return "<p><b>Location.</b> " + " ".join(parts) + "</p>"
+
+
+def _avoidance_note(dec: dict | None) -> str:
+    if not dec:
+        return ""
+    parts = []
+    if dec.get("avoidance_goal") == "progress":
+        parts.append("<b>Obstacle avoidance</b> asks for a safe place (Prox 0; Prox 1 off the"
+                     " axis, |Dir| ≥ 2; Prox 2 only behind, |Dir| ≥ 4) or progress away within"
+                     " one dt (the obstacle farther, or turned away from: |Dir| up at the same"
+                     " Prox), a goal over (L_t, L_t+dt). The goal over L_t+dt alone answered"
+                     " 0.33 / 0.34 / 0.33 with a wall dead ahead at Prox 1 (a safe place out of"
+                     " one dt's reach) and counted a wall abeam at Prox 2 safe while the robot"
+                     " drifted into it.")
+    which = dec.get("argmax_behaviours") or []
+    if which:
+        parts.append(f"{html.escape(', '.join(which))} takes the most probable action when an"
+                     f" obstacle is within range (current Prox ≥ {dec['argmax_min_prox']}; an"
+                     " exact tie keeps the held action) and draws it in open space as published:"
+                     " drawn near an obstacle, a 0.1 chance of turning into it, or a left then a"
+                     " right of a 0.5 / 0.5 answer, were the contacts left.")
+    return "<p>" + " ".join(parts) + "</p>" if parts else ""
 
 
 def _wall_following_note(wf: dict | None) -> str:
