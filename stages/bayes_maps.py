@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -84,7 +85,7 @@ class Params:
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     argmax_behaviours: tuple[str, ...] = ("avoidance",)  # the most probable action (else drawn)
-    argmax_tie: float = 0.0            # answers within this of the best tie: the held one kept
+    argmax_tie: float = 0.05           # answers within this of the best tie: the held one kept
     argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
@@ -291,6 +292,35 @@ def _start_poses(params: Params, b: str, n: int, rng: np.random.Generator) -> li
     return [(random_start(world, rng, max_clearance=near), None) for _ in range(n)]
 
 
+def behaviour_policy(params: Params, bm, b: str, hold: int,
+                     rng: np.random.Generator) -> Callable[[np.ndarray], tuple[int, float]]:
+    """The closed-loop policy of behaviour ``b``: every ``hold`` control steps the location
+    (filtered for ``filter_behaviours``), the answer P(Rot | p, goal) (the seeking question
+    until a wall is first perceived) and the action taken on it (drawn, or the argmax for
+    ``argmax_behaviours`` with an obstacle within ``argmax_min_prox``), held in between."""
+    from pipeline.models.bayesmap.inversion import decide
+
+    state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek, "prior": None}
+
+    def policy(readings: np.ndarray) -> tuple[int, float]:
+        if state["k"] % hold == 0:
+            post = bm.location_posterior(b, readings, state["prior"])
+            # The seeking phase ends for good once a wall is perceived: a wall lost at a
+            # corner is turned round by the follower's own goal, not driven away from.
+            state["found"] = state["found"] or bm.current_prox(post) > 0
+            p = bm.action_distribution(b, post, seek=not state["found"])
+            rule = ("argmax" if b in params.argmax_behaviours
+                    and bm.current_prox(post) >= params.argmax_min_prox else "draw")
+            state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
+            state["p"] = float(p[state["a"]])
+            if params.filter_location and b in params.filter_behaviours:
+                state["prior"] = bm.predict_location(post, state["a"], params.filter_mix)
+        state["k"] += 1
+        return state["a"], state["p"]
+
+    return policy
+
+
 def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
                     start_seeds=None) -> dict:
     """Each behaviour over ``behaviour_runs`` runs. The starts come from their own stream
@@ -298,7 +328,6 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
     action draws from a generator of its own: maps learned under other seeds are judged on
     the same starts, and no map's draws move a later run's start."""
     from pipeline.evaluation.koala_behaviours import measure, summarise
-    from pipeline.models.bayesmap.inversion import decide
     from pipeline.sim.koala import KoalaWorld
     from pipeline.sim.koala_runs import child_seed, run_policy
     from pipeline.sim.koala_scenario import load_koala_scenario
@@ -317,25 +346,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
             if ball is not None:
                 world.ball = ball.copy()
 
-            state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek,
-                     "prior": None}
-
-            def policy(readings: np.ndarray, b: str = b, rng=rng, state=state) -> tuple:
-                if state["k"] % hold == 0:
-                    post = bm.location_posterior(b, readings, state["prior"])
-                    # The seeking phase ends for good once a wall is perceived: a wall lost at
-                    # a corner is turned round by the follower's own goal, not driven away from.
-                    state["found"] = state["found"] or bm.current_prox(post) > 0
-                    p = bm.action_distribution(b, post, seek=not state["found"])
-                    rule = ("argmax" if b in params.argmax_behaviours
-                            and bm.current_prox(post) >= params.argmax_min_prox else "draw")
-                    state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
-                    state["p"] = float(p[state["a"]])
-                    if params.filter_location and b in params.filter_behaviours:
-                        state["prior"] = bm.predict_location(post, state["a"], params.filter_mix)
-                state["k"] += 1
-                return state["a"], state["p"]
-
+            policy = behaviour_policy(params, bm, b, hold, rng)
             steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
             run_log = run_policy(world, policy, steps, drive)
             runs.append({**measure(b, run_log, world.ball_radius), "start": pose.tolist()})

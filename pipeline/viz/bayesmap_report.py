@@ -218,8 +218,9 @@ def _avoidance_note(dec: dict | None) -> str:
     which = dec.get("argmax_behaviours") or []
     if which:
         parts.append(f"{html.escape(', '.join(which))} takes the most probable action when an"
-                     f" obstacle is within range (current Prox ≥ {dec['argmax_min_prox']}; an"
-                     " exact tie keeps the held action) and draws it in open space as published:"
+                     f" obstacle is within range (current Prox ≥ {dec['argmax_min_prox']};"
+                     f" answers within {dec.get('argmax_tie', 0.0):g} of the best tie, the held"
+                     " action kept among them) and draws it in open space as published:"
                      " drawn near an obstacle, a 0.1 chance of turning into it, or a left then a"
                      " right of a 0.5 / 0.5 answer, were the contacts left.")
     return "<p>" + " ".join(parts) + "</p>" if parts else ""

@@ -92,3 +92,35 @@ def test_the_decision_params_are_checked():
         build(bayes_maps.Params, {**TINY, "argmax_min_prox": 3}, "test [bayes_maps]")
     with pytest.raises(ParamsError, match="avoidance_goal"):
         build(bayes_maps.Params, {**TINY, "avoidance_goal": "nowhere"}, "test [bayes_maps]")
+
+
+@pytest.fixture(scope="module")
+def learned_map():
+    params = build(bayes_maps.Params, {}, "test [bayes_maps]")
+    bm, drive, *_, lag = bayes_maps._learn(params, 0)
+    return params, bm, drive, lag
+
+
+def test_avoidance_turns_away_from_a_wall_dead_ahead_and_a_corner(learned_map):
+    """Issue 9: the stage's own avoidance policy (the progress goal, the argmax near an
+    obstacle) started at Prox 1 facing a wall head-on (±10°), or facing a corner, never touches
+    it over 10 s, under 5 run seeds each."""
+    import math
+
+    import numpy as np
+
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import run_policy, touching
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    params, bm, drive, lag = learned_map
+    starts = [(0.34, 1.0, math.pi + math.radians(off)) for off in (-10, 0, 10)]
+    starts.append((0.42, 0.42, math.radians(225.0)))  # the room's corner at (0, 0)
+    for pose in starts:
+        for seed in range(5):
+            rng = np.random.default_rng(seed)
+            world = KoalaWorld(load_koala_scenario(params.room), rng, pose=np.array(pose))
+            log = run_policy(world, bayes_maps.behaviour_policy(params, bm, "avoidance", lag,
+                                                               rng), 100, drive)
+            assert not touching(log).any(), (pose, seed)
+            assert log.distance.min() > 0.16 and np.ptp(log.poses[:, 0]) > 0.05
