@@ -16,6 +16,10 @@
    when both are good), measured on the true poses. The wall followers start with a seeking
    phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
    P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
+   Obstacle avoidance (issue 9) asks the progress goal (``avoidance_goal``, see prox_map) and,
+   with an obstacle within range, takes the most probable action (``argmax_behaviours``,
+   ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
+   a 0.1 answer turning into the wall, or a left then a right, ended runs in contact.
 
 ``map_seeds``: every behaviour again with the map learned (and the runs' noise and actions
 drawn) under other seeds, from the same starts — how robust the behaviours are to the learned
