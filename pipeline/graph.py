@@ -57,6 +57,8 @@ OTHER_TABLES = ("artifacts", "gate", "scheduler")
 DEFAULT_SECONDS = 1.0
 #: The last run time of every stage that ran here (``Graph.record_seconds``).
 SECONDS_FILE = "seconds.json"
+#: ... and the CPU time it took (its own worker processes included): what a change saves.
+CPU_SECONDS_FILE = "cpu_seconds.json"
 
 
 def _without_full(params: Any) -> Any:
@@ -293,13 +295,21 @@ class Graph:
             return float(last)
         return self.expected.get(name, DEFAULT_SECONDS)
 
-    def record_seconds(self, seconds: Mapping[str, float]) -> None:
-        """Remember how long stages took (a cache beside the state: never compared, and
-        written by the one process that runs or hands out the stages)."""
-        if seconds:
-            last = self._last_seconds()
-            last.update({name: round(value, 1) for name, value in seconds.items()})
-            artifacts.write_json(self.root / STATE_DIR / SECONDS_FILE, last)
+    def record_seconds(self, seconds: Mapping[str, float],
+                       cpu: Mapping[str, float] | None = None) -> None:
+        """Remember how long stages took, and (``cpu``) how much CPU time (caches beside the
+        state: never compared, and written by the one process that runs or hands out the
+        stages)."""
+        for file, values in ((SECONDS_FILE, seconds), (CPU_SECONDS_FILE, cpu or {})):
+            if values:
+                path = self.root / STATE_DIR / file
+                try:
+                    last = artifacts.read_json(path)
+                except (OSError, ValueError):
+                    last = {}
+                last = last if isinstance(last, dict) else {}
+                last.update({name: round(value, 1) for name, value in values.items()})
+                artifacts.write_json(path, last)
 
     def _topological_order(self) -> list[str]:
         order: list[str] = []
@@ -480,15 +490,18 @@ class Graph:
 
                 ran = run_parallel(self, names, force, jobs)
             else:
+                from pipeline.scheduler import cpu_seconds
+
                 for name in names:
                     reason = "forced" if force else self.status(name)
                     if reason == "up to date":
                         log.info("%s: up to date, skipped", name)
                         continue
                     log.info("%s: running (%s)", name, reason)
-                    started = time.perf_counter()
+                    started, cpu = time.perf_counter(), cpu_seconds()
                     self.run_stage(name)
-                    self.record_seconds({name: time.perf_counter() - started})
+                    self.record_seconds({name: time.perf_counter() - started},
+                                        {name: cpu_seconds() - cpu})
                     ran += 1
         if ran == 0:
             log.info("nothing to do: every stage is up to date")

@@ -20,6 +20,7 @@ import contextlib
 import logging
 import multiprocessing
 import pickle
+import resource
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -47,16 +48,26 @@ def _portable(err: BaseException) -> BaseException:
         return RuntimeError(f"{type(err).__name__}: {err}")
 
 
-def _run_in_worker(params_path: str, root: str, name: str) -> BaseException | None:
+def cpu_seconds() -> float:
+    """CPU time (user + system) of this process and of its children that have ended."""
+    own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF,
+                                                          resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _run_in_worker(params_path: str, root: str, name: str
+                   ) -> tuple[BaseException | None, float]:
+    """(the stage's error or None, the CPU seconds it took, its own pools' processes included)."""
     from pipeline.graph import Graph
 
+    started = cpu_seconds()
     try:
         Graph(params_path, root=root).run_stage(name)
     except BaseException as err:  # reported to the parent, which raises it
-        return _portable(err)
+        return _portable(err), 0.0
     finally:
         _stop_joblib_workers()
-    return None
+    return None, cpu_seconds() - started
 
 
 def _stop_joblib_workers() -> None:
@@ -98,6 +109,7 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
     running: dict[Future, str] = {}
     started: dict[str, float] = {}
     took: dict[str, float] = {}
+    cpu: dict[str, float] = {}
     failure: BaseException | None = None
     ran = 0
     pool: ProcessPoolExecutor | None = None  # started only when a stage has to run
@@ -137,15 +149,16 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             for future in done:
                 name = running.pop(future)
-                error = future.result()
+                error, cpu[name] = future.result()
                 if error is None:
                     took[name] = time.perf_counter() - started[name]
+                    log.info("%s: finished, %.1f s wall, %.1f s CPU", name, took[name], cpu[name])
                     finished.add(name)
                     ran += 1
                 elif failure is None:
                     failure = error
                     log.error("%s failed; waiting for the stages still running", name)
-    graph.record_seconds(took)
+    graph.record_seconds(took, cpu)
     if failure is not None:
         raise failure
     return ran
