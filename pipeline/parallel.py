@@ -13,6 +13,14 @@ items]``, in order, whichever backend runs it:
   or any ``protocol://...`` Dask accepts), or when ``scheduler`` is None and the environment
   variable ``PIPELINE_DASK_SCHEDULER`` holds one. The cluster decides the worker count.
 
+The runner (``python -m pipeline run --jobs N``) hands each stage a *worker budget* in the
+environment variable ``PIPELINE_STAGE_WORKERS``: its share of the N cores beside the stages
+running at the same time. ``get_executor`` and :func:`budgeted` cap a local worker count at it,
+so two stages side by side on two cores run one process each (a budget of 1: serial, in the
+runner's own worker, whose imports are warm) instead of four processes that each pay their
+start-up and imports. The budget is the runner's, not a parameter: it never enters a stage's
+parameters hash, and it must not change a result (``fn`` pure, as below).
+
 Results are identical across backends when ``fn`` is pure, i.e. depends only on its argument
 (seed randomness from the item: ``np.random.default_rng(seed)``). For processes and Dask, ``fn``
 and the items must pickle: a module-level function, importable by the workers (for a remote
@@ -33,7 +41,32 @@ from types import TracebackType
 from typing import Any, Self
 
 ENV_SCHEDULER = "PIPELINE_DASK_SCHEDULER"
+#: The runner's worker budget for the stage it runs (a positive integer; unset: no cap).
+ENV_WORKERS = "PIPELINE_STAGE_WORKERS"
 BACKENDS = ("serial", "processes", "dask")
+
+
+def worker_budget() -> int | None:
+    """The runner's worker budget for this stage (``$PIPELINE_STAGE_WORKERS``), None if unset."""
+    text = os.environ.get(ENV_WORKERS, "").strip()
+    if not text:
+        return None
+    try:
+        budget = int(text)
+    except ValueError:
+        budget = 0
+    if budget < 1:
+        raise ValueError(f"${ENV_WORKERS} must be a positive integer, got {text!r}")
+    return budget
+
+
+def budgeted(n_workers: int | None) -> int | None:
+    """A local worker count (None: ``os.cpu_count()``) capped by the runner's budget: the
+    count a stage's own pool (``get_executor``, ``joblib.Parallel(n_jobs=...)``) should use."""
+    budget = worker_budget()
+    if budget is None:
+        return n_workers
+    return min(n_workers or os.cpu_count() or 1, budget)
 
 
 class Executor:
@@ -153,11 +186,13 @@ def _is_address(text: str) -> bool:
 def get_executor(scheduler: str | None = None, n_workers: int | None = None) -> Executor:
     """The executor for ``scheduler``: ``"serial"``, ``"processes"``, a Dask scheduler address,
     or None (then ``$PIPELINE_DASK_SCHEDULER`` if set, else serial for ``n_workers=1``, else
-    processes). ``n_workers`` sizes the local pool (default ``os.cpu_count()``); a Dask
-    cluster has its own workers and ignores it."""
+    processes). ``n_workers`` sizes the local pool (default ``os.cpu_count()``), capped by the
+    runner's worker budget (:func:`budgeted`); a Dask cluster has its own workers and ignores
+    it."""
     if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int)
                                   or n_workers < 1):
         raise ValueError(f"n_workers must be a positive integer or None, got {n_workers!r}")
+    n_workers = budgeted(n_workers)
     source = "scheduler"
     if scheduler is None:
         env = os.environ.get(ENV_SCHEDULER, "").strip()

@@ -12,6 +12,13 @@ alone on one core. A worker that frees up takes the ready stage with the longest
 path* (its expected time plus the longest chain of expected times downstream of it: the
 critical-path rule), from each stage's last run time or ``[scheduler.seconds]`` in params.toml
 (``Graph.expected_seconds``). Only the order changes: every stage runs exactly as before.
+
+A stage with a pool of its own (``n_workers``/``n_jobs``) gets a *worker budget*
+(``$PIPELINE_STAGE_WORKERS``, :mod:`pipeline.parallel`): the free workers when it starts,
+shared among the stages starting with it. Started alone it may use all ``jobs`` cores; beside
+another stage it gets one and runs its items in the runner's worker, so two cores never carry
+three or four processes that each paid their start-up. The budget changes how many processes
+run a stage's items, never what they compute.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing
+import os
 import pickle
 import resource
 import sys
@@ -55,18 +63,38 @@ def cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _run_in_worker(params_path: str, root: str, name: str
+#: The graph a worker runs its stages with, built at its first stage. A worker lives for one
+#: ``run_parallel`` (its pool is that run's), in which params.toml and the code stay as they
+#: were: building the graph again for every stage (every stage module's import closure, every
+#: parameter table not run yet) cost ~0.5 s of CPU per stage. What a stage's run reads from
+#: disk (states, inputs, file hashes by size, time and inode) is read afresh each time.
+_GRAPHS: dict[tuple[str, str], Graph] = {}
+
+
+def _run_in_worker(params_path: str, root: str, name: str, budget: int | None = None
                    ) -> tuple[BaseException | None, float]:
-    """(the stage's error or None, the CPU seconds it took, its own pools' processes included)."""
+    """(the stage's error or None, the CPU seconds it took, its own pools' processes included).
+    ``budget``: the stage's worker budget (``$PIPELINE_STAGE_WORKERS`` while it runs)."""
     from pipeline.graph import Graph
+    from pipeline.parallel import ENV_WORKERS
 
     started = cpu_seconds()
+    before = os.environ.get(ENV_WORKERS)
+    if budget is not None:
+        os.environ[ENV_WORKERS] = str(budget)
     try:
-        Graph(params_path, root=root).run_stage(name)
+        key = (params_path, root)
+        if key not in _GRAPHS:
+            _GRAPHS[key] = Graph(params_path, root=root)
+        _GRAPHS[key].run_stage(name)
     except BaseException as err:  # reported to the parent, which raises it
         return _portable(err), 0.0
     finally:
         _stop_joblib_workers()
+        if before is None:
+            os.environ.pop(ENV_WORKERS, None)
+        else:
+            os.environ[ENV_WORKERS] = before
     return None, cpu_seconds() - started
 
 
@@ -96,6 +124,13 @@ def remaining_paths(upstream: dict[str, set[str]], names: list[str],
     return remaining
 
 
+def stage_budget(free: int, starting: int) -> int:
+    """Each stage's worker budget when ``starting`` stages start on ``free`` idle workers: an
+    equal share, at least one. (With 2 jobs: 2 for a stage that starts alone, else 1. A stage
+    started alone had nothing else ready, so nothing can start beside it before it ends.)"""
+    return max(1, free // max(1, starting))
+
+
 def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
     """Run the out-of-date stages among ``names`` (in run order) on ``jobs`` workers, the
     ready stage with the longest remaining path first."""
@@ -114,14 +149,15 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
     ran = 0
     pool: ProcessPoolExecutor | None = None  # started only when a stage has to run
 
-    def submit(name: str) -> Future:
+    def submit(name: str, budget: int) -> Future:
         nonlocal pool
         if pool is None:
             context = multiprocessing.get_context("spawn")  # no fork of a threaded process
             pool = stack.enter_context(ProcessPoolExecutor(
                 jobs, mp_context=context, initializer=_init_worker,
                 initargs=(log.getEffectiveLevel(),)))
-        return pool.submit(_run_in_worker, str(graph.params_path), str(Path(graph.root)), name)
+        return pool.submit(_run_in_worker, str(graph.params_path), str(Path(graph.root)), name,
+                           budget)
 
     with contextlib.ExitStack() as stack:
         while pending or ready or running:
@@ -139,11 +175,14 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
                     ready.append((name, reason))
             # No more than `jobs` at a time: a stage queued in the pool could not be overtaken.
             ready.sort(key=lambda item: (-remaining[item[0]], rank[item[0]]))
+            free = jobs - len(running)
+            budget = stage_budget(free, min(free, len(ready)))
             while failure is None and ready and len(running) < jobs:
                 name, reason = ready.pop(0)
                 log.info("%s: running (%s)", name, reason)
+                log.info("%s: worker budget %d", name, budget)
                 started[name] = time.perf_counter()
-                running[submit(name)] = name
+                running[submit(name, budget)] = name
             if not running:
                 break
             done, _ = wait(running, return_when=FIRST_COMPLETED)

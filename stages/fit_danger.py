@@ -61,6 +61,7 @@ from pipeline.features.danger import DANGEROUS, PARTS, STATE_NAMES, TERMINAL
 from pipeline.features.danger_trend import MAX_STEP_S, forecast_table
 from pipeline.models.danger_fusion import SideFusionClassifier, label_states, state_labels
 from pipeline.models.zoo import build_model, validate_spec
+from pipeline.parallel import budgeted
 from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
@@ -326,7 +327,7 @@ def run(inputs: dict, params: Params) -> dict:
     # The longest first (measured: a stacked fusion fits its side models four times, an
     # ordinal warning 30 boosted models), so no worker is left alone with one at the end.
     jobs.sort(key=lambda job: (job[0] != ("fused", "stacked"), job[0] not in ORDINAL))
-    parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
+    parallel = joblib.Parallel(n_jobs=budgeted(params.n_jobs), return_as="generator_unordered")
     results: dict = {}
     predictions = data[["log"]].assign(scan=data.groupby("log").cumcount())
     out_of_fold: dict[str, np.ndarray] = {}

@@ -17,6 +17,7 @@ import joblib
 from pipeline.io.artifacts import to_json
 from pipeline.io.carmen_lines import CARMEN_SUFFIXES
 from pipeline.io.convert import import_log, log_kind
+from pipeline.parallel import budgeted
 from pipeline.stage import Stage
 
 log = logging.getLogger("pipeline")
@@ -55,7 +56,7 @@ def run(inputs: dict, params: Params) -> dict:
     )
     scratch = Path(tempfile.mkdtemp(prefix="import_logs."))
     targets = [scratch / f"{_stem(src)}.mcap" for src in sources]
-    reports = joblib.Parallel(n_jobs=params.n_jobs)(
+    reports = joblib.Parallel(n_jobs=budgeted(params.n_jobs))(
         joblib.delayed(_convert)(src, dst, params.compression)
         for src, dst in zip(sources, targets, strict=True))
     files: dict = {}

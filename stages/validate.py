@@ -16,6 +16,7 @@ from pipeline.evaluation.cross_validation import cross_validate
 from pipeline.evaluation.splits import PROTOCOLS, make_splits
 from pipeline.io.uci import ACTIONS, sensor_matrix
 from pipeline.models.zoo import build_model, validate_spec
+from pipeline.parallel import budgeted
 from pipeline.params import ParamsError
 from pipeline.stage import Stage
 
@@ -89,7 +90,7 @@ def run(inputs: dict, params: Params) -> dict:
     # Slow jobs first so the last worker is not left alone with the longest one.
     jobs.sort(key=lambda job: (job[1][0][1]["kind"] != "bayesnet", -len(job[1]),
                                job[2] == "static"))
-    parallel = joblib.Parallel(n_jobs=params.n_jobs, return_as="generator_unordered")
+    parallel = joblib.Parallel(n_jobs=budgeted(params.n_jobs), return_as="generator_unordered")
     results: dict = {}
     oof: dict = {}
     progress = tqdm(parallel(joblib.delayed(_job)(*job) for job in jobs), total=len(jobs),

@@ -8,9 +8,11 @@ from distributed import LocalCluster
 
 from pipeline.parallel import (
     ENV_SCHEDULER,
+    ENV_WORKERS,
     DaskExecutor,
     ProcessExecutor,
     SerialExecutor,
+    budgeted,
     get_executor,
 )
 
@@ -46,6 +48,7 @@ def cluster():
 @pytest.fixture(autouse=True)
 def no_env_scheduler(monkeypatch):
     monkeypatch.delenv(ENV_SCHEDULER, raising=False)
+    monkeypatch.delenv(ENV_WORKERS, raising=False)
 
 
 def test_serial(expected):
@@ -74,6 +77,29 @@ def test_default_is_processes_with_cpu_count(monkeypatch):
         assert isinstance(ex, ProcessExecutor) and ex.n_workers == 3
     with get_executor("processes", n_workers=2) as ex:
         assert isinstance(ex, ProcessExecutor) and ex.n_workers == 2
+
+
+def test_the_runner_budget_caps_local_workers_and_changes_no_result(expected, monkeypatch):
+    """``pipeline run --jobs N`` gives each stage a worker budget: a stage's pool never has
+    more processes than that, and a budget of 1 runs the items here, with the same results."""
+    monkeypatch.setattr("os.cpu_count", lambda: 3)
+    assert budgeted(2) == 2 and budgeted(None) is None  # no budget: the stage's own count
+    monkeypatch.setenv(ENV_WORKERS, "1")
+    assert (budgeted(2), budgeted(None), budgeted(1)) == (1, 1, 1)
+    with get_executor(n_workers=2) as ex:
+        assert isinstance(ex, SerialExecutor)
+        assert ex.map(sweep_point, ITEMS) == expected
+    monkeypatch.setenv(ENV_WORKERS, "2")
+    assert (budgeted(4), budgeted(None), budgeted(1)) == (2, 2, 1)
+    with get_executor("processes", n_workers=4) as ex:
+        assert isinstance(ex, ProcessExecutor) and ex.n_workers == 2
+        assert ex.map(sweep_point, ITEMS) == expected
+    with get_executor() as ex:  # the cpu count (3), capped
+        assert isinstance(ex, ProcessExecutor) and ex.n_workers == 2
+    for bad in ("0", "two", "-1"):
+        monkeypatch.setenv(ENV_WORKERS, bad)
+        with pytest.raises(ValueError, match=ENV_WORKERS):
+            budgeted(2)
 
 
 def test_dask_address(expected, cluster):

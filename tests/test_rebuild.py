@@ -315,6 +315,30 @@ def test_parallel_run_starts_the_longest_remaining_path_first(project, caplog):
     assert started_order(caplog) == ["ingest_uci", "coarse_code", "fit_knn", "discretise"]
 
 
+def test_a_stage_gets_the_free_workers_it_starts_on():
+    from pipeline.scheduler import stage_budget
+
+    assert [stage_budget(2, 1), stage_budget(2, 2), stage_budget(1, 1)] == [2, 1, 1]
+    assert [stage_budget(4, 1), stage_budget(4, 2), stage_budget(4, 3), stage_budget(3, 0)] == \
+        [4, 2, 1, 3]
+
+
+def test_parallel_run_hands_out_worker_budgets_and_records_cpu(project, caplog):
+    """Alone, a stage may use both workers; started beside another, one each: two cores never
+    carry the runner's two stages and their pools of two. The CPU time of each stage (its own
+    processes included) is recorded beside its wall time."""
+    from pipeline.parallel import ENV_WORKERS
+
+    with caplog.at_level(logging.INFO, logger="pipeline"):
+        project.graph().run(["discretise", "fit_knn"], jobs=2)
+    budgets = {r.args[0]: r.args[1] for r in caplog.records if r.msg == "%s: worker budget %d"}
+    assert budgets == {"ingest_uci": 2, "coarse_code": 2, "discretise": 1, "fit_knn": 1}
+    assert ENV_WORKERS not in os.environ  # set in the runner's workers only
+    cpu = json.loads((project.root / STATE_DIR / "cpu_seconds.json").read_text())
+    assert set(cpu) == set(budgets) and all(v >= 0 for v in cpu.values())
+    assert cpu["ingest_uci"] > 0
+
+
 def test_scheduler_seconds_must_name_stages(project):
     project.edit("seconds = { ", "seconds = { fit_kn = 50, ")
     with pytest.raises(ParamsError, match=r"\[scheduler\]\.seconds: unknown key 'fit_kn'.*fit_knn"):
