@@ -188,9 +188,9 @@ def run_parallel(graph: Graph, names: list[str], force: bool, jobs: int) -> int:
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             for future in done:
                 name = running.pop(future)
-                error, cpu[name] = future.result()
+                error, spent = future.result()
                 if error is None:
-                    took[name] = time.perf_counter() - started[name]
+                    took[name], cpu[name] = time.perf_counter() - started[name], spent
                     log.info("%s: finished, %.1f s wall, %.1f s CPU", name, took[name], cpu[name])
                     finished.add(name)
                     ran += 1
