@@ -4,6 +4,7 @@ safety) variant is driven and reported with its success and people-collision spl
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -33,6 +34,24 @@ def test_stage_runs_every_variant_and_the_page_shows_them(repo_graph):
     assert "corridor_people/scripted_rule+safety/reactive/success_rate" in built.metrics
     assert "scripted_rule+safety" in built.headline and "reactive" in built.headline
     assert "The people or the room? corridor_people, scripted_rule" in built.headline
+
+
+def test_the_worker_count_changes_no_result(repo_graph):
+    """The runner may give the stage one worker (its jobs run here, one after another) or two
+    (a pool of processes): the same results and the same recorded paths either way."""
+    params = dataclasses.replace(repo_graph.params["replay_people"], n_runs=2,
+                                 scenarios={"corridor_people": 45},
+                                 controllers={"scripted_rule": {"kind": "scripted"}})
+    one, two = (replay_people.run({}, dataclasses.replace(params, n_workers=n))
+                for n in (1, 2))
+    assert json.dumps(one["people_closed_loop"], sort_keys=True) == \
+        json.dumps(two["people_closed_loop"], sort_keys=True)
+    assert sorted(one["people_runs"]) == sorted(two["people_runs"])
+    for name, path in one["people_runs"].items():
+        with np.load(path) as a, np.load(two["people_runs"][name]) as b:
+            assert sorted(a.files) == sorted(b.files)
+            for key in a.files:
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{name}: {key}")
 
 
 def test_a_scenario_without_a_route_is_rejected():
