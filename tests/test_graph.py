@@ -34,7 +34,7 @@ ALL_STAGES = ["ingest_uci", "coarse_code", "discretise", "fit_bayesnet", "fit_kn
 #: Inputs no stage produces: the bundled logs, and the report's committed files (baseline,
 #: targets) and the params file itself (the gate's known failures, the provenance's hash).
 #: The runner's caches in build/.state: they may change on any run, and hold no artifact.
-CACHES = ("files.json", "stages.json", "seconds.json")
+CACHES = ("files.json", "stages.json", "seconds.json", "cpu_seconds.json")
 RAW_LOGS = ("uci_log_24", "uci_log_4", "uci_log_2", "ros_bags", "carmen_logs", "mcap_logs",
             "baseline", "targets", "params_file")
 
