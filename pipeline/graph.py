@@ -279,9 +279,9 @@ class Graph:
                 raise ParamsError(f"{where}.seconds.{name}: expected seconds >= 0, got {value!r}")
         return {name: float(value) for name, value in seconds.items()}
 
-    def _last_seconds(self) -> dict[str, Any]:
+    def _last_seconds(self, file: str = SECONDS_FILE) -> dict[str, Any]:
         try:
-            last = artifacts.read_json(self.root / STATE_DIR / SECONDS_FILE)
+            last = artifacts.read_json(self.root / STATE_DIR / file)
         except (OSError, ValueError):
             return {}
         return last if isinstance(last, dict) else {}
@@ -302,14 +302,9 @@ class Graph:
         stages)."""
         for file, values in ((SECONDS_FILE, seconds), (CPU_SECONDS_FILE, cpu or {})):
             if values:
-                path = self.root / STATE_DIR / file
-                try:
-                    last = artifacts.read_json(path)
-                except (OSError, ValueError):
-                    last = {}
-                last = last if isinstance(last, dict) else {}
+                last = self._last_seconds(file)
                 last.update({name: round(value, 1) for name, value in values.items()})
-                artifacts.write_json(path, last)
+                artifacts.write_json(self.root / STATE_DIR / file, last)
 
     def _topological_order(self) -> list[str]:
         order: list[str] = []

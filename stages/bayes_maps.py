@@ -311,10 +311,11 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
             post = bm.location_posterior(b, readings, state["prior"])
             # The seeking phase ends for good once a wall is perceived: a wall lost at a
             # corner is turned round by the follower's own goal, not driven away from.
-            state["found"] = state["found"] or bm.current_prox(post) > 0
+            prox = bm.current_prox(post)
+            state["found"] = state["found"] or prox > 0
             p = bm.action_distribution(b, post, seek=not state["found"])
             rule = ("argmax" if b in params.argmax_behaviours
-                    and bm.current_prox(post) >= params.argmax_min_prox else "draw")
+                    and prox >= params.argmax_min_prox else "draw")
             state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
             state["p"] = float(p[state["a"]])
             if params.filter_location and b in params.filter_behaviours:
