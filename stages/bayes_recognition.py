@@ -45,7 +45,10 @@ log = logging.getLogger("pipeline")
 PUBLISHED = {"E": {"E0": 0.70, "E1": 0.70, "E2": 0.70},
              "EF": {"F": 0.86, "E2": 0.45},
              "H": {"H0": 1.0, "H1": 1.0},
-             "I": {"I0": 0.90, "I1": 0.0, "I2": 1.0}}
+             "I": {"I0": 0.90, "I1": 0.0, "I2": 1.0},
+             # The published situation of I0 and I2: its I1 (a flat single Gaussian) never
+             # won, so I0 and I2 competed with each other alone.
+             "I02": {"I0": 0.90, "I2": 1.0}}
 
 
 def _groups() -> dict[str, tuple[str, ...]]:
@@ -63,15 +66,22 @@ class Params:
     lum_every: int = 2
     start_spread_m: float = 0.5
     dark_level: float = 40.0
+    window: int = 5
+    window_curve: tuple[int, ...] = (1, 2, 3, 5, 8, 13, 20)
+    x_bin_m: float = 0.4
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
         check_full_sizes(self, "bayes_recognition")
         from pipeline.sim.koala_scenario import load_koala_scenario
-        for name in ("train_runs", "tune_runs", "test_runs", "steps", "lum_every"):
+        for name in ("train_runs", "tune_runs", "test_runs", "steps", "lum_every", "window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.window_curve or min(self.window_curve) < 1:
+            raise ValueError(f"window_curve: windows >= 1, got {list(self.window_curve)}")
+        if self.x_bin_m <= 0:
+            raise ValueError(f"x_bin_m must be > 0, got {self.x_bin_m}")
         for group, envs in self.groups.items():
             if len(envs) < 2:
                 raise ValueError(f"groups.{group}: needs at least 2 types, got {list(envs)}")
@@ -114,44 +124,114 @@ def _rates(m: np.ndarray) -> list[float]:
     return (np.diag(m) / np.maximum(m.sum(axis=1), 1)).tolist()
 
 
-def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator) -> dict:
+def _drawn_from(post: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    u = rng.random(len(post))[:, None]
+    return np.minimum(np.sum(np.cumsum(post, axis=1) < u, axis=1), post.shape[1] - 1)
+
+
+def _by_x(x: np.ndarray, y: np.ndarray, p_true: np.ndarray, lum: np.ndarray, n: int,
+          bin_m: float) -> dict:
+    """Where along the board the per-step rule goes wrong: per type and x bin of ``bin_m``,
+    the observations, the drawn rule's expected hit rate (mean P(true | Lum)) and the most
+    frequent Lum (None where a type has no observation in a bin)."""
+    lo, hi = math.floor(x.min() / bin_m), math.ceil(x.max() / bin_m)
+    edges = np.arange(lo, max(hi, lo + 1) + 1) * bin_m
+    b = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+    counts = np.zeros((n, len(edges) - 1), dtype=np.int64)
+    np.add.at(counts, (y, b), 1)
+    rate: list[list[float | None]] = []
+    mode: list[list[int | None]] = []
+    for t in range(n):
+        rate.append([float(p_true[(y == t) & (b == j)].mean()) if counts[t, j] else None
+                     for j in range(len(edges) - 1)])
+        mode.append([int(np.bincount(lum[(y == t) & (b == j)]).argmax()) if counts[t, j]
+                     else None for j in range(len(edges) - 1)])
+    return {"edges": edges.round(6).tolist(), "counts": counts.tolist(), "expected": rate,
+            "lum_mode": mode}
+
+
+def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator,
+               params: Params, window_rng: np.random.Generator,
+               xs: dict | None = None) -> dict:
     """Drawn, argmax and per-run confusion of a fitted term on the test runs; and the same
     with the evidence accumulated over the run (P(Env | Lum_1..k) at each observation k, a
     product of the per-observation likelihoods tempered by ``tau``, chosen on the tuning
-    runs)."""
+    runs), and over a window of the last ``params.window`` observations (its own tau, drawn
+    from ``window_rng``). Beside each drawn rule its expectation (the mean posterior per true
+    type: the hit rate without the draws' noise, and the mass each type takes from the true
+    one), the per-step posterior per Lum value with the test observations' Lum counts, and
+    (``xs``: the test observations' x) the per-step expected hit rate along the board."""
     from pipeline.models.bayesmap.interaction import (
         accumulated_posteriors,
         choose_tau,
         confusion,
+        expected_confusion,
+        windowed_posteriors,
     )
 
-    test_x = np.concatenate([np.concatenate(runs[e]["test"]) for e in members])
-    test_y = np.concatenate([np.full(sum(map(len, runs[e]["test"])), i)
-                             for i, e in enumerate(members)])
-    drawn = confusion(test_y, term.draw(test_x[:, None], draw_rng), len(members))
-    argmax = confusion(test_y, term.predict(test_x[:, None]), len(members))
-    per_run = confusion(
-        [i for i, e in enumerate(members) for _ in runs[e]["test"]],
-        [int(np.argmax(term.run_posterior(r))) for e in members for r in runs[e]["test"]],
-        len(members))
+    n = len(members)
+    test_runs = [r for e in members for r in runs[e]["test"]]
+    test_truth = [i for i, e in enumerate(members) for _ in runs[e]["test"]]
+    test_x = np.concatenate(test_runs)
+    test_y = np.concatenate([np.full(len(r), t) for r, t in zip(test_runs, test_truth,
+                                                                 strict=True)])
+    drawn = confusion(test_y, term.draw(test_x[:, None], draw_rng), n)
+    argmax = confusion(test_y, term.predict(test_x[:, None]), n)
+    per_run = confusion(test_truth, [int(np.argmax(term.run_posterior(r))) for r in test_runs],
+                        n)
+    step_post = [term.predict_proba(r[:, None]) for r in test_runs]
+    step_expected = expected_confusion(step_post, test_truth, n)
     tune = [r for e in members for r in runs[e]["tune"]]
-    tau = choose_tau(term.table_, tune, [i for i, e in enumerate(members)
-                                         for _ in runs[e]["tune"]])
-    post = np.concatenate([accumulated_posteriors(term.table_, r, tau)
-                           for e in members for r in runs[e]["test"]])
+    tune_truth = [i for i, e in enumerate(members) for _ in runs[e]["tune"]]
+    tau = choose_tau(term.table_, tune, tune_truth)
+    acc_runs = [accumulated_posteriors(term.table_, r, tau) for r in test_runs]
+    post = np.concatenate(acc_runs)
     u = draw_rng.random(len(post))[:, None]
     acc_drawn = confusion(test_y, np.minimum(np.sum(np.cumsum(post, axis=1) < u, axis=1),
-                                             len(members) - 1), len(members))
-    acc_argmax = confusion(test_y, np.argmax(post, axis=1), len(members))
-    return {"table": term.table_.tolist(),
-            "drawn": {"confusion": drawn.tolist(), "rates": _rates(drawn)},
-            "argmax": {"confusion": argmax.tolist(), "rates": _rates(argmax)},
-            "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)},
-            "accumulated": {"tau": tau,
-                            "drawn": {"confusion": acc_drawn.tolist(),
-                                      "rates": _rates(acc_drawn)},
-                            "argmax": {"confusion": acc_argmax.tolist(),
-                                       "rates": _rates(acc_argmax)}}}
+                                             n - 1), n)
+    acc_argmax = confusion(test_y, np.argmax(post, axis=1), n)
+    acc_expected = expected_confusion(acc_runs, test_truth, n)
+    w_tau = choose_tau(term.table_, tune, tune_truth, window=params.window)
+    w_runs = [windowed_posteriors(term.table_, r, params.window, w_tau) for r in test_runs]
+    w_post = np.concatenate(w_runs)
+    w_drawn = confusion(test_y, _drawn_from(w_post, window_rng), n)
+    w_expected = expected_confusion(w_runs, test_truth, n)
+    curve = []
+    for w in params.window_curve:
+        t_w = choose_tau(term.table_, tune, tune_truth, window=w)
+        e_w = expected_confusion([windowed_posteriors(term.table_, r, w, t_w)
+                                  for r in test_runs], test_truth, n)
+        curve.append({"window": int(w), "tau": t_w, "expected_rates": np.diag(e_w).tolist()})
+    lum_values = np.arange(term.n_lum)
+    out = {"table": term.table_.tolist(),
+           "drawn": {"confusion": drawn.tolist(), "rates": _rates(drawn),
+                     "expected": step_expected.tolist(),
+                     "expected_rates": np.diag(step_expected).tolist()},
+           "argmax": {"confusion": argmax.tolist(), "rates": _rates(argmax)},
+           "per_run": {"confusion": per_run.tolist(), "rates": _rates(per_run)},
+           "accumulated": {"tau": tau,
+                           "drawn": {"confusion": acc_drawn.tolist(),
+                                     "rates": _rates(acc_drawn),
+                                     "expected_rates": np.diag(acc_expected).tolist()},
+                           "argmax": {"confusion": acc_argmax.tolist(),
+                                      "rates": _rates(acc_argmax)}},
+           "window": {"window": params.window, "tau": w_tau,
+                      "drawn": {"confusion": w_drawn.tolist(), "rates": _rates(w_drawn),
+                                "expected": w_expected.tolist(),
+                                "expected_rates": np.diag(w_expected).tolist()},
+                      "argmax": {"confusion": confusion(test_y, np.argmax(w_post, axis=1),
+                                                        n).tolist(),
+                                 "rates": _rates(confusion(test_y, np.argmax(w_post, axis=1),
+                                                           n))},
+                      "curve": curve},
+           "by_lum": {"counts": [np.bincount(np.concatenate(runs[e]["test"]),
+                                             minlength=term.n_lum).tolist() for e in members],
+                      "posterior": term.predict_proba(lum_values[:, None]).T.tolist()}}
+    if xs is not None:
+        x = np.concatenate([np.concatenate(xs[e]["test"]) for e in members])
+        p_true = np.concatenate(step_post)[np.arange(len(test_y)), test_y]
+        out["by_x"] = _by_x(x, test_y, p_true, test_x, n, params.x_bin_m)
+    return out
 
 
 def _fit(runs: dict, members: tuple, kind: str, n_lum: int):
@@ -180,26 +260,34 @@ def run(inputs: dict, params: Params) -> dict:
     seeds = np.random.SeedSequence(params.seed).spawn(len(envs) + 1)
     runs: dict[str, dict[str, list[np.ndarray]]] = {}
     dark_runs: dict[str, dict[str, list[np.ndarray]]] = {}
+    xs: dict[str, dict[str, list[np.ndarray]]] = {}  # the robot's x at each observation
     for env, seq in zip(envs, seeds[:-1], strict=True):
-        runs[env], dark_runs[env] = {}, {}
+        runs[env], dark_runs[env], xs[env] = {}, {}, {}
         # Training, tuning and test placements from three separate seeds.
         for part, n, part_seed in zip(("train", "tune", "test"),
                                       (params.train_runs, params.tune_runs, params.test_runs),
                                       seq.spawn(3), strict=True):
-            runs[env][part], dark_runs[env][part] = [], []
+            runs[env][part], dark_runs[env][part], xs[env][part] = [], [], []
             for i in range(n):
                 # A generator per run, the start its first draw: no map's action draws (their
                 # number follows the map's dt) move a later run's placement.
                 rng = np.random.default_rng(child_seed(part_seed, i))
                 levels: list[float] = []
+                positions: list[np.ndarray] = []
                 lums = follow_and_observe(bm, env, rng, params.steps, params.lum_every,
                                           params.start_spread_m, drive, sectors, hold,
-                                          levels=levels)
+                                          levels=levels, positions=positions)
                 runs[env][part].append(lums)
+                xs[env][part].append(np.asarray(positions).reshape(-1, 2)[:, 0])
                 dark_runs[env][part].append(with_dark(lums, np.asarray(levels),
                                                       params.dark_level))
     draw_rng = np.random.default_rng(seeds[-1])
     dark_rng = np.random.default_rng(np.random.SeedSequence(params.seed).spawn(len(envs) + 2)[-1])
+    # The window rule's draws: a generator of their own (the other rules' draws stay as they
+    # were), one per model.
+    window_rngs = {kind: np.random.default_rng(s) for kind, s in zip(
+        ("gaussian", "histogram", "dark"),
+        np.random.SeedSequence(params.seed).spawn(len(envs) + 3)[-1].spawn(3), strict=True)}
     out: dict = {"lum_histograms": {e: np.bincount(np.concatenate(r["train"] + r["test"]),
                                                    minlength=N_LUM).tolist()
                                     for e, r in runs.items()},
@@ -207,11 +295,12 @@ def run(inputs: dict, params: Params) -> dict:
     for group, members in params.groups.items():
         res = {"types": list(members)}
         for kind in ("gaussian", "histogram"):
-            res[kind] = _recognise(_fit(runs, members, kind, N_LUM), runs, members, draw_rng)
+            res[kind] = _recognise(_fit(runs, members, kind, N_LUM), runs, members, draw_rng,
+                                   params, window_rngs[kind], xs)
         # The dark variant (Lum 0..8) draws from its own generator: the published variant's
         # draws stay as they were.
         res["dark"] = _recognise(_fit(dark_runs, members, "histogram", N_LUM + 1), dark_runs,
-                                 members, dark_rng)
+                                 members, dark_rng, params, window_rngs["dark"], xs)
         out["groups"][group] = res
         log.info("bayes_recognition: %s: drawn %s, argmax %s (gaussian); argmax %s (histogram);"
                  " drawn %s (dark value); accumulated drawn %s (gaussian, tau %g), %s (dark)",
@@ -237,7 +326,8 @@ def run(inputs: dict, params: Params) -> dict:
                      "test_runs": params.test_runs,
                      "steps": params.steps, "lum_every": params.lum_every,
                      "observations_per_run": math.ceil(params.steps / params.lum_every),
-                     "dark_level": params.dark_level}
+                     "dark_level": params.dark_level, "window": params.window,
+                     "x_bin_m": params.x_bin_m}
     return {"bayes_recognition": out, "bayes_trace": trace}
 
 

@@ -18,14 +18,16 @@ from pipeline.sim.koala_scenario import load_koala_scenario
 def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_every: int,
                        start_spread_m: float, drive: Drive, sectors: np.ndarray, hold: int,
                        trace: dict | None = None, behaviour: str = "wall_left",
-                       levels: list | None = None) -> np.ndarray:
+                       levels: list | None = None,
+                       positions: list | None = None) -> np.ndarray:
     """Lum observed every ``lum_every`` steps while BM_prox's ``behaviour`` drives in scenario
     ``env_<env>`` from its start pose jittered along the board; ``trace`` (a dict) collects
     every step's pose, MAP (Dir, Prox), Lum, Rot and the drawn action's probability, and the
     proximity readings (16,), location belief (36,) and action distribution (3,) it acted on.
 
     ``levels`` (a list) collects the brightest light reading of each observation (how dark it
-    is: the Lum of a reading that is only noise says nothing).
+    is: the Lum of a reading that is only noise says nothing); ``positions`` (a list) the robot's
+    (x, y) at each observation (where along the board a recognition goes wrong).
 
     ``wall_right`` starts heading the other way along the board (the start faces +x with the
     board on the left): the same side of the board, the board on the robot's right."""
@@ -51,6 +53,8 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
             lums.append(lum)
             if levels is not None:
                 levels.append(float(light.max()))
+            if positions is not None:
+                positions.append(world.pose[:2].copy())
         if trace is not None:
             best = int(np.argmax(post))
             for key, value in (("pose", world.pose.copy()), ("Dir", best // 3 - 5),

@@ -132,18 +132,57 @@ def accumulated_posteriors(table: np.ndarray, lums: np.ndarray, tau: float = 1.0
     return p / p.sum(axis=1, keepdims=True)
 
 
+def windowed_posteriors(table: np.ndarray, lums: np.ndarray, window: int,
+                        tau: float = 1.0) -> np.ndarray:
+    """(n, n_env) P(Env | Lum_k-w+1..k) after each observation k of one run: the tempered
+    product (see :func:`accumulated_posteriors`) over the last ``window`` observations only (the
+    run so far while it is shorter). ``window`` 1 with ``tau`` 1 is the published per-step
+    posterior; a window as long as the run is the accumulated one. A short window keeps the
+    recogniser able to follow a change of environment type (the arena) while single
+    observations' wobble averages out."""
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    if tau <= 0:
+        raise ValueError(f"tau must be > 0, got {tau}")
+    c = np.cumsum(np.log(np.asarray(table)[:, np.asarray(lums, dtype=np.int64)].T), axis=0)
+    ll = c.copy()
+    ll[window:] -= c[:-window]
+    ll = ll / tau
+    p = np.exp(ll - ll.max(axis=1, keepdims=True))
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def expected_confusion(posteriors: list[np.ndarray], truth: list[int], n: int) -> np.ndarray:
+    """(n, n) the drawn rule's confusion in expectation, truth rows: row t the mean posterior
+    P(Env | evidence) over every observation of type t (``posteriors``: one (k, n) array per
+    run). Its diagonal is the drawn rule's hit rate without the draws' noise, and an entry off
+    it the posterior mass a type takes from the true one."""
+    sums, counts = np.zeros((n, n)), np.zeros(n)
+    for post, t in zip(posteriors, truth, strict=True):
+        sums[t] += np.asarray(post).sum(axis=0)
+        counts[t] += len(post)
+    return sums / np.maximum(counts, 1)[:, None]
+
+
+def _posteriors(table: np.ndarray, lums: np.ndarray, tau: float,
+                window: int | None) -> np.ndarray:
+    return (accumulated_posteriors(table, lums, tau) if window is None
+            else windowed_posteriors(table, lums, window, tau))
+
+
 def accumulated_log_score(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
-                          tau: float) -> float:
+                          tau: float, window: int | None = None) -> float:
     """Mean log P(true Env | Lum so far) over every observation of ``runs`` (a proper score:
-    rewards being right and calibrated, unlike the hit rate)."""
-    scores = [np.log(np.maximum(accumulated_posteriors(table, r, tau)[:, t], 1e-300))
+    rewards being right and calibrated, unlike the hit rate); with ``window``, the posterior
+    over the last ``window`` observations."""
+    scores = [np.log(np.maximum(_posteriors(table, r, tau, window)[:, t], 1e-300))
               for r, t in zip(runs, truth, strict=True)]
     return float(np.mean(np.concatenate(scores)))
 
 
 def choose_tau(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
-               grid: tuple[float, ...] = TAU_GRID) -> float:
+               grid: tuple[float, ...] = TAU_GRID, window: int | None = None) -> float:
     """The temperature in ``grid`` with the best :func:`accumulated_log_score` on ``runs``
     (tuning runs: neither the training nor the test placements)."""
-    scores = [accumulated_log_score(table, runs, truth, tau) for tau in grid]
+    scores = [accumulated_log_score(table, runs, truth, tau, window) for tau in grid]
     return float(grid[int(np.argmax(scores))])
