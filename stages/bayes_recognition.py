@@ -13,6 +13,17 @@ behaviour; at each observation k the type is drawn from P(Env | Lum_1..k) ∝ Π
 Training, tuning and test placements come from three separate seeds per type, each run from a
 generator of its own whose first draws are its placement (the same for every learned map).
 
+Window (``window``): a rule stated beside the published per-step one, the type drawn from the
+tempered product over the last ``window`` observations (its own τ on the tuning runs), which
+averages single observations' wobble out yet forgets, so it follows a change of type; the
+expected hit rate against the window's length (``window_curve``) is reported with it.
+
+Why the per-step rule falls short (issue 9): each rule's expected confusion (the mean posterior
+per true type, the drawn rule without the draws' noise), the per-step posterior per Lum value
+with the test observations' Lum counts, and the per-step expected hit rate along the board
+(x bins of ``x_bin_m``); group ``I02`` recognises I0 and I2 alone on the same observations (the
+published situation, where I1 never won).
+
 The types are compared in the published groups (each group a recogniser of its own): E0–E2;
 E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
 
@@ -303,14 +314,16 @@ def run(inputs: dict, params: Params) -> dict:
                                  members, dark_rng, params, window_rngs["dark"], xs)
         out["groups"][group] = res
         log.info("bayes_recognition: %s: drawn %s, argmax %s (gaussian); argmax %s (histogram);"
-                 " drawn %s (dark value); accumulated drawn %s (gaussian, tau %g), %s (dark)",
+                 " drawn %s (dark value); accumulated drawn %s (gaussian, tau %g), %s (dark);"
+                 " window %d drawn %s (gaussian)",
                  group, np.round(res["gaussian"]["drawn"]["rates"], 2).tolist(),
                  np.round(res["gaussian"]["argmax"]["rates"], 2).tolist(),
                  np.round(res["histogram"]["argmax"]["rates"], 2).tolist(),
                  np.round(res["dark"]["drawn"]["rates"], 2).tolist(),
                  np.round(res["gaussian"]["accumulated"]["drawn"]["rates"], 2).tolist(),
                  res["gaussian"]["accumulated"]["tau"],
-                 np.round(res["dark"]["accumulated"]["drawn"]["rates"], 2).tolist())
+                 np.round(res["dark"]["accumulated"]["drawn"]["rates"], 2).tolist(),
+                 params.window, np.round(res["gaussian"]["window"]["drawn"]["rates"], 2).tolist())
     out["dark_fraction"] = {e: float(np.mean(np.concatenate(r["train"] + r["test"]) == N_LUM))
                             for e, r in dark_runs.items()}
     out["light_sources"] = {e: light_sources(e, 11) for e in ("I0", "I1", "I2") if e in runs}

@@ -291,6 +291,9 @@ EXPLAIN = {
          " image, so full-size rates are lower than the make-all stretch's cue suggests. The"
          " placement was chosen by those descriptions (which source is strongest, from the"
          " light model) and checked on tuning seeds, not on the test placements.",
+    "I02": "Not a published experiment: I0 and I2 alone, the published situation (its I1, a"
+           " flat single Gaussian, never won), on the same observations as group I — what"
+           " recognising I1 costs them per step (below).",
 }
 
 
@@ -371,6 +374,12 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
         parts.append(f"<p>{html.escape(EXPLAIN.get(group, ''))}</p>")
         if group == "I" and "light_sources" in rec:
             parts.append(_light_sources_html(rec["light_sources"]))
+    from pipeline.viz.bayesmap_gaps import gaps_html
+
+    gaps, gap_metrics = gaps_html(rec)
+    if gaps:
+        parts.append(gaps)
+        metrics |= gap_metrics
     if "dark_fraction" in rec:
         level = p.get("dark_level", "–")
         parts.append("<p><b>Lum with a dark value.</b> Lum 8 when no light sensor reads above"

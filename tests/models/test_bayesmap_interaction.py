@@ -16,8 +16,10 @@ from pipeline.models.bayesmap.interaction import (
     accumulated_posteriors,
     choose_tau,
     confusion,
+    expected_confusion,
     lum_of,
     lum_sectors,
+    windowed_posteriors,
     with_dark,
 )
 from pipeline.params import build
@@ -75,6 +77,48 @@ def test_accumulated_posterior_is_the_run_posterior_and_tempering_flattens_it():
     assert 0.5 < tempered[-1, 0] < post[-1, 0]
     with pytest.raises(ValueError, match="tau must be > 0"):
         accumulated_posteriors(term.table_, lums, tau=0.0)
+
+
+def test_windowed_posterior_spans_the_per_step_and_the_accumulated_ones():
+    """Window 1 (tau 1) is the published per-step posterior, a window as long as the run the
+    accumulated one, and a window of 2 the product of the last two observations only: an old
+    observation is forgotten, so the window follows a change of type."""
+    term = LumGivenEnv(2, "histogram").fit(np.array([[3], [3], [4], [5], [5], [4]]),
+                                           np.array([0, 0, 0, 1, 1, 1]))
+    lums = np.array([3, 3, 3, 5, 5])
+    np.testing.assert_allclose(windowed_posteriors(term.table_, lums, 1),
+                               term.predict_proba(lums[:, None]), atol=1e-12)
+    np.testing.assert_allclose(windowed_posteriors(term.table_, lums, len(lums), 3.0),
+                               accumulated_posteriors(term.table_, lums, 3.0), atol=1e-12)
+    two = windowed_posteriors(term.table_, lums, 2)
+    last_two = term.table_[:, 5] ** 2
+    np.testing.assert_allclose(two[-1], last_two / last_two.sum(), atol=1e-12)
+    # After the change to type 1's Lum the window says type 1, the whole run still type 0.
+    assert two[-1, 1] > 0.5 > accumulated_posteriors(term.table_, lums)[-1, 1]
+    with pytest.raises(ValueError, match="window must be >= 1"):
+        windowed_posteriors(term.table_, lums, 0)
+    assert choose_tau(term.table_, [lums], [0], window=2) >= 1.0
+
+
+def test_expected_confusion_is_what_the_drawn_rule_converges_to():
+    """Row t of the expected confusion is the mean posterior over type t's observations: the
+    drawn rule's confusion divided by the counts approaches it, and a third type whose Lum
+    lies between two others takes mass from both (I1 between I0 and I2)."""
+    rng = np.random.default_rng(0)
+    lum = {0: rng.choice([4, 5], 3000), 1: rng.choice([3, 4, 5], 3000),
+           2: rng.choice([3, 4], 3000)}
+    X = np.concatenate(list(lum.values()))[:, None]
+    y = np.repeat([0, 1, 2], 3000)
+    term = LumGivenEnv(3, "histogram").fit(X, y)
+    runs = [term.predict_proba(lum[t][:, None]) for t in range(3)]
+    expected = expected_confusion(runs, [0, 1, 2], 3)
+    np.testing.assert_allclose(expected.sum(axis=1), 1.0)
+    drawn = confusion(y, term.draw(X, np.random.default_rng(1)), 3) / 3000
+    np.testing.assert_allclose(drawn, expected, atol=0.03)
+    pair = LumGivenEnv(2, "histogram").fit(X[y != 1], np.repeat([0, 1], 3000))
+    alone = expected_confusion([pair.predict_proba(lum[t][:, None]) for t in (0, 2)], [0, 1], 2)
+    assert expected[0, 1] > 0.1 and expected[2, 1] > 0.1
+    assert alone[0, 0] > expected[0, 0] + 0.1 and alone[1, 1] > expected[2, 2] + 0.1
 
 
 def test_tau_chosen_on_runs_is_larger_when_a_runs_observations_repeat_each_other():
@@ -224,21 +268,30 @@ def test_following_on_the_right_heads_the_other_way_along_the_board():
     poses = {}
     for b in ("wall_left", "wall_right"):
         trace: dict = {}
-        follow_and_observe(Straight(), "E0", np.random.default_rng(0), 3, 1, 0.0, Drive(),
-                           sectors, 1, trace, behaviour=b)
+        positions: list = []
+        lums = follow_and_observe(Straight(), "E0", np.random.default_rng(0), 3, 1, 0.0,
+                                  Drive(), sectors, 1, trace, behaviour=b, positions=positions)
         poses[b] = np.asarray(trace["pose"])
+        # the robot's (x, y) at each observation, taken before the step (as the trace's pose)
+        assert len(positions) == len(lums) == 3
+        np.testing.assert_allclose(np.asarray(positions), poses[b][:, :2])
     assert np.cos(poses["wall_left"][0, 2]) > 0.9 and np.cos(poses["wall_right"][0, 2]) < -0.9
     assert poses["wall_right"][-1, 0] < poses["wall_right"][0, 0]
 
 
-def test_recognition_stage_tiny(tmp_path):
+@pytest.fixture(scope="module")
+def tiny_prox() -> dict:
     from stages import bayes_maps
 
-    tiny_prox = build(bayes_maps.Params, {
+    params = build(bayes_maps.Params, {
         "placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
         "max_lag": 8, "behaviour_runs": 1, "behaviour_steps": 5, "wall_steps": 5,
         "pgmpy_checks": 1}, "t")
-    prox = bayes_maps.run({}, tiny_prox)
+    return bayes_maps.run({}, params)
+
+
+def test_recognition_stage_tiny(tmp_path, tiny_prox):
+    prox = tiny_prox
     model = prox["bayesmap_prox_model"]
     params = build(bayes_recognition.Params, {
         "train_runs": 1, "tune_runs": 1, "test_runs": 1, "steps": 10, "lum_every": 2,
@@ -251,6 +304,14 @@ def test_recognition_stage_tiny(tmp_path):
     assert np.asarray(group["dark"]["table"]).shape == (2, 9)
     acc = group["gaussian"]["accumulated"]
     assert acc["tau"] > 0 and np.sum(acc["drawn"]["confusion"]) == 2 * 5
+    win = group["gaussian"]["window"]
+    assert win["window"] == params.window and np.sum(win["drawn"]["confusion"]) == 2 * 5
+    assert [c["window"] for c in win["curve"]] == list(params.window_curve)
+    np.testing.assert_allclose(np.sum(group["gaussian"]["drawn"]["expected"], axis=1), 1.0)
+    np.testing.assert_allclose(np.sum(group["gaussian"]["by_lum"]["posterior"], axis=0), 1.0)
+    assert np.sum(group["gaussian"]["by_lum"]["counts"]) == 2 * 5
+    by_x = group["gaussian"]["by_x"]
+    assert np.sum(by_x["counts"]) == 2 * 5 and len(by_x["edges"]) == len(by_x["counts"][0]) + 1
     again = bayes_recognition.run({"bayesmap_prox_model": model}, params)
     assert again["bayes_recognition"]["groups"] == out["bayes_recognition"]["groups"]
     html, metrics = bayesmap_fragment(json.loads(to_json(prox["bayes_maps"])),
@@ -267,3 +328,29 @@ def test_recognition_stage_tiny(tmp_path):
     seen = np.isfinite(trace["Lum"])
     assert list(trace["members"]) == ["H0", "H1"] and seen.sum() == 5
     assert np.isnan(trace["env_posterior"][~seen]).all()
+
+
+def test_the_i_pair_explains_what_recognising_i1_costs(tiny_prox):
+    """The recogniser knowing only {I0, I2} on the same observations as I0–I2: the terms are
+    fitted per type, so removing I1 can only raise the true type's posterior at every step,
+    and the report's explanation (mass I1 takes, per Lum, along the board, the window rule)
+    comes from the stage's output."""
+    model = json.loads(json.dumps(tiny_prox["bayesmap_prox_model"]))
+    params = build(bayes_recognition.Params, {
+        "train_runs": 2, "tune_runs": 1, "test_runs": 2, "steps": 20, "lum_every": 2,
+        "window": 3, "groups": {"I": ["I0", "I1", "I2"], "I02": ["I0", "I2"]}}, "t")
+    rec = json.loads(to_json(bayes_recognition.run({"bayesmap_prox_model": model},
+                                                   params)["bayes_recognition"]))
+    tri, pair = rec["groups"]["I"], rec["groups"]["I02"]
+    for kind in ("gaussian", "histogram", "dark"):
+        np.testing.assert_allclose(np.asarray(tri[kind]["table"])[[0, 2]], pair[kind]["table"])
+        three, two = tri[kind]["drawn"]["expected_rates"], pair[kind]["drawn"]["expected_rates"]
+        assert two[0] >= three[0] - 1e-12 and two[1] >= three[2] - 1e-12
+    from pipeline.viz.bayesmap_gaps import gaps_html
+
+    html, metrics = gaps_html(rec)
+    assert "Why I0 and I2 fall short per step" in html and "The window rule" in html
+    m = np.asarray(tri["gaussian"]["drawn"]["expected"])
+    assert metrics["recognition.I.I0.i1_mass"] == pytest.approx(m[0, 1])
+    assert metrics["recognition.I02.I2.window_drawn"] == (
+        pair["gaussian"]["window"]["drawn"]["rates"][1])
