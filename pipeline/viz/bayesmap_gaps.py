@@ -68,17 +68,24 @@ def _i_pair_html(rec: dict, metrics: dict[str, float]) -> str:
     # Where the per-step confusions happen: the Lum value losing each type the most mass,
     # without I1 (what is left when I1 never wins).
     by_lum3, by_lum2 = tri["gaussian"]["by_lum"], pair["gaussian"]["by_lum"]
-    for t in ("I0", "I2"):
+    bx2 = pair["gaussian"].get("by_x")
+    for t, other in (("I0", "I2"), ("I2", "I0")):
         i2 = pair["types"].index(t)
         counts = by_lum2["counts"][i2]
         total = max(sum(counts), 1)
         lost = [c * (1.0 - by_lum2["posterior"][i2][lum]) for lum, c in enumerate(counts)]
         worst = max(range(len(lost)), key=lambda lum: lost[lum])
-        sentences.append(
-            f"{t} loses {_pct(sum(lost) / total)} of its observations' mass to the other"
-            f" without I1, {_pct(lost[worst] / total)} of it at Lum {worst}"
-            f" ({_pct(counts[worst] / total)} of {t}'s observations; P({t} | Lum {worst}) ="
-            f" {_p(by_lum2['posterior'][i2][worst])})")
+        text = (f"Knowing {{I0, I2}}, {t} loses {_pct(sum(lost) / total)} of its posterior mass"
+                f" to {other}, {_pct(lost[worst] / total)} at Lum {worst}"
+                f" ({_pct(counts[worst] / total)} of {t}'s observations, P({t} | Lum {worst}) ="
+                f" {_p(by_lum2['posterior'][i2][worst])})")
+        if bx2:
+            rates = [(r, j) for j, r in enumerate(bx2["expected"][i2]) if r is not None]
+            (lo, jl), (hi, jh) = min(rates), max(rates)
+            e = bx2["edges"]
+            text += (f"; along the board from {_pct(lo)} at x {e[jl]:.1f}–{e[jl + 1]:.1f} m to"
+                     f" {_pct(hi)} at x {e[jh]:.1f}–{e[jh + 1]:.1f} m")
+        sentences.append(text)
     lum_rows = []
     n_lum = len(by_lum3["counts"][0])
     for lum in range(n_lum):
@@ -91,7 +98,7 @@ def _i_pair_html(rec: dict, metrics: dict[str, float]) -> str:
                          *[_p(by_lum2["posterior"][i][lum])
                            for i in range(len(pair["types"]))]))
     x_rows = []
-    bx3, bx2 = tri["gaussian"].get("by_x"), pair["gaussian"].get("by_x")
+    bx3 = tri["gaussian"].get("by_x")
     if bx3 and bx2 and bx3["edges"] == bx2["edges"]:
         edges = bx3["edges"]
         for j in range(len(edges) - 1):
@@ -118,7 +125,7 @@ def _i_pair_html(rec: dict, metrics: dict[str, float]) -> str:
                 "drawn, {I0, I2}", "expected, {I0, I2}", "drawn, {I0, I2} (histogram)",
                 "drawn, {I0, I2} (dark value)", "argmax, {I0, I2}",
                 f"window {w}, I0–I2", f"window {w}, {{I0, I2}}"), rows),
-        "<p>Where the rest goes: " + html.escape("; ".join(sentences)) + ". Per Lum value"
+        "<p>Where the rest goes: " + html.escape(". ".join(sentences)) + ". Per Lum value"
         " (Gaussian term, test observations): each type's share of its observations at that"
         " Lum, and P(Env | Lum) knowing I0–I2 and knowing {I0, I2}:</p>",
         _table(("Lum", *[f"{t} obs." for t in types], *[f"P({t}), I0–I2" for t in types],

@@ -164,10 +164,25 @@ def expected_confusion(posteriors: list[np.ndarray], truth: list[int], n: int) -
     return sums / np.maximum(counts, 1)[:, None]
 
 
-def _posteriors(table: np.ndarray, lums: np.ndarray, tau: float,
-                window: int | None) -> np.ndarray:
-    return (accumulated_posteriors(table, lums, tau) if window is None
-            else windowed_posteriors(table, lums, window, tau))
+def _evidence(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
+              window: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Every observation's untempered log evidence Σ log P(Lum_j | Env) (the run so far, or
+    the last ``window`` observations), stacked over ``runs``, and the true type of each row."""
+    rows = []
+    for r in runs:
+        c = np.cumsum(np.log(np.asarray(table)[:, np.asarray(r, dtype=np.int64)].T), axis=0)
+        if window is not None:
+            c[window:] = c[window:] - c[:-window].copy()
+        rows.append(c)
+    return (np.concatenate(rows),
+            np.concatenate([np.full(len(r), t) for r, t in zip(runs, truth, strict=True)]))
+
+
+def _log_score(evidence: np.ndarray, truth: np.ndarray, tau: float) -> float:
+    z = evidence / tau
+    z = z - z.max(axis=1, keepdims=True)
+    log_p = z[np.arange(len(z)), truth] - np.log(np.exp(z).sum(axis=1))
+    return float(np.mean(np.maximum(log_p, np.log(1e-300))))
 
 
 def accumulated_log_score(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
@@ -175,14 +190,15 @@ def accumulated_log_score(table: np.ndarray, runs: list[np.ndarray], truth: list
     """Mean log P(true Env | Lum so far) over every observation of ``runs`` (a proper score:
     rewards being right and calibrated, unlike the hit rate); with ``window``, the posterior
     over the last ``window`` observations."""
-    scores = [np.log(np.maximum(_posteriors(table, r, tau, window)[:, t], 1e-300))
-              for r, t in zip(runs, truth, strict=True)]
-    return float(np.mean(np.concatenate(scores)))
+    if tau <= 0:
+        raise ValueError(f"tau must be > 0, got {tau}")
+    return _log_score(*_evidence(table, runs, truth, window), tau)
 
 
 def choose_tau(table: np.ndarray, runs: list[np.ndarray], truth: list[int],
                grid: tuple[float, ...] = TAU_GRID, window: int | None = None) -> float:
     """The temperature in ``grid`` with the best :func:`accumulated_log_score` on ``runs``
     (tuning runs: neither the training nor the test placements)."""
-    scores = [accumulated_log_score(table, runs, truth, tau, window) for tau in grid]
+    evidence, rows_truth = _evidence(table, runs, truth, window)
+    scores = [_log_score(evidence, rows_truth, tau) for tau in grid]
     return float(grid[int(np.argmax(scores))])
