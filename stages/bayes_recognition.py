@@ -14,7 +14,8 @@ Training, tuning and test placements come from three separate seeds per type, ea
 generator of its own whose first draws are its placement (the same for every learned map).
 
 Window (``window``): a rule stated beside the published per-step one, the type drawn from the
-tempered product over the last ``window`` observations (its own τ on the tuning runs), which
+product over the last ``window`` observations (tempered by ``window_tau``; 0: τ chosen on the
+tuning runs, as the accumulated rule's), which
 averages single observations' wobble out yet forgets, so it follows a change of type; the
 expected hit rate against the window's length (``window_curve``) is reported with it.
 
@@ -78,6 +79,7 @@ class Params:
     start_spread_m: float = 0.5
     dark_level: float = 40.0
     window: int = 5
+    window_tau: float = 1.0
     window_curve: tuple[int, ...] = (1, 2, 3, 5, 8, 13, 20)
     x_bin_m: float = 0.4
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
@@ -91,6 +93,9 @@ class Params:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.window_curve or min(self.window_curve) < 1:
             raise ValueError(f"window_curve: windows >= 1, got {list(self.window_curve)}")
+        if self.window_tau < 0:
+            raise ValueError(f"window_tau must be >= 0 (0: chosen on the tuning runs), got "
+                             f"{self.window_tau}")
         if self.x_bin_m <= 0:
             raise ValueError(f"x_bin_m must be > 0, got {self.x_bin_m}")
         for group, envs in self.groups.items():
@@ -167,11 +172,12 @@ def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator,
     """Drawn, argmax and per-run confusion of a fitted term on the test runs; and the same
     with the evidence accumulated over the run (P(Env | Lum_1..k) at each observation k, a
     product of the per-observation likelihoods tempered by ``tau``, chosen on the tuning
-    runs), and over a window of the last ``params.window`` observations (its own tau, drawn
-    from ``window_rng``). Beside each drawn rule its expectation (the mean posterior per true
-    type: the hit rate without the draws' noise, and the mass each type takes from the true
-    one), the per-step posterior per Lum value with the test observations' Lum counts, and
-    (``xs``: the test observations' x) the per-step expected hit rate along the board."""
+    runs), and over a window of the last ``params.window`` observations (tempered by
+    ``params.window_tau``, or its own tau on the tuning runs; drawn from ``window_rng``).
+    Beside each drawn rule its expectation (the mean posterior per true type: the hit rate
+    without the draws' noise, and the mass each type takes from the true one), the per-step
+    posterior per Lum value with the test observations' Lum counts, and (``xs``: the test
+    observations' x) the per-step expected hit rate along the board."""
     from pipeline.models.bayesmap.interaction import (
         accumulated_posteriors,
         choose_tau,
@@ -202,14 +208,18 @@ def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator,
                                              n - 1), n)
     acc_argmax = confusion(test_y, np.argmax(post, axis=1), n)
     acc_expected = expected_confusion(acc_runs, test_truth, n)
-    w_tau = choose_tau(term.table_, tune, tune_truth, window=params.window)
+    def window_tau(w: int) -> float:  # fixed, or (0) chosen on the tuning runs
+        return (choose_tau(term.table_, tune, tune_truth, window=w) if params.window_tau == 0
+                else float(params.window_tau))
+
+    w_tau = window_tau(params.window)
     w_runs = [windowed_posteriors(term.table_, r, params.window, w_tau) for r in test_runs]
     w_post = np.concatenate(w_runs)
     w_drawn = confusion(test_y, _drawn_from(w_post, window_rng), n)
     w_expected = expected_confusion(w_runs, test_truth, n)
     curve = []
     for w in params.window_curve:
-        t_w = choose_tau(term.table_, tune, tune_truth, window=w)
+        t_w = window_tau(w)
         e_w = expected_confusion([windowed_posteriors(term.table_, r, w, t_w)
                                   for r in test_runs], test_truth, n)
         curve.append({"window": int(w), "tau": t_w, "expected_rates": np.diag(e_w).tolist()})
@@ -340,6 +350,7 @@ def run(inputs: dict, params: Params) -> dict:
                      "steps": params.steps, "lum_every": params.lum_every,
                      "observations_per_run": math.ceil(params.steps / params.lum_every),
                      "dark_level": params.dark_level, "window": params.window,
+                     "window_tau": params.window_tau,
                      "x_bin_m": params.x_bin_m}
     return {"bayes_recognition": out, "bayes_trace": trace}
 

@@ -222,20 +222,25 @@ def _window_html(rec: dict, metrics: dict[str, float]) -> str:
                          _pct(g["accumulated"]["drawn"]["rates"][i])))
             curve_rows.append((group, t, *[_pct(c["expected_rates"][i])
                                            for c in g["window"]["curve"]]))
+    fixed = rec["params"].get("window_tau", 0)
+    tempering = (f"each likelihood raised to 1/τ with τ = {fixed:g}"
+                 + (" (the window's observations taken as independent, the per-step rule's"
+                    " assumption)" if fixed == 1 else "") if fixed else
+                 "each likelihood raised to 1/τ, τ chosen on the tuning runs by the mean log"
+                 " probability of the true type, as the accumulated rule's")
     return "\n".join([
         f"<h4>The window rule: the type drawn from the last {w} observations</h4>",
         f"<p>Beside the published per-step rule, a stated rule of its own: at each observation"
         f" the type is drawn from P(Env | Lum_k-{w - 1}..k) ∝ Π P(Lum_j | Env)^(1/τ) over the"
         f" last {w} observations ({w * rec['params']['lum_every'] / 10:g} s; the run so far"
-        " while shorter), τ chosen on the tuning runs by the mean log probability of the true"
-        " type, as the accumulated rule's. Unlike the accumulated rule it forgets, so it"
-        " follows a change of type (the arena). The window's length was chosen on the"
-        " placements of seed 1 (below the report's seed 0).</p>",
+        f" while shorter), {tempering}. Unlike the accumulated rule it forgets, so it follows a"
+        " change of type (the arena). The window's length was chosen on the placements of"
+        " seed 1 (the report's are seed 0's).</p>",
         _table(("group", "type", "published (per step)", "per step, drawn",
                 f"window {w}, drawn", f"window {w}, argmax", f"window {w}, drawn (dark value)",
                 "accumulated, drawn"), rows),
-        "<p>Expected hit rate (Gaussian term) against the window's length (observations;"
-        " 1 = per step with τ chosen on the tuning runs):</p>",
+        "<p>Expected hit rate (Gaussian term, the drawn rule without the draws' noise) against"
+        " the window's length in observations (1: per step):</p>",
         _table(("group", "type", *[str(n) for n in windows]), curve_rows)])
 
 

@@ -338,7 +338,8 @@ def test_the_i_pair_explains_what_recognising_i1_costs(tiny_prox):
     model = json.loads(json.dumps(tiny_prox["bayesmap_prox_model"]))
     params = build(bayes_recognition.Params, {
         "train_runs": 2, "tune_runs": 1, "test_runs": 2, "steps": 20, "lum_every": 2,
-        "window": 3, "groups": {"I": ["I0", "I1", "I2"], "I02": ["I0", "I2"]}}, "t")
+        "window": 3, "groups": {"H": ["H0", "H1"], "I": ["I0", "I1", "I2"],
+                                "I02": ["I0", "I2"]}}, "t")
     rec = json.loads(to_json(bayes_recognition.run({"bayesmap_prox_model": model},
                                                    params)["bayes_recognition"]))
     tri, pair = rec["groups"]["I"], rec["groups"]["I02"]
@@ -350,6 +351,10 @@ def test_the_i_pair_explains_what_recognising_i1_costs(tiny_prox):
 
     html, metrics = gaps_html(rec)
     assert "Why I0 and I2 fall short per step" in html and "The window rule" in html
+    assert "The dark steps: F and H1" in html and "H1 (H)" in html
+    assert pair["gaussian"]["window"]["tau"] == params.window_tau == 1.0
+    assert [c["tau"] for c in pair["gaussian"]["window"]["curve"]] == [1.0] * len(
+        params.window_curve)
     m = np.asarray(tri["gaussian"]["drawn"]["expected"])
     assert metrics["recognition.I.I0.i1_mass"] == pytest.approx(m[0, 1])
     assert metrics["recognition.I02.I2.window_drawn"] == (
