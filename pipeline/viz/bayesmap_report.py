@@ -286,9 +286,9 @@ EXPLAIN = {
          " (noise-free) the white board's image is the main source at every pose (Lum 5, or"
          " 4), blue's at 81 % beside the lamp"
          " (Lum 3, 4 and 5: a second light), carpet's never (Lum 3–4). I1 lies between I0 and"
-         " I2 by construction, as in the paper. Where full-size runs end (x 5.2–5.6, nearly"
-         " abeam of the lamp) the robot enters the beam and the lamp outshines even the white"
-         " image, so full-size rates are lower than the make-all stretch's cue suggests. The"
+         " I2 by construction, as in the paper. Farther along the board the lamp and the"
+         " image separate (the table along the board below): full-size runs, which go farther,"
+         " confuse I0 and I2 less than make-all's. The"
          " placement was chosen by those descriptions (which source is strongest, from the"
          " light model) and checked on tuning seeds, not on the test placements.",
     "I02": "Not a published experiment: I0 and I2 alone, the published situation (its I1, a"
