@@ -15,7 +15,9 @@
    means "A held for dt"; redrawing every 100 ms makes the robot dither between left and right
    when both are good), measured on the true poses. The wall followers start with a seeking
    phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
-   P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
+   P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map), and take
+   its most probable action (``seek_decision``; drawn as published, 0.76 / 0.12 / 0.12 made a
+   random walk that in 30 s could miss every wall).
    Obstacle avoidance (issue 9) asks the progress goal (``avoidance_goal``, see prox_map) and,
    with an obstacle within range, takes the most probable action (``argmax_behaviours``,
    ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
@@ -79,6 +81,7 @@ class Params:
     behaviour_runs: int = 20
     wall_start_max_m: float = 0.7
     wall_seek: bool = True
+    seek_decision: Literal["draw", "argmax"] = "argmax"  # the action on the seeking answer
     behaviour_steps: int = 200
     wall_steps: int = 300
     pgmpy_checks: int = 25
@@ -303,6 +306,7 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
     until a wall is first perceived) and the action taken on it (drawn, or the argmax for
     ``argmax_behaviours`` with an obstacle within ``argmax_min_prox``), held in between."""
     from pipeline.models.bayesmap.inversion import decide
+    from pipeline.models.bayesmap.prox_map import SEEKING
 
     state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek, "prior": None}
 
@@ -313,9 +317,11 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
             # corner is turned round by the follower's own goal, not driven away from.
             prox = bm.current_prox(post)
             state["found"] = state["found"] or prox > 0
+            seeking = not state["found"] and b in SEEKING
             p = bm.action_distribution(b, post, seek=not state["found"])
-            rule = ("argmax" if b in params.argmax_behaviours
-                    and prox >= params.argmax_min_prox else "draw")
+            rule = ("argmax" if (b in params.argmax_behaviours
+                                 and prox >= params.argmax_min_prox)
+                    or (seeking and params.seek_decision == "argmax") else "draw")
             state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
             state["p"] = float(p[state["a"]])
             if params.filter_location and b in params.filter_behaviours:
@@ -355,11 +361,25 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
             steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
             run_log = run_policy(world, policy, steps, drive)
             runs.append({**measure(b, run_log, world.ball_radius), "start": pose.tolist()})
-        out[b] = {**summarise(runs), "runs": runs}
+            if i == 0:  # the report's trajectory figure: the first run of each behaviour
+                trajectory = _trajectory(run_log, world, scenario, runs[-1])
+        out[b] = {**summarise(runs), "runs": runs, "trajectory": trajectory}
         log.info("bayes_maps: %s: %d/%d runs succeed, mean fraction %.2f, %d runs touched",
                  b, out[b]["successes"], params.behaviour_runs, out[b]["fraction_mean"],
                  out[b]["runs_with_contact"])
     return out
+
+
+def _trajectory(run_log, world, scenario: str, measured: dict, every: int = 2) -> dict:
+    """One run's path for the report's figure: the room's walls, the robot's (and the ball's)
+    positions every ``every`` control steps (mm resolution), the run's measure."""
+    def xy(a: np.ndarray) -> list:
+        return np.round(np.asarray(a)[::every, :2], 3).tolist()
+
+    return {"scenario": scenario, "walls": np.round(world.scenario.segments, 3).tolist(),
+            "xy": xy(run_log.poses),
+            "ball": xy(run_log.ball) if world.ball is not None else None,
+            "success": bool(measured["success"]), "fraction": float(measured["fraction"])}
 
 
 def _learn(params: Params, seed: int) -> tuple:
@@ -395,7 +415,7 @@ def _map_seed_runs(params: Params, start_seeds) -> dict:
         bm, drive, *_, seeds, _rngs, lag = _learn(params, seed)
         runs = _behaviour_runs(params, bm, drive, seeds[8:], lag, start_seeds)
         out[str(seed)] = {"dt_s": round(lag * params.control_dt, 6),
-                          **{b: {k: v for k, v in r.items() if k != "runs"}
+                          **{b: {k: v for k, v in r.items() if k not in ("runs", "trajectory")}
                              for b, r in runs.items()}}
     return out
 
@@ -407,6 +427,7 @@ def run(inputs: dict, params: Params) -> dict:
      lag) = _learn(params, params.seed)
     check = _pgmpy_check(bm, random_log.readings, rngs[4], params.pgmpy_checks)
     behaviours = _behaviour_runs(params, bm, drive, seeds[8:], lag)
+    trajectories = {b: r.pop("trajectory") for b, r in behaviours.items()}
     result = {
         "bm_prox": {"sensor_model": sensor_report, "dt": dt_report,
                     "random_behaviour": {"steps": len(random_log.actions),
@@ -414,9 +435,10 @@ def run(inputs: dict, params: Params) -> dict:
                                          "prox_counts": np.bincount(random_log.location % 3,
                                                                     minlength=3).tolist()},
                     "prediction": prediction_report, "pgmpy_check": check,
-                    "behaviours": behaviours,
+                    "behaviours": behaviours, "trajectories": trajectories,
                     "map_seeds": _map_seed_runs(params, seeds[8:]),
                     "wall_following": {"seek": params.wall_seek, "steps": params.wall_steps,
+                                       "seek_decision": params.seek_decision,
                                        "start_max_m": params.wall_start_max_m},
                     "location": {"tie_out_of_range": params.tie_out_of_range,
                                  "filter": params.filter_location,

@@ -49,10 +49,44 @@ def _png(fig) -> bytes:
 DT_CURVE_PNG = "bayesmap_dt_curve.png"
 
 
+#: One run of each BM_prox behaviour (the stage's first run of each).
+TRAJECTORIES_PNG = "bayesmap_prox_trajectories.png"
+
+
 def bayesmap_figures(result: dict) -> dict[str, bytes]:
     """PNG figures the fragment shows, by file name."""
     dt = result["bm_prox"]["dt"]
-    return {DT_CURVE_PNG: mi_curve_png(dt["curve"], dt["chosen_dt_s"])}
+    figures = {DT_CURVE_PNG: mi_curve_png(dt["curve"], dt["chosen_dt_s"])}
+    if result["bm_prox"].get("trajectories"):
+        figures[TRAJECTORIES_PNG] = trajectories_png(result["bm_prox"]["trajectories"])
+    return figures
+
+
+def trajectories_png(trajectories: dict) -> bytes:
+    """One panel per behaviour: the room's walls, the robot centre's path coloured by time
+    (start: a circle), the ball's path for ball pushing, and the run's measure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(1, len(trajectories), figsize=(2.6 * len(trajectories), 2.6))
+    for ax, (name, t) in zip(np.atleast_1d(axes), trajectories.items(), strict=True):
+        for x0, y0, x1, y1 in t["walls"]:
+            ax.plot([x0, x1], [y0, y1], "k-", lw=1.0)
+        xy = np.asarray(t["xy"])
+        ax.scatter(xy[:, 0], xy[:, 1], c=np.arange(len(xy)), cmap="viridis", s=1.5, lw=0)
+        ax.plot(*xy[0], "o", mfc="none", mec="C3", ms=5)
+        if t.get("ball"):
+            ball = np.asarray(t["ball"])
+            ax.plot(ball[:, 0], ball[:, 1], "-", color="C3", lw=0.8, label="ball")
+            ax.legend(fontsize=6, loc="lower right")
+        ok = "success" if t["success"] else "failure"
+        ax.set_title(f"{name}: {ok}, {100 * t['fraction']:.0f} %", fontsize=7)
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=6)
+    return _png(fig)
 
 
 def mi_curve_png(curve: Sequence[dict], chosen_dt: float) -> bytes:
@@ -134,6 +168,10 @@ def _bm_prox_html(bm: dict) -> tuple[str, dict]:
         _avoidance_note(bm.get("decision")),
         _table(("behaviour", "measure", "successful runs", "mean fraction",
                 "wall reached, then", "runs touching"), rows),
+        (f'<figure><img src="figures/{TRAJECTORIES_PNG}" alt="one run of each behaviour">'
+         "<figcaption>the first run of each behaviour: the robot centre's path coloured by time"
+         " (start: circle), the ball's path in red; the title gives the run's measure"
+         "</figcaption></figure>" if bm.get("trajectories") else ""),
         _map_seeds_html(bm.get("map_seeds") or {}, bm["behaviours"]),
     ]
     return "\n".join(parts), metrics
@@ -236,6 +274,10 @@ def _wall_following_note(wf: dict | None) -> str:
             " Dir −2 at Prox 1 from a flat Dir posterior made the robot circle on the spot"
             " (half the runs never reached a wall). Once a wall has been seen, a wall lost at a"
             " corner is turned round by the follower's own goal."
+            + (" The seeking answer's most probable action is taken (drive on: 0.76 against"
+               " 0.12 / 0.12); drawn, as published, a third of the decisions turned and a run"
+               " could wander 30 s without a wall in range (issue 9)."
+               if wf.get("seek_decision") == "argmax" else "")
             if wf["seek"] else "No seeking phase (wall_seek = false).")
     return (f"<p><b>Wall following</b> starts 0.45–{wf['start_max_m']:g} m from the"
             f" nearest wall, runs of {wf['steps'] / 10:g} s. {seek}</p>")

@@ -9,7 +9,12 @@ import pytest
 
 from pipeline.io.artifacts import to_json
 from pipeline.params import ParamsError, build
-from pipeline.viz.bayesmap_report import DT_CURVE_PNG, bayesmap_figures, bayesmap_fragment
+from pipeline.viz.bayesmap_report import (
+    DT_CURVE_PNG,
+    TRAJECTORIES_PNG,
+    bayesmap_figures,
+    bayesmap_fragment,
+)
 from stages import bayes_maps
 
 TINY = {"placements_per_location": 4, "test_placements_per_location": 2, "random_minutes": 0.5,
@@ -54,6 +59,15 @@ def test_report_fragment_shows_the_curve_and_the_headline_numbers(tiny_result):
     assert f'src="figures/{DT_CURVE_PNG}"' in html and "I(L" in html and "ball_pushing" in html
     png = bayesmap_figures(result)[DT_CURVE_PNG]
     assert png.startswith(b"\x89PNG") and png == bayesmap_figures(result)[DT_CURVE_PNG]
+    # One run of each behaviour: its path in the room, drawn from the stage's result.
+    assert f'src="figures/{TRAJECTORIES_PNG}"' in html
+    traj = result["bm_prox"]["trajectories"]
+    assert set(traj) == set(bayes_maps.BEHAVIOURS) and traj["ball_pushing"]["ball"]
+    assert traj["avoidance"]["ball"] is None and len(traj["avoidance"]["xy"]) == 25 // 2 + 1
+    assert traj["wall_left"]["success"] == result["bm_prox"]["behaviours"]["wall_left"][
+        "runs"][0]["success"]
+    png = bayesmap_figures(result)[TRAJECTORIES_PNG]
+    assert png.startswith(b"\x89PNG") and png == bayesmap_figures(result)[TRAJECTORIES_PNG]
     assert metrics["bm_prox.dt_s"] == out["bayes_maps"]["bm_prox"]["dt"]["chosen_dt_s"]
     assert 0.0 <= metrics["bm_prox.ball_pushing.success_rate"] <= 1.0
 
@@ -92,6 +106,8 @@ def test_the_decision_params_are_checked():
         build(bayes_maps.Params, {**TINY, "argmax_min_prox": 3}, "test [bayes_maps]")
     with pytest.raises(ParamsError, match="avoidance_goal"):
         build(bayes_maps.Params, {**TINY, "avoidance_goal": "nowhere"}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="seek_decision"):
+        build(bayes_maps.Params, {**TINY, "seek_decision": "vote"}, "test [bayes_maps]")
 
 
 @pytest.fixture(scope="module")
@@ -124,3 +140,36 @@ def test_avoidance_turns_away_from_a_wall_dead_ahead_and_a_corner(learned_map):
                                                                rng), 100, drive)
             assert not touching(log).any(), (pose, seed)
             assert log.distance.min() > 0.16 and np.ptp(log.poses[:, 0]) > 0.05
+
+
+def test_the_seek_argmax_drives_on_to_a_wall_from_a_start_facing_away(learned_map):
+    """Issue 9 (s8): make all's failing right wall-following run started 0.51 m from the wall
+    facing away; the drawn seek phase (0.76 / 0.12 / 0.12) wandered 30 s without a wall in
+    range. With the argmax the follower drives straight on while nothing is perceived, and has
+    the wall in its band within the run under every run seed."""
+    import dataclasses
+
+    import numpy as np
+
+    from pipeline.evaluation.koala_behaviours import measure
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import run_policy
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    params, bm, drive, lag = learned_map
+    assert params.seek_decision == "argmax"
+    start = np.array([1.33, 0.51, 1.79])
+    turned_while_seeking = {}
+    for rule in ("argmax", "draw"):
+        p = dataclasses.replace(params, seek_decision=rule)
+        turned_while_seeking[rule] = 0
+        for seed in range(5):
+            rng = np.random.default_rng(seed)
+            world = KoalaWorld(load_koala_scenario(p.room), rng, pose=start.copy())
+            log = run_policy(world, bayes_maps.behaviour_policy(p, bm, "wall_right", lag, rng),
+                             p.wall_steps, drive)
+            seeking = np.cumsum(log.location % 3 > 0) == 0  # nothing within range yet
+            turned_while_seeking[rule] += int((log.actions[seeking] != 1).sum())
+            if rule == "argmax":
+                assert measure("wall_right", log)["steps_to_wall"] < p.wall_steps, seed
+    assert turned_while_seeking["argmax"] == 0 < turned_while_seeking["draw"]
