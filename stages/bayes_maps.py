@@ -15,9 +15,12 @@
    means "A held for dt"; redrawing every 100 ms makes the robot dither between left and right
    when both are good), measured on the true poses. The wall followers start with a seeking
    phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
-   P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map), and take
-   its most probable action (``seek_decision``; drawn as published, 0.76 / 0.12 / 0.12 made a
-   random walk that in 30 s could miss every wall).
+   P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
+   Wall following (issue 9, s8) asks the progress goal (``wall_goal``, see prox_map) and takes
+   the most probable action everywhere (``wall_argmax_min_prox = 0``: the seeking phase too,
+   and a wall lost out of range, where the filtered location says where it went): drawn, the
+   seeking answer 0.76 / 0.12 / 0.12 was a random walk that could miss every wall for 30 s,
+   and 0.1-0.25 draws turning off a wall at the edge of range lost it.
    Obstacle avoidance (issue 9) asks the progress goal (``avoidance_goal``, see prox_map) and,
    with an obstacle within range, takes the most probable action (``argmax_behaviours``,
    ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
@@ -52,6 +55,7 @@ if TYPE_CHECKING:  # the simulator imports numba: only inside run() at run time
 
 log = logging.getLogger("pipeline")
 BEHAVIOURS = ("ball_pushing", "wall_left", "wall_right", "avoidance")
+SEEKING_BEHAVIOURS = ("wall_left", "wall_right")  # prox_map.SEEKING (not imported: lazy)
 
 
 @dataclass(frozen=True)
@@ -81,7 +85,6 @@ class Params:
     behaviour_runs: int = 20
     wall_start_max_m: float = 0.7
     wall_seek: bool = True
-    seek_decision: Literal["draw", "argmax"] = "argmax"  # the action on the seeking answer
     behaviour_steps: int = 200
     wall_steps: int = 300
     pgmpy_checks: int = 25
@@ -91,7 +94,9 @@ class Params:
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
-    argmax_behaviours: tuple[str, ...] = ("avoidance",)  # the most probable action (else drawn)
+    wall_goal: Literal["cells", "progress"] = "progress"  # see prox_map
+    wall_argmax_min_prox: int | None = 0  # argmax_min_prox of the followers (None: the same)
+    argmax_behaviours: tuple[str, ...] = ("avoidance", "wall_left", "wall_right")  # else drawn
     argmax_tie: float = 0.05           # answers within this of the best tie: the held one kept
     argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
@@ -114,6 +119,9 @@ class Params:
                                  f"{', '.join(BEHAVIOURS)}")
         if self.argmax_min_prox not in (0, 1, 2):
             raise ValueError(f"argmax_min_prox must be 0, 1 or 2, got {self.argmax_min_prox}")
+        if self.wall_argmax_min_prox not in (None, 0, 1, 2):
+            raise ValueError("wall_argmax_min_prox must be 0, 1, 2 or omitted, got "
+                             f"{self.wall_argmax_min_prox}")
         if not 0.0 <= self.argmax_tie < 1.0:
             raise ValueError(f"argmax_tie must lie in [0, 1), got {self.argmax_tie}")
         if not 0.0 < self.filter_mix <= 1.0:
@@ -317,11 +325,10 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
             # corner is turned round by the follower's own goal, not driven away from.
             prox = bm.current_prox(post)
             state["found"] = state["found"] or prox > 0
-            seeking = not state["found"] and b in SEEKING
             p = bm.action_distribution(b, post, seek=not state["found"])
-            rule = ("argmax" if (b in params.argmax_behaviours
-                                 and prox >= params.argmax_min_prox)
-                    or (seeking and params.seek_decision == "argmax") else "draw")
+            min_prox = (params.wall_argmax_min_prox if b in SEEKING
+                        and params.wall_argmax_min_prox is not None else params.argmax_min_prox)
+            rule = "argmax" if b in params.argmax_behaviours and prox >= min_prox else "draw"
             state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
             state["p"] = float(p[state["a"]])
             if params.filter_location and b in params.filter_behaviours:
@@ -370,6 +377,14 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
     return out
 
 
+def _wall_argmax(params: Params) -> int | None:
+    """The current Prox from which the wall followers take the argmax (None: always drawn)."""
+    if not set(SEEKING_BEHAVIOURS) & set(params.argmax_behaviours):
+        return None
+    return (params.argmax_min_prox if params.wall_argmax_min_prox is None
+            else params.wall_argmax_min_prox)
+
+
 def _trajectory(run_log, world, scenario: str, measured: dict, every: int = 2) -> dict:
     """One run's path for the report's figure: the room's walls, the robot's (and the ball's)
     positions every ``every`` control steps (mm resolution), the run's measure."""
@@ -402,7 +417,7 @@ def _learn(params: Params, seed: int) -> tuple:
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
     bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor,
-                avoidance_goal=params.avoidance_goal)
+                avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal)
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 
@@ -438,7 +453,8 @@ def run(inputs: dict, params: Params) -> dict:
                     "behaviours": behaviours, "trajectories": trajectories,
                     "map_seeds": _map_seed_runs(params, seeds[8:]),
                     "wall_following": {"seek": params.wall_seek, "steps": params.wall_steps,
-                                       "seek_decision": params.seek_decision,
+                                       "goal": params.wall_goal,
+                                       "argmax_min_prox": _wall_argmax(params),
                                        "start_max_m": params.wall_start_max_m},
                     "location": {"tie_out_of_range": params.tie_out_of_range,
                                  "filter": params.filter_location,
@@ -447,7 +463,9 @@ def run(inputs: dict, params: Params) -> dict:
                     "decision": {"avoidance_goal": params.avoidance_goal,
                                  "argmax_behaviours": list(params.argmax_behaviours),
                                  "argmax_tie": params.argmax_tie,
-                                 "argmax_min_prox": params.argmax_min_prox}},
+                                 "argmax_min_prox": params.argmax_min_prox,
+                                 "wall_goal": params.wall_goal,
+                                 "wall_argmax_min_prox": params.wall_argmax_min_prox}},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,
                    "behaviour_steps": params.behaviour_steps, "wall_steps": params.wall_steps,
                    "wall_seek": params.wall_seek,

@@ -253,7 +253,8 @@ def _avoidance_note(dec: dict | None) -> str:
                      " 0.33 / 0.34 / 0.33 with a wall dead ahead at Prox 1 (a safe place out of"
                      " one dt's reach) and counted a wall abeam at Prox 2 safe while the robot"
                      " drifted into it.")
-    which = dec.get("argmax_behaviours") or []
+    # The wall followers' own rule is in the wall-following note.
+    which = [b for b in dec.get("argmax_behaviours") or [] if not b.startswith("wall_")]
     if which:
         parts.append(f"{html.escape(', '.join(which))} takes the most probable action when an"
                      f" obstacle is within range (current Prox ≥ {dec['argmax_min_prox']};"
@@ -274,11 +275,18 @@ def _wall_following_note(wf: dict | None) -> str:
             " Dir −2 at Prox 1 from a flat Dir posterior made the robot circle on the spot"
             " (half the runs never reached a wall). Once a wall has been seen, a wall lost at a"
             " corner is turned round by the follower's own goal."
-            + (" The seeking answer's most probable action is taken (drive on: 0.76 against"
-               " 0.12 / 0.12); drawn, as published, a third of the decisions turned and a run"
-               " could wander 30 s without a wall in range (issue 9)."
-               if wf.get("seek_decision") == "argmax" else "")
             if wf["seek"] else "No seeking phase (wall_seek = false).")
+    if wf.get("goal") == "progress":
+        seek += (" Their goal is the published cell or progress towards it within one dt (the"
+                 " Dir offset to the target and |Prox − 1| no larger, one smaller), a goal over"
+                 " (L_t, L_t+dt): the cell alone is out of one dt's reach from most places, and"
+                 " the answer came from the Gaussians' tails (the left follower, a wall lost at"
+                 " Dir −4 out of range, turned away from it, 0.75).")
+    if wf.get("argmax_min_prox") is not None:
+        seek += (f" They take the most probable action (from current Prox"
+                 f" ≥ {wf['argmax_min_prox']}; ties as for avoidance): drawn, the seeking answer"
+                 " (0.76 / 0.12 / 0.12) was a random walk that could miss every wall for 30 s,"
+                 " and 0.1–0.25 draws turning off a wall at the edge of range lost it.")
     return (f"<p><b>Wall following</b> starts 0.45–{wf['start_max_m']:g} m from the"
             f" nearest wall, runs of {wf['steps'] / 10:g} s. {seek}</p>")
 

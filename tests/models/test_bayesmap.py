@@ -405,6 +405,45 @@ def test_progress_goal_answers_equal_pgmpy_and_survive_json(placements, transiti
     assert BMProx.from_json(json.dumps(old)).avoidance_goal == "cells"
 
 
+def test_wall_progress_goal_turns_back_to_a_wall_lost_out_of_range(placements, transitions):
+    """Issue 9 (s8): the follower's cell (Dir -2 at Prox 1 from Prox 0) is out of one dt's
+    reach from a wall lost behind-left (Dir -4, Prox 0); the progress goal (the cell, or the Dir
+    offset and |Prox - 1| no larger, one smaller) answers "turn back towards it" (Rot +1 for the
+    left follower, its mirror image for the right one), equal to pgmpy, and survives JSON."""
+    X, y = placements
+    lt, a, lt1 = transitions
+    bm = BMProx(GaussianSensorModel().fit(X, y), GaussianTransition().fit(np.c_[lt, a], lt1),
+                dt=0.7, wall_goal="progress")
+    goal = bm.goals("wall_left")[0]
+    assert goal.shape == (36, 36) and goal[:, loc(-2, 1)].all()
+    assert goal[loc(-4, 0), loc(-3, 0)] == 1.0 and goal[loc(-4, 0), loc(-4, 1)] == 1.0
+    assert goal[loc(-4, 0), loc(-5, 0)] == 0.0 and goal[loc(-4, 0), loc(-4, 0)] == 0.0
+    assert goal[loc(-4, 1), loc(-3, 2)] == 0.0  # Dir nearer, Prox off the target's
+    at_target = bm.goals("wall_left")[1][loc(-3, 1)]
+    assert at_target.sum() == 1.0 and at_target[loc(-3, 1)] == 1.0  # there: only staying
+    np.testing.assert_array_equal(bm.goals("wall_right")[0][loc(4, 0)],
+                                  goal[loc(-4, 0)].reshape(12, 3)[(np.arange(12) * -1 + 10)
+                                                                  % 12].reshape(-1))
+    left = known_location_table(bm.tables["wall_left"][0])[loc(-4, 0)]
+    right = known_location_table(bm.tables["wall_right"][0])[loc(4, 0)]
+    assert np.argmax(left) == 2 and np.argmax(right) == 0, (left, right)
+    for r in (3, 200, 400):
+        ll = bm.sensor.log_likelihood(X[r][None])[0]
+        post = bm.posterior(X[r])
+        model = map_network(bm.prediction.table_, np.exp(ll - ll.max()),
+                            bm.goals("wall_left")[bm.current_prox(post)])
+        np.testing.assert_allclose(bm.action_distribution("wall_left", post),
+                                   pgmpy_action_distribution(model), atol=1e-12, rtol=0)
+    back = BMProx.from_json(bm.to_json())
+    assert back.wall_goal == "progress"
+    np.testing.assert_array_equal(back.tables["wall_right"], bm.tables["wall_right"])
+    old = json.loads(bm.to_json())
+    del old["wall_goal"]  # a model written before the choice existed: the published cells
+    assert BMProx.from_json(json.dumps(old)).wall_goal == "cells"
+    with pytest.raises(ValueError, match="unknown wall_goal 'x'"):
+        behaviour_goals("wall_left", wall_goal="x")
+
+
 def test_decide_draws_as_published_or_takes_the_argmax_keeping_a_tied_held_action():
     p = np.array([0.2, 0.3, 0.5])
     draws = [decide(p, np.random.default_rng(4)) for _ in range(1)]

@@ -106,8 +106,10 @@ def test_the_decision_params_are_checked():
         build(bayes_maps.Params, {**TINY, "argmax_min_prox": 3}, "test [bayes_maps]")
     with pytest.raises(ParamsError, match="avoidance_goal"):
         build(bayes_maps.Params, {**TINY, "avoidance_goal": "nowhere"}, "test [bayes_maps]")
-    with pytest.raises(ParamsError, match="seek_decision"):
-        build(bayes_maps.Params, {**TINY, "seek_decision": "vote"}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="wall_goal"):
+        build(bayes_maps.Params, {**TINY, "wall_goal": "nowhere"}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="wall_argmax_min_prox"):
+        build(bayes_maps.Params, {**TINY, "wall_argmax_min_prox": 3}, "test [bayes_maps]")
 
 
 @pytest.fixture(scope="module")
@@ -142,11 +144,11 @@ def test_avoidance_turns_away_from_a_wall_dead_ahead_and_a_corner(learned_map):
             assert log.distance.min() > 0.16 and np.ptp(log.poses[:, 0]) > 0.05
 
 
-def test_the_seek_argmax_drives_on_to_a_wall_from_a_start_facing_away(learned_map):
+def test_the_wall_followers_argmax_drives_on_to_a_wall_from_a_start_facing_away(learned_map):
     """Issue 9 (s8): make all's failing right wall-following run started 0.51 m from the wall
     facing away; the drawn seek phase (0.76 / 0.12 / 0.12) wandered 30 s without a wall in
-    range. With the argmax the follower drives straight on while nothing is perceived, and has
-    the wall in its band within the run under every run seed."""
+    range. The followers' argmax (from Prox 0) drives straight on while nothing is perceived,
+    and has the wall in its band within the run under every run seed."""
     import dataclasses
 
     import numpy as np
@@ -157,11 +159,11 @@ def test_the_seek_argmax_drives_on_to_a_wall_from_a_start_facing_away(learned_ma
     from pipeline.sim.koala_scenario import load_koala_scenario
 
     params, bm, drive, lag = learned_map
-    assert params.seek_decision == "argmax"
+    assert "wall_right" in params.argmax_behaviours and params.wall_argmax_min_prox == 0
     start = np.array([1.33, 0.51, 1.79])
     turned_while_seeking = {}
-    for rule in ("argmax", "draw"):
-        p = dataclasses.replace(params, seek_decision=rule)
+    for rule, which in (("argmax", params.argmax_behaviours), ("draw", ("avoidance",))):
+        p = dataclasses.replace(params, argmax_behaviours=which)
         turned_while_seeking[rule] = 0
         for seed in range(5):
             rng = np.random.default_rng(seed)

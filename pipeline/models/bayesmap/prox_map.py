@@ -12,7 +12,10 @@ proximity readings. Its behaviours are goals over L_t+dt:
   centre line and lost it (full size 19/20, map seed 2 17/20);
 * ``wall_left``: Dir −2 / −3 / −4 at Prox 1 when the current Prox is 0 / 1 / 2 (steer towards a
   far wall, keep a wall at the right distance abeam, steer away from a near one);
-  ``wall_right``: the mirror image, Dir +2 / +3 / +4;
+  ``wall_right``: the mirror image, Dir +2 / +3 / +4; with ``wall_goal = "progress"``
+  (``wall_following_progress_goal``) a goal over (L_t, L_t+dt): that cell, or progress towards
+  it within one dt (issue 9, s8: the cell alone is out of one dt's reach from most places, and
+  the answer came from the Gaussians' tails);
 * ``avoidance``: nothing near (Prox 0, any Dir); at Prox 1 anything off the axis
   (|Dir| ≥ 2, ``AVOID_MIN_DIR``); at Prox 2 only abeam or behind (|Dir| ≥ 3): at a fixed forward
   speed an obstacle beside or behind cannot be hit. (A goal of Prox 0 alone says nothing once
@@ -80,6 +83,10 @@ AVOID_MIN_DIR = {1: 2, 2: 3}
 #: avoidance with the progress goal: the smallest |Dir| safe to stay at (behind: ≥ 120°).
 AVOID_PROGRESS_MIN_DIR = {1: 2, 2: 4}
 AVOIDANCE_GOALS = ("cells", "progress")
+#: wall following: the published target cells, or those or progress towards them.
+WALL_GOALS = ("cells", "progress")
+#: The target Dir of left wall following at current Prox 0 / 1 / 2 (right: the mirror image).
+WALL_TARGET_DIR = (-2, -3, -4)
 
 
 def loc(direction: int, prox: int) -> int:
@@ -113,7 +120,28 @@ def avoidance_progress_goal() -> np.ndarray:
     return (safe[None, :] | progress).astype(np.float64)
 
 
-def behaviour_goals(name: str, avoidance_goal: str = "cells") -> list[np.ndarray]:
+def wall_following_progress_goal(side: str, prox_now: int) -> np.ndarray:
+    """(L, L) goal over (L_t, L_t+dt) of wall following on ``side`` at current Prox
+    ``prox_now`` (``wall_goal = "progress"``): L_t+dt the published target (Dir ∓2/3/4 at
+    Prox 1), or progress towards it within one dt — the Dir offset to the target (30° bins,
+    the short way round) and |Prox − 1| both no larger, one of them smaller. From most places
+    the robot is the target is out of one dt's reach (one to two bins of turning): asked alone,
+    the answer came from the learned Gaussians' far tails (issue 9, traced: at Dir −4, Prox 0
+    the left follower turned right, away from the wall it had just lost, 0.75)."""
+    td = WALL_TARGET_DIR[prox_now] * (1 if side == "left" else -1)
+    target = loc(td, 1)
+    d, p = np.arange(N_LOCATIONS) // N_PROX - 5, np.arange(N_LOCATIONS) % N_PROX
+    delta = np.minimum(np.abs(d - td), N_DIR - np.abs(d - td))
+    e = np.abs(p - 1)
+    no_worse = (delta[None, :] <= delta[:, None]) & (e[None, :] <= e[:, None])
+    better = (delta[None, :] < delta[:, None]) | (e[None, :] < e[:, None])
+    goal = (no_worse & better).astype(np.float64)
+    goal[:, target] = 1.0
+    return goal
+
+
+def behaviour_goals(name: str, avoidance_goal: str = "cells",
+                    wall_goal: str = "cells") -> list[np.ndarray]:
     """Goals, one per current Prox (0, 1, 2) — equal unless the rule uses it: a vector over
     L_t+dt, or an (L, L) matrix over (L_t, L_t+dt) (ball pushing; avoidance with
     ``avoidance_goal = "progress"``)."""
@@ -125,10 +153,14 @@ def behaviour_goals(name: str, avoidance_goal: str = "cells") -> list[np.ndarray
 
     if name == "ball_pushing":
         return [ball_pushing_goal()] * 3
-    if name == "wall_left":
-        return [one((-2, 1)), one((-3, 1)), one((-4, 1))]
-    if name == "wall_right":
-        return [one((2, 1)), one((3, 1)), one((4, 1))]
+    if name in ("wall_left", "wall_right"):
+        if wall_goal not in WALL_GOALS:
+            raise ValueError(f"unknown wall_goal {wall_goal!r}; known: {', '.join(WALL_GOALS)}")
+        side = name.split("_")[1]
+        if wall_goal == "progress":
+            return [wall_following_progress_goal(side, k) for k in range(N_PROX)]
+        mirror = 1 if side == "left" else -1
+        return [one((mirror * t, 1)) for t in WALL_TARGET_DIR]
     if name == "avoidance":
         if avoidance_goal not in AVOIDANCE_GOALS:
             raise ValueError(f"unknown avoidance_goal {avoidance_goal!r}; known: "
@@ -163,6 +195,7 @@ class BMProx:
     dt: float
     ball_sensor: GaussianSensorModel | None = None   # P(Px | Dir Prox, O = ball)
     avoidance_goal: str = "cells"                     # or "progress" (see the module doc)
+    wall_goal: str = "cells"                          # or "progress" (wall_following_progress_goal)
 
     def __post_init__(self) -> None:
         def q(goal: np.ndarray) -> np.ndarray:
@@ -174,7 +207,7 @@ class BMProx:
 
     def goals(self, behaviour: str) -> list[np.ndarray]:
         """The behaviour's goals under this map's choices (``behaviour_goals``)."""
-        return behaviour_goals(behaviour, self.avoidance_goal)
+        return behaviour_goals(behaviour, self.avoidance_goal, self.wall_goal)
 
     def posterior(self, readings: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
         """(L,) P(L_t | p) for one reading vector; with ``prior`` (L,) P(L_t) — e.g. from
@@ -236,7 +269,8 @@ class BMProx:
             term = {"kind": "cpt", "alpha": pred.alpha}
         term |= {"counts": pred.counts_.tolist(), "table": pred.table_.tolist()}
         out = {"format": _FORMAT, "dt": self.dt, "sensor": _sensor_json(self.sensor),
-               "prediction": term, "avoidance_goal": self.avoidance_goal}
+               "prediction": term, "avoidance_goal": self.avoidance_goal,
+               "wall_goal": self.wall_goal}
         if self.ball_sensor is not None:
             out["ball_sensor"] = _sensor_json(self.ball_sensor)
         return json.dumps(out)
@@ -259,7 +293,8 @@ class BMProx:
         else:
             raise ValueError(f"unknown prediction term kind {t['kind']!r} (gaussian or cpt)")
         pred.counts_, pred.table_ = np.asarray(t["counts"]), np.asarray(t["table"])
-        return cls(sensor, pred, float(d["dt"]), ball, d.get("avoidance_goal", "cells"))
+        return cls(sensor, pred, float(d["dt"]), ball, d.get("avoidance_goal", "cells"),
+                   d.get("wall_goal", "cells"))
 
 
 def _sensor_json(sensor: GaussianSensorModel) -> dict:
