@@ -96,6 +96,9 @@ class Params:
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_argmax_min_prox: int | None = 0  # argmax_min_prox of the followers (None: the same)
+    # The wall goal of the exported model, which bayes_recognition and bayes_arena drive with
+    # (drawing: their loops are not this stage's): see params.toml.
+    export_wall_goal: Literal["cells", "progress"] = "cells"
     argmax_behaviours: tuple[str, ...] = ("avoidance", "wall_left", "wall_right")  # else drawn
     argmax_tie: float = 0.05           # answers within this of the best tie: the held one kept
     argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
@@ -436,6 +439,7 @@ def _map_seed_runs(params: Params, start_seeds) -> dict:
 
 
 def run(inputs: dict, params: Params) -> dict:
+    import dataclasses
     import json
 
     (bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs,
@@ -471,7 +475,9 @@ def run(inputs: dict, params: Params) -> dict:
                    "wall_seek": params.wall_seek,
                    "behaviour_runs": params.behaviour_runs},
     }
-    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(bm.to_json())}
+    exported = dataclasses.replace(bm, wall_goal=params.export_wall_goal)
+    result["bm_prox"]["exported_wall_goal"] = params.export_wall_goal
+    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(exported.to_json())}
 
 
 STAGE = Stage(
