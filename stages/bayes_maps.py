@@ -16,6 +16,11 @@
    when both are good), measured on the true poses. The wall followers start with a seeking
    phase (``wall_seek``): until a wall is first perceived (current Prox ≥ 1) they ask
    P(Rot | p, L_t+dt = L_t) — drive on — instead of their own goal (see prox_map).
+   Wall following (issue 9, s8) asks the progress goal (``wall_goal``, see prox_map) and takes
+   the most probable action everywhere (``wall_argmax_min_prox = 0``: the seeking phase too,
+   and a wall lost out of range, where the filtered location says where it went): drawn, the
+   seeking answer 0.76 / 0.12 / 0.12 was a random walk that could miss every wall for 30 s,
+   and 0.1-0.25 draws turning off a wall at the edge of range lost it.
    Obstacle avoidance (issue 9) asks the progress goal (``avoidance_goal``, see prox_map) and,
    with an obstacle within range, takes the most probable action (``argmax_behaviours``,
    ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
@@ -50,6 +55,7 @@ if TYPE_CHECKING:  # the simulator imports numba: only inside run() at run time
 
 log = logging.getLogger("pipeline")
 BEHAVIOURS = ("ball_pushing", "wall_left", "wall_right", "avoidance")
+SEEKING_BEHAVIOURS = ("wall_left", "wall_right")  # prox_map.SEEKING (not imported: lazy)
 
 
 @dataclass(frozen=True)
@@ -88,7 +94,12 @@ class Params:
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
-    argmax_behaviours: tuple[str, ...] = ("avoidance",)  # the most probable action (else drawn)
+    wall_goal: Literal["cells", "progress"] = "progress"  # see prox_map
+    wall_argmax_min_prox: int | None = 0  # argmax_min_prox of the followers (None: the same)
+    # The wall goal of the exported model, which bayes_recognition and bayes_arena drive with
+    # (drawing: their loops are not this stage's): see params.toml.
+    export_wall_goal: Literal["cells", "progress"] = "cells"
+    argmax_behaviours: tuple[str, ...] = ("avoidance", "wall_left", "wall_right")  # else drawn
     argmax_tie: float = 0.05           # answers within this of the best tie: the held one kept
     argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
     map_seeds: tuple[int, ...] = ()  # robustness: the behaviours with maps learned under these
@@ -111,6 +122,9 @@ class Params:
                                  f"{', '.join(BEHAVIOURS)}")
         if self.argmax_min_prox not in (0, 1, 2):
             raise ValueError(f"argmax_min_prox must be 0, 1 or 2, got {self.argmax_min_prox}")
+        if self.wall_argmax_min_prox not in (None, 0, 1, 2):
+            raise ValueError("wall_argmax_min_prox must be 0, 1, 2 or omitted, got "
+                             f"{self.wall_argmax_min_prox}")
         if not 0.0 <= self.argmax_tie < 1.0:
             raise ValueError(f"argmax_tie must lie in [0, 1), got {self.argmax_tie}")
         if not 0.0 < self.filter_mix <= 1.0:
@@ -303,6 +317,7 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
     until a wall is first perceived) and the action taken on it (drawn, or the argmax for
     ``argmax_behaviours`` with an obstacle within ``argmax_min_prox``), held in between."""
     from pipeline.models.bayesmap.inversion import decide
+    from pipeline.models.bayesmap.prox_map import SEEKING
 
     state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek, "prior": None}
 
@@ -314,8 +329,9 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
             prox = bm.current_prox(post)
             state["found"] = state["found"] or prox > 0
             p = bm.action_distribution(b, post, seek=not state["found"])
-            rule = ("argmax" if b in params.argmax_behaviours
-                    and prox >= params.argmax_min_prox else "draw")
+            min_prox = (params.wall_argmax_min_prox if b in SEEKING
+                        and params.wall_argmax_min_prox is not None else params.argmax_min_prox)
+            rule = "argmax" if b in params.argmax_behaviours and prox >= min_prox else "draw"
             state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
             state["p"] = float(p[state["a"]])
             if params.filter_location and b in params.filter_behaviours:
@@ -355,11 +371,33 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
             steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
             run_log = run_policy(world, policy, steps, drive)
             runs.append({**measure(b, run_log, world.ball_radius), "start": pose.tolist()})
-        out[b] = {**summarise(runs), "runs": runs}
+            if i == 0:  # the report's trajectory figure: the first run of each behaviour
+                trajectory = _trajectory(run_log, world, scenario, runs[-1])
+        out[b] = {**summarise(runs), "runs": runs, "trajectory": trajectory}
         log.info("bayes_maps: %s: %d/%d runs succeed, mean fraction %.2f, %d runs touched",
                  b, out[b]["successes"], params.behaviour_runs, out[b]["fraction_mean"],
                  out[b]["runs_with_contact"])
     return out
+
+
+def _wall_argmax(params: Params) -> int | None:
+    """The current Prox from which the wall followers take the argmax (None: always drawn)."""
+    if not set(SEEKING_BEHAVIOURS) & set(params.argmax_behaviours):
+        return None
+    return (params.argmax_min_prox if params.wall_argmax_min_prox is None
+            else params.wall_argmax_min_prox)
+
+
+def _trajectory(run_log, world, scenario: str, measured: dict, every: int = 2) -> dict:
+    """One run's path for the report's figure: the room's walls, the robot's (and the ball's)
+    positions every ``every`` control steps (mm resolution), the run's measure."""
+    def xy(a: np.ndarray) -> list:
+        return np.round(np.asarray(a)[::every, :2], 3).tolist()
+
+    return {"scenario": scenario, "walls": np.round(world.scenario.segments, 3).tolist(),
+            "xy": xy(run_log.poses),
+            "ball": xy(run_log.ball) if world.ball is not None else None,
+            "success": bool(measured["success"]), "fraction": float(measured["fraction"])}
 
 
 def _learn(params: Params, seed: int) -> tuple:
@@ -382,7 +420,7 @@ def _learn(params: Params, seed: int) -> tuple:
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
     bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor,
-                avoidance_goal=params.avoidance_goal)
+                avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal)
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 
@@ -395,18 +433,20 @@ def _map_seed_runs(params: Params, start_seeds) -> dict:
         bm, drive, *_, seeds, _rngs, lag = _learn(params, seed)
         runs = _behaviour_runs(params, bm, drive, seeds[8:], lag, start_seeds)
         out[str(seed)] = {"dt_s": round(lag * params.control_dt, 6),
-                          **{b: {k: v for k, v in r.items() if k != "runs"}
+                          **{b: {k: v for k, v in r.items() if k not in ("runs", "trajectory")}
                              for b, r in runs.items()}}
     return out
 
 
 def run(inputs: dict, params: Params) -> dict:
+    import dataclasses
     import json
 
     (bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs,
      lag) = _learn(params, params.seed)
     check = _pgmpy_check(bm, random_log.readings, rngs[4], params.pgmpy_checks)
     behaviours = _behaviour_runs(params, bm, drive, seeds[8:], lag)
+    trajectories = {b: r.pop("trajectory") for b, r in behaviours.items()}
     result = {
         "bm_prox": {"sensor_model": sensor_report, "dt": dt_report,
                     "random_behaviour": {"steps": len(random_log.actions),
@@ -414,9 +454,11 @@ def run(inputs: dict, params: Params) -> dict:
                                          "prox_counts": np.bincount(random_log.location % 3,
                                                                     minlength=3).tolist()},
                     "prediction": prediction_report, "pgmpy_check": check,
-                    "behaviours": behaviours,
+                    "behaviours": behaviours, "trajectories": trajectories,
                     "map_seeds": _map_seed_runs(params, seeds[8:]),
                     "wall_following": {"seek": params.wall_seek, "steps": params.wall_steps,
+                                       "goal": params.wall_goal,
+                                       "argmax_min_prox": _wall_argmax(params),
                                        "start_max_m": params.wall_start_max_m},
                     "location": {"tie_out_of_range": params.tie_out_of_range,
                                  "filter": params.filter_location,
@@ -425,13 +467,17 @@ def run(inputs: dict, params: Params) -> dict:
                     "decision": {"avoidance_goal": params.avoidance_goal,
                                  "argmax_behaviours": list(params.argmax_behaviours),
                                  "argmax_tie": params.argmax_tie,
-                                 "argmax_min_prox": params.argmax_min_prox}},
+                                 "argmax_min_prox": params.argmax_min_prox,
+                                 "wall_goal": params.wall_goal,
+                                 "wall_argmax_min_prox": params.wall_argmax_min_prox}},
         "params": {"v": params.v, "omega": params.omega, "control_dt": params.control_dt,
                    "behaviour_steps": params.behaviour_steps, "wall_steps": params.wall_steps,
                    "wall_seek": params.wall_seek,
                    "behaviour_runs": params.behaviour_runs},
     }
-    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(bm.to_json())}
+    exported = dataclasses.replace(bm, wall_goal=params.export_wall_goal)
+    result["bm_prox"]["exported_wall_goal"] = params.export_wall_goal
+    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(exported.to_json())}
 
 
 STAGE = Stage(
