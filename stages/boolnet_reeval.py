@@ -43,7 +43,8 @@ FULL = {"n_runs": 100, "n_tests": 1200}
 VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combine",
                 "fitness_lag", "zero_state", "confirm", "restart_after", "archive",
                 "archive_min_evals", "archive_every", "archive_tests", "fallback",
-                "remeasure_random", "archive_min_judged")
+                "remeasure_random", "archive_min_judged", "race_tests", "race_top",
+                "reset_after", "reset_below", "within_budget")
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,18 @@ class Params:
     fallback: float = -1.0
     # Also re-measure the champions from random start poses (not the arena's fixed start).
     remeasure_random: bool = False
+    # A final race ("remeasure" archive): the archive keeps its ``race_top`` k best judged
+    # champions, and after the search each runs ``race_tests`` // k more fresh tests; the
+    # run reports the best race mean (0 = off).
+    race_tests: int = 0
+    race_top: int = 5
+    # Montanier & Bredeche's restart: after ``reset_after`` tests without a win while the
+    # champion's record is below ``reset_below``, the search starts again from a new random
+    # network (the archive keeps the elite; 0 = never).
+    reset_after: int = 0
+    reset_below: float = 1.0
+    # The search shortened so that its tests, the judge's and the race's are ≤ n_tests.
+    within_budget: bool = False
     # Protocol variants run beside the ``reevaluate`` settings (same sizes and coupling), each
     # a table of VARIANT_KEYS overrides; their numbers go under summary["variants"][NAME].
     variants: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -141,6 +154,13 @@ class Params:
                               f"fallback only with an archive, got {self.archive!r}, "
                               f"{self.archive_min_evals}, {self.archive_every}, "
                               f"{self.archive_tests}, {self.fallback}")
+        if self.race_tests < 0 or self.race_top < 1 or self.reset_after < 0 or (
+                self.race_tests > 0 and (self.archive != "remeasure"
+                                         or self.race_tests < self.race_top)):
+            raise ParamsError(f"race_tests ≥ race_top ≥ 1 need archive = 'remeasure' "
+                              f"(race_tests = 0: no race), reset_after ≥ 0, got "
+                              f"{self.race_tests}, {self.race_top}, {self.archive!r}, "
+                              f"{self.reset_after}")
         if self.restart_after < 0 or self.confirm < 1:
             raise ParamsError(f"need restart_after ≥ 0 and confirm ≥ 1, got "
                               f"{self.restart_after}, {self.confirm}")
@@ -230,6 +250,9 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
                     archive_every=sp.archive_every, archive_tests=sp.archive_tests,
                     fallback=sp.fallback, remeasure_random=sp.remeasure_random,
                     archive_min_judged=sp.archive_min_judged,
+                    race_tests=sp.race_tests, race_top=sp.race_top,
+                    reset_after=sp.reset_after, reset_below=sp.reset_below,
+                    within_budget=sp.within_budget,
                     # the recovery period is adaptation's; the re-measurement is the same
                     # for every variant
                     remeasure_unscored=sp.unscored_steps)))
@@ -255,9 +278,11 @@ def _compact(robot: dict) -> dict:
 #: A run's archive values (variants with an archive): the last champion re-measured on the
 #: same fresh tests, the reported champion's record, its archive score, the fall-backs made
 #: and the judge's extra robot-tests; and (``remeasure_random``) the reported champion
-#: re-measured from random start poses.
+#: re-measured from random start poses; with a race, the reported entry's race mean, the
+#: race's robot-tests and entries; the resets; the run's robot-tests in all.
 ARCHIVE_KEYS = ("remeasured_last", "recorded_reported", "archive_score", "n_fallbacks",
-                "judged_tests", "remeasured_random")
+                "judged_tests", "remeasured_random", "race_score", "race_tests", "n_raced",
+                "n_resets", "robot_tests")
 
 
 def _archive_summary(rows: list[dict]) -> dict:
@@ -270,6 +295,15 @@ def _archive_summary(rows: list[dict]) -> dict:
         out["remeasured_random"] = _stats([r["remeasured_random"] for r in rows])
     if not rows or "remeasured_last" not in rows[0]:
         return out
+    if "race_score" in rows[0]:  # the final race
+        out |= {"race_score_median": _median([r.get("race_score") for r in rows]),
+                "race_tests_max": int(max(r["race_tests"] for r in rows)),
+                "n_raced_median": float(np.median([r["n_raced"] for r in rows]))}
+    if "n_resets" in rows[0]:
+        out |= {"n_resets_median": float(np.median([r["n_resets"] for r in rows])),
+                "runs_reset": float(np.mean([r["n_resets"] > 0 for r in rows]))}
+    if "robot_tests" in rows[0]:  # the budget: search + judge + race, the largest run
+        out["robot_tests_max"] = int(max(r["robot_tests"] for r in rows))
     return {**out, "remeasured_last": _stats([r["remeasured_last"] for r in rows]),
             "archive_score_median": _median([r.get("archive_score") for r in rows]),
             "n_fallbacks_median": float(np.median([r["n_fallbacks"] for r in rows])),

@@ -66,6 +66,15 @@ class BoolnetJob:
     archive_tests: int = 2
     archive_min_judged: int = 1
     fallback: float = -1.0
+    # The final race (R robot-tests among the archive's top k, ``race_top``), the reset
+    # (a new random network after ``reset_after`` tests without a win while the record is
+    # below ``reset_below``) and ``within_budget``: the search shortened so that its tests,
+    # the judge's and the race's together are at most ``n_tests`` (``search_tests``).
+    race_tests: int = 0
+    race_top: int = 5
+    reset_after: int = 0
+    reset_below: float = 1.0
+    within_budget: bool = False
 
     @property
     def n_inputs(self) -> int:
@@ -122,6 +131,30 @@ def archive_judge(job: BoolnetJob):
     return judge
 
 
+def search_tests(job: BoolnetJob) -> int:
+    """Tests of the search itself: ``n_tests``, or with ``within_budget`` the most that
+    leave room for the judge's (``archive_tests`` after every ``archive_every`` tests and
+    after the last) and the race's tests within ``n_tests`` robot-tests in all."""
+    if not job.within_budget:
+        return job.n_tests
+    for n in range(job.n_tests, 0, -1):
+        judged = (job.archive_tests * -(-n // job.archive_every)
+                  if job.archive == "remeasure" else 0)
+        if n + judged + job.race_tests <= job.n_tests:
+            return n
+    raise ValueError(f"no search fits the budget of {job.n_tests} tests")
+
+
+def race_judge(job: BoolnetJob):
+    """The final race: ``race_tests // race_top`` fresh tests of copies of entry j, measured
+    as the re-measurement is, on streams of their own ([7, j])."""
+
+    def race(entries, j: int) -> np.ndarray:
+        return _remeasure(job, entries, job.arena, [7, j], job.race_tests // job.race_top)[0]
+
+    return race
+
+
 def _or_none(value: float) -> float | None:
     """JSON has no NaN: a value that was not measured is null."""
     return None if np.isnan(value) else float(value)
@@ -169,14 +202,17 @@ def run_job(job: BoolnetJob) -> dict:
                               archive_every=job.archive_every,
                               archive_tests=job.archive_tests, fallback=job.fallback,
                               archive_min_judged=job.archive_min_judged,
-                              n_tests=job.n_tests, test_steps=job.test_steps,
+                              race_tests=job.race_tests, race_top=job.race_top,
+                              reset_after=job.reset_after, reset_below=job.reset_below,
+                              n_tests=search_tests(job), test_steps=job.test_steps,
                               reevaluate=job.reevaluate, n_edits=job.n_edits,
                               n_nodes=job.n_nodes, unscored_steps=job.unscored_steps,
                               rerun_winner=job.rerun_winner, combine=job.combine,
                               fitness_lag=job.fitness_lag, confirm=job.confirm,
                               restart_after=job.restart_after)
     res = adapt(env, net, codes, bias, config, edit_rng,
-                judge=archive_judge(job) if job.archive == "remeasure" else None)
+                judge=archive_judge(job) if job.archive == "remeasure" else None,
+                race=race_judge(job) if job.race_tests > 0 else None)
     results = []
     remeasured, spread = _remeasure(job, res.champion, job.arena, 2)
     archived = {}
@@ -187,6 +223,11 @@ def run_job(job: BoolnetJob) -> dict:
         last, _ = _remeasure(job, res.last_champion, job.arena, 2)
         archived |= {"remeasured_last": last, "recorded_reported": res.reported_record,
                      "archive_score": res.archive_score, "n_fallbacks": res.n_fallbacks}
+    if res.race_tests is not None:
+        archived |= {"race_score": res.race_score, "race_tests": res.race_tests,
+                     "n_raced": res.n_raced}
+    if res.n_resets is not None:
+        archived["n_resets"] = res.n_resets
     general, _ = _remeasure(job, res.champion, job.generalisation_arena, 3)
     traced = None
     if job.behaviour:
@@ -201,6 +242,10 @@ def run_job(job: BoolnetJob) -> dict:
                                     **{k: _or_none(float(v[i])) for k, v in archived.items()}))
         if archived:
             results[-1]["judged_tests"] = res.judged_tests // r
+            # the run's robot-tests in all: its search, the judge's and the race's
+            results[-1]["robot_tests"] = (res.fitness.shape[1] + res.judged_tests // r
+                                          + int(0 if res.race_tests is None
+                                                else res.race_tests[i]))
         if traced is not None:
             results[-1]["behaviour"] = {k: (str(v[i]) if k == "kind" else float(v[i]))
                                         for k, v in traced.items()}

@@ -58,6 +58,20 @@ With ``fallback`` = δ ≥ 0 (a restart from the elite), a champion whose score 
 below the archive's by more than δ is replaced by the archived network (its record and
 evaluations restored), and the search goes on from it; δ < 0 (the default) never falls back.
 
+With ``race_tests`` R > 0 (a final race; ``archive = "remeasure"`` only), the archive also
+keeps the ``race_top`` k best champions so judged (one entry per champion, its score and
+state following it while it is the champion, as the elite's do), and after the last test
+each entry present runs R // k more fresh tests through the ``race`` callable; the run
+reports the entry with the best race mean (fresh tests only: the judgements that put an
+entry in the top k are biased up by that choice). Its robot-tests are counted
+(``AdaptationResult.race_tests``); the caller shortens the search to keep the budget.
+
+With ``reset_after`` S > 0 (Montanier & Bredeche's restart of (1+1)-online), a champion that
+no challenger has beaten for S tests while its record is below ``reset_below`` is dropped:
+the next test runs a whole new random network (the ``random`` process' edit) that starts
+the search again as at test 0 (no record: it is kept once its first ``confirm`` tests ran);
+the archive keeps the elite (and its top k). Counted in ``AdaptationResult.n_resets``.
+
 The network is never reset, nor is the robot moved between tests. The loop talks to the world
 only through an :class:`Environment`, so the model never imports the simulator.
 
@@ -112,6 +126,10 @@ class AdaptationConfig:
     archive_tests: int = 2  # "remeasure": fresh tests per champion and judgement
     archive_min_judged: int = 1  # "remeasure": judgements before a champion may enter
     fallback: float = -1.0  # δ ≥ 0: back to the archived network when δ below it (< 0: never)
+    race_tests: int = 0  # a final race of the archive's top entries on R fresh tests (0: off)
+    race_top: int = 5  # entries in the race (k), R // k tests each
+    reset_after: int = 0  # a new random network after S tests without a win (0: never) ...
+    reset_below: float = 1.0  # ... while the champion's record is below this
 
     def __post_init__(self) -> None:
         if self.combine not in ("replace", "mean"):
@@ -128,6 +146,14 @@ class AdaptationConfig:
         if self.restart_after < 0 or self.confirm < 1:
             raise ValueError(f"need restart_after ≥ 0 and confirm ≥ 1, got "
                              f"{self.restart_after}, {self.confirm}")
+        if self.race_tests < 0 or self.race_top < 1 or (
+                self.race_tests > 0 and (self.archive != "remeasure"
+                                         or self.race_tests < self.race_top)):
+            raise ValueError(f"race_tests ≥ race_top ≥ 1 with archive = 'remeasure' (or "
+                             f"race_tests = 0), got {self.race_tests}, {self.race_top}, "
+                             f"{self.archive!r}")
+        if self.reset_after < 0:
+            raise ValueError(f"need reset_after ≥ 0, got {self.reset_after}")
 
 
 @dataclass
@@ -146,6 +172,12 @@ class AdaptationResult:
     archive_score: np.ndarray | None = None
     n_fallbacks: np.ndarray | None = None
     judged_tests: int = 0
+    # The final race: robot-tests per robot (R // k per entry raced), the reported entry's
+    # race mean (NaN: no race), the entries raced; and the resets made (reset_after).
+    race_tests: np.ndarray | None = None
+    race_score: np.ndarray | None = None
+    n_raced: np.ndarray | None = None
+    n_resets: np.ndarray | None = None
 
 
 def step_fitness(pmax: np.ndarray, wheels: np.ndarray) -> np.ndarray:
@@ -180,15 +212,19 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
           config: AdaptationConfig, rng: np.random.Generator,
           avoid_only: np.ndarray | None = None,
           follow_weight: np.ndarray | None = None,
-          judge: Callable[[Networks, int], np.ndarray] | None = None) -> AdaptationResult:
+          judge: Callable[[Networks, int], np.ndarray] | None = None,
+          race: Callable[[Networks, int], np.ndarray] | None = None) -> AdaptationResult:
     """Online adaptation of ``net`` (changed in place: it is the network under test) for
     ``config.n_tests`` tests; ``process`` (R,) codes into PROCESSES, ``bias`` (R,);
     ``avoid_only`` (R,) tests scored on avoidance alone before following counts (see above);
     ``follow_weight`` (R,) replaces ``config.follow_weight`` robot by robot; ``judge(nets, t)``
     -> (R,) the mean fitness of ``config.archive_tests`` fresh tests of copies of ``nets``
-    after test t (``archive = "remeasure"`` only)."""
+    after test t (``archive = "remeasure"`` only); ``race(nets, j)`` -> (R,) the mean fitness
+    of ``race_tests // race_top`` fresh tests of copies of entry j (``race_tests`` > 0)."""
     if config.archive == "remeasure" and judge is None:
         raise ValueError("archive = 'remeasure' needs a judge")
+    if config.race_tests > 0 and race is None:
+        raise ValueError("race_tests > 0 needs a race")
     r, t_max = net.n_robots, config.n_tests
     switch = np.zeros(r, np.int64) if avoid_only is None else np.asarray(avoid_only, np.int64)
     fitness = np.zeros((r, t_max))
@@ -204,14 +240,29 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
     tried = np.zeros(r, np.int64)  # confirm: tests the challenger under test has run (ahead)
     total = np.zeros(r)  # confirm: the sum of its scores
     since = np.zeros(r, np.int64)  # restart_after: tests since a challenger last won
+    stale = np.zeros(r, np.int64)  # reset_after: the same, for the resets
+    n_resets = np.zeros(r, np.int64)
     archive = _Archive(champion, config) if config.archive != "off" else None
     for t in range(t_max):
         again = np.zeros(r, bool)
         pending = tried > 0  # a challenger ahead of the record, not yet confirmed
+        reset = np.zeros(r, bool)
+        if t > 0 and config.reset_after > 0:  # the search starts again from a random network
+            reset = ((stale >= config.reset_after) & (champ_fit < config.reset_below)
+                     & ~pending & ~rerun & (switch != t))
+            if reset.any():
+                rows = np.flatnonzero(reset)
+                apply_edits(net, rows, np.full(r, PROCESSES.index("random")), rng, bias,
+                            config.n_nodes)
+                champion.assign(rows, net)
+                champ_fit[reset], n_evals[reset], stale[reset], since[reset] = -np.inf, 0, 0, 0
+                n_resets += reset
+                if archive is not None:
+                    archive.drop_champion(reset)
         if t > 0:
             if config.reevaluate > 0.0:
                 again = rng.random(r) < config.reevaluate
-            again &= ~pending  # a challenger being confirmed runs, not the champion
+            again &= ~pending & ~reset  # a challenger being confirmed runs, not the champion
             cancel = pending & (switch == t)  # a new fitness scale: no confirmation across
             if cancel.any():
                 net.assign(np.flatnonzero(cancel), champion)
@@ -220,7 +271,7 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
             again |= switch == t  # the fitness changes: the champion is scored anew
             if mean:  # the new winner's re-run is one more evaluation of the champion
                 again |= rerun
-            edited = ~again & ~rerun & ~pending
+            edited = ~again & ~rerun & ~pending & ~reset
             codes = process
             if config.restart_after > 0:  # a random immigrant for a stale champion
                 immigrant = edited & (since >= config.restart_after)
@@ -256,6 +307,7 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
         champion.assign(np.flatnonzero(better | again), net)
         net.assign(np.flatnonzero(~(better | again | trial)), champion)
         since = np.where(better, 0, since + 1)
+        stale = np.where(better, 0, stale + 1)
         fitness[:, t], champ_hist[:, t] = f, champ_fit
         reevaluated[:, t], accepted[:, t], sizes[:, t] = again, better & ~rerun, champion.n_nodes
         if config.rerun_winner and config.confirm == 1:  # every win (a re-run's too) is run
@@ -274,9 +326,12 @@ def adapt(env: Environment, net: Networks, process: np.ndarray, bias: np.ndarray
                 since[back] = 0
             champ_hist[:, t] = champ_fit
     if archive is None:
-        return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion)
-    return archive.result(fitness, champ_hist, reevaluated, accepted, sizes, champion,
-                          champ_fit)
+        return AdaptationResult(fitness, champ_hist, reevaluated, accepted, sizes, champion,
+                                n_resets=n_resets if config.reset_after > 0 else None)
+    res = archive.result(fitness, champ_hist, reevaluated, accepted, sizes, champion,
+                         champ_fit, race)
+    res.n_resets = n_resets if config.reset_after > 0 else None
+    return res
 
 
 class _Archive:
@@ -294,6 +349,34 @@ class _Archive:
         self.c_sum, self.c_cnt = np.zeros(r), np.zeros(r)  # the champion's score's terms
         self.n_fallbacks = np.zeros(r, np.int64)
         self.judged = 0
+        # The final race's top k: one entry per champion judged (network, state, score,
+        # record), ``slot`` the entry of the current champion (-1: none yet).
+        k = config.race_top if config.race_tests > 0 else 0
+        self.pool = [champion.copy() for _ in range(k)]
+        self.pool_score = np.full((r, k), -np.inf)
+        self.pool_record = np.full((r, k), -np.inf)
+        self.slot = np.full(r, -1, np.int64)
+
+    def drop_champion(self, rows: np.ndarray) -> None:
+        """The champions of ``rows`` are gone (a reset): what the archive holds stays."""
+        self.is_champ &= ~rows
+        self.c_sum[rows], self.c_cnt[rows] = 0.0, 0.0
+        self.slot[rows] = -1
+
+    def _pool_update(self, champion: Networks, mean: np.ndarray, scored: np.ndarray,
+                     champ_fit: np.ndarray) -> None:
+        """The current champion's entry follows it; a champion judged better than the
+        worst entry takes its place."""
+        worst = np.argmin(self.pool_score, axis=1)
+        rows = np.arange(len(mean))
+        take = scored & (self.slot < 0) & (mean > self.pool_score[rows, worst])
+        self.slot = np.where(take, worst, self.slot)
+        keep = scored & (self.slot >= 0)
+        for j, entry in enumerate(self.pool):
+            sel = keep & (self.slot == j)
+            if sel.any():
+                entry.assign(np.flatnonzero(sel), champion)
+                self.pool_score[sel, j], self.pool_record[sel, j] = mean[sel], champ_fit[sel]
 
     def update(self, t: int, champion: Networks, champ_fit: np.ndarray, n_evals: np.ndarray,
                f: np.ndarray, better: np.ndarray, again: np.ndarray, n_now: np.ndarray,
@@ -302,6 +385,7 @@ class _Archive:
         """After test t: the champion's score, the archive, and the robots that fall back."""
         cfg = self.config
         self.is_champ &= ~better  # a new champion: the elite (if it was the old) stays apart
+        self.slot[better] = -1  # and its race entry too
         if cfg.archive == "mean":
             self.c_sum = np.where(better, score * n_now, self.c_sum + np.where(again, f, 0.0))
             self.c_cnt = np.where(better, n_now, self.c_cnt + again)
@@ -317,6 +401,8 @@ class _Archive:
             self.c_cnt += cfg.archive_tests
             scored = self.c_cnt >= cfg.archive_tests * cfg.archive_min_judged
         mean = np.where(scored, self.c_sum / np.maximum(self.c_cnt, 1), -np.inf)
+        if self.pool:
+            self._pool_update(champion, mean, scored, champ_fit)
         enter = scored & ~self.is_champ & (mean > self.score)
         self.is_champ |= enter
         keep = self.is_champ  # the elite is the champion: its score and state follow it
@@ -336,14 +422,35 @@ class _Archive:
 
     def result(self, fitness: np.ndarray, champ_hist: np.ndarray, reevaluated: np.ndarray,
                accepted: np.ndarray, sizes: np.ndarray, champion: Networks,
-               champ_fit: np.ndarray) -> AdaptationResult:
-        """The result with the elite reported (the last champion where none was scored)."""
+               champ_fit: np.ndarray,
+               race: Callable[[Networks, int], np.ndarray] | None = None) -> AdaptationResult:
+        """The result with the elite reported (the last champion where none was scored), or
+        with a race, the entry of the archive's top k with the best race mean."""
         none = ~np.isfinite(self.score)
         reported = self.elite.copy()
         reported.assign(np.flatnonzero(none), champion)
+        record = np.where(none | self.is_champ, champ_fit, self.record)
+        score = np.where(none, np.nan, self.score)
+        extra: dict = {}
+        if self.pool:
+            present = np.isfinite(self.pool_score)  # (R, k) entries to race
+            each = self.config.race_tests // self.config.race_top
+            means = np.full(present.shape, -np.inf)
+            for j, entry in enumerate(self.pool):
+                if present[:, j].any():
+                    means[:, j] = np.where(present[:, j],
+                                           np.asarray(race(entry, j), np.float64), -np.inf)
+            best = np.argmax(means, axis=1)
+            raced = present.any(axis=1)
+            for j, entry in enumerate(self.pool):
+                reported.assign(np.flatnonzero(raced & (best == j)), entry)
+            rows = np.arange(len(best))
+            record = np.where(raced, self.pool_record[rows, best], record)
+            score = np.where(raced, self.pool_score[rows, best], score)
+            extra = {"race_tests": each * present.sum(axis=1),
+                     "race_score": np.where(raced, means[rows, best], np.nan),
+                     "n_raced": present.sum(axis=1)}
         return AdaptationResult(
             fitness, champ_hist, reevaluated, accepted, sizes, reported,
-            last_champion=champion.copy(),
-            reported_record=np.where(none | self.is_champ, champ_fit, self.record),
-            archive_score=np.where(none, np.nan, self.score),
-            n_fallbacks=self.n_fallbacks.copy(), judged_tests=self.judged)
+            last_champion=champion.copy(), reported_record=record, archive_score=score,
+            n_fallbacks=self.n_fallbacks.copy(), judged_tests=self.judged, **extra)
