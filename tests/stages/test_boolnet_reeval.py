@@ -234,3 +234,40 @@ def test_archive_variants_report_the_archived_champion_beside_the_last_one():
                                                                archive_min_evals=0)):
         with pytest.raises(ParamsError, match="archive"):
             _params(**bad)
+
+
+def test_race_and_reset_variants_keep_the_protocol_budget():
+    import dataclasses
+
+    from pipeline.evaluation.boolnet_runs import search_tests
+    from stages.boolnet_reeval import run, setting_jobs
+
+    judged = {"reevaluate": 0.2, "combine": "mean", "confirm": 2, "archive": "remeasure",
+              "archive_every": 3, "archive_tests": 1}
+    variants = {"race": {**judged, "race_tests": 4, "race_top": 2, "within_budget": True},
+                "reset": {**judged, "reset_after": 2, "reset_below": 0.9}}
+    p = _params(n_tests=20, reevaluate=[], variants=variants, goal_setting="race")
+    jobs = dict(setting_jobs(p))
+    assert (jobs["race"].race_tests, jobs["race"].race_top, jobs["race"].within_budget) == (
+        4, 2, True)
+    assert (jobs["reset"].reset_after, jobs["reset"].reset_below) == (2, 0.9)
+    # 12 search tests + 4 judgements (after tests 3, 6, 9, 12) + 4 race tests = 20; 13 would
+    # need 13 + 5 + 4; without within_budget the judge's 7 tests come on top of 20
+    assert search_tests(jobs["race"]) == 12 and search_tests(jobs["reset"]) == 20
+    full = dataclasses.replace(jobs["race"], n_tests=1200, archive_every=50, archive_tests=2,
+                               race_tests=100)
+    assert search_tests(full) == 1056  # 1,056 + 2 × 22 + 100 = 1,200
+    out = run({}, p)["boolnet_reeval"]
+    v = out["summary"]["variants"]
+    assert v["race"]["robot_tests_max"] <= 20 and v["reset"]["robot_tests_max"] == 20 + 7
+    race_rows = [r for r in out["robots"] if r["setting"] == "race"]
+    for r in race_rows:
+        assert len(r["champion_every_10"]) == 1  # 12 search tests
+        assert r["robot_tests"] == 12 + 4 + r["race_tests"] and 1 <= r["n_raced"] <= 2
+        assert 0 <= r["race_score"] <= 1 and 0 <= r["remeasured"] <= 1
+    assert v["race"]["race_tests_max"] <= 4 and "n_resets_median" in v["reset"]
+    assert all(r["n_resets"] >= 0 for r in out["robots"] if r["setting"] == "reset")
+    for bad in (dict(race_tests=4), dict(archive="remeasure", race_tests=2, race_top=3),
+                dict(reset_after=-1)):
+        with pytest.raises(ParamsError, match="race_tests"):
+            _params(**bad)

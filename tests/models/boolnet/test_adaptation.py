@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from pipeline.models.boolnet import PROCESSES, AdaptationConfig, adapt, random_networks
 from pipeline.models.boolnet.adaptation import step_fitness
@@ -372,3 +373,86 @@ def test_remeasure_archive_can_ask_for_several_judgements_first():
     kept = np.isfinite(expected)
     np.testing.assert_allclose(res.archive_score[kept], expected[kept])
     np.testing.assert_allclose(res.champion.tables.mean(axis=(1, 2))[kept], expected[kept])
+
+
+def test_race_reports_the_best_of_the_judged_top_k_by_its_fresh_tests():
+    k, each = 3, 2
+    plain, _ = _archive_run(26, archive="remeasure", archive_every=4, archive_tests=1)
+    raced = []
+
+    def race(entries, j):  # deterministic, and not the judge's order: the first bits
+        value = entries.tables[:, :, 0].mean(axis=1)
+        raced.append((j, value.copy()))
+        return value
+
+    r = 40
+    rng = np.random.default_rng(26)
+    process, bias = np.full(r, PROCESSES.index("bit_flip")), np.full(r, 0.79)
+    net = random_networks(rng, r, 12, bias)
+    config = AdaptationConfig(n_tests=40, test_steps=30, n_nodes=12, reevaluate=0.2,
+                              combine="mean", unscored_steps=0, confirm=2,
+                              archive="remeasure", archive_every=4, archive_tests=1,
+                              race_tests=k * each, race_top=k)
+    calls = []
+
+    def judge(champion, t):
+        calls.append((t, champion.copy()))
+        return champion.tables.mean(axis=(1, 2))
+
+    res = adapt(NoisyWorld(r, 26), net, process, bias, config, rng, judge=judge, race=race)
+    for name in ("fitness", "champion_fitness", "accepted"):  # the race leaves the search
+        np.testing.assert_array_equal(getattr(res, name), getattr(plain, name))
+    assert [j for j, _ in raced] == list(range(k))
+    times = [t for t, _ in calls]
+    # replay: one entry per champion (its judged score and race value), the k best judged
+    for i in range(r):
+        pool: dict[int, tuple[float, float]] = {}
+        stint = 0
+        for c, (t, champ) in enumerate(calls):
+            start = times[c - 1] + 1 if c else 0
+            stint += int(res.accepted[i, start:t + 1].any())
+            score = float(champ.tables[i].mean())
+            value = float(champ.tables[i, :, 0].mean())
+            if stint in pool or len(pool) < k:
+                pool[stint] = (score, value)
+            else:
+                worst = min(pool, key=lambda s: pool[s][0])
+                if score > pool[worst][0]:
+                    del pool[worst]
+                    pool[stint] = (score, value)
+        best = max(v for _, v in pool.values())
+        assert res.n_raced[i] == len(pool) and res.race_tests[i] == each * len(pool)
+        np.testing.assert_allclose(res.race_score[i], best)
+        np.testing.assert_allclose(res.champion.tables[i, :, 0].mean(), best)
+        assert np.isclose(res.archive_score[i], [s for s, v in pool.values() if v == best]).any()
+    # the race often reports another champion than the elite judged best
+    assert (~_same_network(res.champion, plain.champion)).sum() > 3
+    with pytest.raises(ValueError, match="race"):
+        AdaptationConfig(race_tests=4, race_top=2)  # needs the judged archive
+
+
+def test_reset_starts_the_search_again_from_a_random_network_below_a_level():
+    r, n_tests, steps = 8, 14, 3
+    # BlindingWorld: every test scores 0, so the first record (0) is never beaten
+    for confirm, reset_below, resets in ((1, 0.5, [5, 10]), (2, 0.5, [6, 12]),
+                                         (1, 0.0, [])):
+        rng = np.random.default_rng(7)
+        process = np.full(r, PROCESSES.index("input_rewiring"))  # never touches the tables
+        bias = np.full(r, 0.5)
+        net = random_networks(rng, r, 12, bias)
+        world = BlindingWorld(net, steps)
+        config = AdaptationConfig(n_tests=n_tests, test_steps=steps, n_nodes=12,
+                                  unscored_steps=0, confirm=confirm, reset_after=4,
+                                  reset_below=reset_below)
+        res = adapt(world, net, process, bias, config, rng)
+        changed = np.array(world.changed).T  # (R, n_tests): the tables are not the first
+        first_new = resets[0] if resets else n_tests
+        assert not changed[:, :first_new].any() and changed[:, first_new:].all()
+        assert (res.n_resets == len(resets)).all()
+        # a reset network has no record: it is kept once its first `confirm` tests ran
+        kept = [confirm - 1] + [t + confirm - 1 for t in resets]
+        expected = np.zeros(n_tests, bool)
+        expected[kept] = True
+        assert (res.accepted == expected).all()
+    with pytest.raises(ValueError, match="reset_after"):
+        AdaptationConfig(reset_after=-1)
