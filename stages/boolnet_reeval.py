@@ -44,7 +44,7 @@ VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combin
                 "fitness_lag", "zero_state", "confirm", "restart_after", "archive",
                 "archive_min_evals", "archive_every", "archive_tests", "fallback",
                 "remeasure_random", "archive_min_judged", "race_tests", "race_top",
-                "reset_after", "reset_below", "within_budget")
+                "race_trial", "reset_after", "reset_below", "within_budget")
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,9 @@ class Params:
     # run reports the best race mean (0 = off).
     race_tests: int = 0
     race_top: int = 5
+    # Tests per race trial: each trial starts again from the arena's start and the entry's
+    # stored state, as the re-measurement does (0: one run of race_tests // race_top tests).
+    race_trial: int = 0
     # Montanier & Bredeche's restart: after ``reset_after`` tests without a win while the
     # champion's record is below ``reset_below``, the search starts again from a new random
     # network (the archive keeps the elite; 0 = never).
@@ -154,7 +157,8 @@ class Params:
                               f"fallback only with an archive, got {self.archive!r}, "
                               f"{self.archive_min_evals}, {self.archive_every}, "
                               f"{self.archive_tests}, {self.fallback}")
-        if self.race_tests < 0 or self.race_top < 1 or self.reset_after < 0 or (
+        if self.race_tests < 0 or self.race_top < 1 or self.reset_after < 0 or not (
+                0 <= self.race_trial <= max(1, self.race_tests // self.race_top)) or (
                 self.race_tests > 0 and (self.archive != "remeasure"
                                          or self.race_tests < self.race_top)):
             raise ParamsError(f"race_tests ≥ race_top ≥ 1 need archive = 'remeasure' "
@@ -250,7 +254,7 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
                     archive_every=sp.archive_every, archive_tests=sp.archive_tests,
                     fallback=sp.fallback, remeasure_random=sp.remeasure_random,
                     archive_min_judged=sp.archive_min_judged,
-                    race_tests=sp.race_tests, race_top=sp.race_top,
+                    race_tests=sp.race_tests, race_top=sp.race_top, race_trial=sp.race_trial,
                     reset_after=sp.reset_after, reset_below=sp.reset_below,
                     within_budget=sp.within_budget,
                     # the recovery period is adaptation's; the re-measurement is the same

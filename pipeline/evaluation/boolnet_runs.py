@@ -72,6 +72,7 @@ class BoolnetJob:
     # the judge's and the race's together are at most ``n_tests`` (``search_tests``).
     race_tests: int = 0
     race_top: int = 5
+    race_trial: int = 0  # tests per race trial, each from the start with the stored state (0: one)
     reset_after: int = 0
     reset_below: float = 1.0
     within_budget: bool = False
@@ -147,10 +148,16 @@ def search_tests(job: BoolnetJob) -> int:
 
 def race_judge(job: BoolnetJob):
     """The final race: ``race_tests // race_top`` fresh tests of copies of entry j, measured
-    as the re-measurement is, on streams of their own ([7, j])."""
+    as the re-measurement is, on streams of their own ([7, j, trial]): one run of them, or
+    (``race_trial`` = m) runs of m tests, each from the arena's start and the entry's stored
+    state (the re-measurement's situation, sampled again), their mean."""
+    each = job.race_tests // job.race_top
+    trial = job.race_trial or each
 
     def race(entries, j: int) -> np.ndarray:
-        return _remeasure(job, entries, job.arena, [7, j], job.race_tests // job.race_top)[0]
+        means = [_remeasure(job, entries, job.arena, [7, j, k], trial)[0]
+                 for k in range(each // trial)]
+        return np.mean(means, axis=0)
 
     return race
 

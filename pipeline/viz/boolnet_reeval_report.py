@@ -104,7 +104,19 @@ def variant_changes(settings: dict) -> str:
              "archive_min_judged": lambda v: f"(once judged {v} times)" if v > 1 else "",
              "fallback": lambda v: (f"back to the archived network when {v:g} below it"
                                     if v >= 0 else ""),
-             "remeasure_random": lambda v: ""}
+             "remeasure_random": lambda v: "",
+             "race_tests": lambda v: (f"a final race of {v} fresh tests among the archive's "
+                                      f"top {settings.get('race_top', 5)}, the best "
+                                      f"reported") if v else "",
+             "race_top": lambda v: "",
+             "race_trial": lambda v: (f"in runs of {v} from the start with the stored "
+                                      f"state") if v else "",
+             "reset_after": lambda v: (f"a new random network after {v} tests without a "
+                                       f"win while the record is below "
+                                       f"{settings.get('reset_below', 1.0):g}") if v else "",
+             "reset_below": lambda v: "",
+             "within_budget": lambda v: ("the search shortened to keep every test within "
+                                         "the budget") if v else ""}
     archive = settings.get("archive", "off")
     skip = {"mean": ("archive_every", "archive_tests", "archive_min_judged"),
             "remeasure": ("archive_min_evals",)}.get(archive, (
@@ -152,19 +164,24 @@ def fragment(reeval: dict) -> str:
                  + table(["variant", "changes", "runs", "recorded median", "recorded ≥ 0.7",
                           "re-measured median", "re-measured ≥ 0.7", "acceptances (median)",
                           "last champion re-measured (≥ 0.7)",
-                          "from random starts (≥ 0.7)", "judge's tests per run"],
+                          "from random starts (≥ 0.7)", "judge's tests per run",
+                          "robot-tests per run, at most"],
                          [[name, variant_changes(v["settings"]), v["n_runs"],
                            v["recorded"]["median"], v["recorded"]["frac_ge_0_7"],
                            v["remeasured"]["median"], v["remeasured"]["frac_ge_0_7"],
                            v["n_accepted_median"], _share(v.get("remeasured_last")),
                            _share(v.get("remeasured_random")),
-                           v.get("judged_tests_per_run", 0)]
+                           v.get("judged_tests_per_run", 0),
+                           v.get("robot_tests_max", reeval["n_tests"]
+                                 + v.get("judged_tests_per_run", 0))]
                           for name, v in variants.items()])
                  + "<p class=\"note\">With an archive, the run reports the best champion "
                    "it has seen (recorded: its record); the last champion of the same runs, "
                    "re-measured on the same fresh tests, beside it. A judged archive's fresh "
                    "tests are extra robot-tests (counted), on streams the re-measurement "
-                   "never uses.</p>")
+                   "never uses; a final race's too, and a variant within the budget "
+                   "shortens its search so that search, judge and race together make at "
+                   "most the protocol's tests (robot-tests per run).</p>")
     top = reeval["summary"].get("ceiling")
     if top:  # the yardstick: a hand-written reactive avoider measured the same way
         html += (f"<p class=\"note\">Yardstick: a hand-written reactive avoider (turn away "

@@ -244,12 +244,13 @@ def test_race_and_reset_variants_keep_the_protocol_budget():
 
     judged = {"reevaluate": 0.2, "combine": "mean", "confirm": 2, "archive": "remeasure",
               "archive_every": 3, "archive_tests": 1}
-    variants = {"race": {**judged, "race_tests": 4, "race_top": 2, "within_budget": True},
+    variants = {"race": {**judged, "race_tests": 4, "race_top": 2, "within_budget": True,
+                         "race_trial": 1},
                 "reset": {**judged, "reset_after": 2, "reset_below": 0.9}}
     p = _params(n_tests=20, reevaluate=[], variants=variants, goal_setting="race")
     jobs = dict(setting_jobs(p))
-    assert (jobs["race"].race_tests, jobs["race"].race_top, jobs["race"].within_budget) == (
-        4, 2, True)
+    assert (jobs["race"].race_tests, jobs["race"].race_top, jobs["race"].within_budget,
+            jobs["race"].race_trial) == (4, 2, True, 1)
     assert (jobs["reset"].reset_after, jobs["reset"].reset_below) == (2, 0.9)
     # 12 search tests + 4 judgements (after tests 3, 6, 9, 12) + 4 race tests = 20; 13 would
     # need 13 + 5 + 4; without within_budget the judge's 7 tests come on top of 20
@@ -268,6 +269,28 @@ def test_race_and_reset_variants_keep_the_protocol_budget():
     assert v["race"]["race_tests_max"] <= 4 and "n_resets_median" in v["reset"]
     assert all(r["n_resets"] >= 0 for r in out["robots"] if r["setting"] == "reset")
     for bad in (dict(race_tests=4), dict(archive="remeasure", race_tests=2, race_top=3),
-                dict(reset_after=-1)):
+                dict(reset_after=-1), dict(archive="remeasure", race_tests=4, race_top=2,
+                                           race_trial=3)):
         with pytest.raises(ParamsError, match="race_tests"):
             _params(**bad)
+
+
+def test_race_trials_start_again_from_the_stored_state():
+    import dataclasses
+
+    from pipeline.evaluation.boolnet_runs import _remeasure, initial_networks, race_judge
+    from stages.boolnet_reeval import setting_jobs
+
+    race = {"reevaluate": 0.2, "archive": "remeasure", "race_tests": 4, "race_top": 2}
+    p = _params(reevaluate=[], test_steps=40,
+                variants={"one": race, "trials": {**race, "race_trial": 1}})
+    jobs = dict(setting_jobs(p))
+    one = dataclasses.replace(jobs["one"], seed=jobs["trials"].seed)
+    net = initial_networks(one, np.zeros(3, np.int64), np.random.default_rng(3))
+    state = net.state.copy()
+    trials = race_judge(jobs["trials"])(net, 1)  # two single tests, each from the start
+    np.testing.assert_array_equal(net.state, state)  # the entry itself is not run
+    starts = [_remeasure(jobs["trials"], net, one.arena, [7, 1, k], 1)[0] for k in range(2)]
+    np.testing.assert_allclose(trials, np.mean(starts, axis=0))
+    run_of_two = race_judge(one)(net, 1)  # one run of two tests: the second goes on
+    np.testing.assert_allclose(run_of_two, _remeasure(one, net, one.arena, [7, 1, 0], 2)[0])
