@@ -44,7 +44,7 @@ VARIANT_KEYS = ("reevaluate", "collision", "friction", "recovery_steps", "combin
                 "fitness_lag", "zero_state", "confirm", "restart_after", "archive",
                 "archive_min_evals", "archive_every", "archive_tests", "fallback",
                 "remeasure_random", "archive_min_judged", "race_tests", "race_top",
-                "race_trial", "reset_after", "reset_below", "within_budget")
+                "race_trial", "reset_after", "reset_below", "within_budget", "paired_with")
 
 
 @dataclass(frozen=True)
@@ -113,6 +113,9 @@ class Params:
     reset_below: float = 1.0
     # The search shortened so that its tests, the judge's and the race's are ≤ n_tests.
     within_budget: bool = False
+    # A variant on the seeds of another setting (its name): the same initial networks and
+    # streams, so the same search until the options make it differ (a paired comparison).
+    paired_with: str = ""
     # Protocol variants run beside the ``reevaluate`` settings (same sizes and coupling), each
     # a table of VARIANT_KEYS overrides; their numbers go under summary["variants"][NAME].
     variants: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -181,6 +184,10 @@ class Params:
                                   f"{', '.join(VARIANT_KEYS)}, got {sorted(table)}")
             if name.startswith("reeval_"):
                 raise ParamsError(f"variants.{name}: reeval_* names the reevaluate settings")
+            if table.get("paired_with", "") not in ("", *self.setting_names()) or table.get(
+                    "paired_with") == name:
+                raise ParamsError(f"variants.{name}: paired_with names another setting, got "
+                                  f"{table['paired_with']!r}")
             self.variant(name)  # its checks
         if not (self.goal_setting.startswith("reeval_") or self.goal_setting in self.variants):
             raise ParamsError(f"goal_setting {self.goal_setting!r} is neither reeval_P nor "
@@ -231,7 +238,9 @@ def setting_jobs(params: Params) -> list[tuple[str, Any]]:
     cells = [(p, b) for p in params.processes for b in params.biases
              for _ in range(sizes["n_runs"])]
     jobs = []
+    order = params.setting_names()
     for v, (name, reeval, sp) in enumerate(params.settings()):
+        v = order.index(sp.paired_with) if sp.paired_with else v  # another setting's seeds
         for c, part in enumerate(np.array_split(np.arange(len(cells)), sp.n_chunks)):
             if len(part):
                 jobs.append((name, BoolnetJob(

@@ -115,6 +115,7 @@ def variant_changes(settings: dict) -> str:
                                        f"win while the record is below "
                                        f"{settings.get('reset_below', 1.0):g}") if v else "",
              "reset_below": lambda v: "",
+             "paired_with": lambda v: f"on the seeds of {v}" if v else "",
              "within_budget": lambda v: ("the search shortened to keep every test within "
                                          "the budget") if v else ""}
     archive = settings.get("archive", "off")

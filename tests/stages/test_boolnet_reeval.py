@@ -244,14 +244,16 @@ def test_race_and_reset_variants_keep_the_protocol_budget():
 
     judged = {"reevaluate": 0.2, "combine": "mean", "confirm": 2, "archive": "remeasure",
               "archive_every": 3, "archive_tests": 1}
-    variants = {"race": {**judged, "race_tests": 4, "race_top": 2, "within_budget": True,
-                         "race_trial": 1},
+    variants = {"judged": judged,
+                "race": {**judged, "race_tests": 4, "race_top": 2, "within_budget": True,
+                         "race_trial": 1, "paired_with": "judged"},
                 "reset": {**judged, "reset_after": 2, "reset_below": 0.9}}
     p = _params(n_tests=20, reevaluate=[], variants=variants, goal_setting="race")
     jobs = dict(setting_jobs(p))
     assert (jobs["race"].race_tests, jobs["race"].race_top, jobs["race"].within_budget,
             jobs["race"].race_trial) == (4, 2, True, 1)
     assert (jobs["reset"].reset_after, jobs["reset"].reset_below) == (2, 0.9)
+    assert jobs["race"].seed == jobs["judged"].seed != jobs["reset"].seed  # paired
     # 12 search tests + 4 judgements (after tests 3, 6, 9, 12) + 4 race tests = 20; 13 would
     # need 13 + 5 + 4; without within_budget the judge's 7 tests come on top of 20
     assert search_tests(jobs["race"]) == 12 and search_tests(jobs["reset"]) == 20
@@ -273,6 +275,8 @@ def test_race_and_reset_variants_keep_the_protocol_budget():
                                            race_trial=3)):
         with pytest.raises(ParamsError, match="race_tests"):
             _params(**bad)
+    with pytest.raises(ParamsError, match="paired_with"):
+        _params(variants={"x": {"reevaluate": 0.2, "paired_with": "x"}})
 
 
 def test_race_trials_start_again_from_the_stored_state():
