@@ -16,6 +16,12 @@ attempt (``input_remap``), and a new champion run once more before it is edited
 (``rerun_winner``). The thesis' coupling stays one parameter change away (block = 4, speed
 0.15, noise 0.03, arena_thesis, input_rewiring, saturate 1.0, unscored 1, rerun false).
 
+Variants (``[boolnet_reeval.variants.NAME]``) change the adaptation rule: racing
+(``confirm``), an elitist archive judged on fresh tests (``archive``), a final race of its top
+entries (``race_tests``), resets to a new random network (``reset_after``), a search shortened
+to keep the judge's and the race's tests within ``n_tests`` (``within_budget``), and another
+setting's seeds for a paired comparison (``paired_with``).
+
 At full size two yardsticks run on the goal setting: a hand-written reactive avoider
 (``ceiling_robots``) and a batched search over lookup tables from 6 block bits to the wheels
 (``table_generations``, pipeline/evaluation/boolnet_table_search.py): how high any
