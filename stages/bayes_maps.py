@@ -93,6 +93,8 @@ class Params:
     filter_behaviours: tuple[str, ...] = BEHAVIOURS  # the behaviours whose location is filtered
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
+    ball_with_wall: bool = False       # ball pushing: the ball located with a wall near too
+    pressed_behaviours: tuple[str, ...] = ()  # runs whose sensors read a surface pressed on
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_argmax_min_prox: int | None = 0  # argmax_min_prox of the followers (None: the same)
@@ -115,7 +117,7 @@ class Params:
         if self.filter_location and not self.hold_for_dt:
             raise ValueError("filter_location needs hold_for_dt (the prediction term is for "
                              "the action held for dt)")
-        for name in ("filter_behaviours", "argmax_behaviours"):
+        for name in ("filter_behaviours", "argmax_behaviours", "pressed_behaviours"):
             unknown = set(getattr(self, name)) - set(BEHAVIOURS)
             if unknown:
                 raise ValueError(f"{name}: unknown {sorted(unknown)}; known: "
@@ -366,7 +368,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
             world = KoalaWorld(load_koala_scenario(scenario), rng, pose=pose.copy())
             if ball is not None:
                 world.ball = ball.copy()
-
+            world.pressed_reads_surface = b in params.pressed_behaviours
             policy = behaviour_policy(params, bm, b, hold, rng)
             steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
             run_log = run_policy(world, policy, steps, drive)
@@ -420,7 +422,8 @@ def _learn(params: Params, seed: int) -> tuple:
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
     bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor,
-                avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal)
+                avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal,
+                ball_with_wall=params.ball_with_wall)
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 

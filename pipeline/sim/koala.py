@@ -93,6 +93,11 @@ class KoalaWorld:
     light_noise: float = 6.0
     light_gain: float = 2.0
     contact: bool = False
+    #: A sensor pressed onto a surface (the body's outline crosses it: the contact disc of
+    #: ``RADIUS`` is smaller than the square's corners) reads that surface at zero range,
+    #: ``1023 · ir``, as a real one touching it would; False: it casts its rays from behind the
+    #: surface and misses it (reads nothing).
+    pressed_reads_surface: bool = False
 
     def __post_init__(self) -> None:
         if self.pose is None:
@@ -142,7 +147,22 @@ class KoalaWorld:
         closeness = np.clip(1.0 - np.where(np.isfinite(dist), dist, PROX_RANGE) / PROX_RANGE,
                             0.0, 1.0)
         clean = 1023.0 * np.max(ir * closeness ** PROX_EXPONENT, axis=1)
+        if self.pressed_reads_surface:
+            centre = np.asarray(self.pose if pose is None else pose, dtype=np.float64)[:2]
+            clean = np.maximum(clean, self._pressed(centre, pos))
         return np.clip(np.rint(clean + self.rng.normal(0.0, self.prox_noise, N_SENSORS)), 0, 1023)
+
+    def _pressed(self, centre: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """(16,) 1023 · ir of the surface between the robot's centre and each sensor at
+        ``pos`` (0 where the segment centre → sensor is free)."""
+        off = pos - centre
+        reach = np.hypot(off[:, 0], off[:, 1])
+        dist, idx = cast_rays_numpy(np.broadcast_to(centre, off.shape), off / reach[:, None],
+                                    self._scene(), float(reach.max()))
+        m = len(self.scenario.segments)
+        ir = np.where(idx < 0, 0.0, np.where(idx < m, self.scenario.ir[np.clip(idx, 0, m - 1)],
+                                             0.8))
+        return np.where(dist < reach, 1023.0 * ir, 0.0)
 
     def light(self, pose: np.ndarray | None = None) -> np.ndarray:
         """(16,) noisy ambient-light readings 0..1023 (higher = brighter)."""

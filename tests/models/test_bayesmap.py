@@ -362,6 +362,57 @@ def test_the_object_in_the_location_tells_the_ball_beside_from_the_wall_ahead(pl
         BMProx(bm.sensor, pred, 0.7).object_posterior(beside)
 
 
+def test_pinned_at_a_wall_the_ball_beside_is_located_only_with_the_wall_in_the_model(placements):
+    """Issue 9 (s8), the 60-s ball-pushing failures traced: the ball rolled along the wall to
+    ≈ 50° on the left, the robot pressed against the wall at 16.3 cm (closer than any
+    placement), heading 6-13°. The ball's model alone reads the wall's readings as the ball at
+    (Dir +1, Prox 2) and turns right, away from the ball, whether or not the sensors pressed
+    onto the wall read it. With ``ball_with_wall`` (each sensor the nearer of the ball and a
+    wall, the wall's location marginalised) and the pressed sensors reading the wall, the
+    ball is on the left and the answer turns to it; a ball alone ahead is located as before."""
+    import dataclasses
+    import math
+
+    from pipeline.sim.koala import KoalaWorld, record_ball_placements
+    from pipeline.sim.koala_scenario import parse_koala_scenario
+
+    X, y = placements
+    Xb, yb = record_ball_placements(12, np.random.default_rng(3))
+    pred = TransitionCPT(alpha=1e-9).fit(np.c_[np.arange(36).repeat(3), np.tile(np.arange(3), 36)],
+                                         np.argmax(_rotation_table().reshape(108, 36), axis=1))
+    bm = BMProx(GaussianSensorModel().fit(X, y), pred, dt=0.7,
+                ball_sensor=GaussianSensorModel().fit(Xb, yb))
+    both = dataclasses.replace(bm, ball_with_wall=True)
+
+    def world(ball: tuple[float, float], pressed: bool, seed: int) -> KoalaWorld:
+        scenario = parse_koala_scenario({"wall": [{"points": [[4.0, -5.0], [4.0, 5.0]],
+                                                   "surface": "wood", "height": 0.4}],
+                                         "ball": {"position": list(ball), "radius": 0.06}}, "t")
+        return KoalaWorld(scenario, np.random.default_rng(seed), pressed_reads_surface=pressed)
+
+    for heading in (6.0, 9.0, 13.0):
+        pose = np.array([4.0 - 0.163, 2.0, math.radians(heading)])
+        dx = 4.0 - 0.06 - pose[0]
+        ball = (3.94, 2.0 + math.sqrt(0.22 ** 2 - dx ** 2))   # touching the robot and the wall
+        for seed in range(2):
+            for pressed in (False, True):
+                post = bm.location_posterior("ball_pushing", world(ball, pressed, seed)
+                                             .proximity(pose))
+                assert np.argmax(post) == loc(1, 2)                      # on the right: wrong
+                assert np.argmax(bm.action_distribution("ball_pushing", post)) == 0
+            post = both.location_posterior("ball_pushing", world(ball, True, seed).proximity(pose))
+            assert np.argmax(post) // 3 - 5 < 0 and np.argmax(post) % 3 == 2   # left, close
+            assert np.argmax(both.action_distribution("ball_pushing", post)) == 2  # turn left
+    ahead = world((2.0 + 0.24 + 0.06, 2.0), True, 0).proximity(np.array([2.0, 2.0, 0.0]))
+    assert np.argmax(both.location_posterior("ball_pushing", ahead)) == loc(0, 2)
+    np.testing.assert_array_equal(both.location_posterior("wall_left", ahead),
+                                  bm.location_posterior("wall_left", ahead))
+    back = BMProx.from_json(both.to_json())
+    assert back.ball_with_wall and "ball_with_wall" not in json.loads(bm.to_json())
+    np.testing.assert_allclose(back.location_posterior("ball_pushing", ahead),
+                               both.location_posterior("ball_pushing", ahead), atol=1e-12)
+
+
 def test_avoidance_progress_goal_turns_away_where_the_cells_goal_is_flat(transitions):
     """Issue 9: with the obstacle dead ahead at Prox 1 no action reaches |Dir| ≥ 2 in one dt,
     and a wall abeam at Prox 2 counted safe let the robot drive on beside it; the progress goal

@@ -151,3 +151,25 @@ def test_ball_placements_put_the_ball_at_the_labelled_location():
                 th = rng.uniform(-np.pi, np.pi)
                 pose = np.array([-dist * np.cos(th + bearing), -dist * np.sin(th + bearing), th])
                 assert location_of(*world.nearest_obstacle(pose)) == (d + 5) * 3 + p
+
+
+def test_a_sensor_pressed_onto_a_wall_reads_it_only_with_pressed_reads_surface():
+    """The contact disc (16 cm) is smaller than the square body: pressed against a wall at
+    16.3 cm, heading 13°, the sensor at 30° right sits 3 mm beyond the wall and its rays,
+    cast from behind it, miss it (reads noise). With ``pressed_reads_surface`` it reads the
+    surface at zero range, 1023 · ir; a robot clear of every wall reads the same either way."""
+    sc = parse_koala_scenario({"wall": [{"points": [[4.0, -3.0], [4.0, 3.0]],
+                                         "surface": "wood"}]}, "test.toml")
+    pose = np.array([4.0 - 0.163, 0.0, math.radians(13.0)])
+    blind = KoalaWorld(sc, np.random.default_rng(0), pose=pose.copy(), prox_noise=0.0)
+    pressed = KoalaWorld(sc, np.random.default_rng(0), pose=pose.copy(), prox_noise=0.0,
+                         pressed_reads_surface=True)
+    pos, _ = blind.sensor_frames()
+    beyond = pos[:, 0] > 4.0
+    assert beyond[9] and beyond.sum() < 4                  # the right-front corner's sensors
+    b, p = blind.proximity(), pressed.proximity()
+    assert np.all(b[beyond] < 50)
+    np.testing.assert_allclose(p[beyond], np.rint(1023.0 * sc.ir[0]))
+    np.testing.assert_array_equal(p[~beyond], b[~beyond])
+    clear = np.array([3.0, 0.0, 0.3])
+    np.testing.assert_array_equal(blind.proximity(clear), pressed.proximity(clear))

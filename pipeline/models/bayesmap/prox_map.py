@@ -196,6 +196,7 @@ class BMProx:
     ball_sensor: GaussianSensorModel | None = None   # P(Px | Dir Prox, O = ball)
     avoidance_goal: str = "cells"                     # or "progress" (see the module doc)
     wall_goal: str = "cells"                          # or "progress" (wall_following_progress_goal)
+    ball_with_wall: bool = False                      # ball_log_likelihood: a wall may be near too
 
     def __post_init__(self) -> None:
         def q(goal: np.ndarray) -> np.ndarray:
@@ -225,9 +226,32 @@ class BMProx:
         :meth:`posterior` (the wall's)."""
         if behaviour != "ball_pushing" or self.ball_sensor is None:
             return self.posterior(readings, prior)
-        ll = self.ball_sensor.log_likelihood(readings[None])[0]
+        ll = self.ball_log_likelihood(readings)
         w = np.exp(ll - ll.max()) * (1.0 if prior is None else np.asarray(prior))
         return w / w.sum()
+
+    def ball_log_likelihood(self, readings: np.ndarray) -> np.ndarray:
+        """(L,) log P(p | L_ball): the ball's sensor model alone, or with ``ball_with_wall``
+        the ball and a wall both present, each sensor reading the nearer (the larger mean:
+        the simulator's and the hardware's reading is that of the nearest surface), the wall's
+        location marginalised under a uniform prior (its Prox 0 cells: no wall within range),
+        log Σ_Lw P(Lw) Π_i N(p_i; μ_i, σ_i) with (μ_i, σ_i) those of whichever of the ball at
+        L_ball and the wall at Lw has the larger mean at sensor i. Issue 9 (s8): pinned at a
+        wall with the ball rolled beside it, the ball's model alone located the wall's
+        readings as the ball ahead on the far side, and the robot turned away from the ball."""
+        if self.ball_sensor is None:
+            raise ValueError("ball_log_likelihood needs a ball sensor model")
+        if not self.ball_with_wall:
+            return self.ball_sensor.log_likelihood(readings[None])[0]
+        mb, sb = self.ball_sensor.means_, self.ball_sensor.stds_
+        mw, sw = self.sensor.means_, self.sensor.stds_
+        wall = mw[None, :, :] > mb[:, None, :]                      # (L_ball, L_wall, sensor)
+        mu = np.where(wall, mw[None], mb[:, None])
+        sd = np.where(wall, sw[None], sb[:, None])
+        z = (np.asarray(readings, dtype=np.float64) - mu) / sd
+        ll = -0.5 * np.sum(z * z + 2.0 * np.log(sd), axis=2)        # constants dropped
+        top = ll.max(axis=1, keepdims=True)
+        return top[:, 0] + np.log(np.exp(ll - top).mean(axis=1))
 
     def object_posterior(self, readings: np.ndarray) -> float:
         """P(O = ball | p) over (Dir, Prox, O) with a uniform prior (needs ``ball_sensor``)."""
@@ -273,6 +297,8 @@ class BMProx:
                "wall_goal": self.wall_goal}
         if self.ball_sensor is not None:
             out["ball_sensor"] = _sensor_json(self.ball_sensor)
+        if self.ball_with_wall:  # written only when on: a model without it reads as before
+            out["ball_with_wall"] = True
         return json.dumps(out)
 
     @classmethod
@@ -294,7 +320,7 @@ class BMProx:
             raise ValueError(f"unknown prediction term kind {t['kind']!r} (gaussian or cpt)")
         pred.counts_, pred.table_ = np.asarray(t["counts"]), np.asarray(t["table"])
         return cls(sensor, pred, float(d["dt"]), ball, d.get("avoidance_goal", "cells"),
-                   d.get("wall_goal", "cells"))
+                   d.get("wall_goal", "cells"), bool(d.get("ball_with_wall", False)))
 
 
 def _sensor_json(sensor: GaussianSensorModel) -> dict:
