@@ -26,6 +26,13 @@
    ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
    a 0.1 answer turning into the wall, or a left then a right, ended runs in contact.
 
+Ball pushing at 60 s (issue 9, s8, traced): every run pushes the ball to a wall at 34-40 s
+and is pinned there (blocked 89-100 % of the steps left); the failures are the runs whose ball
+rolled beyond ±45° as it pinned. Two options, off (params.toml gives the numbers):
+``ball_with_wall`` locates the ball with a wall near too (``BMProx.ball_log_likelihood``), and
+``pressed_behaviours`` makes those runs' sensors pressed onto a surface read it
+(``KoalaWorld.pressed_reads_surface``; by default a sensor beyond the contact disc reads nothing).
+
 ``map_seeds``: every behaviour again with the map learned (and the runs' noise and actions
 drawn) under other seeds, from the same starts — how robust the behaviours are to the learned
 map (none in ``make all``). Every run's start comes from a stream of its own (the behaviour's
@@ -466,7 +473,9 @@ def run(inputs: dict, params: Params) -> dict:
                     "location": {"tie_out_of_range": params.tie_out_of_range,
                                  "filter": params.filter_location,
                                  "filter_behaviours": list(params.filter_behaviours),
-                                 "filter_mix": params.filter_mix},
+                                 "filter_mix": params.filter_mix,
+                                 "ball_with_wall": params.ball_with_wall,
+                                 "pressed_behaviours": list(params.pressed_behaviours)},
                     "decision": {"avoidance_goal": params.avoidance_goal,
                                  "argmax_behaviours": list(params.argmax_behaviours),
                                  "argmax_tie": params.argmax_tie,

@@ -113,6 +113,8 @@ def test_the_decision_params_are_checked():
         build(bayes_maps.Params, {**TINY, "wall_goal": "nowhere"}, "test [bayes_maps]")
     with pytest.raises(ParamsError, match="wall_argmax_min_prox"):
         build(bayes_maps.Params, {**TINY, "wall_argmax_min_prox": 3}, "test [bayes_maps]")
+    with pytest.raises(ParamsError, match="pressed_behaviours: unknown \\['ball'\\]"):
+        build(bayes_maps.Params, {**TINY, "pressed_behaviours": ["ball"]}, "test [bayes_maps]")
 
 
 @pytest.fixture(scope="module")
