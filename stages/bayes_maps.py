@@ -26,6 +26,13 @@
    ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
    a 0.1 answer turning into the wall, or a left then a right, ended runs in contact.
 
+Ball pushing at 60 s (issue 9, s8, traced): every run pushes the ball to a wall at 34-40 s
+and is pinned there (blocked 89-100 % of the steps left); the failures are the runs whose ball
+rolled beyond ±45° as it pinned. Two options, off (params.toml gives the numbers):
+``ball_with_wall`` locates the ball with a wall near too (``BMProx.ball_log_likelihood``), and
+``pressed_behaviours`` makes those runs' sensors pressed onto a surface read it
+(``KoalaWorld.pressed_reads_surface``; by default a sensor beyond the contact disc reads nothing).
+
 ``map_seeds``: every behaviour again with the map learned (and the runs' noise and actions
 drawn) under other seeds, from the same starts — how robust the behaviours are to the learned
 map (none in ``make all``). Every run's start comes from a stream of its own (the behaviour's
@@ -93,6 +100,8 @@ class Params:
     filter_behaviours: tuple[str, ...] = BEHAVIOURS  # the behaviours whose location is filtered
     filter_mix: float = 0.02           # uniform share mixed into each predicted prior
     ball_object: bool = True           # the object O in ball pushing's location (see prox_map)
+    ball_with_wall: bool = False       # ball pushing: the ball located with a wall near too
+    pressed_behaviours: tuple[str, ...] = ()  # runs whose sensors read a surface pressed on
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_argmax_min_prox: int | None = 0  # argmax_min_prox of the followers (None: the same)
@@ -115,7 +124,7 @@ class Params:
         if self.filter_location and not self.hold_for_dt:
             raise ValueError("filter_location needs hold_for_dt (the prediction term is for "
                              "the action held for dt)")
-        for name in ("filter_behaviours", "argmax_behaviours"):
+        for name in ("filter_behaviours", "argmax_behaviours", "pressed_behaviours"):
             unknown = set(getattr(self, name)) - set(BEHAVIOURS)
             if unknown:
                 raise ValueError(f"{name}: unknown {sorted(unknown)}; known: "
@@ -366,7 +375,7 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
             world = KoalaWorld(load_koala_scenario(scenario), rng, pose=pose.copy())
             if ball is not None:
                 world.ball = ball.copy()
-
+            world.pressed_reads_surface = b in params.pressed_behaviours
             policy = behaviour_policy(params, bm, b, hold, rng)
             steps = params.wall_steps if b.startswith("wall") else params.behaviour_steps
             run_log = run_policy(world, policy, steps, drive)
@@ -420,7 +429,8 @@ def _learn(params: Params, seed: int) -> tuple:
     lag, dt_report = _choose_dt(params, random_log)
     prediction, prediction_report = _prediction(params, random_log, lag)
     bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor,
-                avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal)
+                avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal,
+                ball_with_wall=params.ball_with_wall)
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 
@@ -463,7 +473,9 @@ def run(inputs: dict, params: Params) -> dict:
                     "location": {"tie_out_of_range": params.tie_out_of_range,
                                  "filter": params.filter_location,
                                  "filter_behaviours": list(params.filter_behaviours),
-                                 "filter_mix": params.filter_mix},
+                                 "filter_mix": params.filter_mix,
+                                 "ball_with_wall": params.ball_with_wall,
+                                 "pressed_behaviours": list(params.pressed_behaviours)},
                     "decision": {"avoidance_goal": params.avoidance_goal,
                                  "argmax_behaviours": list(params.argmax_behaviours),
                                  "argmax_tie": params.argmax_tie,
