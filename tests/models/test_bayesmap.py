@@ -437,23 +437,37 @@ def test_avoidance_progress_goal_turns_away_where_the_cells_goal_is_flat(transit
         behaviour_goals("avoidance", "x")
 
 
+def assert_answers_equal_pgmpy(bm: BMProx, behaviour: str, X: np.ndarray,
+                               rows: tuple[int, ...] = (3, 200, 400)) -> None:
+    """The behaviour's table answer at recorded readings equals pgmpy's inference on the map's
+    network with the same soft evidence and the goal chosen by the current Prox."""
+    for r in rows:
+        ll = bm.sensor.log_likelihood(X[r][None])[0]
+        post = bm.posterior(X[r])
+        goal = bm.goals(behaviour)[bm.current_prox(post)]
+        model = map_network(bm.prediction.table_, np.exp(ll - ll.max()), goal)
+        np.testing.assert_allclose(bm.action_distribution(behaviour, post),
+                                   pgmpy_action_distribution(model), atol=1e-12, rtol=0)
+
+
+def assert_goal_choice_survives_json(bm: BMProx, choice: str, behaviour: str) -> None:
+    """A map built with the goal choice "progress" reads back with it and the same tables; a
+    model written before the choice existed reads as the published cells goal."""
+    back = BMProx.from_json(bm.to_json())
+    assert getattr(back, choice) == "progress"
+    np.testing.assert_array_equal(back.tables[behaviour], bm.tables[behaviour])
+    old = json.loads(bm.to_json())
+    del old[choice]
+    assert getattr(BMProx.from_json(json.dumps(old)), choice) == "cells"
+
+
 def test_progress_goal_answers_equal_pgmpy_and_survive_json(placements, transitions):
     X, y = placements
     lt, a, lt1 = transitions
     bm = BMProx(GaussianSensorModel().fit(X, y),
                 GaussianTransition().fit(np.c_[lt, a], lt1), dt=0.7, avoidance_goal="progress")
-    goal = bm.goals("avoidance")[1]
-    for r in (3, 200, 400):
-        ll = bm.sensor.log_likelihood(X[r][None])[0]
-        model = map_network(bm.prediction.table_, np.exp(ll - ll.max()), goal)
-        np.testing.assert_allclose(bm.action_distribution("avoidance", bm.posterior(X[r])),
-                                   pgmpy_action_distribution(model), atol=1e-12, rtol=0)
-    back = BMProx.from_json(bm.to_json())
-    assert back.avoidance_goal == "progress"
-    np.testing.assert_array_equal(back.tables["avoidance"], bm.tables["avoidance"])
-    old = json.loads(bm.to_json())
-    del old["avoidance_goal"]  # a model written before the choice existed: the cells goal
-    assert BMProx.from_json(json.dumps(old)).avoidance_goal == "cells"
+    assert_answers_equal_pgmpy(bm, "avoidance", X)
+    assert_goal_choice_survives_json(bm, "avoidance_goal", "avoidance")
 
 
 def test_wall_progress_goal_turns_back_to_a_wall_lost_out_of_range(placements, transitions):
@@ -478,19 +492,8 @@ def test_wall_progress_goal_turns_back_to_a_wall_lost_out_of_range(placements, t
     left = known_location_table(bm.tables["wall_left"][0])[loc(-4, 0)]
     right = known_location_table(bm.tables["wall_right"][0])[loc(4, 0)]
     assert np.argmax(left) == 2 and np.argmax(right) == 0, (left, right)
-    for r in (3, 200, 400):
-        ll = bm.sensor.log_likelihood(X[r][None])[0]
-        post = bm.posterior(X[r])
-        model = map_network(bm.prediction.table_, np.exp(ll - ll.max()),
-                            bm.goals("wall_left")[bm.current_prox(post)])
-        np.testing.assert_allclose(bm.action_distribution("wall_left", post),
-                                   pgmpy_action_distribution(model), atol=1e-12, rtol=0)
-    back = BMProx.from_json(bm.to_json())
-    assert back.wall_goal == "progress"
-    np.testing.assert_array_equal(back.tables["wall_right"], bm.tables["wall_right"])
-    old = json.loads(bm.to_json())
-    del old["wall_goal"]  # a model written before the choice existed: the published cells
-    assert BMProx.from_json(json.dumps(old)).wall_goal == "cells"
+    assert_answers_equal_pgmpy(bm, "wall_left", X)
+    assert_goal_choice_survives_json(bm, "wall_goal", "wall_right")
     with pytest.raises(ValueError, match="unknown wall_goal 'x'"):
         behaviour_goals("wall_left", wall_goal="x")
 

@@ -246,17 +246,23 @@ class BlindingWorld:
         pass
 
 
+def adapt_blind(seed: int, r: int, n_tests: int, steps: int, **options):
+    """Input rewiring (it never touches the truth tables) of r 12-node networks in the
+    BlindingWorld; returns the world (which tests ran changed tables) and the result."""
+    rng = np.random.default_rng(seed)
+    process = np.full(r, PROCESSES.index("input_rewiring"))
+    bias = np.full(r, 0.5)
+    net = random_networks(rng, r, 12, bias)
+    world = BlindingWorld(net, steps)
+    config = AdaptationConfig(n_tests=n_tests, test_steps=steps, n_nodes=12, unscored_steps=0,
+                              **options)
+    return world, adapt(world, net, process, bias, config, rng)
+
+
 def test_restart_after_sends_a_random_challenger_every_r_tests_without_a_win():
     r, n_tests, steps = 8, 14, 3
     for restart_after in (0, 4):
-        rng = np.random.default_rng(5)
-        process = np.full(r, PROCESSES.index("input_rewiring"))  # never touches the tables
-        bias = np.full(r, 0.5)
-        net = random_networks(rng, r, 12, bias)
-        world = BlindingWorld(net, steps)
-        config = AdaptationConfig(n_tests=n_tests, test_steps=steps, n_nodes=12,
-                                  unscored_steps=0, restart_after=restart_after)
-        res = adapt(world, net, process, bias, config, rng)
+        world, res = adapt_blind(5, r, n_tests, steps, restart_after=restart_after)
         assert res.accepted[:, 0].all() and not res.accepted[:, 1:].any()
         changed = np.array(world.changed).T  # (R, n_tests): a new random network ran
         expected = np.zeros(n_tests, bool)
@@ -436,15 +442,8 @@ def test_reset_starts_the_search_again_from_a_random_network_below_a_level():
     # BlindingWorld: every test scores 0, so the first record (0) is never beaten
     for confirm, reset_below, resets in ((1, 0.5, [5, 10]), (2, 0.5, [6, 12]),
                                          (1, 0.0, [])):
-        rng = np.random.default_rng(7)
-        process = np.full(r, PROCESSES.index("input_rewiring"))  # never touches the tables
-        bias = np.full(r, 0.5)
-        net = random_networks(rng, r, 12, bias)
-        world = BlindingWorld(net, steps)
-        config = AdaptationConfig(n_tests=n_tests, test_steps=steps, n_nodes=12,
-                                  unscored_steps=0, confirm=confirm, reset_after=4,
-                                  reset_below=reset_below)
-        res = adapt(world, net, process, bias, config, rng)
+        world, res = adapt_blind(7, r, n_tests, steps, confirm=confirm, reset_after=4,
+                                 reset_below=reset_below)
         changed = np.array(world.changed).T  # (R, n_tests): the tables are not the first
         first_new = resets[0] if resets else n_tests
         assert not changed[:, :first_new].any() and changed[:, first_new:].all()
