@@ -326,7 +326,6 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
     until a wall is first perceived) and the action taken on it (drawn, or the argmax for
     ``argmax_behaviours`` with an obstacle within ``argmax_min_prox``), held in between."""
     from pipeline.models.bayesmap.inversion import decide
-    from pipeline.models.bayesmap.prox_map import SEEKING
 
     state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek, "prior": None}
 
@@ -338,9 +337,8 @@ def behaviour_policy(params: Params, bm, b: str, hold: int,
             prox = bm.current_prox(post)
             state["found"] = state["found"] or prox > 0
             p = bm.action_distribution(b, post, seek=not state["found"])
-            min_prox = (params.wall_argmax_min_prox if b in SEEKING
-                        and params.wall_argmax_min_prox is not None else params.argmax_min_prox)
-            rule = "argmax" if b in params.argmax_behaviours and prox >= min_prox else "draw"
+            min_prox = _argmax_min_prox(params, b)
+            rule = "argmax" if min_prox is not None and prox >= min_prox else "draw"
             state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
             state["p"] = float(p[state["a"]])
             if params.filter_location and b in params.filter_behaviours:
@@ -389,12 +387,20 @@ def _behaviour_runs(params: Params, bm, drive: Drive, seeds, lag: int,
     return out
 
 
+def _argmax_min_prox(params: Params, b: str) -> int | None:
+    """The current Prox from which behaviour ``b`` takes the most probable action (None:
+    always drawn); the wall followers have their own (``wall_argmax_min_prox``) when set."""
+    if b not in params.argmax_behaviours:
+        return None
+    if b in SEEKING_BEHAVIOURS and params.wall_argmax_min_prox is not None:
+        return params.wall_argmax_min_prox
+    return params.argmax_min_prox
+
+
 def _wall_argmax(params: Params) -> int | None:
     """The current Prox from which the wall followers take the argmax (None: always drawn)."""
-    if not set(SEEKING_BEHAVIOURS) & set(params.argmax_behaviours):
-        return None
-    return (params.argmax_min_prox if params.wall_argmax_min_prox is None
-            else params.wall_argmax_min_prox)
+    return next((m for f in SEEKING_BEHAVIOURS
+                 if (m := _argmax_min_prox(params, f)) is not None), None)
 
 
 def _trajectory(run_log, world, scenario: str, measured: dict, every: int = 2) -> dict:
