@@ -26,9 +26,11 @@
    ``argmax_min_prox``; answers within ``argmax_tie`` of the best keep the held one): drawn,
    a 0.1 answer turning into the wall, or a left then a right, ended runs in contact.
 
-Ball pushing at 60 s (issue 9, s8, traced): every run pushes the ball to a wall at 34-40 s
-and is pinned there (blocked 89-100 % of the steps left); the failures are the runs whose ball
-rolled beyond ±45° as it pinned. Two options, off (params.toml gives the numbers):
+Ball pushing runs in a hall with more floor ahead than a run can push the ball across
+(``ball_scenario``, issue 9, s9). In the 4 × 4 m room (``bm_ball``) every 60-s run pushed the
+ball to a wall at 34-40 s and was pinned there (blocked 89-100 % of the steps left); the
+failures were the runs whose ball rolled beyond ±45° as it pinned: what is measured after
+that is no longer pushing. Two options for the pinned ball, off (params.toml gives the numbers):
 ``ball_with_wall`` locates the ball with a wall near too (``BMProx.ball_log_likelihood``), and
 ``pressed_behaviours`` makes those runs' sensors pressed onto a surface read it
 (``KoalaWorld.pressed_reads_surface``; by default a sensor beyond the contact disc reads nothing).

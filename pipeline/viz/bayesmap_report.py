@@ -194,9 +194,13 @@ def _ball_object_note(ball: dict | None) -> str:
             " a ball pushed into the room's wall rolled along it to beside the robot (≈ 50°) and"
             " the wall, the nearest obstacle dead ahead at Prox 2, held the goal: the robot"
             " pushed the wall (at 60 s with the maps of seeds 0–4, 20, 19, 17, 16 and 20 of 20,"
-            " measured before the object was added: params.toml). What still"
-            " fails: the robot pinned at the wall with the ball beside it, closer than any"
-            " placement, where neither sensor model fits and the robot turns left and right.")
+            " measured before the object was added: params.toml). The runs push in a"
+            " 10 × 5 m hall, more floor ahead than a run can push the ball across: in a"
+            " 4 × 4 m room every 60-s run pinned the ball at the far wall at 34–40 s, and"
+            " what failed then was the robot pinned with the ball beside it, closer than any"
+            " placement, where neither sensor model fits and the robot turns left and right"
+            " (18, 19, 19, 20, 20 of 20 with the maps of seeds 0–4, measured in that room:"
+            " params.toml).")
 
 
 def _jump_note(pred: dict) -> str:

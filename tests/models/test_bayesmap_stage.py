@@ -180,3 +180,42 @@ def test_the_wall_followers_argmax_drives_on_to_a_wall_from_a_start_facing_away(
             if rule == "argmax":
                 assert measure("wall_right", log)["steps_to_wall"] < p.wall_steps, seed
     assert turned_while_seeking["argmax"] == 0 < turned_while_seeking["draw"]
+
+
+def test_the_ball_pushing_hall_has_more_floor_ahead_than_a_full_size_run_can_push():
+    """The configured ball-pushing scenario must leave the ball free for the whole run at the
+    full size: a run (at most v x steps x dt of travel, the ball ahead of the body) ends before
+    the ball reaches a wall; the 4 x 4 m room does not (its far wall 2.7 m from the ball)."""
+    import math
+
+    import numpy as np
+
+    from pipeline.params import read_toml
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    table = read_toml("params.toml")["bayes_maps"]
+    params = build(bayes_maps.Params, {k: v for k, v in table.items() if k != "full"},
+                   "params.toml [bayes_maps]")
+    steps = table["full"]["behaviour_steps"]
+    travel = params.v * steps * params.control_dt
+
+    def free_floor(name: str) -> float:
+        sc = load_koala_scenario(name)
+        ball = np.asarray(sc.ball[:2])
+        walls = np.asarray(sc.segments)
+        # Nearest wall from the ball along any heading within ±20° of the start's (twice the
+        # starts' heading jitter, 10°): the floor the ball can be pushed over straight on.
+        x0, y0 = walls[:, [0, 2]].min(), walls[:, [1, 3]].min()
+        x1, y1 = walls[:, [0, 2]].max(), walls[:, [1, 3]].max()
+        th = sc.start[2]
+        reach = []
+        for a in np.radians(np.linspace(-20, 20, 9)) + th:
+            d = [(x1 - ball[0]) / math.cos(a) if math.cos(a) > 1e-9 else math.inf,
+                 (y1 - ball[1]) / math.sin(a) if math.sin(a) > 1e-9 else math.inf,
+                 (y0 - ball[1]) / math.sin(a) if math.sin(a) < -1e-9 else math.inf,
+                 (x0 - ball[0]) / math.cos(a) if math.cos(a) < -1e-9 else math.inf]
+            reach.append(min(d))
+        return min(reach) - sc.ball[2]
+
+    assert free_floor(params.ball_scenario) > travel
+    assert free_floor("bm_ball") < travel
