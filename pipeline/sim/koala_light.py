@@ -13,6 +13,8 @@ wall lower than the lamp casts a shadow of finite length (length ∝ wall height
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 # The simulator's reference ray-segment intersection (all rays against all segments): shared so
@@ -23,7 +25,14 @@ from pipeline.sim.koala_scenario import KoalaScenario
 SENSOR_HEIGHT = 0.05  # m above the floor
 COS_POWER = 2.0       # angular response cos(θ)^k: about ±50° at half power
 EPS_D2 = 0.01         # m²: keeps 1/d² finite at the lamp
-PATCH_LENGTH = 0.25   # m: walls are cut into patches this long for the diffuse term
+PATCH_LENGTH = 0.25   # m: boards are cut into patches this long for the diffuse term
+#: Walls taller than TALL_WALL (the hall's 1.5 m walls; the boards are 0.15-0.6 m) are cut into
+#: rows at most ROW_HEIGHT tall and patches TALL_PATCH long (far from the robot: coarser
+#: patches, checked against fine ones in tests/sim/test_koala_light.py).
+TALL_WALL = 0.75      # m
+ROW_HEIGHT = 0.375    # m
+TALL_PATCH = 0.5      # m
+SUB_CELL = 0.125      # m: cells over which a tall wall's patch's lamp irradiance is averaged
 #: Walls reflecting less than this diffusely are left out of the diffuse term: the hall's black
 #: walls (0.02) add ~1 % of a board's light and cost most of the time.
 MIN_DIFFUSE = 0.05
@@ -144,59 +153,186 @@ def _own_wall_hit(o: np.ndarray, u: np.ndarray, seg: np.ndarray, idx: np.ndarray
     return out
 
 
-def wall_patches(sc: KoalaScenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Centres (P, 2), unit normals (P, 2), lengths (P,) and segment index (P,) of the patches
-    of every wall with a diffuse part."""
-    centres, normals, lengths, owner = [], [], [], []
-    for m in np.flatnonzero(sc.diffuse >= MIN_DIFFUSE):
-        a, b = sc.segments[m, 0:2], sc.segments[m, 2:4]
-        length = float(np.linalg.norm(b - a))
-        k = max(1, int(np.ceil(length / PATCH_LENGTH)))
-        f = (np.arange(k) + 0.5) / k
-        centres.append(a + f[:, None] * (b - a))
-        e = (b - a) / length
-        normals.append(np.tile([-e[1], e[0]], (k, 1)))
-        lengths.append(np.full(k, length / k))
-        owner.append(np.full(k, m))
-    if not centres:
-        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64)
-    return (np.vstack(centres), np.vstack(normals), np.concatenate(lengths),
-            np.concatenate(owner).astype(np.int64))
+class Patches(NamedTuple):
+    """The matte walls cut into patches, with what the lamps give each (the lamps do not move,
+    so the lamp → patch half of the diffuse term is computed once per scenario)."""
+
+    centre: np.ndarray     # (P, 2) m
+    normal: np.ndarray     # (P, 2) unit, horizontal
+    area: np.ndarray       # (P,) m²
+    owner: np.ndarray      # (P,) segment index
+    z: np.ndarray          # (P,) height at which the patch is seen and lit (m)
+    solid: np.ndarray      # (P,) 1.0: geometry in 3-D (a row of a tall wall); 0.0: in plan
+    half: np.ndarray       # (P,) half the row's height (0 for a board)
+    irradiance: np.ndarray  # (P, L) from each lamp, on the side facing it (0 when blocked)
+    lamp_side: np.ndarray  # (P, L) sign of the lamp's side of the patch
+    outer: np.ndarray | None = None  # (M,) the scenario's ``outer_walls``
 
 
-def diffuse_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario,
-                  patches: tuple | None = None) -> np.ndarray:
-    """(S,) irradiance from the matte part of the walls, each patch a Lambertian emitter lit by
-    the lamps (both paths occluded by walls; patches are taken at sensor height)."""
-    c, n, length, owner = wall_patches(sc) if patches is None else patches
-    n_s = len(pos)
-    if len(c) == 0 or len(sc.lights) == 0:
-        return np.zeros(n_s)
+def _lamp_irradiance(sc: KoalaScenario, c: np.ndarray, n: np.ndarray, owner: np.ndarray,
+                     z: np.ndarray, solid: np.ndarray) -> np.ndarray:
+    """(N, L) irradiance of wall points ``c`` (normals ``n``, heights ``z``) from each lamp, on
+    the side facing it: cosine of incidence over d² (3-D where ``solid``), 0 where blocked."""
     P, L = len(c), len(sc.lights)
-    # Irradiance of each patch (P,), on the side facing each lamp.
-    v = sc.lights[None, :, :] - c[:, None, :]
-    d2 = np.sum(v * v, axis=-1)
+    v = sc.lights[None, :, :] - c[:, None, :]                          # (P, L, 2)
+    dz = sc.light_height[None, :] - z[:, None]
+    d2 = np.sum(v * v, axis=-1) + solid[:, None] * dz * dz
     cos_in = np.abs(np.sum(v * n[:, None, :], axis=-1)) / np.sqrt(d2)
-    lamp_side = np.sign(np.sum(v * n[:, None, :], axis=-1))          # (P, L)
     blocked = occluded(np.repeat(c, L, axis=0), np.tile(sc.lights, (P, 1)),
-                       np.full(P * L, SENSOR_HEIGHT), np.tile(sc.light_height, P), sc,
+                       np.repeat(z, L), np.tile(sc.light_height, P), sc,
                        np.repeat(owner, L)).reshape(P, L)
     emit = emission(sc, np.broadcast_to(np.arange(L)[None], (P, L)),
                     np.broadcast_to(c[:, None, :], (P, L, 2)))
-    irr = np.where(blocked, 0.0, emit * sc.light_intensity[None] * cos_in / (d2 + EPS_D2))
+    return np.where(blocked, 0.0, emit * sc.light_intensity[None] * cos_in / (d2 + EPS_D2))
+
+
+def wall_patches(sc: KoalaScenario, patch_length: float = PATCH_LENGTH,
+                 tall_patch: float = TALL_PATCH, row_height: float = ROW_HEIGHT,
+                 sub_cell: float = SUB_CELL) -> Patches:
+    """The patches of every wall with a diffuse part, and the irradiance the lamps give each.
+
+    A wall up to ``TALL_WALL`` tall (a board) is one row of ``patch_length`` patches taken at
+    sensor height, area = length × the wall's height (the lamp, above the boards, lights the
+    whole face). A taller wall (the hall's) is cut into rows at most ``row_height`` tall and
+    patches ``tall_patch`` long, each seen from its centre in 3-D (a board between it and the
+    sensor hides only a wall's lower rows) and lit by the mean irradiance over ``sub_cell``
+    cells (a lamp near the wall lights a coarse patch very unevenly; a board shades only the
+    wall's lower part). Patches no lamp reaches are dropped (they add nothing).
+    """
+    L = len(sc.lights)
+    parts: list[tuple] = []
+    for m in np.flatnonzero(sc.diffuse >= MIN_DIFFUSE):
+        a, b = sc.segments[m, 0:2], sc.segments[m, 2:4]
+        length, height = float(np.linalg.norm(b - a)), float(sc.height[m])
+        e = (b - a) / length
+        normal = np.array([-e[1], e[0]])
+        if height <= TALL_WALL:   # a board: as in plan, at sensor height
+            k = max(1, int(np.ceil(length / patch_length - 1e-9)))
+            c = a + ((np.arange(k) + 0.5) / k)[:, None] * (b - a)
+            z, solid = np.full(k, SENSOR_HEIGHT), np.zeros(k)
+            irr = _lamp_irradiance(sc, c, np.tile(normal, (k, 1)), np.full(k, m), z, solid)
+            parts.append((c, z, solid, np.full(k, length / k * height), irr, m, normal,
+                          np.zeros(k)))
+            continue
+        rows = max(1, int(np.ceil(height / row_height - 1e-9)))
+        k = max(1, int(np.ceil(length / tall_patch - 1e-9)))
+        ns, nz = (max(1, int(np.ceil(size / sub_cell - 1e-9)))
+                  for size in (length / k, height / rows))
+        # Patch centres (k·rows) and their sub-cell centres (k·rows, ns·nz).
+        fu = (np.arange(k * ns) + 0.5) / (k * ns)                 # along, sub-cells
+        fz = (np.arange(rows * nz) + 0.5) / (rows * nz) * height  # up, sub-cells
+        su = a + fu[:, None] * (b - a)
+        pts = np.broadcast_to(su[None, :, :], (rows * nz, k * ns, 2)).reshape(-1, 2)
+        zz = np.broadcast_to(fz[:, None], (rows * nz, k * ns)).reshape(-1)
+        irr = _lamp_irradiance(sc, pts, np.tile(normal, (len(pts), 1)), np.full(len(pts), m),
+                               zz, np.ones(len(pts)))
+        irr = irr.reshape(rows, nz, k, ns, L).mean(axis=(1, 3)).reshape(rows * k, L)
+        c = np.tile(a + ((np.arange(k) + 0.5) / k)[:, None] * (b - a), (rows, 1))
+        z = np.repeat((np.arange(rows) + 0.5) / rows * height, k)
+        parts.append((c, z, np.ones(rows * k), np.full(rows * k, length / k * height / rows),
+                      irr, m, normal, np.full(rows * k, 0.5 * height / rows)))
+    if not parts or L == 0:
+        z0 = np.zeros(0)
+        return Patches(np.zeros((0, 2)), np.zeros((0, 2)), z0, np.zeros(0, np.int64), z0, z0,
+                       z0, np.zeros((0, L)), np.zeros((0, L)))
+    c = np.vstack([q[0] for q in parts])
+    normals = np.vstack([np.tile(q[6], (len(q[0]), 1)) for q in parts])
+    owner = np.concatenate([np.full(len(q[0]), q[5]) for q in parts]).astype(np.int64)
+    irr = np.vstack([q[4] for q in parts])
+    side = np.sign(np.sum((sc.lights[None, :, :] - c[:, None, :]) * normals[:, None, :], -1))
+    keep = np.any(irr > 0.0, axis=1)
+    return Patches(c[keep], normals[keep], np.concatenate([q[3] for q in parts])[keep],
+                   owner[keep], np.concatenate([q[1] for q in parts])[keep],
+                   np.concatenate([q[2] for q in parts])[keep],
+                   np.concatenate([q[7] for q in parts])[keep], irr[keep], side[keep],
+                   outer_walls(sc))
+
+
+def diffuse_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario,
+                  patches: Patches | None = None) -> np.ndarray:
+    """(S,) irradiance from the matte part of the walls, each patch a Lambertian emitter lit by
+    the lamps (both paths occluded by walls, with heights: ``wall_patches``)."""
+    pt = wall_patches(sc) if patches is None else patches
+    c, n, owner = pt.centre, pt.normal, pt.owner
+    n_s = len(pos)
+    if len(c) == 0:
+        return np.zeros(n_s)
     # Radiance towards each sensor: only from the lit side of the patch.
-    w = pos[:, None, :] - c[None, :, :]                                # (S, P, 2)
-    dw2 = np.sum(w * w, axis=-1)
-    side = np.sign(np.sum(w * n[None], axis=-1))                        # (S, P)
-    cos_out = np.abs(np.sum(w * n[None], axis=-1)) / np.sqrt(np.maximum(dw2, 1e-24))
-    lit = np.einsum("spl,pl->sp", (side[:, :, None] == lamp_side[None]).astype(float), irr)
-    resp, _ = _response(dirs, pos, np.broadcast_to(c[None], (n_s, P, 2)))
-    seen = ~occluded(np.repeat(pos, P, axis=0), np.tile(c, (n_s, 1)),
-                     np.full(n_s * P, SENSOR_HEIGHT), np.full(n_s * P, SENSOR_HEIGHT), sc,
-                     np.tile(owner, n_s)).reshape(n_s, P)
-    # A patch's area is its length times the wall's height (the lamp, above the boards,
-    # lights the whole face): radiance ρ E / π times area times the cosines over d².
-    area = length * sc.height[owner]
-    value = (sc.diffuse[owner][None] * lit * cos_out * area[None] / (np.pi * (dw2 + EPS_D2))
+    wx = pos[:, 0, None] - c[None, :, 0]                               # (S, P)
+    wy = pos[:, 1, None] - c[None, :, 1]
+    along_n = wx * n[None, :, 0] + wy * n[None, :, 1]
+    dz = pt.z - SENSOR_HEIGHT
+    dw2 = wx * wx + wy * wy + (pt.solid * dz * dz)[None, :]
+    dw = np.sqrt(np.maximum(dw2, 1e-24))
+    cos_out = np.abs(along_n) / dw
+    if pt.irradiance.shape[1] == 1:
+        lit = np.where(np.sign(along_n) == pt.lamp_side[None, :, 0], pt.irradiance[None, :, 0],
+                       0.0)
+    else:
+        lit = np.einsum("spl,pl->sp", (np.sign(along_n)[:, :, None] == pt.lamp_side[None]
+                                       ).astype(float), pt.irradiance)
+    # The sensor's cosine-power response to the patch's direction (in 3-D for a tall wall's
+    # rows: a patch high above the sensor is seen off its axis).
+    resp = np.maximum(-(wx * dirs[:, 0, None] + wy * dirs[:, 1, None]) / dw, 0.0) ** COS_POWER
+    seen = visible_fraction(pos, pt, sc)
+    # Radiance ρ E / π times the patch's area times the cosines over d².
+    value = (sc.diffuse[owner][None] * lit * cos_out * pt.area[None] / (np.pi * (dw2 + EPS_D2))
              * resp)
-    return np.sum(np.where(seen, value, 0.0), axis=1)
+    return np.sum(seen * value, axis=1)
+
+
+def outer_walls(sc: KoalaScenario) -> np.ndarray:
+    """(M,) bool: segments with every other wall's ends and every lamp on one (closed) side of
+    their line, e.g. the sides of a convex hall around everything else. A straight path
+    between two points on that side cannot cross such a segment, so it never occludes one."""
+    seg = sc.segments
+    pts = np.vstack([seg[:, 0:2], seg[:, 2:4], sc.lights])
+    out = np.zeros(len(seg), dtype=bool)
+    for m in range(len(seg)):
+        side = _side(np.broadcast_to(seg[m], (len(pts), 4)), pts)
+        out[m] = not (np.any(side > 0) and np.any(side < 0))
+    return out
+
+
+def visible_fraction(pos: np.ndarray, pt: Patches, sc: KoalaScenario) -> np.ndarray:
+    """(S, P) the fraction of each patch's vertical span ``z ± half`` that sensors at ``pos``
+    (at ``SENSOR_HEIGHT``) see past the walls in between (not the patch's own). A wall of
+    height H crossed at a fraction f of the way hides the patch's column below
+    h + (H − h) / f, h the sensor's height: the span above the highest such cut is seen. A
+    board's patch (``half`` 0, taken at one height): 1.0 if the straight path is clear, else
+    0.0 (``occluded``). Outer walls (``outer_walls``) are skipped while every sensor is on
+    their inner side."""
+    seg = sc.segments
+    if len(seg) == 0:
+        return np.ones((len(pos), len(pt.centre)))
+    outer = outer_walls(sc) if pt.outer is None else pt.outer
+    inner = np.flatnonzero(~outer)
+    if np.any(outer):
+        ref = _side(seg[outer], sc.lights[:1]) if len(sc.lights) else None
+        sides = _side(np.broadcast_to(seg[outer][None], (len(pos), int(outer.sum()), 4)),
+                      pos[:, None, :])
+        if ref is None or np.any((sides != ref[None]) & (ref[None] != 0)):
+            inner = np.arange(len(seg))        # a sensor outside an outer wall: test them all
+    h = SENSOR_HEIGHT
+    z_top = (pt.z + pt.half)[None, :]
+    if len(inner) == 0:
+        return np.ones((len(pos), len(pt.centre)))
+    cut = np.full((len(pos), len(pt.centre)), -np.inf)
+    vx = pt.centre[None, :, 0] - pos[:, 0, None]                       # (S, P) path o → t
+    vy = pt.centre[None, :, 1] - pos[:, 1, None]
+    for m in inner:
+        ax, ay, bx, by = seg[m]
+        ex, ey = bx - ax, by - ay
+        den = vx * ey - vy * ex
+        ok = np.abs(den) >= 1e-12
+        safe = np.where(ok, den, 1.0)
+        wx, wy = ax - pos[:, 0, None], ay - pos[:, 1, None]
+        f = (wx * ey - wy * ex) / safe                 # fraction of the way along the path
+        u = (wx * vy - wy * vx) / safe                 # where along the segment
+        cross = ok & (f >= 0.0) & (f < 1.0 - 1e-9) & (u >= 0.0) & (u <= 1.0) & (pt.owner != m)
+        with np.errstate(divide="ignore"):
+            cut = np.maximum(cut, np.where(cross, h + (sc.height[m] - h) / np.maximum(f, 1e-300),
+                                           -np.inf))
+    half = pt.half[None, :]
+    return np.where(half > 0, np.clip((z_top - cut) / np.maximum(2 * half, 1e-12), 0.0, 1.0),
+                    (pt.z[None, :] >= cut).astype(float))

@@ -53,8 +53,14 @@ SURFACES: dict[str, Surface] = {
     "blue": Surface(ir=0.7, specular=0.6, diffuse=0.05),
     # Carpet: no mirror image, a little diffuse light.
     "carpet": Surface(ir=0.5, specular=0.0, diffuse=0.3),
-    # Dark matte boards (the hall's walls): almost nothing reflected.
+    # Dark matte boards: almost nothing reflected (left out of the diffuse term: MIN_DIFFUSE).
     "black": Surface(ir=0.6, specular=0.0, diffuse=0.02),
+    # The hall's walls: a dark grey matte paint or concrete, not black (black paint reflects
+    # ~0.05, black velvet ~0.02, a mid-grey wall ~0.2): 0.1. Its diffuse light is what a robot
+    # in a board's shadow sees: noise-free 1.5-4 counts on its brightest sensor in F and
+    # 0.5-0.7 in H1 (sensor noise σ 6 counts), 4-9 % of the reading where the lamp is seen.
+    # Its infrared reflectance is the black boards' (the robot never comes near the hall).
+    "hall": Surface(ir=0.6, specular=0.0, diffuse=0.1),
     "wood": Surface(ir=0.8, specular=0.0, diffuse=0.15),
 }
 
