@@ -9,6 +9,18 @@ the same to the robot (environments I0, I1, I2 of the Bayesian-map experiments).
 Heights: the lamp at ``light_height``, the sensors at ``SENSOR_HEIGHT``; a ray from a sensor to
 a source is blocked by a wall it crosses only where the ray is still below the wall's top, so a
 wall lower than the lamp casts a shadow of finite length (length ∝ wall height).
+
+The dark hall's tall walls (a dark grey matte, ``SURFACES["hall"]``) are in the diffuse term:
+they are what lights a robot in a board's shadow (environments F, H1). Each is cut into rows
+and coarse patches (``wall_patches``) whose lamp irradiance is averaged over small cells and
+whose visible height past the boards is exact (``visible_fraction``): a board hides only the
+lower part of the wall behind it. The floor is left out: lit by a lamp 0.4 m up, it is seen by
+sensors 5 cm above it at grazing angles (its exitance times h / d, a few per cent of a wall's),
+and where it is lit near the lamp the boards hide it from a robot in their shadow — a 0.1 m
+floor grid (albedo 0.2) adds 0.01 count to F's and H1's brightest sensor, 12 counts (2.5 %) to
+E2's, in the lamp's direction. Cost (``KoalaWorld.light``, 16 sensors, one lamp): about
+0.6-0.8 ms a call with the hall's 258 patches, as before with the boards' 18 (walls that enclose
+everything, ``outer_walls``, are not tested for occlusion).
 """
 
 from __future__ import annotations
@@ -33,8 +45,8 @@ TALL_WALL = 0.75      # m
 ROW_HEIGHT = 0.375    # m
 TALL_PATCH = 0.5      # m
 SUB_CELL = 0.125      # m: cells over which a tall wall's patch's lamp irradiance is averaged
-#: Walls reflecting less than this diffusely are left out of the diffuse term: the hall's black
-#: walls (0.02) add ~1 % of a board's light and cost most of the time.
+#: Walls reflecting less than this diffusely are left out of the diffuse term: black boards
+#: (0.02) add ~1 % of a board's light.
 MIN_DIFFUSE = 0.05
 
 

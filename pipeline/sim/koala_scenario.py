@@ -57,9 +57,10 @@ SURFACES: dict[str, Surface] = {
     "black": Surface(ir=0.6, specular=0.0, diffuse=0.02),
     # The hall's walls: a dark grey matte paint or concrete, not black (black paint reflects
     # ~0.05, black velvet ~0.02, a mid-grey wall ~0.2): 0.1. Its diffuse light is what a robot
-    # in a board's shadow sees: noise-free 1.5-4 counts on its brightest sensor in F and
-    # 0.5-0.7 in H1 (sensor noise σ 6 counts), 4-9 % of the reading where the lamp is seen.
-    # Its infrared reflectance is the black boards' (the robot never comes near the hall).
+    # in a board's shadow sees: noise-free 3-4 counts on its brightest sensor in F (0.4 above
+    # the next sector's) and 0.3-0.6 in H1, against a sensor noise σ of 6 counts; 3.5-9 % of
+    # the brightest reading where the lamp is seen (E, H0), 0.1-0.2 % in I0-I2. Its infrared
+    # reflectance is the black boards' (the robot never comes near the hall's walls).
     "hall": Surface(ir=0.6, specular=0.0, diffuse=0.1),
     "wood": Surface(ir=0.8, specular=0.0, diffuse=0.15),
 }
