@@ -18,9 +18,11 @@ lower part of the wall behind it. The floor is left out: lit by a lamp 0.4 m up,
 sensors 5 cm above it at grazing angles (its exitance times h / d, a few per cent of a wall's),
 and where it is lit near the lamp the boards hide it from a robot in their shadow — a 0.1 m
 floor grid (albedo 0.2) adds 0.01 count to F's and H1's brightest sensor, 12 counts (2.5 %) to
-E2's, in the lamp's direction. Cost (``KoalaWorld.light``, 16 sensors, one lamp): about
-0.6-0.8 ms a call with the hall's 258 patches, as before with the boards' 18 (walls that enclose
-everything, ``outer_walls``, are not tested for occlusion).
+E2's, in the lamp's direction. Cost (``KoalaWorld.light``, 16 sensors, one lamp): 0.56-0.60
+ms a call in E0, F, H1 with the hall's 154-258 lit patches (0.95 ms in I0, mirror images
+included), against 0.70-0.79 (1.04-1.11) before with the boards' 18 patches alone: walls that
+enclose everything (``outer_walls``) are not tested for occlusion, and the lamp → patch half is
+computed once per world (~3 ms).
 """
 
 from __future__ import annotations
@@ -178,7 +180,7 @@ class Patches(NamedTuple):
     half: np.ndarray       # (P,) half the row's height (0 for a board)
     irradiance: np.ndarray  # (P, L) from each lamp, on the side facing it (0 when blocked)
     lamp_side: np.ndarray  # (P, L) sign of the lamp's side of the patch
-    outer: np.ndarray | None = None  # (M,) the scenario's ``outer_walls``
+    outer: np.ndarray | None = None  # (M,) the scenario's ``outer_walls`` (None: computed)
 
 
 def _lamp_irradiance(sc: KoalaScenario, c: np.ndarray, n: np.ndarray, owner: np.ndarray,
@@ -294,15 +296,17 @@ def diffuse_light(pos: np.ndarray, dirs: np.ndarray, sc: KoalaScenario,
 
 
 def outer_walls(sc: KoalaScenario) -> np.ndarray:
-    """(M,) bool: segments with every other wall's ends and every lamp on one (closed) side of
-    their line, e.g. the sides of a convex hall around everything else. A straight path
-    between two points on that side cannot cross such a segment, so it never occludes one."""
+    """(M,) for each segment the side (±1) of its line on which every other wall's ends and
+    every lamp lie (on the line allowed), 0 if they are on both sides (or all on the line):
+    e.g. the sides of a convex hall around everything else. A straight path between two
+    points strictly on that side cannot cross such a segment, so it never occludes one."""
     seg = sc.segments
     pts = np.vstack([seg[:, 0:2], seg[:, 2:4], sc.lights])
-    out = np.zeros(len(seg), dtype=bool)
+    out = np.zeros(len(seg))
     for m in range(len(seg)):
         side = _side(np.broadcast_to(seg[m], (len(pts), 4)), pts)
-        out[m] = not (np.any(side > 0) and np.any(side < 0))
+        if not (np.any(side > 0) and np.any(side < 0)):
+            out[m] = 1.0 if np.any(side > 0) else (-1.0 if np.any(side < 0) else 0.0)
     return out
 
 
@@ -318,13 +322,12 @@ def visible_fraction(pos: np.ndarray, pt: Patches, sc: KoalaScenario) -> np.ndar
     if len(seg) == 0:
         return np.ones((len(pos), len(pt.centre)))
     outer = outer_walls(sc) if pt.outer is None else pt.outer
-    inner = np.flatnonzero(~outer)
-    if np.any(outer):
-        ref = _side(seg[outer], sc.lights[:1]) if len(sc.lights) else None
-        sides = _side(np.broadcast_to(seg[outer][None], (len(pos), int(outer.sum()), 4)),
-                      pos[:, None, :])
-        if ref is None or np.any((sides != ref[None]) & (ref[None] != 0)):
-            inner = np.arange(len(seg))        # a sensor outside an outer wall: test them all
+    inner = np.flatnonzero(outer == 0)
+    if len(inner) < len(seg):
+        o = np.flatnonzero(outer != 0)
+        sides = _side(np.broadcast_to(seg[o][None], (len(pos), len(o), 4)), pos[:, None, :])
+        if np.any(sides != outer[o][None]):
+            inner = np.arange(len(seg))   # a sensor not strictly inside: test every wall
     h = SENSOR_HEIGHT
     z_top = (pt.z + pt.half)[None, :]
     if len(inner) == 0:

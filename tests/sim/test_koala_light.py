@@ -158,3 +158,23 @@ def test_in_the_shadow_of_f_the_hall_light_comes_from_one_side():
             assert direct_light(pos, dirs, sc).max() == 0.0
             e = diffuse_light(pos, dirs, sc, patches)
             assert e.max() > 0.0 and 1 <= sectors[int(np.argmax(e))] <= 3
+
+
+def test_skipping_the_halls_walls_in_occlusion_changes_nothing():
+    """The hall's four walls enclose everything else (``outer_walls``): no path from a sensor
+    inside to a patch crosses them, so the visibility without testing them equals the one
+    testing every wall, in the shadowed and lit types; the boards are not outer walls."""
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_light import outer_walls, visible_fraction, wall_patches
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    for env in ("F", "H1", "I0"):
+        sc = load_koala_scenario(f"env_{env}")
+        outer = outer_walls(sc)
+        assert np.all(outer[:4] != 0) and np.all(outer[4:] == 0)
+        world, pt = KoalaWorld(sc, np.random.default_rng(0)), wall_patches(sc)
+        for dx in (-1.0, 0.0, 1.5):
+            pos, _ = world.sensor_frames(np.array([sc.start[0] + dx, sc.start[1], 0.1]))
+            every = visible_fraction(pos, pt._replace(outer=np.zeros(len(outer))), sc)
+            assert np.array_equal(visible_fraction(pos, pt, sc), every)
+            assert 0.0 < every.mean() < 1.0   # the boards hide part of the hall
