@@ -158,14 +158,16 @@ def test_dark_value_makes_full_shadow_recognisable_where_the_argmax_of_noise_can
 def test_the_light_sensors_see_the_three_i_surfaces_differently():
     """I0 (white), I1 (blue boxes), I2 (carpet) share the geometry: the brightest sensor's
     mirror-image share falls with the surface's specular part, carpet's is zero; F's robot,
-    in the board's shadow, gets no light at all."""
+    in the board's shadow, sees neither the lamp nor an image: only the hall's walls' diffuse
+    light (dark grey, not black: tests/sim/test_koala_light.py)."""
     i0, i1, i2 = (light_sources(e, 5) for e in ("I0", "I1", "I2"))
     assert i0["mirror"] > i1["mirror"] > i2["mirror"] == 0.0
     assert i0["mirror_wins"] > i2["mirror_wins"] == 0.0
     # Carpet: one source, the lamp, and more diffuse light than the glossy surfaces (a
     # diffuse glow, no second source).
     assert i2["direct"] > 0.8 and i2["diffuse"] > max(i0["diffuse"], i1["diffuse"])
-    assert light_sources("F", 3)["dark_fraction"] == 1.0
+    f = light_sources("F", 3)
+    assert f["dark_fraction"] == 0.0 and f["diffuse"] == 1.0 and f["direct"] == f["mirror"] == 0.0
 
 
 #: The stretch of the board followed (x, m): a make-all run's (the start x 3.5 ± 0.5 plus 8 s
