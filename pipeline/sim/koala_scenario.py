@@ -53,8 +53,15 @@ SURFACES: dict[str, Surface] = {
     "blue": Surface(ir=0.7, specular=0.6, diffuse=0.05),
     # Carpet: no mirror image, a little diffuse light.
     "carpet": Surface(ir=0.5, specular=0.0, diffuse=0.3),
-    # Dark matte boards (the hall's walls): almost nothing reflected.
+    # Dark matte boards: almost nothing reflected (left out of the diffuse term: MIN_DIFFUSE).
     "black": Surface(ir=0.6, specular=0.0, diffuse=0.02),
+    # The hall's walls: a dark grey matte paint or concrete, not black (black paint reflects
+    # ~0.05, black velvet ~0.02, a mid-grey wall ~0.2): 0.1. Its diffuse light is what a robot
+    # in a board's shadow sees: noise-free 3-4 counts on its brightest sensor in F (0.4 above
+    # the next sector's) and 0.3-0.6 in H1, against a sensor noise σ of 6 counts; 3.5-9 % of
+    # the brightest reading where the lamp is seen (E, H0), 0.1-0.2 % in I0-I2. Its infrared
+    # reflectance is the black boards' (the robot never comes near the hall's walls).
+    "hall": Surface(ir=0.6, specular=0.0, diffuse=0.1),
     "wood": Surface(ir=0.8, specular=0.0, diffuse=0.15),
 }
 
