@@ -66,6 +66,7 @@ class Params:
                          "previous_type", "turn_back", "held_left",
                          "held_right"] = "first_passage"
     compare_rules: tuple[str, ...] = ()
+    prox_loop: str = "model"           # controller.PROX_LOOPS: how BM_prox follows the walls
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -84,6 +85,9 @@ class Params:
             raise ValueError(f"prev_prior must be > 0, got {self.prev_prior}")
         if not 0.0 <= self.decay < 1.0:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
+        from pipeline.models.bayesmap.controller import PROX_LOOPS
+        if self.prox_loop not in PROX_LOOPS:
+            raise ValueError(f"prox_loop must be one of {PROX_LOOPS}, got {self.prox_loop!r}")
         load_koala_scenario(self.arena)
 
 
@@ -115,10 +119,14 @@ def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, 
            until=None) -> list[tuple[int, int, float]]:
     """Drive; every ``every`` steps ask ``choose_beh(P(Env), k)`` for the behaviour; returns the
     (recognised env, behaviour, P(env)) at each decision; stops early once ``until(decisions)``
-    is true (a goal run ends when its goal is reached)."""
+    is true (a goal run ends when its goal is reached). BM_prox follows the walls through its
+    controller (one for the run: the seeking phase, held action and filtered location carry
+    over a change of follower)."""
+    from pipeline.models.bayesmap.controller import Controller
     from pipeline.models.bayesmap.interaction import lum_of
 
-    beh, action, p_env, decisions, found = 0, 1, None, [], False
+    beh, p_env, decisions = 0, None, []
+    controller = Controller(bm, PROX_BEHAVIOUR[beh], rng)
     for k in range(steps):
         if k % lum_every == 0:
             p_env = posterior.update(int(lum_of(world.light(), sectors)), beh)
@@ -129,11 +137,9 @@ def _drive(world: KoalaWorld, bm, posterior, choose_beh, steps: int, hold: int, 
                 break
             beh = choose_beh(p_env, len(decisions))
         if k % hold == 0:
-            post = bm.posterior(world.proximity())
-            found = found or bm.current_prox(post) > 0   # wall seeking until a wall is seen
-            p = bm.action_distribution(PROX_BEHAVIOUR[beh], post, seek=not found)
-            action = int(rng.choice(3, p=p))
-        world.step(drive.v, (action - 1) * drive.omega, drive.dt)
+            controller.behaviour = PROX_BEHAVIOUR[beh]
+            controller.decide(world.proximity())
+        world.step(drive.v, (controller.action - 1) * drive.omega, drive.dt)
     return decisions
 
 
@@ -148,19 +154,23 @@ def run(inputs: dict, params: Params) -> dict:
         residence_decisions,
         transition_table,
     )
+    from pipeline.models.bayesmap.controller import hold_steps, with_loop
     from pipeline.models.bayesmap.interaction import lum_sectors
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import SENSOR_ANGLES_DEG, KoalaWorld
     from pipeline.sim.koala_runs import Drive
     from pipeline.sim.koala_scenario import load_koala_scenario
 
-    bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    model = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    bm = with_loop(model, params.prox_loop)
     drive = Drive()
-    hold = max(1, round(bm.dt / drive.dt))
+    hold = hold_steps(bm.dt, drive.dt)
     every = max(1, round(params.dt / drive.dt))
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
     seeds = np.random.SeedSequence(params.seed).spawn(4)
-    table = _recogniser(bm, params, drive, sectors, hold, seeds[0])
+    # The recogniser's runs start beside the board: their published loop had no seeking phase.
+    table = _recogniser(with_loop(model, params.prox_loop, seek=False), params, drive, sectors,
+                        hold, seeds[0])
 
     rng = np.random.default_rng(seeds[1])
     world = KoalaWorld(load_koala_scenario(params.arena), rng)
@@ -216,7 +226,9 @@ def run(inputs: dict, params: Params) -> dict:
                    "goal_steps": params.goal_steps, "learn_minutes": params.learn_minutes,
                    "confirm": params.confirm, "per_behaviour": params.per_behaviour,
                    "decide_on": params.decide_on, "switch_rule": params.switch_rule,
-                   "passage_margin": params.passage_margin, "prev_prior": params.prev_prior},
+                   "passage_margin": params.passage_margin, "prev_prior": params.prev_prior,
+                   "prox_loop": params.prox_loop, "decision": bm.decision.to_dict(),
+                   "wall_goal": bm.wall_goal},
     }
     for rule, g in goal_reaching.items():
         log.info("bayes_arena: %s: %d/%d goals reached, median %s s, %.2f switches a minute",

@@ -55,6 +55,7 @@ class Params:
     #: A start the lamp can be reached from in time (phototaxis): the judged behaviour, not the
     #: clock. Beyond reach_m + v · steps · dt no run can succeed.
     max_start_distance_m: float = math.inf
+    prox_loop: str = "model"           # controller.PROX_LOOPS: how BM_prox's avoidance decides
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -65,6 +66,9 @@ class Params:
         if not self.min_start_distance_m < self.max_start_distance_m:
             raise ValueError("min_start_distance_m must be below max_start_distance_m, got "
                              f"{self.min_start_distance_m}, {self.max_start_distance_m}")
+        from pipeline.models.bayesmap.controller import PROX_LOOPS
+        if self.prox_loop not in PROX_LOOPS:
+            raise ValueError(f"prox_loop must be one of {PROX_LOOPS}, got {self.prox_loop!r}")
         load_koala_scenario(self.hall)
 
 
@@ -98,20 +102,24 @@ def _drive(world: KoalaWorld, bm_prox, bm_light, behaviour: str | None, steps: i
            hold: int, drive: Drive, rng: np.random.Generator, sectors: np.ndarray,
            log_every: int = 0) -> dict:
     """Run ``steps`` control steps; ``behaviour`` None = avoidance only (learning), else the
-    light behaviour whenever BM_prox's most probable Prox is 0."""
+    light behaviour whenever BM_prox's most probable Prox is 0. BM_prox's avoidance decides
+    through its controller (the action BM_light took held as its own)."""
+    from pipeline.models.bayesmap.controller import Controller
     from pipeline.models.bayesmap.interaction import lum_of
 
-    action, rows = 1, {"lum": [], "action": [], "distance": [], "bearing": [], "light_on": [],
+    avoid = Controller(bm_prox, "avoidance", rng)
+    rows = {"lum": [], "action": [], "distance": [], "bearing": [], "light_on": [],
                        "contact": []}
     for k in range(steps):
         if k % hold == 0:
-            post = bm_prox.posterior(world.proximity())
-            light_on = behaviour is not None and bm_prox.current_prox(post) == 0
+            avoid.locate(world.proximity())
+            light_on = behaviour is not None and avoid.prox == 0
             if light_on:
                 p = bm_light.action_distribution(behaviour, lum_of(world.light(), sectors))
+                avoid.take(int(rng.choice(3, p=p)), p)
             else:
-                p = bm_prox.action_distribution("avoidance", post)
-            action = int(rng.choice(3, p=p))
+                avoid.act()
+        action = avoid.action
         if log_every and k % log_every == 0:
             rows["lum"].append(int(lum_of(world.light(), sectors)))
             rows["action"].append(action)
@@ -127,6 +135,7 @@ def _drive(world: KoalaWorld, bm_prox, bm_light, behaviour: str | None, steps: i
 def run(inputs: dict, params: Params) -> dict:
     import json
 
+    from pipeline.models.bayesmap.controller import hold_steps, with_loop
     from pipeline.models.bayesmap.information import transition_counts
     from pipeline.models.bayesmap.interaction import N_LUM, lum_sectors
     from pipeline.models.bayesmap.light_map import LIGHT_GOALS, BMLight, fit_light_term
@@ -135,9 +144,10 @@ def run(inputs: dict, params: Params) -> dict:
     from pipeline.sim.koala_runs import Drive
     from pipeline.sim.koala_scenario import load_koala_scenario
 
-    bm_prox = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    bm_prox = with_loop(BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"])),
+                        params.prox_loop)
     drive = Drive()
-    hold = max(1, round(bm_prox.dt / drive.dt))
+    hold = hold_steps(bm_prox.dt, drive.dt)
     light_every = max(1, round(params.light_dt / drive.dt))
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
     # Child i of a SeedSequence does not depend on how many are spawned: the learning stream
@@ -204,7 +214,8 @@ def run(inputs: dict, params: Params) -> dict:
         out["behaviours"][behaviour] = {**summary, "runs": runs}
         log.info("bayes_light: %s: %s", behaviour, summary)
     out["params"] = {"runs": params.runs, "steps": params.steps, "reach_m": params.reach_m,
-                     "light_dt": params.light_dt,
+                     "light_dt": params.light_dt, "prox_loop": params.prox_loop,
+                     "decision": bm_prox.decision.to_dict(),
                      "start_distance_m": [params.min_start_distance_m,
                                           None if math.isinf(params.max_start_distance_m)
                                           else params.max_start_distance_m]}

@@ -105,9 +105,6 @@ class Params:
     avoidance_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_goal: Literal["cells", "progress"] = "progress"  # see prox_map
     wall_argmax_min_prox: int | None = 0  # argmax_min_prox of the followers (None: the same)
-    # The wall goal of the exported model, which bayes_recognition and bayes_arena drive with
-    # (drawing: their loops are not this stage's): see params.toml.
-    export_wall_goal: Literal["cells", "progress"] = "cells"
     argmax_behaviours: tuple[str, ...] = ("avoidance", "wall_left", "wall_right")  # else drawn
     argmax_tie: float = 0.05           # answers within this of the best tie: the held one kept
     argmax_min_prox: int = 1           # the argmax only with an obstacle this near (else drawn)
@@ -319,32 +316,33 @@ def _start_poses(params: Params, b: str, n: int, rng: np.random.Generator) -> li
     return [(random_start(world, rng, max_clearance=near), None) for _ in range(n)]
 
 
+def decision_settings(params: Params):
+    """The stage's closed-loop decision (controller.DecisionSettings) from its params: the
+    exported map carries it, so every stage that loads the map drives as this one judges."""
+    from pipeline.models.bayesmap.controller import DecisionSettings
+
+    return DecisionSettings(
+        filter_behaviours=params.filter_behaviours if params.filter_location else (),
+        filter_mix=params.filter_mix, seek=params.wall_seek,
+        argmax_min_prox={b: m for b in BEHAVIOURS
+                         if (m := _argmax_min_prox(params, b)) is not None},
+        argmax_tie=params.argmax_tie)
+
+
 def behaviour_policy(params: Params, bm, b: str, hold: int,
                      rng: np.random.Generator) -> Callable[[np.ndarray], tuple[int, float]]:
-    """The closed-loop policy of behaviour ``b``: every ``hold`` control steps the location
-    (filtered for ``filter_behaviours``), the answer P(Rot | p, goal) (the seeking question
-    until a wall is first perceived) and the action taken on it (drawn, or the argmax for
-    ``argmax_behaviours`` with an obstacle within ``argmax_min_prox``), held in between."""
-    from pipeline.models.bayesmap.inversion import decide
+    """The closed-loop policy of behaviour ``b`` (run_policy's: called every control step):
+    the controller's decision under ``params``' settings every ``hold`` steps, held between."""
+    from pipeline.models.bayesmap.controller import Controller
 
-    state = {"k": 0, "a": 1, "p": 1.0 / 3.0, "found": not params.wall_seek, "prior": None}
+    controller = Controller(bm, b, rng, decision_settings(params))
+    state = {"k": 0}
 
     def policy(readings: np.ndarray) -> tuple[int, float]:
         if state["k"] % hold == 0:
-            post = bm.location_posterior(b, readings, state["prior"])
-            # The seeking phase ends for good once a wall is perceived: a wall lost at a
-            # corner is turned round by the follower's own goal, not driven away from.
-            prox = bm.current_prox(post)
-            state["found"] = state["found"] or prox > 0
-            p = bm.action_distribution(b, post, seek=not state["found"])
-            min_prox = _argmax_min_prox(params, b)
-            rule = "argmax" if min_prox is not None and prox >= min_prox else "draw"
-            state["a"] = decide(p, rng, rule, state["a"], params.argmax_tie)
-            state["p"] = float(p[state["a"]])
-            if params.filter_location and b in params.filter_behaviours:
-                state["prior"] = bm.predict_location(post, state["a"], params.filter_mix)
+            controller.decide(readings)
         state["k"] += 1
-        return state["a"], state["p"]
+        return controller.action, controller.probability
 
     return policy
 
@@ -436,7 +434,7 @@ def _learn(params: Params, seed: int) -> tuple:
     prediction, prediction_report = _prediction(params, random_log, lag)
     bm = BMProx(sensor, prediction, dt=lag * params.control_dt, ball_sensor=ball_sensor,
                 avoidance_goal=params.avoidance_goal, wall_goal=params.wall_goal,
-                ball_with_wall=params.ball_with_wall)
+                ball_with_wall=params.ball_with_wall, decision=decision_settings(params))
     return bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs, lag
 
 
@@ -455,7 +453,6 @@ def _map_seed_runs(params: Params, start_seeds) -> dict:
 
 
 def run(inputs: dict, params: Params) -> dict:
-    import dataclasses
     import json
 
     (bm, drive, sensor_report, dt_report, prediction_report, random_log, seeds, rngs,
@@ -493,9 +490,11 @@ def run(inputs: dict, params: Params) -> dict:
                    "wall_seek": params.wall_seek,
                    "behaviour_runs": params.behaviour_runs},
     }
-    exported = dataclasses.replace(bm, wall_goal=params.export_wall_goal)
-    result["bm_prox"]["exported_wall_goal"] = params.export_wall_goal
-    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(exported.to_json())}
+    # The exported map drives every other stage's loop as it drives here (its goals and its
+    # decision settings: controller.Controller).
+    result["bm_prox"]["exported_wall_goal"] = bm.wall_goal
+    result["bm_prox"]["exported_decision"] = bm.decision.to_dict()
+    return {"bayes_maps": result, "bayesmap_prox_model": json.loads(bm.to_json())}
 
 
 STAGE = Stage(

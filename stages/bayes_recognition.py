@@ -82,6 +82,7 @@ class Params:
     window_tau: float = 1.0
     window_curve: tuple[int, ...] = (1, 2, 3, 5, 8, 13, 20)
     x_bin_m: float = 0.4
+    prox_loop: str = "model"           # controller.PROX_LOOPS: how BM_prox follows the board
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -96,6 +97,9 @@ class Params:
         if self.window_tau < 0:
             raise ValueError(f"window_tau must be >= 0 (0: chosen on the tuning runs), got "
                              f"{self.window_tau}")
+        from pipeline.models.bayesmap.controller import PROX_LOOPS
+        if self.prox_loop not in PROX_LOOPS:
+            raise ValueError(f"prox_loop must be one of {PROX_LOOPS}, got {self.prox_loop!r}")
         if self.x_bin_m <= 0:
             raise ValueError(f"x_bin_m must be > 0, got {self.x_bin_m}")
         for group, envs in self.groups.items():
@@ -255,6 +259,22 @@ def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator,
     return out
 
 
+def _steadiness(steady: dict[str, list]) -> dict:
+    """How steady the follower is over the test runs, per type and pooled: the spread (std,
+    degrees) and mean |.| of the heading relative to the board's direction, the fraction of
+    steps with the board in the goal band on the follower's side, the fraction turning."""
+    def one(rows: list) -> dict:
+        a = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
+        return {"steps": len(a), "heading_std_deg": float(np.degrees(a[:, 0].std())),
+                "heading_abs_mean_deg": float(np.degrees(np.abs(a[:, 0]).mean())),
+                "in_band_fraction": float(a[:, 1].mean()),
+                "turning_fraction": float(a[:, 2].mean())}
+
+    out = {env: one(rows) for env, rows in steady.items()}
+    out["all"] = one([r for rows in steady.values() for r in rows])
+    return out
+
+
 def _fit(runs: dict, members: tuple, kind: str, n_lum: int):
     from pipeline.models.bayesmap.interaction import LumGivenEnv
 
@@ -268,20 +288,24 @@ def run(inputs: dict, params: Params) -> dict:
     import json
 
     from pipeline.evaluation.koala_interaction import follow_and_observe, light_sources
+    from pipeline.models.bayesmap.controller import hold_steps, with_loop
     from pipeline.models.bayesmap.interaction import N_LUM, LumGivenEnv, lum_sectors, with_dark
     from pipeline.models.bayesmap.prox_map import BMProx
     from pipeline.sim.koala import SENSOR_ANGLES_DEG
     from pipeline.sim.koala_runs import Drive, child_seed
 
-    bm = BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"]))
+    # The published loop of these runs had no seeking phase (they start beside the board).
+    bm = with_loop(BMProx.from_json(json.dumps(inputs["bayesmap_prox_model"])), params.prox_loop,
+                   seek=False)
     drive = Drive()
-    hold = max(1, round(bm.dt / drive.dt))
+    hold = hold_steps(bm.dt, drive.dt)
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))
     envs = sorted({e for g in params.groups.values() for e in g})
     seeds = np.random.SeedSequence(params.seed).spawn(len(envs) + 1)
     runs: dict[str, dict[str, list[np.ndarray]]] = {}
     dark_runs: dict[str, dict[str, list[np.ndarray]]] = {}
     xs: dict[str, dict[str, list[np.ndarray]]] = {}  # the robot's x at each observation
+    steady: dict[str, list] = {}  # the test runs' (heading to the board, in band, turning)
     for env, seq in zip(envs, seeds[:-1], strict=True):
         runs[env], dark_runs[env], xs[env] = {}, {}, {}
         # Training, tuning and test placements from three separate seeds.
@@ -297,7 +321,9 @@ def run(inputs: dict, params: Params) -> dict:
                 positions: list[np.ndarray] = []
                 lums = follow_and_observe(bm, env, rng, params.steps, params.lum_every,
                                           params.start_spread_m, drive, sectors, hold,
-                                          levels=levels, positions=positions)
+                                          levels=levels, positions=positions,
+                                          steadiness=steady.setdefault(env, [])
+                                          if part == "test" else None)
                 runs[env][part].append(lums)
                 xs[env][part].append(np.asarray(positions).reshape(-1, 2)[:, 0])
                 dark_runs[env][part].append(with_dark(lums, np.asarray(levels),
@@ -334,6 +360,12 @@ def run(inputs: dict, params: Params) -> dict:
                  res["gaussian"]["accumulated"]["tau"],
                  np.round(res["dark"]["accumulated"]["drawn"]["rates"], 2).tolist(),
                  params.window, np.round(res["gaussian"]["window"]["drawn"]["rates"], 2).tolist())
+    out["steadiness"] = _steadiness(steady)
+    log.info("bayes_recognition: follower (%s loop): heading spread %.1f deg, in band %.2f, "
+             "turning %.2f of the steps", params.prox_loop,
+             out["steadiness"]["all"]["heading_std_deg"],
+             out["steadiness"]["all"]["in_band_fraction"],
+             out["steadiness"]["all"]["turning_fraction"])
     out["dark_fraction"] = {e: float(np.mean(np.concatenate(r["train"] + r["test"]) == N_LUM))
                             for e, r in dark_runs.items()}
     out["light_sources"] = {e: light_sources(e, 11) for e in ("I0", "I1", "I2") if e in runs}
@@ -351,7 +383,8 @@ def run(inputs: dict, params: Params) -> dict:
                      "observations_per_run": math.ceil(params.steps / params.lum_every),
                      "dark_level": params.dark_level, "window": params.window,
                      "window_tau": params.window_tau,
-                     "x_bin_m": params.x_bin_m}
+                     "x_bin_m": params.x_bin_m, "prox_loop": params.prox_loop,
+                     "decision": bm.decision.to_dict(), "wall_goal": bm.wall_goal}
     return {"bayes_recognition": out, "bayes_trace": trace}
 
 

@@ -1,7 +1,8 @@
 """The sensorimotor interaction, run: a BM_prox behaviour drives the Koala through an
-environment-type scenario while BM_light's Lum is observed. The map is any object with
-``posterior(readings)`` and ``action_distribution(behaviour, posterior)`` (BMProx), so the
-simulator side never imports a model.
+environment-type scenario while BM_light's Lum is observed. The map (BMProx, or any object
+with its ``location_posterior``, ``current_prox``, ``action_distribution``, ``predict_location``
+and ``decision``) drives through its closed-loop controller (bayesmap.controller): the
+decision the map carries, as stage bayes_maps judges it.
 """
 
 from __future__ import annotations
@@ -19,33 +20,38 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
                        start_spread_m: float, drive: Drive, sectors: np.ndarray, hold: int,
                        trace: dict | None = None, behaviour: str = "wall_left",
                        levels: list | None = None,
-                       positions: list | None = None) -> np.ndarray:
+                       positions: list | None = None,
+                       steadiness: list | None = None) -> np.ndarray:
     """Lum observed every ``lum_every`` steps while BM_prox's ``behaviour`` drives in scenario
     ``env_<env>`` from its start pose jittered along the board; ``trace`` (a dict) collects
-    every step's pose, MAP (Dir, Prox), Lum, Rot and the drawn action's probability, and the
+    every step's pose, MAP (Dir, Prox), Lum, Rot and the taken action's probability, and the
     proximity readings (16,), location belief (36,) and action distribution (3,) it acted on.
 
     ``levels`` (a list) collects the brightest light reading of each observation (how dark it
     is: the Lum of a reading that is only noise says nothing); ``positions`` (a list) the robot's
-    (x, y) at each observation (where along the board a recognition goes wrong).
+    (x, y) at each observation (where along the board a recognition goes wrong);
+    ``steadiness`` (a list) every step's (heading relative to the board's direction, the
+    nearest wall in the goal band on the follower's side (true poses), turning: Rot ≠ 0) —
+    how steady the follower is.
 
     ``wall_right`` starts heading the other way along the board (the start faces +x with the
     board on the left): the same side of the board, the board on the robot's right."""
+    from pipeline.evaluation.koala_behaviours import WALL_BAND
+    from pipeline.models.bayesmap.controller import Controller
     from pipeline.models.bayesmap.interaction import lum_of
 
     world = KoalaWorld(load_koala_scenario(f"env_{env}"), rng)
     x, y, th = world.pose
     th += math.pi if behaviour == "wall_right" else 0.0
+    along, side = th, (1.0 if behaviour == "wall_left" else -1.0)  # the board's direction
     world.pose = np.array([x + rng.uniform(-start_spread_m, start_spread_m),
                            y + rng.normal(0.0, 0.02), th + rng.normal(0.0, math.radians(8.0))])
-    lums, action, prob, post = [], 1, 1.0 / 3.0, None
+    lums, controller = [], Controller(bm, behaviour, rng)
     for k in range(steps):
         if k % hold == 0:
             ir = world.proximity()
-            post = bm.posterior(ir)
-            p = bm.action_distribution(behaviour, post)
-            action = int(rng.choice(3, p=p))
-            prob = float(p[action])
+            controller.decide(ir)
+        action, post = controller.action, controller.posterior
         lum = np.nan
         if k % lum_every == 0:
             light = world.light()
@@ -55,12 +61,19 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
                 levels.append(float(light.max()))
             if positions is not None:
                 positions.append(world.pose[:2].copy())
+        if steadiness is not None:
+            d, b = world.nearest_obstacle()
+            rel = math.remainder(world.pose[2] - along, 2.0 * math.pi)
+            steadiness.append((rel, WALL_BAND[0] <= d <= WALL_BAND[1]
+                               and math.radians(30.0) <= side * b <= math.radians(150.0),
+                               action != 1))
         if trace is not None:
             best = int(np.argmax(post))
             for key, value in (("pose", world.pose.copy()), ("Dir", best // 3 - 5),
-                               ("Prox", best % 3), ("Lum", lum), ("action_probability", prob),
+                               ("Prox", best % 3), ("Lum", lum),
+                               ("action_probability", controller.probability),
                                ("Rot", action - 1), ("ir", ir), ("belief", post),
-                               ("action_distribution", p)):
+                               ("action_distribution", controller.answer)):
                 trace.setdefault(key, []).append(value)
         world.step(drive.v, (action - 1) * drive.omega, drive.dt)
     return np.asarray(lums, dtype=np.int64)

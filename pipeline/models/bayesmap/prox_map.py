@@ -62,11 +62,12 @@ depends on L_t as well as L_t+dt (``SEEK_GOAL`` is the (L_t, L_t+dt) identity).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Self
 
 import numpy as np
 
+from pipeline.models.bayesmap.controller import PUBLISHED, DecisionSettings
 from pipeline.models.bayesmap.inversion import action_distribution, goal_table, pair_goal_table
 from pipeline.models.bayesmap.terms import GaussianSensorModel, GaussianTransition, TransitionCPT
 
@@ -197,6 +198,9 @@ class BMProx:
     avoidance_goal: str = "cells"                     # or "progress" (see the module doc)
     wall_goal: str = "cells"                          # or "progress" (wall_following_progress_goal)
     ball_with_wall: bool = False                      # ball_log_likelihood: a wall may be near too
+    #: How the behaviours decide in closed loop (controller.Controller); the default: drawn,
+    #: unfiltered (the loop before issue 9's controller, and a JSON model without it).
+    decision: DecisionSettings = field(default_factory=DecisionSettings)
 
     def __post_init__(self) -> None:
         def q(goal: np.ndarray) -> np.ndarray:
@@ -299,6 +303,7 @@ class BMProx:
             out["ball_sensor"] = _sensor_json(self.ball_sensor)
         if self.ball_with_wall:  # written only when on: a model without it reads as before
             out["ball_with_wall"] = True
+        out["decision"] = self.decision.to_dict()
         return json.dumps(out)
 
     @classmethod
@@ -319,8 +324,9 @@ class BMProx:
         else:
             raise ValueError(f"unknown prediction term kind {t['kind']!r} (gaussian or cpt)")
         pred.counts_, pred.table_ = np.asarray(t["counts"]), np.asarray(t["table"])
+        decision = DecisionSettings.from_dict(d["decision"]) if "decision" in d else PUBLISHED
         return cls(sensor, pred, float(d["dt"]), ball, d.get("avoidance_goal", "cells"),
-                   d.get("wall_goal", "cells"), bool(d.get("ball_with_wall", False)))
+                   d.get("wall_goal", "cells"), bool(d.get("ball_with_wall", False)), decision)
 
 
 def _sensor_json(sensor: GaussianSensorModel) -> dict:
