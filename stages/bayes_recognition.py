@@ -262,13 +262,15 @@ def _recognise(term, runs: dict, members: tuple, draw_rng: np.random.Generator,
 def _steadiness(steady: dict[str, list]) -> dict:
     """How steady the follower is over the test runs, per type and pooled: the spread (std,
     degrees) and mean |.| of the heading relative to the board's direction, the fraction of
-    steps with the board in the goal band on the follower's side, the fraction turning."""
+    steps with the board in the goal band on the follower's side, the fraction turning, the
+    distance to the nearest wall (mean, std, m)."""
     def one(rows: list) -> dict:
-        a = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
+        a = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
         return {"steps": len(a), "heading_std_deg": float(np.degrees(a[:, 0].std())),
                 "heading_abs_mean_deg": float(np.degrees(np.abs(a[:, 0]).mean())),
                 "in_band_fraction": float(a[:, 1].mean()),
-                "turning_fraction": float(a[:, 2].mean())}
+                "turning_fraction": float(a[:, 2].mean()),
+                "distance_mean_m": float(a[:, 3].mean()), "distance_std_m": float(a[:, 3].std())}
 
     out = {env: one(rows) for env, rows in steady.items()}
     out["all"] = one([r for rows in steady.values() for r in rows])

@@ -31,8 +31,8 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
     is: the Lum of a reading that is only noise says nothing); ``positions`` (a list) the robot's
     (x, y) at each observation (where along the board a recognition goes wrong);
     ``steadiness`` (a list) every step's (heading relative to the board's direction, the
-    nearest wall in the goal band on the follower's side (true poses), turning: Rot ≠ 0) —
-    how steady the follower is.
+    nearest wall in the goal band on the follower's side, turning: Rot ≠ 0, the distance to
+    the nearest wall; true poses) — how steady the follower is.
 
     ``wall_right`` starts heading the other way along the board (the start faces +x with the
     board on the left): the same side of the board, the board on the robot's right."""
@@ -66,7 +66,7 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
             rel = math.remainder(world.pose[2] - along, 2.0 * math.pi)
             steadiness.append((rel, WALL_BAND[0] <= d <= WALL_BAND[1]
                                and math.radians(30.0) <= side * b <= math.radians(150.0),
-                               action != 1))
+                               action != 1, d))
         if trace is not None:
             best = int(np.argmax(post))
             for key, value in (("pose", world.pose.copy()), ("Dir", best // 3 - 5),

@@ -255,13 +255,19 @@ def test_an_isotropic_lamp_outshines_its_mirror_image():
 
 def test_following_on_the_right_heads_the_other_way_along_the_board():
     from pipeline.evaluation.koala_interaction import follow_and_observe
+    from pipeline.models.bayesmap.controller import PUBLISHED
     from pipeline.sim.koala_runs import Drive
 
-    class Straight:  # any map with posterior / action_distribution drives: here always Rot 0
-        def posterior(self, readings):
+    class Straight:  # any map with the controller's interface drives: here always Rot 0
+        decision = PUBLISHED
+
+        def location_posterior(self, behaviour, readings, prior=None):
             return np.full(36, 1.0 / 36)
 
-        def action_distribution(self, behaviour, posterior):
+        def current_prox(self, posterior):
+            return 1
+
+        def action_distribution(self, behaviour, posterior, seek=False):
             return np.array([0.0, 1.0, 0.0])
 
     sectors = lum_sectors(np.asarray(SENSOR_ANGLES_DEG))

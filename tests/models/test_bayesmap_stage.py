@@ -38,9 +38,11 @@ def test_stage_outputs_and_checks(tiny_result):
     assert bm["pgmpy_check"]["max_abs_diff_known_location"] <= 1e-12
     assert bm["prediction"]["cpt_max_abs_diff_vs_pgmpy_learner"] <= 1e-12
     assert out["bayesmap_prox_model"]["format"] == "BMProx/1"
-    # The followers are judged with the progress goal; the exported model keeps the cells goal
-    # that bayes_recognition and bayes_arena (drawing the action) drive with.
-    assert _params.wall_goal == "progress" and out["bayesmap_prox_model"]["wall_goal"] == "cells"
+    # Issue 9: the exported model carries the goals and the decision the followers are judged
+    # with here, so every consumer's loop drives the same way (controller.Controller).
+    assert _params.wall_goal == "progress" == out["bayesmap_prox_model"]["wall_goal"]
+    assert out["bayesmap_prox_model"]["decision"] == bayes_maps.decision_settings(
+        _params).to_dict() == bm["exported_decision"]
     # The object in ball pushing's location: a ball sensor model, checked on fresh placements.
     ball = bm["sensor_model"]["ball"]
     assert "ball_sensor" in out["bayesmap_prox_model"] and ball["n_test"] == 36 * 2
