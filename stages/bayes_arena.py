@@ -21,6 +21,10 @@
    on the same starts (one generator per run). Success when the goal type is recognised for
    ``confirm`` decisions in a row (the run stops there). Success rate, median time, behaviour
    switches a minute driven (the first answer, at t = 0, is not a switch).
+
+BM_prox follows the walls (the recogniser's runs and the arena's) through the exported map's
+controller (``pipeline/models/bayesmap/controller.py``: the decision bayes_maps judges its
+followers with); ``prox_loop = "published"`` drives the loop before it (the cells goal, drawn).
 """
 
 from __future__ import annotations

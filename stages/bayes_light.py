@@ -8,6 +8,9 @@
    Each over N runs from random starts: phototaxis succeeds when the robot's centre comes
    within ``reach_m`` of the lamp; photophobia by the fraction of the time with the lamp
    behind (bearing beyond ±135°; chance 0.25) and by how far it got from the lamp.
+   BM_prox's avoidance decides through the exported map's controller
+   (``pipeline/models/bayesmap/controller.py``: the argmax near an obstacle, as bayes_maps
+   judges it); ``prox_loop = "published"``: drawn everywhere, the loop before it.
 
 Starts: drawn from a stream of their own (``start_poses``), before any run, and the same for
 both behaviours: every model is judged on identical starts (as replay_closed_loop judges its

@@ -33,6 +33,11 @@ rolled beyond ±45° as it pinned. Two options, off (params.toml gives the numbe
 ``pressed_behaviours`` makes those runs' sensors pressed onto a surface read it
 (``KoalaWorld.pressed_reads_surface``; by default a sensor beyond the contact disc reads nothing).
 
+The closed-loop decision (the location filtered or not, the seeking phase, drawn or the argmax
+with the tie rule, held for dt) is ``pipeline/models/bayesmap/controller.py``; its settings
+(``decision_settings``) travel with the exported map, so bayes_recognition, bayes_arena and
+bayes_light drive as this stage judges (issue 9, s9).
+
 ``map_seeds``: every behaviour again with the map learned (and the runs' noise and actions
 drawn) under other seeds, from the same starts — how robust the behaviours are to the learned
 map (none in ``make all``). Every run's start comes from a stream of its own (the behaviour's

@@ -25,6 +25,12 @@ with the test observations' Lum counts, and the per-step expected hit rate along
 (x bins of ``x_bin_m``); group ``I02`` recognises I0 and I2 alone on the same observations (the
 published situation, where I1 never won).
 
+BM_prox follows the board through the exported map's controller
+(``pipeline/models/bayesmap/controller.py``: the progress goal and the argmax, as bayes_maps
+judges its followers; ``prox_loop = "published"``: the cells goal, drawn, as published); how
+steady it is (``steadiness``: the heading's spread to the board, the steps in band, turning)
+is measured on the test runs.
+
 The types are compared in the published groups (each group a recogniser of its own): E0–E2;
 E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
 

@@ -5,5 +5,7 @@ at two times and an action; behaviours are answers to questions such as P(A | P,
 Small files, one thing each: ``terms`` (the learned terms, scikit-learn estimators),
 ``inversion`` (the behaviour questions as numpy tables), ``information`` (the conditional mutual
 information that chooses dt), ``network`` (the same map as a pgmpy DiscreteBayesianNetwork, to
-specify, learn and check), ``prox_map`` (BM_prox: terms + behaviours, saved as JSON).
+specify, learn and check), ``prox_map`` (BM_prox: terms + behaviours, saved as JSON),
+``controller`` (BM_prox's closed-loop decision, its settings carried by the JSON: one loop for
+every stage that drives with the map).
 """
