@@ -70,7 +70,8 @@ class Params:
                          "previous_type", "turn_back", "held_left",
                          "held_right"] = "first_passage"
     compare_rules: tuple[str, ...] = ()
-    prox_loop: str = "model"           # controller.PROX_LOOPS: how BM_prox follows the walls
+    #: How BM_prox follows the walls: the exported map's controller, or the loop before it.
+    prox_loop: Literal["model", "published"] = "model"
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:

@@ -31,7 +31,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -58,7 +58,8 @@ class Params:
     #: A start the lamp can be reached from in time (phototaxis): the judged behaviour, not the
     #: clock. Beyond reach_m + v · steps · dt no run can succeed.
     max_start_distance_m: float = math.inf
-    prox_loop: str = "model"           # controller.PROX_LOOPS: how BM_prox's avoidance decides
+    #: How BM_prox's avoidance decides: the exported map's controller, or the loop before it.
+    prox_loop: Literal["model", "published"] = "model"
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:

@@ -47,7 +47,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -88,7 +88,8 @@ class Params:
     window_tau: float = 1.0
     window_curve: tuple[int, ...] = (1, 2, 3, 5, 8, 13, 20)
     x_bin_m: float = 0.4
-    prox_loop: str = "model"           # controller.PROX_LOOPS: how BM_prox follows the board
+    #: How BM_prox follows the board: the exported map's controller, or the loop before it.
+    prox_loop: Literal["model", "published"] = "model"
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
