@@ -35,9 +35,11 @@ The types are compared in the published groups (each group a recogniser of its o
 E0–E2 with F; H0/H1; I0–I2. Sizes in ``make all`` are reduced (runs per type, steps per run).
 
 Beside the published Lum 0..7, a dark variant (``dark_level``): Lum 8 when no light sensor
-reads above the darkness level. In full shadow (F, H1) the simulated sensors read only noise and
-the argmax is a uniform draw over the eight directions; the published rates for F and H1 need
-darkness to say something, which the dark value makes explicit (histogram term). And what the
+reads above the darkness level. In a board's shadow (F, H1) only the hall's dark grey walls
+light the sensors, 3-4 counts in F and under one in H1, below the sensor noise (σ 6): the
+argmax is uniform in H1 and a broad bump on the robot's right in F, where E1/E2 see their lamp.
+Lum 0..7 cannot tell dim from bright or dark; the dark value (far above the hall's light, histogram
+term) can, which the published rates for F and H1 need. And what the
 light sensors see in I0–I2 (``light_sources``: the brightest sensor's light split into the lamp
 seen directly, mirror images and diffuse walls) — the check that the three surfaces differ.
 """

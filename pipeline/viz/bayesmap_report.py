@@ -429,6 +429,8 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
         parts.append(f"<p>{html.escape(EXPLAIN.get(group, ''))}</p>")
         if group == "I" and "light_sources" in rec:
             parts.append(_light_sources_html(rec["light_sources"]))
+    if "steadiness" in rec:
+        parts.append(_steadiness_html(rec["steadiness"], p))
     from pipeline.viz.bayesmap_gaps import gaps_html
 
     gaps, gap_metrics = gaps_html(rec)
@@ -441,14 +443,32 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
                      f" {_fmt(level)} (noise alone stays below about 20): observations that dark —"
                      + ", ".join(f"{html.escape(e)} {_pct(v)}"
                                  for e, v in rec["dark_fraction"].items())
-                     + ". In full shadow the simulated sensors read only noise, and the"
-                     " published Lum (the brightest of 16 noisy zeros) is a uniform draw over"
-                     " the eight directions: F and H1 can then win only the observations that"
+                     + ". In a board's shadow only the hall's dark grey walls light the"
+                     " sensors, below the sensor noise, and the published Lum (the brightest of"
+                     " 16 noisy near-zeros) is a broad bump (F) or a uniform draw (H1) over the"
+                     " eight directions: F and H1 can then win only the observations that"
                      " fall outside the other types' peaks. The paper's 86 % (F) and 100 % (H1)"
                      " say its darkness was recognisable — a real sensor ring reads a fixed"
                      " pattern in the dark (each sensor its own dark level), which makes the"
                      " argmax repeatable; the dark value states that explicitly.</p>")
     return "\n".join(parts), metrics
+
+
+def _steadiness_html(steady: dict, p: dict) -> str:
+    """How steadily BM_prox followed the board in the test runs (the published errors came
+    from orientation fluctuations while wall following)."""
+    rows = [(e, _pct(v["in_band_fraction"]), f"{v['heading_std_deg']:.1f}°",
+             f"{v['heading_abs_mean_deg']:.1f}°", f"{v['distance_mean_m']:.3f} m",
+             _pct(v["turning_fraction"])) for e, v in steady.items()]
+    loop = ("the exported map's controller (the progress goal, the location filtered, the most"
+            " probable action)" if p.get("prox_loop") == "model" else
+            "the published loop (the cells goal, the action drawn)")
+    return (f"<p><b>How steady the follower is</b> (test runs; BM_prox drives with {loop}):"
+            " the share of steps with the board on the left within the band, the heading's"
+            " spread and mean deviation from the board's direction, the mean distance, the"
+            " share of steps turning.</p>"
+            + _table(("type", "in band", "heading s.d.", "|heading|", "distance",
+                      "turning"), rows))
 
 
 def _light_sources_html(sources: dict) -> str:

@@ -326,6 +326,11 @@ def test_recognition_stage_tiny(tmp_path, tiny_prox):
                                       json.loads(to_json(out["bayes_recognition"])))
     assert "Group H: H0, H1" in html and "recognition.H.H1.drawn" in metrics
     assert "recognition.H.H1.dark_drawn" in metrics and "Lum with a dark value" in html
+    # how steadily the board was followed, per type, with the loop that drove
+    steady = out["bayes_recognition"]["steadiness"]
+    assert set(steady) == {"H0", "H1", "all"} and "How steady the follower is" in html
+    assert "exported map's controller" in html
+    assert all(0.0 <= v["in_band_fraction"] <= 1.0 for v in steady.values())
     # the trace stage record turns into the recording (tests/viz/test_trace_rrd.py)
     path = tmp_path / "trace.npz"
     path.write_bytes(out["bayes_trace"])
