@@ -72,6 +72,9 @@ class Params:
     compare_rules: tuple[str, ...] = ()
     #: How BM_prox follows the walls: the exported map's controller, or the loop before it.
     prox_loop: Literal["model", "published"] = "model"
+    #: The recogniser's runs: the robot placed beside the board and the map told so (as in
+    #: bayes_recognition), or seeking as from an unknown start.
+    placed_start: bool = True
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
     def __post_init__(self) -> None:
@@ -111,7 +114,8 @@ def _recogniser(bm, params: Params, drive: Drive, sectors, hold: int, seed) -> n
                 rng = np.random.default_rng(child_seed(seed, n))
                 n += 1
                 lums = follow_and_observe(bm, env, rng, params.recogniser_steps, 2, 0.5, drive,
-                                          sectors, hold, behaviour=beh)
+                                          sectors, hold, behaviour=beh,
+                                          placed=params.placed_start)
                 xs.append(lums)
                 ys.append(np.full(len(lums), i))
         tables.append(LumGivenEnv(len(TYPES), "histogram").fit(np.concatenate(xs)[:, None],
@@ -232,7 +236,8 @@ def run(inputs: dict, params: Params) -> dict:
                    "confirm": params.confirm, "per_behaviour": params.per_behaviour,
                    "decide_on": params.decide_on, "switch_rule": params.switch_rule,
                    "passage_margin": params.passage_margin, "prev_prior": params.prev_prior,
-                   "prox_loop": params.prox_loop, "decision": bm.decision.to_dict(),
+                   "prox_loop": params.prox_loop, "placed_start": params.placed_start,
+                   "decision": bm.decision.to_dict(),
                    "wall_goal": bm.wall_goal},
     }
     for rule, g in goal_reaching.items():

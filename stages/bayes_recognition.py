@@ -92,6 +92,9 @@ class Params:
     x_bin_m: float = 0.4
     #: How BM_prox follows the board: the exported map's controller, or the loop before it.
     prox_loop: Literal["model", "published"] = "model"
+    #: The robot placed beside the board and the map told so (a location prior at the
+    #: placement, following from the first step), or seeking as from an unknown start.
+    placed_start: bool = True
     groups: dict[str, tuple[str, ...]] = field(default_factory=_groups)
     full: dict[str, Any] = field(default_factory=dict)  # the sizes of `pipeline full`
 
@@ -129,7 +132,7 @@ def _trace(bm, env: str, members: tuple, term, params: Params, drive: Drive,
 
     trace: dict = {}
     follow_and_observe(bm, env, rng, params.steps, params.lum_every, params.start_spread_m,
-                       drive, sectors, hold, trace)
+                       drive, sectors, hold, trace, placed=params.placed_start)
     lum = np.asarray(trace["Lum"], dtype=np.float64)
     log_post = np.zeros(len(members))
     env_post = np.full((len(lum), len(members)), np.nan)  # NaN until the first observation
@@ -334,7 +337,8 @@ def run(inputs: dict, params: Params) -> dict:
                                           params.start_spread_m, drive, sectors, hold,
                                           levels=levels, positions=positions,
                                           steadiness=steady.setdefault(env, [])
-                                          if part == "test" else None)
+                                          if part == "test" else None,
+                                          placed=params.placed_start)
                 runs[env][part].append(lums)
                 xs[env][part].append(np.asarray(positions).reshape(-1, 2)[:, 0])
                 dark_runs[env][part].append(with_dark(lums, np.asarray(levels),
@@ -395,6 +399,7 @@ def run(inputs: dict, params: Params) -> dict:
                      "dark_level": params.dark_level, "window": params.window,
                      "window_tau": params.window_tau,
                      "x_bin_m": params.x_bin_m, "prox_loop": params.prox_loop,
+                     "placed_start": params.placed_start,
                      "decision": bm.decision.to_dict(), "wall_goal": bm.wall_goal}
     return {"bayes_recognition": out, "bayes_trace": trace}
 

@@ -21,7 +21,7 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
                        trace: dict | None = None, behaviour: str = "wall_left",
                        levels: list | None = None,
                        positions: list | None = None,
-                       steadiness: list | None = None) -> np.ndarray:
+                       steadiness: list | None = None, placed: bool = False) -> np.ndarray:
     """Lum observed every ``lum_every`` steps while BM_prox's ``behaviour`` drives in scenario
     ``env_<env>`` from its start pose jittered along the board; ``trace`` (a dict) collects
     every step's pose, MAP (Dir, Prox), Lum, Rot and the taken action's probability, and the
@@ -35,9 +35,13 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
     the nearest wall; true poses) — how steady the follower is.
 
     ``wall_right`` starts heading the other way along the board (the start faces +x with the
-    board on the left): the same side of the board, the board on the robot's right."""
+    board on the left): the same side of the board, the board on the robot's right.
+
+    ``placed``: the robot is placed by hand beside the board, and the map knows it: the
+    location starts from the placement's prior and the follower follows from the first step
+    (``Controller.place``); otherwise it seeks a wall as from an unknown start."""
     from pipeline.evaluation.koala_behaviours import WALL_BAND
-    from pipeline.models.bayesmap.controller import Controller
+    from pipeline.models.bayesmap.controller import Controller, placement_prior
     from pipeline.models.bayesmap.interaction import lum_of
 
     world = KoalaWorld(load_koala_scenario(f"env_{env}"), rng)
@@ -47,6 +51,8 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
     world.pose = np.array([x + rng.uniform(-start_spread_m, start_spread_m),
                            y + rng.normal(0.0, 0.02), th + rng.normal(0.0, math.radians(8.0))])
     lums, controller = [], Controller(bm, behaviour, rng)
+    if placed:
+        controller.place(placement_prior(behaviour, controller.settings.filter_mix))
     for k in range(steps):
         if k % hold == 0:
             ir = world.proximity()

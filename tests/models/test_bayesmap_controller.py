@@ -198,3 +198,48 @@ def test_the_stage_loop_follows_the_board_steadier_than_the_published_one(learne
     assert spread["model"] < spread["published"], spread
     assert turning["model"] < turning["published"], turning
     assert rows["model"][:, 1].mean() > 0.9
+
+
+def test_placement_prior_puts_the_wall_abeam_on_the_followers_side():
+    from pipeline.models.bayesmap.controller import placement_prior
+    from pipeline.models.bayesmap.prox_map import loc
+
+    left, right = placement_prior("wall_left", 0.02), placement_prior("wall_right", 0.02)
+    assert left.sum() == pytest.approx(1.0) and right.sum() == pytest.approx(1.0)
+    assert left.min() > 0.0  # readings that say otherwise can still win
+    assert left[loc(-3, 1)] == left.max() and right[loc(3, 1)] == right.max()
+    assert left[loc(3, 1)] == left.min() and left[loc(-3, 2)] == left.min()
+    with pytest.raises(ValueError, match="wall follower"):
+        placement_prior("avoidance", 0.02)
+
+
+def _placed_run(bm, placed: bool, seed: int = 0) -> np.ndarray:
+    """Left wall following beside E1's board from the start traced in issue 9 (s9): 0.40 m
+    from it (the sensors reach ~0.38 m), heading 5 degrees away; the true distance per step."""
+    from pipeline.models.bayesmap.controller import placement_prior
+    from pipeline.sim.koala import KoalaWorld
+    from pipeline.sim.koala_runs import Drive
+    from pipeline.sim.koala_scenario import load_koala_scenario
+
+    drive, hold = Drive(), hold_steps(bm.dt, 0.1)
+    world = KoalaWorld(load_koala_scenario("env_E1"), np.random.default_rng(seed),
+                       pose=np.array([3.5, 2.5 - 0.40, -math.radians(5.0)]))
+    controller = Controller(bm, "wall_left", np.random.default_rng(seed))
+    if placed:
+        controller.place(placement_prior("wall_left", controller.settings.filter_mix))
+    distance = []
+    for k in range(200):
+        if k % hold == 0:
+            controller.decide(world.proximity())
+        world.step(drive.v, (controller.action - 1) * drive.omega, drive.dt)
+        distance.append(world.nearest_obstacle()[0])
+    return np.asarray(distance)
+
+
+def test_a_follower_placed_at_the_edge_of_reach_heading_away_keeps_the_board(learned_map):
+    """Seeking (the map not told where it was placed) drives on and drifts off a board it
+    never perceived; placed, the location starts abeam and the follower turns to the board."""
+    _params, bm, _drive, _lag = learned_map
+    seeking, placed = _placed_run(bm, False), _placed_run(bm, True)
+    assert seeking[-20:].min() > 0.45
+    assert np.all((placed[-50:] > 0.25) & (placed[-50:] < 0.45)), placed[-50:]

@@ -104,6 +104,14 @@ class Controller:
         self.prox = 0
         self.answer: np.ndarray | None = None
 
+    def place(self, prior: np.ndarray) -> None:
+        """The robot placed by hand beside a wall (the recognition runs): the location starts
+        from the placement's prior P(L_0) (``placement_prior``), and a wall follower starts
+        following, not seeking: it knows a wall is there even where the first readings, at
+        the edge of the sensors' reach, see nothing."""
+        self.prior = np.asarray(prior, dtype=np.float64)
+        self.found = True
+
     def locate(self, readings: np.ndarray) -> np.ndarray:
         """P(L_t | p) (filtered when a prior is carried); ends the seeking phase for good once
         a wall is perceived (a wall lost at a corner is turned round by the follower's goal,
@@ -133,6 +141,24 @@ class Controller:
         self.prior = (self.bm.predict_location(self.posterior, self.action,
                                                self.settings.filter_mix)
                       if self.behaviour in self.settings.filter_behaviours else None)
+
+
+def placement_prior(behaviour: str, mix: float, n_dir: int = 12, n_prox: int = 3) -> np.ndarray:
+    """(L,) P(L_0) of a wall follower placed parallel to a wall on its side at the follower's
+    distance: the wall abeam (Dir -3 for ``wall_left``, +3 for ``wall_right``, one bin either
+    side for the placement's heading) at Prox 0 or 1 (the target distance is at the edge of
+    the sensors' reach), mixed with a uniform share ``mix`` so that readings saying otherwise
+    still win. Location index: (Dir + 5) * n_prox + Prox, as in prox_map."""
+    if behaviour not in ("wall_left", "wall_right"):
+        raise ValueError(f"placement_prior: a wall follower, got {behaviour!r}")
+    if not 0.0 < mix <= 1.0:
+        raise ValueError(f"placement_prior: mix must lie in (0, 1], got {mix}")
+    sign = -1 if behaviour == "wall_left" else 1
+    placed = np.zeros((n_dir, n_prox))
+    for d in (2, 3, 4):
+        placed[sign * d + 5, 0:2] = 1.0
+    placed /= placed.sum()
+    return ((1.0 - mix) * placed + mix / placed.size).ravel()
 
 
 #: A consumer stage's ``prox_loop``: "model", the loop the map carries (bayes_maps' own);
