@@ -81,7 +81,7 @@ class Params:
     random_minutes: float = 5.0
     random_hold_s: float = 1.0
     room: str = "bm_room"
-    ball_scenario: str = "bm_ball"
+    ball_scenario: str = "bm_ball_hall"
     v: float = 0.08
     omega: float = 0.8
     control_dt: float = 0.1

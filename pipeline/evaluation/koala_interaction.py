@@ -39,7 +39,8 @@ def follow_and_observe(bm, env: str, rng: np.random.Generator, steps: int, lum_e
 
     ``placed``: the robot is placed by hand beside the board, and the map knows it: the
     location starts from the placement's prior and the follower follows from the first step
-    (``Controller.place``); otherwise it seeks a wall as from an unknown start."""
+    (``Controller.place``); otherwise it starts as the map's settings say (seeking a wall as
+    from an unknown start when they have the seeking phase)."""
     from pipeline.evaluation.koala_behaviours import WALL_BAND
     from pipeline.models.bayesmap.controller import Controller, placement_prior
     from pipeline.models.bayesmap.interaction import lum_of

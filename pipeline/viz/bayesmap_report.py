@@ -454,15 +454,26 @@ def _recognition_html(rec: dict) -> tuple[str, dict]:
     return "\n".join(parts), metrics
 
 
+def _follower_loop(p: dict, behaviour: str = "wall_left") -> str:
+    """How the recognition runs' follower decided, from the settings the stage wrote."""
+    dec = p.get("decision") or {}
+    goal = "the progress goal" if p.get("wall_goal") == "progress" else "the cells goal"
+    where = ("the location filtered" if behaviour in dec.get("filter_behaviours", [])
+             else "the location unfiltered")
+    act = ("the most probable action" if behaviour in dec.get("argmax_min_prox", {})
+           else "the action drawn")
+    placed = ", placed beside the board" if p.get("placed_start") else ""
+    return f"{goal}, {where}, {act}{placed}"
+
+
 def _steadiness_html(steady: dict, p: dict) -> str:
     """How steadily BM_prox followed the board in the test runs (the published errors came
     from orientation fluctuations while wall following)."""
     rows = [(e, _pct(v["in_band_fraction"]), f"{v['heading_std_deg']:.1f}°",
              f"{v['heading_abs_mean_deg']:.1f}°", f"{v['distance_mean_m']:.3f} m",
              _pct(v["turning_fraction"])) for e, v in steady.items()]
-    loop = ("the exported map's controller (the progress goal, the location filtered, the most"
-            " probable action)" if p.get("prox_loop") == "model" else
-            "the published loop (the cells goal, the action drawn)")
+    loop = (("the exported map's controller" if p.get("prox_loop") == "model" else
+             "the published loop") + f" ({_follower_loop(p)})")
     return (f"<p><b>How steady the follower is</b> (test runs; BM_prox drives with {loop}):"
             " the share of steps with the board on the left within the band, the heading's"
             " spread and mean deviation from the board's direction, the mean distance, the"

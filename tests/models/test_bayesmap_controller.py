@@ -213,20 +213,22 @@ def test_placement_prior_puts_the_wall_abeam_on_the_followers_side():
         placement_prior("avoidance", 0.02)
 
 
-def _placed_run(bm, placed: bool, seed: int = 0) -> np.ndarray:
-    """Left wall following beside E1's board from the start traced in issue 9 (s9): 0.40 m
-    from it (the sensors reach ~0.38 m), heading 5 degrees away; the true distance per step."""
+def _placed_run(bm, placed: bool, behaviour: str = "wall_left", seed: int = 0) -> np.ndarray:
+    """Wall following beside E1's board (y 2.5, x 2.5-7) from the start traced in issue 9
+    (s9): 0.40 m from it (the sensors reach ~0.38 m), heading 5 degrees away; the left
+    follower heading +x, the right one -x (the board on its right); the true distance."""
     from pipeline.models.bayesmap.controller import placement_prior
     from pipeline.sim.koala import KoalaWorld
     from pipeline.sim.koala_runs import Drive
     from pipeline.sim.koala_scenario import load_koala_scenario
 
     drive, hold = Drive(), hold_steps(bm.dt, 0.1)
-    world = KoalaWorld(load_koala_scenario("env_E1"), np.random.default_rng(seed),
-                       pose=np.array([3.5, 2.5 - 0.40, -math.radians(5.0)]))
-    controller = Controller(bm, "wall_left", np.random.default_rng(seed))
+    pose = (np.array([3.5, 2.5 - 0.40, -math.radians(5.0)]) if behaviour == "wall_left"
+            else np.array([6.0, 2.5 - 0.40, math.pi + math.radians(5.0)]))
+    world = KoalaWorld(load_koala_scenario("env_E1"), np.random.default_rng(seed), pose=pose)
+    controller = Controller(bm, behaviour, np.random.default_rng(seed))
     if placed:
-        controller.place(placement_prior("wall_left", controller.settings.filter_mix))
+        controller.place(placement_prior(behaviour, controller.settings.filter_mix))
     distance = []
     for k in range(200):
         if k % hold == 0:
@@ -236,10 +238,23 @@ def _placed_run(bm, placed: bool, seed: int = 0) -> np.ndarray:
     return np.asarray(distance)
 
 
-def test_a_follower_placed_at_the_edge_of_reach_heading_away_keeps_the_board(learned_map):
+@pytest.mark.parametrize("behaviour", ["wall_left", "wall_right"])
+def test_a_follower_placed_at_the_edge_of_reach_heading_away_keeps_the_board(learned_map,
+                                                                              behaviour):
     """Seeking (the map not told where it was placed) drives on and drifts off a board it
     never perceived; placed, the location starts abeam and the follower turns to the board."""
     _params, bm, _drive, _lag = learned_map
-    seeking, placed = _placed_run(bm, False), _placed_run(bm, True)
+    seeking, placed = _placed_run(bm, False, behaviour), _placed_run(bm, True, behaviour)
     assert seeking[-20:].min() > 0.45
     assert np.all((placed[-50:] > 0.25) & (placed[-50:] < 0.45)), placed[-50:]
+
+
+def test_settings_missing_a_key_load_with_its_published_default():
+    settings = DecisionSettings(filter_behaviours=("wall_left",),
+                                argmax_min_prox={"wall_left": 0}, argmax_tie=0.05)
+    full = settings.to_dict()
+    assert DecisionSettings.from_dict(full) == settings
+    partial = {k: v for k, v in full.items() if k != "argmax_tie"}
+    loaded = DecisionSettings.from_dict(partial)
+    assert loaded.argmax_tie == PUBLISHED.argmax_tie
+    assert loaded.filter_behaviours == ("wall_left",)

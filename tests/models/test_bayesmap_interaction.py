@@ -329,8 +329,10 @@ def test_recognition_stage_tiny(tmp_path, tiny_prox):
     # how steadily the board was followed, per type, with the loop that drove
     steady = out["bayes_recognition"]["steadiness"]
     assert set(steady) == {"H0", "H1", "all"} and "How steady the follower is" in html
-    assert "exported map's controller" in html
-    assert all(0.0 <= v["in_band_fraction"] <= 1.0 for v in steady.values())
+    assert ("exported map's controller (the progress goal, the location filtered, the most"
+            " probable action, placed beside the board)") in html
+    assert steady["all"]["steps"] == 2 * params.steps
+    assert steady["all"]["steps"] == steady["H0"]["steps"] + steady["H1"]["steps"]
     # the trace stage record turns into the recording (tests/viz/test_trace_rrd.py)
     path = tmp_path / "trace.npz"
     path.write_bytes(out["bayes_trace"])

@@ -72,9 +72,13 @@ class DecisionSettings:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Self:
-        return cls(tuple(d["filter_behaviours"]), float(d["filter_mix"]), bool(d["seek"]),
-                   {k: int(v) for k, v in d["argmax_min_prox"].items()},
-                   float(d["argmax_tie"]))
+        """From :meth:`to_dict`'s output; a key it lacks takes the default (the published
+        loop's), so a map written before a setting existed still loads."""
+        base = cls()
+        return cls(tuple(d.get("filter_behaviours", base.filter_behaviours)),
+                   float(d.get("filter_mix", base.filter_mix)), bool(d.get("seek", base.seek)),
+                   {k: int(v) for k, v in d.get("argmax_min_prox", {}).items()},
+                   float(d.get("argmax_tie", base.argmax_tie)))
 
 
 #: The loop before the controller (and the published one): drawn, unfiltered.
