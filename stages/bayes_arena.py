@@ -93,9 +93,6 @@ class Params:
             raise ValueError(f"prev_prior must be > 0, got {self.prev_prior}")
         if not 0.0 <= self.decay < 1.0:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
-        from pipeline.models.bayesmap.controller import PROX_LOOPS
-        if self.prox_loop not in PROX_LOOPS:
-            raise ValueError(f"prox_loop must be one of {PROX_LOOPS}, got {self.prox_loop!r}")
         load_koala_scenario(self.arena)
 
 

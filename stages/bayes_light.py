@@ -70,9 +70,6 @@ class Params:
         if not self.min_start_distance_m < self.max_start_distance_m:
             raise ValueError("min_start_distance_m must be below max_start_distance_m, got "
                              f"{self.min_start_distance_m}, {self.max_start_distance_m}")
-        from pipeline.models.bayesmap.controller import PROX_LOOPS
-        if self.prox_loop not in PROX_LOOPS:
-            raise ValueError(f"prox_loop must be one of {PROX_LOOPS}, got {self.prox_loop!r}")
         load_koala_scenario(self.hall)
 
 

@@ -109,9 +109,6 @@ class Params:
         if self.window_tau < 0:
             raise ValueError(f"window_tau must be >= 0 (0: chosen on the tuning runs), got "
                              f"{self.window_tau}")
-        from pipeline.models.bayesmap.controller import PROX_LOOPS
-        if self.prox_loop not in PROX_LOOPS:
-            raise ValueError(f"prox_loop must be one of {PROX_LOOPS}, got {self.prox_loop!r}")
         if self.x_bin_m <= 0:
             raise ValueError(f"x_bin_m must be > 0, got {self.x_bin_m}")
         for group, envs in self.groups.items():

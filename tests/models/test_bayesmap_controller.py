@@ -258,3 +258,12 @@ def test_settings_missing_a_key_load_with_its_published_default():
     loaded = DecisionSettings.from_dict(partial)
     assert loaded.argmax_tie == PUBLISHED.argmax_tie
     assert loaded.filter_behaviours == ("wall_left",)
+
+
+def test_an_unknown_prox_loop_in_params_is_rejected_naming_the_key():
+    from pipeline.params import ParamsError
+    from stages import bayes_arena, bayes_light, bayes_recognition
+
+    for stage in (bayes_recognition, bayes_arena, bayes_light):
+        with pytest.raises(ParamsError, match=r"prox_loop"):
+            build(stage.Params, {"prox_loop": "mine"}, f"[{stage.STAGE.name}]")
